@@ -1,0 +1,249 @@
+//! Newton–Euler dynamics: RNEA (seed eq. 30), CRBA, nonlinear effects, gravity torques, forward
+//! dynamics and energies.
+//!
+//! The equation of motion is `τ = M(q)·q̈ + C(q, q̇)·q̇ + g(q) + Jᵀ·f`, where `f` is the wrench
+//! `[force; moment]` that the tool applies **to the environment** (e.g. to the grasped object),
+//! in world axes at the tool origin — the seed's convention in eq. 30.
+use nalgebra::Vector6;
+
+use crate::error::{check_vector, Error};
+use crate::kinematics::{fk_unchecked, joint_motion};
+use crate::model::{Data, JointKind, Model};
+use crate::spatial::{act_force, act_inv_motion, Force, Motion};
+
+#[inline(always)]
+fn s_dot_force(kind: JointKind, f: &Force) -> f64 {
+    match kind {
+        JointKind::Revolute => f.angular.z,
+        JointKind::Prismatic => f.linear.z,
+    }
+}
+
+/// Forward pass of RNEA: velocities, accelerations (with gravity as a base acceleration) and
+/// body forces. `a = None` means q̈ = 0.
+#[inline(always)]
+fn rnea_forward(model: &Model, data: &mut Data, q: &[f64], v: &[f64], a: Option<&[f64]>, gravity: bool) {
+    fk_unchecked(model, data, q);
+    let base_acc = Motion {
+        linear: if gravity { -model.gravity } else { nalgebra::Vector3::zeros() },
+        angular: nalgebra::Vector3::zeros(),
+    };
+    for (i, joint) in model.joints.iter().enumerate() {
+        let local = &data.parent_from_joint[i];
+        let s_v = joint_motion(joint.kind, v[i]);
+        let s_a = joint_motion(joint.kind, a.map_or(0.0, |a| a[i]));
+        let (vel, acc) = match joint.parent {
+            Some(p) => {
+                let vel = act_inv_motion(local, &data.velocity[p]) + s_v;
+                let acc = act_inv_motion(local, &data.acceleration[p]) + s_a + vel.cross(&s_v);
+                (vel, acc)
+            }
+            None => (s_v, act_inv_motion(local, &base_acc) + s_a),
+        };
+        data.velocity[i] = vel;
+        data.acceleration[i] = acc;
+        let inertia = &joint.inertia;
+        data.force[i] = inertia.mul_motion(&acc) + vel.cross_force(&inertia.mul_motion(&vel));
+    }
+}
+
+#[inline(always)]
+fn rnea_backward(model: &Model, data: &mut Data) {
+    for i in (0..model.nq()).rev() {
+        let joint = &model.joints[i];
+        data.tau[i] = s_dot_force(joint.kind, &data.force[i]);
+        if let Some(p) = joint.parent {
+            let f = act_force(&data.parent_from_joint[i], &data.force[i]);
+            data.force[p] += f;
+        }
+    }
+}
+
+/// Inverse dynamics `τ = M(q)q̈ + C(q,q̇)q̇ + g(q)`; the torques are left in `data.tau` and
+/// returned as a slice.
+pub fn rnea<'d>(model: &Model, data: &'d mut Data, q: &[f64], v: &[f64], a: &[f64]) -> Result<&'d [f64], Error> {
+    let n = model.nq();
+    check_vector("q", q, n)?;
+    check_vector("v", v, n)?;
+    check_vector("a", a, n)?;
+    rnea_forward(model, data, q, v, Some(a), true);
+    rnea_backward(model, data);
+    Ok(&data.tau[..n])
+}
+
+/// Inverse dynamics with the tool applying the wrench `tool_wrench = [f; n]` (world axes, moment
+/// about the tool origin) to its environment: `τ = M q̈ + H + Jᵀ f` (seed eq. 30).
+pub fn rnea_with_tool_wrench<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    v: &[f64],
+    a: &[f64],
+    tool_wrench: &Vector6<f64>,
+) -> Result<&'d [f64], Error> {
+    let n = model.nq();
+    check_vector("q", q, n)?;
+    check_vector("v", v, n)?;
+    check_vector("a", a, n)?;
+    check_vector("tool_wrench", tool_wrench.as_slice(), 6)?;
+    rnea_forward(model, data, q, v, Some(a), true);
+    if n > 0 {
+        // Express the wrench in the last joint's frame, moment about its origin.
+        let frame = &data.world_from_joint[n - 1];
+        let r = frame.rotation.matrix();
+        let f_world = tool_wrench.fixed_rows::<3>(0).into_owned();
+        let arm = data.world_from_tool.translation.vector - frame.translation.vector;
+        let m_world = tool_wrench.fixed_rows::<3>(3).into_owned() + arm.cross(&f_world);
+        data.force[n - 1] += Force {
+            linear: r.tr_mul(&f_world),
+            angular: r.tr_mul(&m_world),
+        };
+    }
+    rnea_backward(model, data);
+    Ok(&data.tau[..n])
+}
+
+/// Nonlinear effects `H(q, q̇) = C(q, q̇)q̇ + g(q)` (RNEA with q̈ = 0), in `data.nle`.
+pub fn nonlinear_effects<'d>(model: &Model, data: &'d mut Data, q: &[f64], v: &[f64]) -> Result<&'d [f64], Error> {
+    let n = model.nq();
+    check_vector("q", q, n)?;
+    check_vector("v", v, n)?;
+    rnea_forward(model, data, q, v, None, true);
+    rnea_backward(model, data);
+    data.nle[..n].copy_from_slice(&data.tau[..n]);
+    Ok(&data.nle[..n])
+}
+
+/// Gravity torques `g(q)` (RNEA with q̇ = q̈ = 0), in `data.tau`.
+pub fn gravity_torques<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d [f64], Error> {
+    let n = model.nq();
+    check_vector("q", q, n)?;
+    let zeros = [0.0; crate::MAX_DOF];
+    rnea_forward(model, data, q, &zeros[..n], None, true);
+    rnea_backward(model, data);
+    Ok(&data.tau[..n])
+}
+
+/// Joint-space mass matrix `M(q)` by the composite-rigid-body algorithm, into
+/// `data.mass_matrix` (both triangles filled).
+pub fn crba(model: &Model, data: &mut Data, q: &[f64]) -> Result<(), Error> {
+    let n = model.nq();
+    check_vector("q", q, n)?;
+    fk_unchecked(model, data, q);
+    crba_unchecked(model, data);
+    Ok(())
+}
+
+#[inline]
+fn crba_unchecked(model: &Model, data: &mut Data) {
+    let n = model.nq();
+    for i in 0..n {
+        data.composite[i] = model.joints[i].inertia;
+    }
+    for i in (0..n).rev() {
+        if let Some(p) = model.joints[i].parent {
+            let moved = data.composite[i].transformed(&data.parent_from_joint[i]);
+            data.composite[p] = data.composite[p].add(&moved);
+        }
+    }
+    for i in 0..n {
+        let kind_i = model.joints[i].kind;
+        let mut f = data.composite[i].mul_motion(&joint_motion(kind_i, 1.0));
+        data.mass_matrix[(i, i)] = s_dot_force(kind_i, &f);
+        let mut j = i;
+        while let Some(p) = model.joints[j].parent {
+            f = act_force(&data.parent_from_joint[j], &f);
+            j = p;
+            let m = s_dot_force(model.joints[j].kind, &f);
+            data.mass_matrix[(i, j)] = m;
+            data.mass_matrix[(j, i)] = m;
+        }
+    }
+}
+
+/// Forward dynamics `q̈ = M(q)⁻¹ (τ − H(q, q̇))`, into `data.ddq`. Returns an error if `M` is
+/// not positive definite (a massless chain).
+pub fn forward_dynamics<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    v: &[f64],
+    tau: &[f64],
+) -> Result<&'d [f64], Error> {
+    let n = model.nq();
+    check_vector("tau", tau, n)?;
+    nonlinear_effects(model, data, q, v)?;
+    crba_unchecked(model, data);
+    for i in 0..n {
+        data.ddq[i] = tau[i] - data.nle[i];
+    }
+    // In-place Cholesky of the leading n×n block (nalgebra's decompositions need owned,
+    // exactly-sized matrices; this block lives in a fixed-capacity array).
+    let l = &mut data.cholesky;
+    for j in 0..n {
+        let mut d = data.mass_matrix[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        if !(d > 0.0) {
+            return Err(Error::InvalidParameter {
+                joint: j,
+                name: model.joints[j].name,
+                message: "mass matrix is not positive definite (massless subchain)",
+            });
+        }
+        let d = crate::math::sqrt(d);
+        l[(j, j)] = d;
+        for i in (j + 1)..n {
+            let mut s = data.mass_matrix[(i, j)];
+            for k in 0..j {
+                s -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = s / d;
+        }
+    }
+    let x = &mut data.ddq;
+    for i in 0..n {
+        let mut s = x[i];
+        for k in 0..i {
+            s -= l[(i, k)] * x[k];
+        }
+        x[i] = s / l[(i, i)];
+    }
+    for i in (0..n).rev() {
+        let mut s = x[i];
+        for k in (i + 1)..n {
+            s -= l[(k, i)] * x[k];
+        }
+        x[i] = s / l[(i, i)];
+    }
+    Ok(&data.ddq[..n])
+}
+
+/// Kinetic energy `½ q̇ᵀ M q̇` (from body velocities).
+pub fn kinetic_energy(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) -> Result<f64, Error> {
+    let n = model.nq();
+    check_vector("q", q, n)?;
+    check_vector("v", v, n)?;
+    rnea_forward(model, data, q, v, None, false);
+    let mut e = 0.0;
+    for i in 0..n {
+        let vel = &data.velocity[i];
+        e += 0.5 * vel.dot(&model.joints[i].inertia.mul_motion(vel));
+    }
+    Ok(e)
+}
+
+/// Potential energy `−Σ mᵢ g·cᵢ` (zero at the base origin).
+pub fn potential_energy(model: &Model, data: &mut Data, q: &[f64]) -> Result<f64, Error> {
+    check_vector("q", q, model.nq())?;
+    fk_unchecked(model, data, q);
+    let mut e = 0.0;
+    for (i, joint) in model.joints.iter().enumerate() {
+        let frame = &data.world_from_joint[i];
+        let h_world = frame.rotation.matrix() * joint.inertia.first_moment
+            + frame.translation.vector * joint.inertia.mass;
+        e -= model.gravity.dot(&h_world);
+    }
+    Ok(e)
+}

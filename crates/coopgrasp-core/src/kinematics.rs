@@ -1,0 +1,186 @@
+//! Forward kinematics, geometric and analytic Jacobians, and the Jacobian drift `J̇·q̇`.
+//!
+//! All Jacobians here are 6 × nq with rows `[linear; angular]` in world axes, taken at the tool
+//! origin (Pinocchio's `LOCAL_WORLD_ALIGNED`), unless a point is given.
+use nalgebra::{Matrix3, Vector3, Vector6};
+
+use crate::error::{check_vector, Error};
+use crate::math;
+use crate::model::{Data, Joint, JointKind, Model};
+use crate::rpy;
+use crate::spatial::{act_inv_motion, pose, Motion, Pose};
+
+/// `parent_from_joint` at position `q`: the constant placement followed by `Rz(q)` or `Tz(q)`.
+#[inline(always)]
+pub(crate) fn joint_transform(joint: &Joint, q: f64) -> Pose {
+    let r = joint.placement.rotation.matrix();
+    let t = joint.placement.translation.vector;
+    match joint.kind {
+        JointKind::Revolute => {
+            let (s, c) = math::sin_cos(q);
+            let c0 = r.column(0);
+            let c1 = r.column(1);
+            let mut m = *r;
+            m.set_column(0, &(c0 * c + c1 * s));
+            m.set_column(1, &(c1 * c - c0 * s));
+            pose(m, t)
+        }
+        JointKind::Prismatic => pose(*r, t + r.column(2) * q),
+    }
+}
+
+/// The joint's motion subspace applied to a rate: `S·q̇` in the joint's own frame.
+#[inline(always)]
+pub(crate) fn joint_motion(kind: JointKind, rate: f64) -> Motion {
+    match kind {
+        JointKind::Revolute => Motion {
+            linear: Vector3::zeros(),
+            angular: Vector3::new(0.0, 0.0, rate),
+        },
+        JointKind::Prismatic => Motion {
+            linear: Vector3::new(0.0, 0.0, rate),
+            angular: Vector3::zeros(),
+        },
+    }
+}
+
+/// Placements of every joint frame and of the tool frame: fills `data.parent_from_joint`,
+/// `data.world_from_joint` and `data.world_from_tool`, and returns `world_from_tool`.
+pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) -> Result<Pose, Error> {
+    check_vector("q", q, model.nq())?;
+    fk_unchecked(model, data, q);
+    Ok(data.world_from_tool)
+}
+
+#[inline]
+pub(crate) fn fk_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
+    for (i, joint) in model.joints.iter().enumerate() {
+        let local = joint_transform(joint, q[i]);
+        data.parent_from_joint[i] = local;
+        data.world_from_joint[i] = match joint.parent {
+            Some(p) => data.world_from_joint[p] * local,
+            None => local,
+        };
+    }
+    data.world_from_tool = match model.nq() {
+        0 => model.tool,
+        n => data.world_from_joint[n - 1] * model.tool,
+    };
+}
+
+/// Whether joint `j` lies on the path from the base to joint `i` (serial chains: `j ≤ i`).
+#[inline]
+fn supports(model: &Model, j: usize, mut i: usize) -> bool {
+    loop {
+        if i == j {
+            return true;
+        }
+        match model.joints[i].parent {
+            Some(p) => i = p,
+            None => return false,
+        }
+    }
+}
+
+/// Fills column `j` of a point Jacobian for a point at `point` (world) moved by joint `i`.
+#[inline(always)]
+fn jacobian_column(model: &Model, data: &Data, j: usize, point: &Vector3<f64>) -> Vector6<f64> {
+    let frame = &data.world_from_joint[j];
+    let axis = frame.rotation.matrix().column(2).into_owned();
+    match model.joints[j].kind {
+        JointKind::Revolute => {
+            let lin = axis.cross(&(point - frame.translation.vector));
+            Vector6::new(lin.x, lin.y, lin.z, axis.x, axis.y, axis.z)
+        }
+        JointKind::Prismatic => Vector6::new(axis.x, axis.y, axis.z, 0.0, 0.0, 0.0),
+    }
+}
+
+/// Geometric Jacobian at the tool origin (world axes, `[linear; angular]`) into `data.jacobian`.
+/// Runs forward kinematics first.
+pub fn jacobian(model: &Model, data: &mut Data, q: &[f64]) -> Result<(), Error> {
+    check_vector("q", q, model.nq())?;
+    fk_unchecked(model, data, q);
+    let point = data.world_from_tool.translation.vector;
+    for j in 0..model.nq() {
+        let col = jacobian_column(model, data, j, &point);
+        data.jacobian.set_column(j, &col);
+    }
+    Ok(())
+}
+
+/// Jacobian of a point rigidly attached to joint `body`'s frame, at `point_world` (world
+/// coordinates), written into `out` (6 × nq, world axes). Uses the placements of the last
+/// forward-kinematics call. Columns of joints that do not move `body` are zero.
+pub fn point_jacobian(
+    model: &Model,
+    data: &Data,
+    body: usize,
+    point_world: &Vector3<f64>,
+    out: &mut nalgebra::SMatrix<f64, 6, { crate::MAX_DOF }>,
+) -> Result<(), Error> {
+    if body >= model.nq() {
+        return Err(Error::Dimension {
+            what: "body index",
+            expected: model.nq(),
+            got: body,
+        });
+    }
+    for j in 0..model.nq() {
+        if supports(model, j, body) {
+            out.set_column(j, &jacobian_column(model, data, j, point_world));
+        } else {
+            out.set_column(j, &Vector6::zeros());
+        }
+    }
+    Ok(())
+}
+
+/// The drift `J̇(q, q̇)·q̇` of the tool-origin Jacobian: the tool's classical acceleration
+/// `[p̈; ω̇]` (world axes) when `q̈ = 0`.
+pub fn jacobian_drift(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) -> Result<Vector6<f64>, Error> {
+    check_vector("q", q, model.nq())?;
+    check_vector("v", v, model.nq())?;
+    fk_unchecked(model, data, q);
+    for (i, joint) in model.joints.iter().enumerate() {
+        let local = &data.parent_from_joint[i];
+        let s_v = joint_motion(joint.kind, v[i]);
+        let (vel, acc) = match joint.parent {
+            Some(p) => {
+                let vel = act_inv_motion(local, &data.velocity[p]) + s_v;
+                let acc = act_inv_motion(local, &data.acceleration[p]) + vel.cross(&s_v);
+                (vel, acc)
+            }
+            None => (s_v, Motion::ZERO),
+        };
+        data.velocity[i] = vel;
+        data.acceleration[i] = acc;
+    }
+    let n = model.nq();
+    if n == 0 {
+        return Ok(Vector6::zeros());
+    }
+    let vt = act_inv_motion(&model.tool, &data.velocity[n - 1]);
+    let at = act_inv_motion(&model.tool, &data.acceleration[n - 1]);
+    let r = data.world_from_tool.rotation.matrix();
+    let lin = r * (at.linear + vt.angular.cross(&vt.linear));
+    let ang = r * at.angular;
+    Ok(Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z))
+}
+
+/// Analytic Jacobian for position + roll–pitch–yaw `[x, y, z, φ, θ, ψ]` (seed eqs. 5–7):
+/// `J_a = diag(I₃, Ω_r(φ, θ, ψ)) · J` into `data.analytic_jacobian`, with `Ω_r` from
+/// [`rpy::rpy_rates_from_angular_velocity`]. Refuses configurations within `tolerance` of the
+/// θ = ±π/2 singularity.
+pub fn analytic_jacobian_rpy(model: &Model, data: &mut Data, q: &[f64], tolerance: f64) -> Result<(), Error> {
+    jacobian(model, data, q)?;
+    let angles = rpy::rpy_from_rotation(data.world_from_tool.rotation.matrix());
+    let omega: Matrix3<f64> = rpy::rpy_rates_from_angular_velocity(angles, tolerance)?;
+    for j in 0..model.nq() {
+        let col = data.jacobian.column(j);
+        let ang = omega * Vector3::new(col[3], col[4], col[5]);
+        data.analytic_jacobian
+            .set_column(j, &Vector6::new(col[0], col[1], col[2], ang.x, ang.y, ang.z));
+    }
+    Ok(())
+}

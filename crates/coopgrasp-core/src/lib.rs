@@ -1,0 +1,66 @@
+//! # coopgrasp-core
+//!
+//! The `no_std` core of coopgrasp: serial robot models (modified Denavit–Hartenberg, URDF, the
+//! paper arm), forward kinematics and Jacobians, inverse kinematics, Newton–Euler dynamics, and
+//! the rigid-object dynamics that the force distribution needs.
+//!
+//! ## Conventions (stated once, used everywhere)
+//! - SI units: metres, radians, kilograms, seconds, newtons, newton-metres.
+//! - Frames are right-handed; the world/base frame has z up; gravity defaults to
+//!   `(0, 0, -9.81)` m/s² in the model's base frame.
+//! - Spatial vectors are ordered **[linear; angular]**: a twist is `[v; ω]`, a wrench `[f; n]`.
+//! - Poses are named `a_from_b`: `world_from_tool` maps tool coordinates to world coordinates.
+//! - The geometric Jacobian is Pinocchio's `LOCAL_WORLD_ALIGNED`: the velocity of the tool origin
+//!   and the angular velocity, both in world axes.
+//!
+//! ## Architecture (Pinocchio style)
+//! An immutable [`Model`] and a preallocated [`Data`] workspace; algorithms are free functions,
+//! e.g. [`rnea`]`(&model, &mut data, q, v, a)`. Every joint's parent has a smaller index, so every
+//! pass is a plain loop. Nothing in the algorithms allocates: `Data` holds fixed-capacity arrays
+//! sized by [`MAX_DOF`], which is also what makes the crate usable without an allocator.
+//!
+//! ## Features
+//! - `std` (default): implies `alloc`; enables `std::error::Error` on the error types.
+//! - `alloc`: nalgebra's heap-allocated types (not needed by the algorithms).
+//! - `libm`: floating-point functions when there is no `std` (e.g. `thumbv7em-none-eabihf`).
+//! - `urdf`: [`urdf::from_urdf`] (needs `std`).
+#![no_std]
+#![deny(missing_docs)]
+
+#[cfg(feature = "std")]
+extern crate std;
+
+#[cfg(feature = "alloc")]
+extern crate alloc;
+
+#[cfg(not(any(feature = "std", feature = "libm")))]
+compile_error!("coopgrasp-core needs either the `std` or the `libm` feature for float math");
+
+pub mod dynamics;
+pub mod error;
+pub mod ik;
+pub mod kinematics;
+pub mod math;
+pub mod mdh;
+pub mod model;
+pub mod object;
+pub mod paper_arm;
+pub mod rpy;
+pub mod spatial;
+#[cfg(feature = "urdf")]
+pub mod urdf;
+
+pub use dynamics::{
+    crba, forward_dynamics, gravity_torques, kinetic_energy, nonlinear_effects, potential_energy,
+    rnea, rnea_with_tool_wrench,
+};
+pub use error::Error;
+pub use ik::{ik, ik_dls, IkError, IkSettings, IkSolution};
+pub use kinematics::{
+    analytic_jacobian_rpy, forward_kinematics, jacobian, jacobian_drift, point_jacobian,
+};
+pub use mdh::{MdhBuilder, MdhJoint};
+pub use model::{Data, Joint, JointKind, JointLimits, Model, MAX_DOF};
+pub use object::{object_wrench, RigidObject};
+pub use paper_arm::{paper_arm, paper_arm_at};
+pub use spatial::{Force, Inertia, Motion, Pose};

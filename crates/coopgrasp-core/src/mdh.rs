@@ -1,0 +1,233 @@
+//! Builder for modified Denavit–Hartenberg (Khalil–Kleinfinger) tables, seed eq. 1:
+//! `parent_from_joint = R(z,γ)·T(z,b)·R(x,α)·T(x,d)·R(z,θ)·T(z,r)`, where the joint variable adds
+//! to θ (revolute, σ = 0) or to r (prismatic, σ = 1). Fixed frames (σ = 2) are folded into the
+//! next placement and their bodies merged into the previous moving body.
+use arrayvec::ArrayVec;
+use nalgebra::{Matrix3, Rotation3, Translation3, Vector3};
+
+use crate::error::Error;
+use crate::model::{name, Joint, JointKind, JointLimits, Model, Name, MAX_DOF};
+use crate::spatial::{Inertia, Pose};
+
+/// Khalil's σ: the kind of a row in the table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sigma {
+    /// σ = 0, the variable is θ.
+    Revolute,
+    /// σ = 1, the variable is r.
+    Prismatic,
+    /// σ = 2, no variable.
+    Fixed,
+}
+
+/// One row of a modified-DH table, plus the body carried by this frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MdhJoint {
+    /// Name.
+    pub name: Name,
+    /// σ.
+    pub sigma: Sigma,
+    /// γ: rotation about the previous z (rad).
+    pub gamma: f64,
+    /// b: translation along the previous z (m).
+    pub b: f64,
+    /// α: rotation about x (rad).
+    pub alpha: f64,
+    /// d: translation along x (m).
+    pub d: f64,
+    /// θ: rotation about the new z (rad; the offset for a revolute joint).
+    pub theta: f64,
+    /// r: translation along the new z (m; the offset for a prismatic joint).
+    pub r: f64,
+    /// Body mass (kg).
+    pub mass: f64,
+    /// Centre of mass in this frame (m).
+    pub com: Vector3<f64>,
+    /// Inertia about the centre of mass, in this frame's axes (kg·m²).
+    pub inertia: Matrix3<f64>,
+    /// Limits.
+    pub limits: JointLimits,
+}
+
+impl MdhJoint {
+    /// A massless, unlimited row with all parameters zero.
+    pub fn new(joint_name: &str, sigma: Sigma) -> Self {
+        MdhJoint {
+            name: name(joint_name),
+            sigma,
+            gamma: 0.0,
+            b: 0.0,
+            alpha: 0.0,
+            d: 0.0,
+            theta: 0.0,
+            r: 0.0,
+            mass: 0.0,
+            com: Vector3::zeros(),
+            inertia: Matrix3::zeros(),
+            limits: JointLimits::UNLIMITED,
+        }
+    }
+    /// Sets (γ, b, α, d, θ, r).
+    pub fn geometry(mut self, gamma: f64, b: f64, alpha: f64, d: f64, theta: f64, r: f64) -> Self {
+        self.gamma = gamma;
+        self.b = b;
+        self.alpha = alpha;
+        self.d = d;
+        self.theta = theta;
+        self.r = r;
+        self
+    }
+    /// Sets the body (mass, centre of mass, inertia about the centre of mass).
+    pub fn body(mut self, mass: f64, com: Vector3<f64>, inertia: Matrix3<f64>) -> Self {
+        self.mass = mass;
+        self.com = com;
+        self.inertia = inertia;
+        self
+    }
+    /// Sets the limits.
+    pub fn limits(mut self, limits: JointLimits) -> Self {
+        self.limits = limits;
+        self
+    }
+
+    /// The constant part of eq. 1 (joint variable zero).
+    pub fn placement(&self) -> Pose {
+        let rz = |a: f64| Pose::from_parts(Translation3::identity(), Rotation3::from_axis_angle(&Vector3::z_axis(), a));
+        let rx = |a: f64| Pose::from_parts(Translation3::identity(), Rotation3::from_axis_angle(&Vector3::x_axis(), a));
+        let tz = |t: f64| Pose::from_parts(Translation3::new(0.0, 0.0, t), Rotation3::identity());
+        let tx = |t: f64| Pose::from_parts(Translation3::new(t, 0.0, 0.0), Rotation3::identity());
+        rz(self.gamma) * tz(self.b) * rx(self.alpha) * tx(self.d) * rz(self.theta) * tz(self.r)
+    }
+
+    fn validate(&self, index: usize) -> Result<(), Error> {
+        let bad = |message| Error::InvalidParameter {
+            joint: index,
+            name: self.name,
+            message,
+        };
+        let numbers = [self.gamma, self.b, self.alpha, self.d, self.theta, self.r, self.mass];
+        if numbers.iter().any(|x| !x.is_finite())
+            || self.com.iter().any(|x| !x.is_finite())
+            || self.inertia.iter().any(|x| !x.is_finite())
+        {
+            return Err(bad("geometry and inertia must be finite"));
+        }
+        validate_body(self.mass, &self.inertia).map_err(bad)?;
+        if self.limits.lower.is_nan() || self.limits.upper.is_nan() || self.limits.lower > self.limits.upper {
+            return Err(bad("lower limit must not exceed upper limit"));
+        }
+        if !(self.limits.velocity >= 0.0) || !(self.limits.effort >= 0.0) {
+            return Err(bad("velocity and effort limits must be non-negative"));
+        }
+        Ok(())
+    }
+}
+
+/// Checks a body's mass and inertia tensor (symmetric, non-negative principal moments obeying
+/// the triangle inequality).
+pub(crate) fn validate_body(mass: f64, inertia: &Matrix3<f64>) -> Result<(), &'static str> {
+    if mass < 0.0 {
+        return Err("mass must be non-negative");
+    }
+    let asym = (inertia - inertia.transpose()).abs().max();
+    if asym > 1e-9 * (1.0 + inertia.abs().max()) {
+        return Err("inertia tensor must be symmetric");
+    }
+    let eig = inertia.symmetric_eigenvalues();
+    let tol = 1e-9 * (1.0 + inertia.abs().max());
+    if eig.iter().any(|&e| e < -tol) {
+        return Err("inertia tensor must be positive semi-definite");
+    }
+    if eig[0] + eig[1] < eig[2] - tol || eig[1] + eig[2] < eig[0] - tol || eig[0] + eig[2] < eig[1] - tol {
+        return Err("principal moments of inertia violate the triangle inequality");
+    }
+    Ok(())
+}
+
+/// Builds a [`Model`] from a modified-DH table.
+#[derive(Debug, Clone)]
+pub struct MdhBuilder {
+    name: Name,
+    base: Pose,
+    rows: ArrayVec<MdhJoint, { 2 * MAX_DOF }>,
+    tool: Pose,
+    gravity: Vector3<f64>,
+    overflow: bool,
+}
+
+impl MdhBuilder {
+    /// An empty table for a robot called `robot_name`.
+    pub fn new(robot_name: &str) -> Self {
+        MdhBuilder {
+            name: name(robot_name),
+            base: Pose::identity(),
+            rows: ArrayVec::new(),
+            tool: Pose::identity(),
+            gravity: Model::DEFAULT_GRAVITY,
+            overflow: false,
+        }
+    }
+    /// `world_from_base`: where frame 0 sits.
+    pub fn base(mut self, world_from_base: Pose) -> Self {
+        self.base = world_from_base;
+        self
+    }
+    /// Appends a row.
+    pub fn joint(mut self, row: MdhJoint) -> Self {
+        if self.rows.try_push(row).is_err() {
+            self.overflow = true;
+        }
+        self
+    }
+    /// `last_frame_from_tool`.
+    pub fn tool(mut self, last_from_tool: Pose) -> Self {
+        self.tool = last_from_tool;
+        self
+    }
+    /// Gravity in the base (world) frame.
+    pub fn gravity(mut self, gravity: Vector3<f64>) -> Self {
+        self.gravity = gravity;
+        self
+    }
+
+    /// Validates the table and builds the model.
+    pub fn build(self) -> Result<Model, Error> {
+        if self.overflow {
+            return Err(Error::TooManyJoints { max: MAX_DOF });
+        }
+        let mut joints: ArrayVec<Joint, MAX_DOF> = ArrayVec::new();
+        // Placement accumulated through fixed rows since the last moving joint.
+        let mut pending = self.base;
+        for (index, row) in self.rows.iter().enumerate() {
+            row.validate(index)?;
+            let frame_placement = pending * row.placement();
+            let body = Inertia::from_com(row.mass, row.com, row.inertia);
+            match row.sigma {
+                Sigma::Fixed => {
+                    // The fixed frame moves with the previous joint: merge its body there.
+                    if let Some(last) = joints.last_mut() {
+                        last.inertia = last.inertia.add(&body.transformed(&frame_placement));
+                    }
+                    pending = frame_placement;
+                }
+                Sigma::Revolute | Sigma::Prismatic => {
+                    let parent = joints.len().checked_sub(1);
+                    let joint = Joint {
+                        name: row.name,
+                        kind: if row.sigma == Sigma::Revolute { JointKind::Revolute } else { JointKind::Prismatic },
+                        parent,
+                        placement: frame_placement,
+                        inertia: body,
+                        limits: row.limits,
+                    };
+                    joints.try_push(joint).map_err(|_| Error::TooManyJoints { max: MAX_DOF })?;
+                    pending = Pose::identity();
+                }
+            }
+        }
+        let mut model = Model::from_joints(self.name.as_str(), joints, pending * self.tool, "tool")?;
+        model.gravity = self.gravity;
+        model.base = self.base;
+        Ok(model)
+    }
+}

@@ -1,0 +1,317 @@
+//! URDF loading (feature `urdf`): the serial chain from a base link to a tip link.
+//!
+//! - Fixed joints are folded into the neighbouring placements.
+//! - Every joint that hangs off the chain (fixed or movable) is **locked at zero** and the bodies
+//!   it carries are merged rigidly into the chain body they hang from — the result equals
+//!   Pinocchio's `buildReducedModel` with those joints locked at zero.
+//! - Joint axes are arbitrary in URDF; each joint frame is rotated so that the axis becomes its
+//!   local z (see [`crate::model`]). The tool frame is the tip link's frame.
+//! - Revolute, continuous and prismatic joints on the chain; floating, planar and spherical
+//!   joints on the chain are an error.
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::string::{String, ToString};
+use std::vec;
+use std::vec::Vec;
+
+use arrayvec::ArrayVec;
+use nalgebra::{Matrix3, Rotation3, Translation3, Vector3};
+
+use crate::model::{name, Joint, JointKind, JointLimits, Model, MAX_DOF};
+use crate::spatial::{Inertia, Pose};
+
+/// Why a URDF could not be turned into a model. Every variant names what and where.
+#[derive(Debug, thiserror::Error)]
+pub enum UrdfError {
+    /// The file does not exist or cannot be read.
+    #[error("{path}: cannot read URDF file: {message}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The operating system's message.
+        message: String,
+    },
+    /// The XML is malformed or an attribute does not parse (e.g. a malformed number).
+    #[error("{path}: malformed URDF: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message.
+        message: String,
+    },
+    /// The base or tip link does not exist.
+    #[error("{path}: no link named '{link}' (the requested {role} link); links are: {available}")]
+    UnknownLink {
+        /// The file.
+        path: PathBuf,
+        /// The missing name.
+        link: String,
+        /// "base" or "tip".
+        role: &'static str,
+        /// The link names in the file, comma-separated.
+        available: String,
+    },
+    /// The tip is not a descendant of the base.
+    #[error("{path}: tip link '{tip}' is not below base link '{base}'")]
+    TipNotBelowBase {
+        /// The file.
+        path: PathBuf,
+        /// Base link.
+        base: String,
+        /// Tip link.
+        tip: String,
+    },
+    /// A joint type on the chain that a serial model cannot represent.
+    #[error("{path}: joint '{joint}' on the chain is {kind}; only revolute, continuous, prismatic and fixed joints are supported")]
+    UnsupportedJoint {
+        /// The file.
+        path: PathBuf,
+        /// The joint.
+        joint: String,
+        /// Its type.
+        kind: &'static str,
+    },
+    /// A number that parsed but is not usable (NaN, infinite, negative mass, zero axis, ...).
+    #[error("{path}: {element}: {message}")]
+    InvalidValue {
+        /// The file.
+        path: PathBuf,
+        /// e.g. "joint 'shoulder' axis" or "link 'forearm' inertial".
+        element: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The model could not be built.
+    #[error("{path}: {source}")]
+    Model {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        source: crate::Error,
+    },
+}
+
+fn kind_name(t: &urdf_rs::JointType) -> &'static str {
+    match t {
+        urdf_rs::JointType::Revolute => "revolute",
+        urdf_rs::JointType::Continuous => "continuous",
+        urdf_rs::JointType::Prismatic => "prismatic",
+        urdf_rs::JointType::Fixed => "fixed",
+        urdf_rs::JointType::Floating => "floating",
+        urdf_rs::JointType::Planar => "planar",
+        urdf_rs::JointType::Spherical => "spherical",
+    }
+}
+
+fn urdf_pose(p: &urdf_rs::Pose) -> Pose {
+    Pose::from_parts(
+        Translation3::new(p.xyz[0], p.xyz[1], p.xyz[2]),
+        Rotation3::from_euler_angles(p.rpy[0], p.rpy[1], p.rpy[2]),
+    )
+}
+
+/// The rotation taking z to `axis` (unit).
+fn align_z_to(axis: &Vector3<f64>) -> Rotation3<f64> {
+    let z = Vector3::z();
+    if (axis - z).norm() < 1e-12 {
+        Rotation3::identity()
+    } else if (axis + z).norm() < 1e-12 {
+        Rotation3::from_axis_angle(&Vector3::x_axis(), core::f64::consts::PI)
+    } else {
+        Rotation3::rotation_between(&z, axis).unwrap_or_else(Rotation3::identity)
+    }
+}
+
+/// Loads the chain from `base_link` to `tip_link` of the URDF file at `path`.
+pub fn from_urdf(path: impl AsRef<Path>, base_link: &str, tip_link: &str) -> Result<Model, UrdfError> {
+    let path = path.as_ref();
+    let text = std::fs::read_to_string(path).map_err(|e| UrdfError::Io {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    from_urdf_str(&text, path, base_link, tip_link)
+}
+
+/// Like [`from_urdf`] for URDF text; `path` is only used in messages.
+pub fn from_urdf_str(text: &str, path: &Path, base_link: &str, tip_link: &str) -> Result<Model, UrdfError> {
+    let p = || path.to_path_buf();
+    let robot = urdf_rs::read_from_string(text).map_err(|e| UrdfError::Parse {
+        path: p(),
+        message: e.to_string(),
+    })?;
+    let link_index: HashMap<&str, usize> = robot.links.iter().enumerate().map(|(i, l)| (l.name.as_str(), i)).collect();
+    let unknown = |link: &str, role| UrdfError::UnknownLink {
+        path: p(),
+        link: link.to_string(),
+        role,
+        available: robot.links.iter().map(|l| l.name.as_str()).collect::<Vec<_>>().join(", "),
+    };
+    let base = *link_index.get(base_link).ok_or_else(|| unknown(base_link, "base"))?;
+    let tip = *link_index.get(tip_link).ok_or_else(|| unknown(tip_link, "tip"))?;
+
+    // Validate every joint's numbers and link references.
+    let mut parent_joint: Vec<Option<usize>> = vec![None; robot.links.len()];
+    let mut child_joints: Vec<Vec<usize>> = vec![Vec::new(); robot.links.len()];
+    for (ji, j) in robot.joints.iter().enumerate() {
+        let element = || std::format!("joint '{}'", j.name);
+        let bad = |message: String| UrdfError::InvalidValue { path: p(), element: element(), message };
+        let parent = *link_index
+            .get(j.parent.link.as_str())
+            .ok_or_else(|| bad(std::format!("parent link '{}' does not exist", j.parent.link)))?;
+        let child = *link_index
+            .get(j.child.link.as_str())
+            .ok_or_else(|| bad(std::format!("child link '{}' does not exist", j.child.link)))?;
+        if parent_joint[child].is_some() {
+            return Err(bad(std::format!("link '{}' has two parent joints", j.child.link)));
+        }
+        parent_joint[child] = Some(ji);
+        child_joints[parent].push(ji);
+        if j.origin.xyz.iter().chain(j.origin.rpy.iter()).any(|x| !x.is_finite()) {
+            return Err(bad("origin xyz/rpy must be finite".into()));
+        }
+        let axis = Vector3::from(j.axis.xyz.0);
+        if matches!(
+            j.joint_type,
+            urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous | urdf_rs::JointType::Prismatic
+        ) && (!axis.iter().all(|x| x.is_finite()) || axis.norm() < 1e-12)
+        {
+            return Err(bad("axis must be a finite non-zero vector".into()));
+        }
+        let l = &j.limit;
+        if l.lower.is_nan() || l.upper.is_nan() || l.effort.is_nan() || l.velocity.is_nan() {
+            return Err(bad("limits must be numbers".into()));
+        }
+        if matches!(j.joint_type, urdf_rs::JointType::Revolute | urdf_rs::JointType::Prismatic) && l.lower > l.upper {
+            return Err(bad(std::format!("limit lower {} exceeds upper {}", l.lower, l.upper)));
+        }
+    }
+    for l in &robot.links {
+        let inertial = &l.inertial;
+        let i = &inertial.inertia;
+        let values = [inertial.mass.value, i.ixx, i.ixy, i.ixz, i.iyy, i.iyz, i.izz];
+        let bad = |message: &str| UrdfError::InvalidValue {
+            path: p(),
+            element: std::format!("link '{}' inertial", l.name),
+            message: message.to_string(),
+        };
+        if values.iter().chain(inertial.origin.xyz.iter()).chain(inertial.origin.rpy.iter()).any(|x| !x.is_finite()) {
+            return Err(bad("mass, inertia and origin must be finite"));
+        }
+        crate::mdh::validate_body(inertial.mass.value, &inertia_matrix(i)).map_err(bad)?;
+    }
+
+    // The chain: walk up from the tip.
+    let mut chain: Vec<usize> = Vec::new(); // joint indices, tip first
+    let mut on_chain = vec![false; robot.joints.len()];
+    let mut link = tip;
+    while link != base {
+        match parent_joint[link] {
+            Some(ji) => {
+                chain.push(ji);
+                on_chain[ji] = true;
+                link = link_index[robot.joints[ji].parent.link.as_str()];
+            }
+            None => {
+                return Err(UrdfError::TipNotBelowBase {
+                    path: p(),
+                    base: base_link.to_string(),
+                    tip: tip_link.to_string(),
+                })
+            }
+        }
+    }
+    chain.reverse();
+
+    // Placement of each link in its segment's frame; segment None = the base (fixed).
+    let mut segment: Vec<Option<usize>> = vec![None; robot.links.len()];
+    let mut segment_from_link: Vec<Pose> = vec![Pose::identity(); robot.links.len()];
+    let mut reached = vec![false; robot.links.len()];
+    let mut joints: ArrayVec<Joint, MAX_DOF> = ArrayVec::new();
+    reached[base] = true;
+    // Depth-first from the base; chain joints in chain order are visited because each chain
+    // link is reached from its parent.
+    let mut stack = vec![base];
+    while let Some(parent_link) = stack.pop() {
+        for &ji in &child_joints[parent_link] {
+            let j = &robot.joints[ji];
+            let child = link_index[j.child.link.as_str()];
+            let origin = segment_from_link[parent_link] * urdf_pose(&j.origin);
+            let movable_chain_joint = on_chain[ji] && j.joint_type != urdf_rs::JointType::Fixed;
+            if on_chain[ji] {
+                if matches!(
+                    j.joint_type,
+                    urdf_rs::JointType::Floating | urdf_rs::JointType::Planar | urdf_rs::JointType::Spherical
+                ) {
+                    return Err(UrdfError::UnsupportedJoint { path: p(), joint: j.name.clone(), kind: kind_name(&j.joint_type) });
+                }
+            }
+            if movable_chain_joint {
+                let axis = Vector3::from(j.axis.xyz.0).normalize();
+                let align = align_z_to(&axis);
+                let kind = if j.joint_type == urdf_rs::JointType::Prismatic { JointKind::Prismatic } else { JointKind::Revolute };
+                let limits = if j.joint_type == urdf_rs::JointType::Continuous {
+                    JointLimits { velocity: positive_or_inf(j.limit.velocity), effort: positive_or_inf(j.limit.effort), ..JointLimits::UNLIMITED }
+                } else {
+                    JointLimits {
+                        lower: j.limit.lower,
+                        upper: j.limit.upper,
+                        velocity: positive_or_inf(j.limit.velocity),
+                        effort: positive_or_inf(j.limit.effort),
+                    }
+                };
+                let index = joints.len();
+                joints
+                    .try_push(Joint {
+                        name: name(&j.name),
+                        kind,
+                        parent: segment[parent_link],
+                        placement: origin * Pose::from_parts(Translation3::identity(), align),
+                        inertia: Inertia::ZERO,
+                        limits,
+                    })
+                    .map_err(|_| UrdfError::Model { path: p(), source: crate::Error::TooManyJoints { max: MAX_DOF } })?;
+                segment[child] = Some(index);
+                segment_from_link[child] = Pose::from_parts(Translation3::identity(), align.inverse());
+            } else {
+                // Fixed, or an off-chain joint locked at zero.
+                segment[child] = segment[parent_link];
+                segment_from_link[child] = origin;
+            }
+            reached[child] = true;
+            stack.push(child);
+        }
+    }
+
+    // Merge every reached link's inertia into its segment.
+    for (li, l) in robot.links.iter().enumerate() {
+        let (Some(seg), true) = (segment[li], reached[li]) else { continue };
+        let inertial = &l.inertial;
+        if inertial.mass.value == 0.0 && inertia_matrix(&inertial.inertia).abs().max() == 0.0 {
+            continue;
+        }
+        let frame = segment_from_link[li] * urdf_pose(&inertial.origin);
+        let r = frame.rotation.matrix();
+        let body = Inertia::from_com(
+            inertial.mass.value,
+            frame.translation.vector,
+            r * inertia_matrix(&inertial.inertia) * r.transpose(),
+        );
+        joints[seg].inertia = joints[seg].inertia.add(&body);
+    }
+
+    // In a serial chain joint k's parent must be joint k−1; DFS order guarantees parents first.
+    let tool = segment_from_link[tip];
+    Model::from_joints(&robot.name, joints, tool, tip_link).map_err(|source| UrdfError::Model { path: p(), source })
+}
+
+fn positive_or_inf(x: f64) -> f64 {
+    if x > 0.0 {
+        x
+    } else {
+        f64::INFINITY
+    }
+}
+
+fn inertia_matrix(i: &urdf_rs::Inertia) -> Matrix3<f64> {
+    Matrix3::new(i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz)
+}

@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# The whole test suite (Rust and Python). Installs what it needs: the no_std target, and a
+# virtual environment in .venv with maturin, numpy, pytest, Pinocchio and example-robot-data.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+echo "== Rust: workspace tests"
+cargo test --workspace --exclude coopgrasp-py
+
+echo "== Rust: no_std build of coopgrasp-core"
+rustup target add thumbv7em-none-eabihf
+cargo build -p coopgrasp-core --no-default-features --features libm --target thumbv7em-none-eabihf
+
+echo "== Rust: benchmarks compile"
+cargo bench --no-run
+
+echo "== Python: environment"
+[ -x .venv/bin/python ] || python3 -m venv .venv
+.venv/bin/python -m pip install -q --upgrade pip
+.venv/bin/python -m pip install -q "maturin>=1.9.4,<2" numpy pytest pin example-robot-data
+VIRTUAL_ENV="$PWD/.venv" .venv/bin/maturin develop --release -q
+
+echo "== Python: tests"
+.venv/bin/python -m pytest -q tests/python
