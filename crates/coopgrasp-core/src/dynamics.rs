@@ -22,10 +22,21 @@ fn s_dot_force(kind: JointKind, f: &Force) -> f64 {
 /// Forward pass of RNEA: velocities, accelerations (with gravity as a base acceleration) and
 /// body forces. `a = None` means q̈ = 0.
 #[inline(always)]
-fn rnea_forward(model: &Model, data: &mut Data, q: &[f64], v: &[f64], a: Option<&[f64]>, gravity: bool) {
+fn rnea_forward(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    v: &[f64],
+    a: Option<&[f64]>,
+    gravity: bool,
+) {
     fk_unchecked(model, data, q);
     let base_acc = Motion {
-        linear: if gravity { -model.gravity } else { nalgebra::Vector3::zeros() },
+        linear: if gravity {
+            -model.gravity
+        } else {
+            nalgebra::Vector3::zeros()
+        },
         angular: nalgebra::Vector3::zeros(),
     };
     for (i, joint) in model.joints.iter().enumerate() {
@@ -61,7 +72,13 @@ fn rnea_backward(model: &Model, data: &mut Data) {
 
 /// Inverse dynamics `τ = M(q)q̈ + C(q,q̇)q̇ + g(q)`; the torques are left in `data.tau` and
 /// returned as a slice.
-pub fn rnea<'d>(model: &Model, data: &'d mut Data, q: &[f64], v: &[f64], a: &[f64]) -> Result<&'d [f64], Error> {
+pub fn rnea<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    v: &[f64],
+    a: &[f64],
+) -> Result<&'d [f64], Error> {
     let n = model.nq();
     check_vector("q", q, n)?;
     check_vector("v", v, n)?;
@@ -104,7 +121,12 @@ pub fn rnea_with_tool_wrench<'d>(
 }
 
 /// Nonlinear effects `H(q, q̇) = C(q, q̇)q̇ + g(q)` (RNEA with q̈ = 0), in `data.nle`.
-pub fn nonlinear_effects<'d>(model: &Model, data: &'d mut Data, q: &[f64], v: &[f64]) -> Result<&'d [f64], Error> {
+pub fn nonlinear_effects<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    v: &[f64],
+) -> Result<&'d [f64], Error> {
     let n = model.nq();
     check_vector("q", q, n)?;
     check_vector("v", v, n)?;
@@ -115,7 +137,11 @@ pub fn nonlinear_effects<'d>(model: &Model, data: &'d mut Data, q: &[f64], v: &[
 }
 
 /// Gravity torques `g(q)` (RNEA with q̇ = q̈ = 0), in `data.tau`.
-pub fn gravity_torques<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d [f64], Error> {
+pub fn gravity_torques<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+) -> Result<&'d [f64], Error> {
     let n = model.nq();
     check_vector("q", q, n)?;
     let zeros = [0.0; crate::MAX_DOF];

@@ -44,7 +44,9 @@ pub enum Error {
         message: &'static str,
     },
     /// The roll–pitch–yaw analytic Jacobian is singular (pitch θ = ±π/2).
-    #[error("roll-pitch-yaw representation singular: pitch {pitch} rad is within {tolerance} of ±π/2")]
+    #[error(
+        "roll-pitch-yaw representation singular: pitch {pitch} rad is within {tolerance} of ±π/2"
+    )]
     RpySingularity {
         /// The pitch angle.
         pitch: f64,

@@ -83,7 +83,9 @@ fn check_target(target: &Pose) -> Result<(), Error> {
     check_finite("target", target.translation.vector.as_slice())?;
     check_finite("target", target.rotation.matrix().as_slice())?;
     let r = target.rotation.matrix();
-    let ortho = (r.transpose() * r - nalgebra::Matrix3::identity()).abs().max();
+    let ortho = (r.transpose() * r - nalgebra::Matrix3::identity())
+        .abs()
+        .max();
     if ortho > 1e-6 || r.determinant() < 0.0 {
         return Err(Error::InvalidParameter {
             joint: 0,
@@ -96,16 +98,30 @@ fn check_target(target: &Pose) -> Result<(), Error> {
 
 /// Inverse kinematics of the tool frame: the model's closed form when it has one (then polished
 /// by the numerical solver), otherwise [`ik_dls`] from `seed`.
-pub fn ik(model: &Model, data: &mut Data, target: &Pose, seed: &[f64], settings: &IkSettings) -> Result<IkSolution, IkError> {
+pub fn ik(
+    model: &Model,
+    data: &mut Data,
+    target: &Pose,
+    seed: &[f64],
+    settings: &IkSettings,
+) -> Result<IkSolution, IkError> {
     match &model.closed_form_ik {
-        Some(ClosedFormIk::PaperArm(geometry)) => paper_arm_ik(model, data, geometry, target, seed, settings),
+        Some(ClosedFormIk::PaperArm(geometry)) => {
+            paper_arm_ik(model, data, geometry, target, seed, settings)
+        }
         None => ik_dls(model, data, target, seed, settings),
     }
 }
 
 /// Damped least squares with adaptive (Levenberg–Marquardt) damping, clamping to the joint
 /// position limits after every step.
-pub fn ik_dls(model: &Model, data: &mut Data, target: &Pose, seed: &[f64], settings: &IkSettings) -> Result<IkSolution, IkError> {
+pub fn ik_dls(
+    model: &Model,
+    data: &mut Data,
+    target: &Pose,
+    seed: &[f64],
+    settings: &IkSettings,
+) -> Result<IkSolution, IkError> {
     let n = model.nq();
     check_vector("seed", seed, n)?;
     check_target(target)?;
@@ -119,19 +135,38 @@ pub fn ik_dls(model: &Model, data: &mut Data, target: &Pose, seed: &[f64], setti
     for iteration in 0..settings.max_iterations {
         let (ep, eo) = residuals(&err);
         if ep <= settings.position_tolerance && eo <= settings.orientation_tolerance {
-            return Ok(IkSolution { q, position_residual: ep, orientation_residual: eo, iterations: iteration });
+            return Ok(IkSolution {
+                q,
+                position_residual: ep,
+                orientation_residual: eo,
+                iterations: iteration,
+            });
         }
         jacobian(model, data, &q)?;
         // The full fixed-size Jacobian: its columns beyond nq are zero, and fixed sizes keep
-        // this allocation-free without an allocator.
-        let j = &data.jacobian;
-        let jjt: Matrix6<f64> = j * j.transpose() + Matrix6::identity() * (lambda * lambda);
-        let Some(chol) = jjt.cholesky() else {
-            lambda *= 10.0;
-            continue;
-        };
-        let y = chol.solve(&err);
-        let dq = j.transpose() * y;
+        // this allocation-free without an allocator. Joints at a limit whose step would push
+        // them further out are frozen (their column removed) and the step recomputed, so the
+        // remaining joints do the work instead of the step being clipped away.
+        let mut j = data.jacobian;
+        let mut dq = nalgebra::SVector::<f64, MAX_DOF>::zeros();
+        for _ in 0..=n {
+            let jjt: Matrix6<f64> = j * j.transpose() + Matrix6::identity() * (lambda * lambda);
+            let Some(chol) = jjt.cholesky() else { break };
+            dq = j.transpose() * chol.solve(&err);
+            let mut frozen_any = false;
+            for i in 0..n {
+                let limits = model.joints()[i].limits;
+                let pushes_out =
+                    (q[i] <= limits.lower && dq[i] < 0.0) || (q[i] >= limits.upper && dq[i] > 0.0);
+                if pushes_out && j.column(i).iter().any(|x| *x != 0.0) {
+                    j.column_mut(i).fill(0.0);
+                    frozen_any = true;
+                }
+            }
+            if !frozen_any {
+                break;
+            }
+        }
         for i in 0..n {
             trial[i] = q[i] + dq[i];
         }
@@ -153,9 +188,18 @@ pub fn ik_dls(model: &Model, data: &mut Data, target: &Pose, seed: &[f64], setti
     }
     let (ep, eo) = residuals(&err);
     if ep <= settings.position_tolerance && eo <= settings.orientation_tolerance {
-        return Ok(IkSolution { q, position_residual: ep, orientation_residual: eo, iterations: settings.max_iterations });
+        return Ok(IkSolution {
+            q,
+            position_residual: ep,
+            orientation_residual: eo,
+            iterations: settings.max_iterations,
+        });
     }
-    Err(IkError::Unreachable { position_residual: ep, orientation_residual: eo, best: q })
+    Err(IkError::Unreachable {
+        position_residual: ep,
+        orientation_residual: eo,
+        best: q,
+    })
 }
 
 fn clamp_to_limits(model: &Model, q: &mut [f64]) {
@@ -165,7 +209,9 @@ fn clamp_to_limits(model: &Model, q: &mut [f64]) {
 }
 
 fn within_limits(model: &Model, q: &[f64]) -> bool {
-    q.iter().zip(model.joints()).all(|(x, j)| *x >= j.limits.lower - 1e-12 && *x <= j.limits.upper + 1e-12)
+    q.iter()
+        .zip(model.joints())
+        .all(|(x, j)| *x >= j.limits.lower - 1e-12 && *x <= j.limits.upper + 1e-12)
 }
 
 /// Moves revolute angles by multiples of 2π towards the seed, when the limits allow.
@@ -201,22 +247,34 @@ pub fn paper_arm_ik_branches(
     let rho = math::sqrt(u.x * u.x + u.y * u.y);
     let reach = u.norm();
     let q3 = reach - geometry.boom_offset - geometry.forearm;
-    let q1a = if rho > 1e-12 { math::atan2(u.y, u.x) } else { seed[0] };
+    let q1a = if rho > 1e-12 {
+        math::atan2(u.y, u.x)
+    } else {
+        seed[0]
+    };
     let arms = [
         (q1a, math::atan2(u.z, rho)),
-        (math::wrap_angle(q1a + core::f64::consts::PI), math::atan2(u.z, -rho)),
+        (
+            math::wrap_angle(q1a + core::f64::consts::PI),
+            math::atan2(u.z, -rho),
+        ),
     ];
     for (q1, q2) in arms {
         let mut q = [q1, q2, q3, 0.0, 0.0, 0.0];
         fk_unchecked(model, data, &q);
         // Orientation of frame 3 in the base frame.
-        let r03 = geometry.world_from_base.rotation.matrix().transpose() * data.world_from_joint[2].rotation.matrix();
+        let r03 = geometry.world_from_base.rotation.matrix().transpose()
+            * data.world_from_joint[2].rotation.matrix();
         let r36 = r03.transpose() * r06;
         // R₃₆ = Rz(θ₄)·Ry(θ₅)·Rz(θ₆) (ZYZ Euler angles of the spherical wrist).
         let s5 = math::sqrt(r36[(0, 2)] * r36[(0, 2)] + r36[(1, 2)] * r36[(1, 2)]);
         if s5 < 1e-9 {
             // Wrist singular: θ₄ + θ₆ (or θ₄ − θ₆) is determined; keep θ₄ at the seed.
-            let q5 = if r36[(2, 2)] > 0.0 { 0.0 } else { core::f64::consts::PI };
+            let q5 = if r36[(2, 2)] > 0.0 {
+                0.0
+            } else {
+                core::f64::consts::PI
+            };
             let q4 = seed[3];
             let phi = math::atan2(r36[(1, 0)], r36[(0, 0)]);
             let q6 = if q5 == 0.0 { phi - q4 } else { q4 - phi };

@@ -138,7 +138,12 @@ pub fn point_jacobian(
 
 /// The drift `J̇(q, q̇)·q̇` of the tool-origin Jacobian: the tool's classical acceleration
 /// `[p̈; ω̇]` (world axes) when `q̈ = 0`.
-pub fn jacobian_drift(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) -> Result<Vector6<f64>, Error> {
+pub fn jacobian_drift(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    v: &[f64],
+) -> Result<Vector6<f64>, Error> {
     check_vector("q", q, model.nq())?;
     check_vector("v", v, model.nq())?;
     fk_unchecked(model, data, q);
@@ -172,15 +177,22 @@ pub fn jacobian_drift(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) -> R
 /// `J_a = diag(I₃, Ω_r(φ, θ, ψ)) · J` into `data.analytic_jacobian`, with `Ω_r` from
 /// [`rpy::rpy_rates_from_angular_velocity`]. Refuses configurations within `tolerance` of the
 /// θ = ±π/2 singularity.
-pub fn analytic_jacobian_rpy(model: &Model, data: &mut Data, q: &[f64], tolerance: f64) -> Result<(), Error> {
+pub fn analytic_jacobian_rpy(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    tolerance: f64,
+) -> Result<(), Error> {
     jacobian(model, data, q)?;
     let angles = rpy::rpy_from_rotation(data.world_from_tool.rotation.matrix());
     let omega: Matrix3<f64> = rpy::rpy_rates_from_angular_velocity(angles, tolerance)?;
     for j in 0..model.nq() {
         let col = data.jacobian.column(j);
         let ang = omega * Vector3::new(col[3], col[4], col[5]);
-        data.analytic_jacobian
-            .set_column(j, &Vector6::new(col[0], col[1], col[2], ang.x, ang.y, ang.z));
+        data.analytic_jacobian.set_column(
+            j,
+            &Vector6::new(col[0], col[1], col[2], ang.x, ang.y, ang.z),
+        );
     }
     Ok(())
 }

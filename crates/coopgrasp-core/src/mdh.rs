@@ -92,8 +92,18 @@ impl MdhJoint {
 
     /// The constant part of eq. 1 (joint variable zero).
     pub fn placement(&self) -> Pose {
-        let rz = |a: f64| Pose::from_parts(Translation3::identity(), Rotation3::from_axis_angle(&Vector3::z_axis(), a));
-        let rx = |a: f64| Pose::from_parts(Translation3::identity(), Rotation3::from_axis_angle(&Vector3::x_axis(), a));
+        let rz = |a: f64| {
+            Pose::from_parts(
+                Translation3::identity(),
+                Rotation3::from_axis_angle(&Vector3::z_axis(), a),
+            )
+        };
+        let rx = |a: f64| {
+            Pose::from_parts(
+                Translation3::identity(),
+                Rotation3::from_axis_angle(&Vector3::x_axis(), a),
+            )
+        };
         let tz = |t: f64| Pose::from_parts(Translation3::new(0.0, 0.0, t), Rotation3::identity());
         let tx = |t: f64| Pose::from_parts(Translation3::new(t, 0.0, 0.0), Rotation3::identity());
         rz(self.gamma) * tz(self.b) * rx(self.alpha) * tx(self.d) * rz(self.theta) * tz(self.r)
@@ -105,7 +115,9 @@ impl MdhJoint {
             name: self.name,
             message,
         };
-        let numbers = [self.gamma, self.b, self.alpha, self.d, self.theta, self.r, self.mass];
+        let numbers = [
+            self.gamma, self.b, self.alpha, self.d, self.theta, self.r, self.mass,
+        ];
         if numbers.iter().any(|x| !x.is_finite())
             || self.com.iter().any(|x| !x.is_finite())
             || self.inertia.iter().any(|x| !x.is_finite())
@@ -113,7 +125,10 @@ impl MdhJoint {
             return Err(bad("geometry and inertia must be finite"));
         }
         validate_body(self.mass, &self.inertia).map_err(bad)?;
-        if self.limits.lower.is_nan() || self.limits.upper.is_nan() || self.limits.lower > self.limits.upper {
+        if self.limits.lower.is_nan()
+            || self.limits.upper.is_nan()
+            || self.limits.lower > self.limits.upper
+        {
             return Err(bad("lower limit must not exceed upper limit"));
         }
         if !(self.limits.velocity >= 0.0) || !(self.limits.effort >= 0.0) {
@@ -138,7 +153,10 @@ pub(crate) fn validate_body(mass: f64, inertia: &Matrix3<f64>) -> Result<(), &'s
     if eig.iter().any(|&e| e < -tol) {
         return Err("inertia tensor must be positive semi-definite");
     }
-    if eig[0] + eig[1] < eig[2] - tol || eig[1] + eig[2] < eig[0] - tol || eig[0] + eig[2] < eig[1] - tol {
+    if eig[0] + eig[1] < eig[2] - tol
+        || eig[1] + eig[2] < eig[0] - tol
+        || eig[0] + eig[2] < eig[1] - tol
+    {
         return Err("principal moments of inertia violate the triangle inequality");
     }
     Ok(())
@@ -214,18 +232,25 @@ impl MdhBuilder {
                     let parent = joints.len().checked_sub(1);
                     let joint = Joint {
                         name: row.name,
-                        kind: if row.sigma == Sigma::Revolute { JointKind::Revolute } else { JointKind::Prismatic },
+                        kind: if row.sigma == Sigma::Revolute {
+                            JointKind::Revolute
+                        } else {
+                            JointKind::Prismatic
+                        },
                         parent,
                         placement: frame_placement,
                         inertia: body,
                         limits: row.limits,
                     };
-                    joints.try_push(joint).map_err(|_| Error::TooManyJoints { max: MAX_DOF })?;
+                    joints
+                        .try_push(joint)
+                        .map_err(|_| Error::TooManyJoints { max: MAX_DOF })?;
                     pending = Pose::identity();
                 }
             }
         }
-        let mut model = Model::from_joints(self.name.as_str(), joints, pending * self.tool, "tool")?;
+        let mut model =
+            Model::from_joints(self.name.as_str(), joints, pending * self.tool, "tool")?;
         model.gravity = self.gravity;
         model.base = self.base;
         Ok(model)

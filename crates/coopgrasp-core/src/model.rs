@@ -268,24 +268,42 @@ impl Data {
     /// The `nq × nq` mass matrix of the last CRBA call.
     pub fn mass_matrix(
         &self,
-    ) -> nalgebra::MatrixView<'_, f64, nalgebra::Dyn, nalgebra::Dyn, nalgebra::U1, nalgebra::Const<MAX_DOF>>
-    {
+    ) -> nalgebra::MatrixView<
+        '_,
+        f64,
+        nalgebra::Dyn,
+        nalgebra::Dyn,
+        nalgebra::U1,
+        nalgebra::Const<MAX_DOF>,
+    > {
         self.mass_matrix.view((0, 0), (self.nq, self.nq))
     }
 
     /// The `6 × nq` geometric Jacobian of the last Jacobian call.
     pub fn jacobian(
         &self,
-    ) -> nalgebra::MatrixView<'_, f64, nalgebra::Const<6>, nalgebra::Dyn, nalgebra::U1, nalgebra::Const<6>>
-    {
+    ) -> nalgebra::MatrixView<
+        '_,
+        f64,
+        nalgebra::Const<6>,
+        nalgebra::Dyn,
+        nalgebra::U1,
+        nalgebra::Const<6>,
+    > {
         self.jacobian.columns(0, self.nq)
     }
 
     /// The `6 × nq` analytic Jacobian of the last analytic-Jacobian call.
     pub fn analytic_jacobian(
         &self,
-    ) -> nalgebra::MatrixView<'_, f64, nalgebra::Const<6>, nalgebra::Dyn, nalgebra::U1, nalgebra::Const<6>>
-    {
+    ) -> nalgebra::MatrixView<
+        '_,
+        f64,
+        nalgebra::Const<6>,
+        nalgebra::Dyn,
+        nalgebra::U1,
+        nalgebra::Const<6>,
+    > {
         self.analytic_jacobian.columns(0, self.nq)
     }
 }

@@ -118,7 +118,10 @@ pub fn paper_arm_at(world_from_base: Pose) -> Model {
                 .body(MASSES[5], Vector3::new(0.0, 0.0, l5 + l6 / 2.0), diag(5))
                 .limits(rev(-PI, PI)),
         )
-        .tool(Pose::from_parts(Translation3::new(0.0, 0.0, l5 + l6), Default::default()));
+        .tool(Pose::from_parts(
+            Translation3::new(0.0, 0.0, l5 + l6),
+            Default::default(),
+        ));
     let mut model = builder.build().expect("the paper arm's table is valid");
     model.closed_form_ik = Some(ClosedFormIk::PaperArm(PaperArmGeometry {
         shoulder_height: l1,

@@ -46,7 +46,10 @@ pub fn angular_velocity_from_rpy_rates(angles: Vector3<f64>) -> Matrix3<f64> {
 
 /// `Ω_r(φ, θ) = E⁻¹`: RPY rates from angular velocity. Errors within `tolerance` of
 /// cos θ = 0 rather than returning huge numbers.
-pub fn rpy_rates_from_angular_velocity(angles: Vector3<f64>, tolerance: f64) -> Result<Matrix3<f64>, Error> {
+pub fn rpy_rates_from_angular_velocity(
+    angles: Vector3<f64>,
+    tolerance: f64,
+) -> Result<Matrix3<f64>, Error> {
     let (sf, cf) = math::sin_cos(angles[0]);
     let (st, ct) = math::sin_cos(angles[1]);
     if math::abs(ct) < tolerance || !ct.is_finite() {
@@ -56,5 +59,15 @@ pub fn rpy_rates_from_angular_velocity(angles: Vector3<f64>, tolerance: f64) -> 
         });
     }
     let t = st / ct;
-    Ok(Matrix3::new(cf * t, sf * t, 1.0, -sf, cf, 0.0, cf / ct, sf / ct, 0.0))
+    Ok(Matrix3::new(
+        cf * t,
+        sf * t,
+        1.0,
+        -sf,
+        cf,
+        0.0,
+        cf / ct,
+        sf / ct,
+        0.0,
+    ))
 }

@@ -238,8 +238,8 @@ impl Inertia {
     /// the frame this inertia is expressed in.
     pub fn from_com(mass: f64, com: Vector3<f64>, inertia_about_com: Matrix3<f64>) -> Self {
         // I_O = I_c − m [c]² = I_c + m (|c|² I − c cᵀ)
-        let parallel = (Matrix3::from_diagonal_element(com.norm_squared()) - com * com.transpose())
-            * mass;
+        let parallel =
+            (Matrix3::from_diagonal_element(com.norm_squared()) - com * com.transpose()) * mass;
         Inertia {
             mass,
             first_moment: com * mass,
@@ -259,7 +259,8 @@ impl Inertia {
     /// Rotational inertia about the centre of mass.
     pub fn inertia_about_com(&self) -> Matrix3<f64> {
         let c = self.com();
-        self.rotational - (Matrix3::from_diagonal_element(c.norm_squared()) - c * c.transpose()) * self.mass
+        self.rotational
+            - (Matrix3::from_diagonal_element(c.norm_squared()) - c * c.transpose()) * self.mass
     }
 
     /// Momentum `I · v`.
@@ -283,7 +284,9 @@ impl Inertia {
         Inertia {
             mass: self.mass,
             first_moment: rh + p * self.mass,
-            rotational: r * self.rotational * r.transpose() - sym_cross_product(&rh, p) - pp * self.mass,
+            rotational: r * self.rotational * r.transpose()
+                - sym_cross_product(&rh, p)
+                - pp * self.mass,
         }
     }
 
@@ -310,7 +313,11 @@ pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
 /// and accurate for tiny angles, where the error-driven solvers (IK) need it.
 pub fn log_rotation(r: &Matrix3<f64>) -> Vector3<f64> {
     use crate::math;
-    let w = Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]) * 0.5;
+    let w = Vector3::new(
+        r[(2, 1)] - r[(1, 2)],
+        r[(0, 2)] - r[(2, 0)],
+        r[(1, 0)] - r[(0, 1)],
+    ) * 0.5;
     let c = 0.5 * (r.trace() - 1.0);
     let s = w.norm();
     let angle = math::atan2(s, c);

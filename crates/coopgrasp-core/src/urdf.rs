@@ -123,7 +123,11 @@ fn align_z_to(axis: &Vector3<f64>) -> Rotation3<f64> {
 }
 
 /// Loads the chain from `base_link` to `tip_link` of the URDF file at `path`.
-pub fn from_urdf(path: impl AsRef<Path>, base_link: &str, tip_link: &str) -> Result<Model, UrdfError> {
+pub fn from_urdf(
+    path: impl AsRef<Path>,
+    base_link: &str,
+    tip_link: &str,
+) -> Result<Model, UrdfError> {
     let path = path.as_ref();
     let text = std::fs::read_to_string(path).map_err(|e| UrdfError::Io {
         path: path.to_path_buf(),
@@ -133,46 +137,82 @@ pub fn from_urdf(path: impl AsRef<Path>, base_link: &str, tip_link: &str) -> Res
 }
 
 /// Like [`from_urdf`] for URDF text; `path` is only used in messages.
-pub fn from_urdf_str(text: &str, path: &Path, base_link: &str, tip_link: &str) -> Result<Model, UrdfError> {
+pub fn from_urdf_str(
+    text: &str,
+    path: &Path,
+    base_link: &str,
+    tip_link: &str,
+) -> Result<Model, UrdfError> {
     let p = || path.to_path_buf();
     let robot = urdf_rs::read_from_string(text).map_err(|e| UrdfError::Parse {
         path: p(),
         message: e.to_string(),
     })?;
-    let link_index: HashMap<&str, usize> = robot.links.iter().enumerate().map(|(i, l)| (l.name.as_str(), i)).collect();
+    let link_index: HashMap<&str, usize> = robot
+        .links
+        .iter()
+        .enumerate()
+        .map(|(i, l)| (l.name.as_str(), i))
+        .collect();
     let unknown = |link: &str, role| UrdfError::UnknownLink {
         path: p(),
         link: link.to_string(),
         role,
-        available: robot.links.iter().map(|l| l.name.as_str()).collect::<Vec<_>>().join(", "),
+        available: robot
+            .links
+            .iter()
+            .map(|l| l.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
     };
-    let base = *link_index.get(base_link).ok_or_else(|| unknown(base_link, "base"))?;
-    let tip = *link_index.get(tip_link).ok_or_else(|| unknown(tip_link, "tip"))?;
+    let base = *link_index
+        .get(base_link)
+        .ok_or_else(|| unknown(base_link, "base"))?;
+    let tip = *link_index
+        .get(tip_link)
+        .ok_or_else(|| unknown(tip_link, "tip"))?;
 
     // Validate every joint's numbers and link references.
     let mut parent_joint: Vec<Option<usize>> = vec![None; robot.links.len()];
     let mut child_joints: Vec<Vec<usize>> = vec![Vec::new(); robot.links.len()];
     for (ji, j) in robot.joints.iter().enumerate() {
         let element = || std::format!("joint '{}'", j.name);
-        let bad = |message: String| UrdfError::InvalidValue { path: p(), element: element(), message };
-        let parent = *link_index
-            .get(j.parent.link.as_str())
-            .ok_or_else(|| bad(std::format!("parent link '{}' does not exist", j.parent.link)))?;
+        let bad = |message: String| UrdfError::InvalidValue {
+            path: p(),
+            element: element(),
+            message,
+        };
+        let parent = *link_index.get(j.parent.link.as_str()).ok_or_else(|| {
+            bad(std::format!(
+                "parent link '{}' does not exist",
+                j.parent.link
+            ))
+        })?;
         let child = *link_index
             .get(j.child.link.as_str())
             .ok_or_else(|| bad(std::format!("child link '{}' does not exist", j.child.link)))?;
         if parent_joint[child].is_some() {
-            return Err(bad(std::format!("link '{}' has two parent joints", j.child.link)));
+            return Err(bad(std::format!(
+                "link '{}' has two parent joints",
+                j.child.link
+            )));
         }
         parent_joint[child] = Some(ji);
         child_joints[parent].push(ji);
-        if j.origin.xyz.iter().chain(j.origin.rpy.iter()).any(|x| !x.is_finite()) {
+        if j.origin
+            .xyz
+            .iter()
+            .chain(j.origin.rpy.iter())
+            .any(|x| !x.is_finite())
+        {
             return Err(bad("origin xyz/rpy must be finite".into()));
         }
         let axis = Vector3::from(j.axis.xyz.0);
         if matches!(
             j.joint_type,
-            urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous | urdf_rs::JointType::Prismatic
+            urdf_rs::JointType::Revolute
+                | urdf_rs::JointType::Continuous
+                | urdf_rs::JointType::Prismatic
         ) && (!axis.iter().all(|x| x.is_finite()) || axis.norm() < 1e-12)
         {
             return Err(bad("axis must be a finite non-zero vector".into()));
@@ -181,20 +221,41 @@ pub fn from_urdf_str(text: &str, path: &Path, base_link: &str, tip_link: &str) -
         if l.lower.is_nan() || l.upper.is_nan() || l.effort.is_nan() || l.velocity.is_nan() {
             return Err(bad("limits must be numbers".into()));
         }
-        if matches!(j.joint_type, urdf_rs::JointType::Revolute | urdf_rs::JointType::Prismatic) && l.lower > l.upper {
-            return Err(bad(std::format!("limit lower {} exceeds upper {}", l.lower, l.upper)));
+        if matches!(
+            j.joint_type,
+            urdf_rs::JointType::Revolute | urdf_rs::JointType::Prismatic
+        ) && l.lower > l.upper
+        {
+            return Err(bad(std::format!(
+                "limit lower {} exceeds upper {}",
+                l.lower,
+                l.upper
+            )));
         }
     }
     for l in &robot.links {
         let inertial = &l.inertial;
         let i = &inertial.inertia;
-        let values = [inertial.mass.value, i.ixx, i.ixy, i.ixz, i.iyy, i.iyz, i.izz];
+        let values = [
+            inertial.mass.value,
+            i.ixx,
+            i.ixy,
+            i.ixz,
+            i.iyy,
+            i.iyz,
+            i.izz,
+        ];
         let bad = |message: &str| UrdfError::InvalidValue {
             path: p(),
             element: std::format!("link '{}' inertial", l.name),
             message: message.to_string(),
         };
-        if values.iter().chain(inertial.origin.xyz.iter()).chain(inertial.origin.rpy.iter()).any(|x| !x.is_finite()) {
+        if values
+            .iter()
+            .chain(inertial.origin.xyz.iter())
+            .chain(inertial.origin.rpy.iter())
+            .any(|x| !x.is_finite())
+        {
             return Err(bad("mass, inertia and origin must be finite"));
         }
         crate::mdh::validate_body(inertial.mass.value, &inertia_matrix(i)).map_err(bad)?;
@@ -240,17 +301,31 @@ pub fn from_urdf_str(text: &str, path: &Path, base_link: &str, tip_link: &str) -
             if on_chain[ji] {
                 if matches!(
                     j.joint_type,
-                    urdf_rs::JointType::Floating | urdf_rs::JointType::Planar | urdf_rs::JointType::Spherical
+                    urdf_rs::JointType::Floating
+                        | urdf_rs::JointType::Planar
+                        | urdf_rs::JointType::Spherical
                 ) {
-                    return Err(UrdfError::UnsupportedJoint { path: p(), joint: j.name.clone(), kind: kind_name(&j.joint_type) });
+                    return Err(UrdfError::UnsupportedJoint {
+                        path: p(),
+                        joint: j.name.clone(),
+                        kind: kind_name(&j.joint_type),
+                    });
                 }
             }
             if movable_chain_joint {
                 let axis = Vector3::from(j.axis.xyz.0).normalize();
                 let align = align_z_to(&axis);
-                let kind = if j.joint_type == urdf_rs::JointType::Prismatic { JointKind::Prismatic } else { JointKind::Revolute };
+                let kind = if j.joint_type == urdf_rs::JointType::Prismatic {
+                    JointKind::Prismatic
+                } else {
+                    JointKind::Revolute
+                };
                 let limits = if j.joint_type == urdf_rs::JointType::Continuous {
-                    JointLimits { velocity: positive_or_inf(j.limit.velocity), effort: positive_or_inf(j.limit.effort), ..JointLimits::UNLIMITED }
+                    JointLimits {
+                        velocity: positive_or_inf(j.limit.velocity),
+                        effort: positive_or_inf(j.limit.effort),
+                        ..JointLimits::UNLIMITED
+                    }
                 } else {
                     JointLimits {
                         lower: j.limit.lower,
@@ -269,9 +344,13 @@ pub fn from_urdf_str(text: &str, path: &Path, base_link: &str, tip_link: &str) -
                         inertia: Inertia::ZERO,
                         limits,
                     })
-                    .map_err(|_| UrdfError::Model { path: p(), source: crate::Error::TooManyJoints { max: MAX_DOF } })?;
+                    .map_err(|_| UrdfError::Model {
+                        path: p(),
+                        source: crate::Error::TooManyJoints { max: MAX_DOF },
+                    })?;
                 segment[child] = Some(index);
-                segment_from_link[child] = Pose::from_parts(Translation3::identity(), align.inverse());
+                segment_from_link[child] =
+                    Pose::from_parts(Translation3::identity(), align.inverse());
             } else {
                 // Fixed, or an off-chain joint locked at zero.
                 segment[child] = segment[parent_link];
@@ -284,7 +363,9 @@ pub fn from_urdf_str(text: &str, path: &Path, base_link: &str, tip_link: &str) -
 
     // Merge every reached link's inertia into its segment.
     for (li, l) in robot.links.iter().enumerate() {
-        let (Some(seg), true) = (segment[li], reached[li]) else { continue };
+        let (Some(seg), true) = (segment[li], reached[li]) else {
+            continue;
+        };
         let inertial = &l.inertial;
         if inertial.mass.value == 0.0 && inertia_matrix(&inertial.inertia).abs().max() == 0.0 {
             continue;
@@ -301,7 +382,8 @@ pub fn from_urdf_str(text: &str, path: &Path, base_link: &str, tip_link: &str) -
 
     // In a serial chain joint k's parent must be joint k−1; DFS order guarantees parents first.
     let tool = segment_from_link[tip];
-    Model::from_joints(&robot.name, joints, tool, tip_link).map_err(|source| UrdfError::Model { path: p(), source })
+    Model::from_joints(&robot.name, joints, tool, tip_link)
+        .map_err(|source| UrdfError::Model { path: p(), source })
 }
 
 fn positive_or_inf(x: f64) -> f64 {
@@ -313,5 +395,7 @@ fn positive_or_inf(x: f64) -> f64 {
 }
 
 fn inertia_matrix(i: &urdf_rs::Inertia) -> Matrix3<f64> {
-    Matrix3::new(i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz)
+    Matrix3::new(
+        i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+    )
 }

@@ -26,32 +26,64 @@ fn model_error(py: Python<'_>, e: impl std::fmt::Display) -> PyErr {
 }
 
 /// Copies a 1-D array into a fixed buffer after checking its length and finiteness.
-fn vector(py: Python<'_>, what: &'static str, x: &PyArrayLike1<'_, f64, AllowTypeChange>, n: usize) -> PyResult<[f64; MAX_DOF]> {
+fn vector(
+    py: Python<'_>,
+    what: &'static str,
+    x: &PyArrayLike1<'_, f64, AllowTypeChange>,
+    n: usize,
+) -> PyResult<[f64; MAX_DOF]> {
     let view = x.as_array();
     if view.len() != n {
-        return Err(raise(py, "DimensionError", format!("{what}: expected length {n}, got {}", view.len())));
+        return Err(raise(
+            py,
+            "DimensionError",
+            format!("{what}: expected length {n}, got {}", view.len()),
+        ));
     }
     let mut out = [0.0; MAX_DOF];
     for (i, v) in view.iter().enumerate() {
         if !v.is_finite() {
-            return Err(raise(py, "DimensionError", format!("{what}[{i}] is not finite ({v})")));
+            return Err(raise(
+                py,
+                "DimensionError",
+                format!("{what}[{i}] is not finite ({v})"),
+            ));
         }
         out[i] = *v;
     }
     Ok(out)
 }
 
-fn pose_from_array(py: Python<'_>, what: &'static str, m: &PyArrayLike2<'_, f64, AllowTypeChange>) -> PyResult<core_::Pose> {
+fn pose_from_array(
+    py: Python<'_>,
+    what: &'static str,
+    m: &PyArrayLike2<'_, f64, AllowTypeChange>,
+) -> PyResult<core_::Pose> {
     let a = m.as_array();
     if a.shape() != [4, 4] {
-        return Err(raise(py, "DimensionError", format!("{what}: expected a 4×4 homogeneous matrix, got shape {:?}", a.shape())));
+        return Err(raise(
+            py,
+            "DimensionError",
+            format!(
+                "{what}: expected a 4×4 homogeneous matrix, got shape {:?}",
+                a.shape()
+            ),
+        ));
     }
     if a.iter().any(|x| !x.is_finite()) {
-        return Err(raise(py, "DimensionError", format!("{what}: contains non-finite entries")));
+        return Err(raise(
+            py,
+            "DimensionError",
+            format!("{what}: contains non-finite entries"),
+        ));
     }
     let r = Matrix3::from_fn(|i, j| a[[i, j]]);
     if (r.transpose() * r - Matrix3::identity()).abs().max() > 1e-6 || r.determinant() < 0.0 {
-        return Err(raise(py, "ModelError", format!("{what}: the upper-left 3×3 block is not a rotation matrix")));
+        return Err(raise(
+            py,
+            "ModelError",
+            format!("{what}: the upper-left 3×3 block is not a rotation matrix"),
+        ));
     }
     Ok(core_::Pose::from_parts(
         Translation3::new(a[[0, 3]], a[[1, 3]], a[[2, 3]]),
@@ -82,11 +114,18 @@ impl Model {
 impl Model {
     /// The serial chain from `base` to `tip` of a URDF file.
     #[staticmethod]
-    fn from_urdf(py: Python<'_>, path: std::path::PathBuf, base: &str, tip: &str) -> PyResult<Self> {
+    fn from_urdf(
+        py: Python<'_>,
+        path: std::path::PathBuf,
+        base: &str,
+        tip: &str,
+    ) -> PyResult<Self> {
         core_::urdf::from_urdf(&path, base, tip)
             .map(Model::wrap)
             .map_err(|e| match e {
-                core_::urdf::UrdfError::Io { .. } => raise(py, "UrdfFileNotFoundError", e.to_string()),
+                core_::urdf::UrdfError::Io { .. } => {
+                    raise(py, "UrdfFileNotFoundError", e.to_string())
+                }
                 _ => raise(py, "UrdfError", e.to_string()),
             })
     }
@@ -94,7 +133,10 @@ impl Model {
     /// The seed paper's 6-DOF arm (see docs/paper-arm.md); `base` is `world_from_base` (4×4).
     #[staticmethod]
     #[pyo3(signature = (base=None))]
-    fn paper_arm(py: Python<'_>, base: Option<PyArrayLike2<'_, f64, AllowTypeChange>>) -> PyResult<Self> {
+    fn paper_arm(
+        py: Python<'_>,
+        base: Option<PyArrayLike2<'_, f64, AllowTypeChange>>,
+    ) -> PyResult<Self> {
         let base = match base {
             Some(b) => pose_from_array(py, "base", &b)?,
             None => core_::Pose::identity(),
@@ -117,12 +159,19 @@ impl Model {
     /// Joint names, base to tip.
     #[getter]
     fn joint_names(&self) -> Vec<String> {
-        self.model.joints().iter().map(|j| j.name.to_string()).collect()
+        self.model
+            .joints()
+            .iter()
+            .map(|j| j.name.to_string())
+            .collect()
     }
 
     /// Lower and upper position limits, each (nq,).
     #[getter]
-    fn position_limits<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+    fn position_limits<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
         let lo: Vec<f64> = self.model.joints().iter().map(|j| j.limits.lower).collect();
         let hi: Vec<f64> = self.model.joints().iter().map(|j| j.limits.upper).collect();
         (PyArray1::from_vec(py, lo), PyArray1::from_vec(py, hi))
@@ -135,24 +184,40 @@ impl Model {
     }
 
     /// `base_from_tool` (4×4) at `q`.
-    fn fk<'py>(&mut self, py: Python<'py>, q: PyArrayLike1<'py, f64, AllowTypeChange>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn fk<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: PyArrayLike1<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = self.model.nq();
         let q = vector(py, "q", &q, n)?;
-        let p = core_::forward_kinematics(&self.model, &mut self.data, &q[..n]).map_err(|e| model_error(py, e))?;
+        let p = core_::forward_kinematics(&self.model, &mut self.data, &q[..n])
+            .map_err(|e| model_error(py, e))?;
         Ok(pose_to_array(py, &p))
     }
 
     /// `base_from_joint` (4×4) of every joint frame at `q`, shape (nq, 4, 4).
-    fn joint_placements<'py>(&mut self, py: Python<'py>, q: PyArrayLike1<'py, f64, AllowTypeChange>) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
+    fn joint_placements<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: PyArrayLike1<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
         let n = self.model.nq();
         let q = vector(py, "q", &q, n)?;
-        core_::forward_kinematics(&self.model, &mut self.data, &q[..n]).map_err(|e| model_error(py, e))?;
-        let out = numpy::ndarray::Array3::from_shape_fn((n, 4, 4), |(k, i, j)| self.data.world_from_joint[k].to_homogeneous()[(i, j)]);
+        core_::forward_kinematics(&self.model, &mut self.data, &q[..n])
+            .map_err(|e| model_error(py, e))?;
+        let out = numpy::ndarray::Array3::from_shape_fn((n, 4, 4), |(k, i, j)| {
+            self.data.world_from_joint[k].to_homogeneous()[(i, j)]
+        });
         Ok(out.into_pyarray(py))
     }
 
     /// Geometric Jacobian (6, nq) at the tool origin, world axes, rows [linear; angular].
-    fn jacobian<'py>(&mut self, py: Python<'py>, q: PyArrayLike1<'py, f64, AllowTypeChange>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn jacobian<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: PyArrayLike1<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = self.model.nq();
         let q = vector(py, "q", &q, n)?;
         core_::jacobian(&self.model, &mut self.data, &q[..n]).map_err(|e| model_error(py, e))?;
@@ -161,11 +226,17 @@ impl Model {
     }
 
     /// J̇·q̇ (6,) at the tool origin, world axes.
-    fn jacobian_drift<'py>(&mut self, py: Python<'py>, q: PyArrayLike1<'py, f64, AllowTypeChange>, v: PyArrayLike1<'py, f64, AllowTypeChange>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn jacobian_drift<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: PyArrayLike1<'py, f64, AllowTypeChange>,
+        v: PyArrayLike1<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let n = self.model.nq();
         let q = vector(py, "q", &q, n)?;
         let v = vector(py, "v", &v, n)?;
-        let d = core_::jacobian_drift(&self.model, &mut self.data, &q[..n], &v[..n]).map_err(|e| model_error(py, e))?;
+        let d = core_::jacobian_drift(&self.model, &mut self.data, &q[..n], &v[..n])
+            .map_err(|e| model_error(py, e))?;
         Ok(PyArray1::from_slice(py, d.as_slice()))
     }
 
@@ -189,7 +260,14 @@ impl Model {
             Some(w) => {
                 let w = vector(py, "tool_wrench", &w, 6)?;
                 let w = nalgebra::Vector6::from_column_slice(&w[..6]);
-                core_::rnea_with_tool_wrench(&self.model, &mut self.data, &q[..n], &v[..n], &a[..n], &w)
+                core_::rnea_with_tool_wrench(
+                    &self.model,
+                    &mut self.data,
+                    &q[..n],
+                    &v[..n],
+                    &a[..n],
+                    &w,
+                )
             }
         }
         .map_err(|e| model_error(py, e))?;
@@ -208,10 +286,22 @@ impl Model {
         let (q, v, a) = (q.as_array(), v.as_array(), a.as_array());
         for (what, x) in [("q", &q), ("v", &v), ("a", &a)] {
             if x.ncols() != n || x.nrows() != q.nrows() {
-                return Err(raise(py, "DimensionError", format!("{what}: expected shape ({}, {n}), got {:?}", q.nrows(), x.shape())));
+                return Err(raise(
+                    py,
+                    "DimensionError",
+                    format!(
+                        "{what}: expected shape ({}, {n}), got {:?}",
+                        q.nrows(),
+                        x.shape()
+                    ),
+                ));
             }
             if x.iter().any(|x| !x.is_finite()) {
-                return Err(raise(py, "DimensionError", format!("{what}: contains non-finite entries")));
+                return Err(raise(
+                    py,
+                    "DimensionError",
+                    format!("{what}: contains non-finite entries"),
+                ));
             }
         }
         let rows = q.nrows();
@@ -227,7 +317,8 @@ impl Model {
                     buf[1][i] = v[[k, i]];
                     buf[2][i] = a[[k, i]];
                 }
-                let tau = core_::rnea(model, data, &buf[0][..n], &buf[1][..n], &buf[2][..n]).expect("checked above");
+                let tau = core_::rnea(model, data, &buf[0][..n], &buf[1][..n], &buf[2][..n])
+                    .expect("checked above");
                 for i in 0..n {
                     out[[k, i]] = tau[i];
                 }
@@ -238,7 +329,11 @@ impl Model {
     }
 
     /// Mass matrix M(q), (nq, nq).
-    fn crba<'py>(&mut self, py: Python<'py>, q: PyArrayLike1<'py, f64, AllowTypeChange>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn crba<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: PyArrayLike1<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = self.model.nq();
         let q = vector(py, "q", &q, n)?;
         core_::crba(&self.model, &mut self.data, &q[..n]).map_err(|e| model_error(py, e))?;
@@ -247,62 +342,107 @@ impl Model {
     }
 
     /// Nonlinear effects H(q, v) = C(q, v)v + g(q).
-    fn nonlinear_effects<'py>(&mut self, py: Python<'py>, q: PyArrayLike1<'py, f64, AllowTypeChange>, v: PyArrayLike1<'py, f64, AllowTypeChange>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn nonlinear_effects<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: PyArrayLike1<'py, f64, AllowTypeChange>,
+        v: PyArrayLike1<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let n = self.model.nq();
         let q = vector(py, "q", &q, n)?;
         let v = vector(py, "v", &v, n)?;
-        let h = core_::nonlinear_effects(&self.model, &mut self.data, &q[..n], &v[..n]).map_err(|e| model_error(py, e))?;
+        let h = core_::nonlinear_effects(&self.model, &mut self.data, &q[..n], &v[..n])
+            .map_err(|e| model_error(py, e))?;
         Ok(PyArray1::from_slice(py, h))
     }
 
     /// Gravity torques g(q).
-    fn gravity_torques<'py>(&mut self, py: Python<'py>, q: PyArrayLike1<'py, f64, AllowTypeChange>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn gravity_torques<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: PyArrayLike1<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let n = self.model.nq();
         let q = vector(py, "q", &q, n)?;
-        let g = core_::gravity_torques(&self.model, &mut self.data, &q[..n]).map_err(|e| model_error(py, e))?;
+        let g = core_::gravity_torques(&self.model, &mut self.data, &q[..n])
+            .map_err(|e| model_error(py, e))?;
         Ok(PyArray1::from_slice(py, g))
     }
 
     /// Forward dynamics: joint accelerations for torques `tau`.
-    fn forward_dynamics<'py>(&mut self, py: Python<'py>, q: PyArrayLike1<'py, f64, AllowTypeChange>, v: PyArrayLike1<'py, f64, AllowTypeChange>, tau: PyArrayLike1<'py, f64, AllowTypeChange>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn forward_dynamics<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: PyArrayLike1<'py, f64, AllowTypeChange>,
+        v: PyArrayLike1<'py, f64, AllowTypeChange>,
+        tau: PyArrayLike1<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let n = self.model.nq();
         let q = vector(py, "q", &q, n)?;
         let v = vector(py, "v", &v, n)?;
         let t = vector(py, "tau", &tau, n)?;
-        let a = core_::forward_dynamics(&self.model, &mut self.data, &q[..n], &v[..n], &t[..n]).map_err(|e| model_error(py, e))?;
+        let a = core_::forward_dynamics(&self.model, &mut self.data, &q[..n], &v[..n], &t[..n])
+            .map_err(|e| model_error(py, e))?;
         Ok(PyArray1::from_slice(py, a))
     }
 
     /// Kinetic and potential energy (J).
-    fn energy(&mut self, py: Python<'_>, q: PyArrayLike1<'_, f64, AllowTypeChange>, v: PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<(f64, f64)> {
+    fn energy(
+        &mut self,
+        py: Python<'_>,
+        q: PyArrayLike1<'_, f64, AllowTypeChange>,
+        v: PyArrayLike1<'_, f64, AllowTypeChange>,
+    ) -> PyResult<(f64, f64)> {
         let n = self.model.nq();
         let q = vector(py, "q", &q, n)?;
         let v = vector(py, "v", &v, n)?;
-        let k = core_::kinetic_energy(&self.model, &mut self.data, &q[..n], &v[..n]).map_err(|e| model_error(py, e))?;
-        let u = core_::potential_energy(&self.model, &mut self.data, &q[..n]).map_err(|e| model_error(py, e))?;
+        let k = core_::kinetic_energy(&self.model, &mut self.data, &q[..n], &v[..n])
+            .map_err(|e| model_error(py, e))?;
+        let u = core_::potential_energy(&self.model, &mut self.data, &q[..n])
+            .map_err(|e| model_error(py, e))?;
         Ok((k, u))
     }
 
     /// Inverse kinematics of the tool frame for `target` (4×4 `base_from_tool`), nearest to
     /// `seed`. Raises `UnreachableError` (with the residuals) when no configuration within the
     /// limits reaches it.
-    fn ik<'py>(&mut self, py: Python<'py>, target: PyArrayLike2<'py, f64, AllowTypeChange>, seed: PyArrayLike1<'py, f64, AllowTypeChange>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn ik<'py>(
+        &mut self,
+        py: Python<'py>,
+        target: PyArrayLike2<'py, f64, AllowTypeChange>,
+        seed: PyArrayLike1<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let n = self.model.nq();
         let target = pose_from_array(py, "target", &target)?;
         let seed = vector(py, "seed", &seed, n)?;
-        match core_::ik(&self.model, &mut self.data, &target, &seed[..n], &core_::IkSettings::default()) {
+        match core_::ik(
+            &self.model,
+            &mut self.data,
+            &target,
+            &seed[..n],
+            &core_::IkSettings::default(),
+        ) {
             Ok(sol) => Ok(PyArray1::from_slice(py, &sol.q)),
-            Err(e @ core_::IkError::Unreachable { .. }) => Err(raise(py, "UnreachableError", e.to_string())),
+            Err(e @ core_::IkError::Unreachable { .. }) => {
+                Err(raise(py, "UnreachableError", e.to_string()))
+            }
             Err(e) => Err(model_error(py, e)),
         }
     }
 
     /// Roll–pitch–yaw `[φ, θ, ψ]` of a rotation, R = Rz(φ)Ry(θ)Rx(ψ) (seed eq. 5).
     #[staticmethod]
-    fn rpy_from_rotation<'py>(py: Python<'py>, r: PyArrayLike2<'py, f64, AllowTypeChange>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn rpy_from_rotation<'py>(
+        py: Python<'py>,
+        r: PyArrayLike2<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let a = r.as_array();
         if a.shape() != [3, 3] {
-            return Err(raise(py, "DimensionError", format!("rotation: expected 3×3, got {:?}", a.shape())));
+            return Err(raise(
+                py,
+                "DimensionError",
+                format!("rotation: expected 3×3, got {:?}", a.shape()),
+            ));
         }
         let m = Matrix3::from_fn(|i, j| a[[i, j]]);
         let v: Vector3<f64> = core_::rpy::rpy_from_rotation(&m);
@@ -310,7 +450,11 @@ impl Model {
     }
 
     fn __repr__(&self) -> String {
-        format!("Model(name={:?}, nq={})", self.model.name.as_str(), self.model.nq())
+        format!(
+            "Model(name={:?}, nq={})",
+            self.model.name.as_str(),
+            self.model.nq()
+        )
     }
 }
 

@@ -1,0 +1,305 @@
+//! Dynamics cross-checks: algorithms against each other and against finite differences.
+mod common;
+use common::{max_abs_diff, robots, Rng};
+use coopgrasp::core::{self as cg, Data};
+use nalgebra::{DMatrix, Vector6};
+
+#[test]
+fn crba_columns_equal_rnea_differences() {
+    let mut rng = Rng::new(1);
+    for (name, model) in robots() {
+        let n = model.nq();
+        let mut data = Data::new(&model);
+        for _ in 0..100 {
+            let q = rng.configuration(&model);
+            let zero = vec![0.0; n];
+            cg::crba(&model, &mut data, &q).unwrap();
+            let m = data.mass_matrix().into_owned();
+            let g = cg::rnea(&model, &mut data, &q, &zero, &zero)
+                .unwrap()
+                .to_vec();
+            for i in 0..n {
+                let mut e = zero.clone();
+                e[i] = 1.0;
+                let tau = cg::rnea(&model, &mut data, &q, &zero, &e).unwrap();
+                for r in 0..n {
+                    let col = tau[r] - g[r];
+                    assert!(
+                        (m[(r, i)] - col).abs() < 1e-10,
+                        "{name}: M[{r},{i}]={} vs {col}",
+                        m[(r, i)]
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn mass_matrix_is_symmetric_positive_definite() {
+    let mut rng = Rng::new(2);
+    for (name, model) in robots() {
+        let mut data = Data::new(&model);
+        for _ in 0..100 {
+            let q = rng.configuration(&model);
+            cg::crba(&model, &mut data, &q).unwrap();
+            let m = DMatrix::from_fn(model.nq(), model.nq(), |r, c| data.mass_matrix[(r, c)]);
+            assert!(
+                (&m - m.transpose()).abs().max() < 1e-14,
+                "{name}: M not symmetric"
+            );
+            let eig = m.clone().symmetric_eigenvalues();
+            assert!(eig.min() > 0.0, "{name}: M not positive definite: {eig}");
+            // And the quadratic form is twice the kinetic energy.
+            let v = rng.vector(model.nq(), -2.0, 2.0);
+            let vv = nalgebra::DVector::from_vec(v.clone());
+            let ke = cg::kinetic_energy(&model, &mut data, &q, &v).unwrap();
+            assert!(
+                (0.5 * vv.dot(&(&m * &vv)) - ke).abs() < 1e-10 * (1.0 + ke),
+                "{name}: ½vᵀMv ≠ KE"
+            );
+        }
+    }
+}
+
+#[test]
+fn nonlinear_effects_and_gravity_are_rnea_special_cases() {
+    let mut rng = Rng::new(3);
+    for (name, model) in robots() {
+        let n = model.nq();
+        let mut data = Data::new(&model);
+        for _ in 0..50 {
+            let q = rng.configuration(&model);
+            let v = rng.vector(n, -2.0, 2.0);
+            let zero = vec![0.0; n];
+            let h = cg::rnea(&model, &mut data, &q, &v, &zero).unwrap().to_vec();
+            let nle = cg::nonlinear_effects(&model, &mut data, &q, &v)
+                .unwrap()
+                .to_vec();
+            assert!(max_abs_diff(&h, &nle) < 1e-12, "{name}");
+            let g = cg::rnea(&model, &mut data, &q, &zero, &zero)
+                .unwrap()
+                .to_vec();
+            let gt = cg::gravity_torques(&model, &mut data, &q).unwrap().to_vec();
+            assert!(max_abs_diff(&g, &gt) < 1e-12, "{name}");
+        }
+    }
+}
+
+#[test]
+fn gravity_torques_are_the_gradient_of_potential_energy() {
+    let mut rng = Rng::new(4);
+    for (name, model) in robots() {
+        let mut data = Data::new(&model);
+        for _ in 0..30 {
+            let q = rng.configuration(&model);
+            let g = cg::gravity_torques(&model, &mut data, &q).unwrap().to_vec();
+            for i in 0..model.nq() {
+                let h = 1e-6;
+                let (mut qp, mut qm) = (q.clone(), q.clone());
+                qp[i] += h;
+                qm[i] -= h;
+                let d = (cg::potential_energy(&model, &mut data, &qp).unwrap()
+                    - cg::potential_energy(&model, &mut data, &qm).unwrap())
+                    / (2.0 * h);
+                assert!(
+                    (d - g[i]).abs() < 1e-6 * (1.0 + g[i].abs()),
+                    "{name}: ∂U/∂q{i}={d} vs g={}",
+                    g[i]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn tool_wrench_adds_jacobian_transpose_times_wrench() {
+    let mut rng = Rng::new(5);
+    for (name, model) in robots() {
+        let n = model.nq();
+        let mut data = Data::new(&model);
+        for _ in 0..50 {
+            let q = rng.configuration(&model);
+            let v = rng.vector(n, -1.0, 1.0);
+            let a = rng.vector(n, -1.0, 1.0);
+            let w = Vector6::from_vec(rng.vector(6, -10.0, 10.0));
+            let plain = cg::rnea(&model, &mut data, &q, &v, &a).unwrap().to_vec();
+            let with = cg::rnea_with_tool_wrench(&model, &mut data, &q, &v, &a, &w)
+                .unwrap()
+                .to_vec();
+            cg::jacobian(&model, &mut data, &q).unwrap();
+            let jtw = data.jacobian().transpose() * w;
+            for i in 0..n {
+                assert!(
+                    (with[i] - plain[i] - jtw[i]).abs() < 1e-10,
+                    "{name}: joint {i}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn forward_dynamics_inverts_rnea() {
+    let mut rng = Rng::new(6);
+    for (name, model) in robots() {
+        let n = model.nq();
+        let mut data = Data::new(&model);
+        for _ in 0..50 {
+            let q = rng.configuration(&model);
+            let v = rng.vector(n, -2.0, 2.0);
+            let a = rng.vector(n, -2.0, 2.0);
+            let tau = cg::rnea(&model, &mut data, &q, &v, &a).unwrap().to_vec();
+            let a2 = cg::forward_dynamics(&model, &mut data, &q, &v, &tau)
+                .unwrap()
+                .to_vec();
+            assert!(max_abs_diff(&a, &a2) < 1e-8, "{name}: {a:?} vs {a2:?}");
+        }
+    }
+}
+
+/// Without gravity and torques, forward dynamics conserves kinetic energy (RK4, small step).
+#[test]
+fn forward_dynamics_conserves_energy_without_gravity() {
+    let mut rng = Rng::new(7);
+    for (name, model) in robots() {
+        let model = model.with_gravity(nalgebra::Vector3::zeros());
+        let n = model.nq();
+        let mut data = Data::new(&model);
+        let mut q = rng.configuration(&model);
+        let mut v = rng.vector(n, -1.0, 1.0);
+        let zero = vec![0.0; n];
+        let e0 = cg::kinetic_energy(&model, &mut data, &q, &v).unwrap();
+        let dt = 1e-3;
+        let mut f = |q: &[f64], v: &[f64], data: &mut Data| {
+            cg::forward_dynamics(&model, data, q, v, &zero)
+                .unwrap()
+                .to_vec()
+        };
+        for _ in 0..500 {
+            let axpy = |x: &[f64], k: &[f64], s: f64| {
+                x.iter().zip(k).map(|(a, b)| a + s * b).collect::<Vec<_>>()
+            };
+            let a1 = f(&q, &v, &mut data);
+            let (q2, v2) = (axpy(&q, &v, dt / 2.0), axpy(&v, &a1, dt / 2.0));
+            let a2 = f(&q2, &v2, &mut data);
+            let (q3, v3) = (axpy(&q, &v2, dt / 2.0), axpy(&v, &a2, dt / 2.0));
+            let a3 = f(&q3, &v3, &mut data);
+            let (q4, v4) = (axpy(&q, &v3, dt), axpy(&v, &a3, dt));
+            let a4 = f(&q4, &v4, &mut data);
+            for i in 0..n {
+                q[i] += dt / 6.0 * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]);
+                v[i] += dt / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]);
+            }
+        }
+        let e1 = cg::kinetic_energy(&model, &mut data, &q, &v).unwrap();
+        assert!(
+            (e1 - e0).abs() < 1e-8 * e0.max(1e-3),
+            "{name}: KE {e0} → {e1}"
+        );
+    }
+}
+
+#[test]
+fn total_energy_is_conserved_with_gravity() {
+    let mut rng = Rng::new(8);
+    for (name, model) in robots() {
+        let n = model.nq();
+        let mut data = Data::new(&model);
+        let mut q = rng.configuration(&model);
+        let mut v = rng.vector(n, -0.5, 0.5);
+        let zero = vec![0.0; n];
+        let energy = |q: &[f64], v: &[f64], data: &mut Data| {
+            cg::kinetic_energy(&model, data, q, v).unwrap()
+                + cg::potential_energy(&model, data, q).unwrap()
+        };
+        let e0 = energy(&q, &v, &mut data);
+        let dt = 5e-4;
+        for _ in 0..1000 {
+            // Semi-implicit Euler is symplectic: bounded energy error O(dt).
+            let a = cg::forward_dynamics(&model, &mut data, &q, &v, &zero)
+                .unwrap()
+                .to_vec();
+            for i in 0..n {
+                v[i] += dt * a[i];
+                q[i] += dt * v[i];
+            }
+        }
+        let e1 = energy(&q, &v, &mut data);
+        let scale = model.total_mass() * 9.81;
+        assert!((e1 - e0).abs() < 1e-2 * scale, "{name}: E {e0} → {e1}");
+    }
+}
+
+#[test]
+fn dimension_and_nan_errors() {
+    let model = cg::paper_arm();
+    let mut data = Data::new(&model);
+    let err = cg::rnea(&model, &mut data, &[0.0; 5], &[0.0; 6], &[0.0; 6]).unwrap_err();
+    assert_eq!(
+        err,
+        cg::Error::Dimension {
+            what: "q",
+            expected: 6,
+            got: 5
+        }
+    );
+    assert_eq!(err.to_string(), "q: expected length 6, got 5");
+    let mut v = [0.0; 6];
+    v[3] = f64::NAN;
+    let err = cg::rnea(&model, &mut data, &[0.0; 6], &v, &[0.0; 6]).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            cg::Error::NonFinite {
+                what: "v",
+                index: 3,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert!(err.to_string().starts_with("v[3] is not finite"));
+}
+
+#[test]
+fn object_wrench_matches_newton_euler() {
+    use nalgebra::{Matrix3, Vector3};
+    let object = cg::RigidObject {
+        mass: 2.0,
+        inertia: Matrix3::from_diagonal(&Vector3::new(0.1, 0.2, 0.3)),
+    };
+    let r = cg::rpy::rotation_from_rpy(Vector3::new(0.3, -0.2, 0.5));
+    let g = Vector3::new(0.0, 0.0, -9.81);
+    // At rest: the contacts carry the weight, no moment.
+    let w = cg::object_wrench(
+        &object,
+        &r,
+        &Vector3::zeros(),
+        &Vector3::zeros(),
+        &Vector3::zeros(),
+        &g,
+    );
+    assert!((w - Vector6::new(0.0, 0.0, 19.62, 0.0, 0.0, 0.0)).norm() < 1e-12);
+    // Moment = d/dt (I ω) by finite differences along a rotation at constant ω (I changes with R).
+    let omega = Vector3::new(0.4, -0.7, 1.1);
+    let w = cg::object_wrench(
+        &object,
+        &r,
+        &Vector3::zeros(),
+        &omega,
+        &Vector3::zeros(),
+        &g,
+    );
+    let h = 1e-6;
+    let momentum = |t: f64| {
+        let rt = nalgebra::Rotation3::from_scaled_axis(omega * t).matrix() * r;
+        rt * object.inertia * rt.transpose() * omega
+    };
+    let dl = (momentum(h) - momentum(-h)) / (2.0 * h);
+    assert!(
+        (w.fixed_rows::<3>(3) - dl).norm() < 1e-6,
+        "{} vs {dl}",
+        w.fixed_rows::<3>(3)
+    );
+}

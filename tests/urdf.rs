@@ -1,0 +1,175 @@
+//! URDF loading: the chain, the reduced model, and every error case with its message.
+mod common;
+use coopgrasp::core::{
+    self as cg,
+    urdf::{from_urdf, from_urdf_str, UrdfError},
+    Data,
+};
+use std::path::Path;
+
+const ARM: &str = r#"<robot name="arm">
+  <link name="base"/>
+  <link name="l1"><inertial><origin xyz="0 0 0.1" rpy="0 0 0"/><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>
+  <link name="l2"><inertial><origin xyz="0.1 0 0" rpy="0.1 0.2 0.3"/><mass value="2"/><inertia ixx="0.02" ixy="0.001" ixz="0" iyy="0.03" iyz="0" izz="0.04"/></inertial></link>
+  <link name="tip"/>
+  <link name="side"><inertial><origin xyz="0 0.1 0" rpy="0 0 0"/><mass value="0.5"/><inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.001"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><origin xyz="0 0 0.2" rpy="0 0 0"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="10" velocity="1"/></joint>
+  <joint name="j2" type="JTYPE"><parent link="l1"/><child link="l2"/><origin xyz="0 0 0.3" rpy="0.2 0 0"/><axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="10" velocity="1"/></joint>
+  <joint name="fixed_tip" type="fixed"><parent link="l2"/><child link="tip"/><origin xyz="0.2 0 0" rpy="0 0 0"/></joint>
+  <joint name="side_joint" type="prismatic"><parent link="l2"/><child link="side"/><origin xyz="0 0 0.05" rpy="0 0 0"/><axis xyz="1 0 0"/><limit lower="0" upper="0.1" effort="10" velocity="1"/></joint>
+</robot>"#;
+
+fn arm(joint_type: &str) -> String {
+    ARM.replace("JTYPE", joint_type)
+}
+
+fn load(text: &str, base: &str, tip: &str) -> Result<cg::Model, UrdfError> {
+    from_urdf_str(text, Path::new("arm.urdf"), base, tip)
+}
+
+#[test]
+fn chain_folds_fixed_joints_and_locks_side_branches() {
+    let model = load(&arm("revolute"), "base", "tip").unwrap();
+    assert_eq!(model.nq(), 2);
+    assert_eq!(model.joints()[1].name.as_str(), "j2");
+    // The locked prismatic side branch's mass is merged into l2's body.
+    assert!((model.total_mass() - 3.5).abs() < 1e-15);
+    // Tool at q = 0: 0.2 + 0.3 up, then 0.2 along x.
+    let mut data = Data::new(&model);
+    let t = cg::forward_kinematics(&model, &mut data, &[0.0, 0.0]).unwrap();
+    assert!((t.translation.vector - nalgebra::Vector3::new(0.2, 0.0, 0.5)).norm() < 1e-15);
+    // A continuous joint is an unlimited revolute joint.
+    let model = load(&arm("continuous"), "base", "tip").unwrap();
+    assert_eq!(model.joints()[1].limits.upper, f64::INFINITY);
+    // A sub-chain: base l1 → tip l2 holds one joint.
+    let model = load(&arm("revolute"), "l1", "l2").unwrap();
+    assert_eq!(model.nq(), 1);
+}
+
+#[test]
+fn missing_file() {
+    let err = from_urdf("/nonexistent/robot.urdf", "base", "tip").unwrap_err();
+    assert!(matches!(err, UrdfError::Io { .. }), "{err:?}");
+    assert!(
+        err.to_string()
+            .starts_with("/nonexistent/robot.urdf: cannot read URDF file"),
+        "{err}"
+    );
+}
+
+#[test]
+fn malformed_xml_and_numbers() {
+    let err = load("<robot name='x'><link name='a'>", "a", "a").unwrap_err();
+    assert!(matches!(err, UrdfError::Parse { .. }), "{err:?}");
+    assert!(
+        err.to_string().starts_with("arm.urdf: malformed URDF"),
+        "{err}"
+    );
+    let err = load(
+        &arm("revolute").replace(r#"<mass value="2"/>"#, r#"<mass value="two"/>"#),
+        "base",
+        "tip",
+    )
+    .unwrap_err();
+    assert!(matches!(err, UrdfError::Parse { .. }), "{err:?}");
+    let err = load(
+        &arm("revolute").replace(r#"<mass value="2"/>"#, r#"<mass value="NaN"/>"#),
+        "base",
+        "tip",
+    )
+    .unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "arm.urdf: link 'l2' inertial: mass, inertia and origin must be finite"
+    );
+    let err = load(
+        &arm("revolute").replace(r#"<mass value="2"/>"#, r#"<mass value="-2"/>"#),
+        "base",
+        "tip",
+    )
+    .unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "arm.urdf: link 'l2' inertial: mass must be non-negative"
+    );
+    let err = load(
+        &arm("revolute").replace(r#"<axis xyz="0 1 0"/>"#, r#"<axis xyz="0 0 0"/>"#),
+        "base",
+        "tip",
+    )
+    .unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "arm.urdf: joint 'j2': axis must be a finite non-zero vector"
+    );
+    let err = load(
+        &arm("revolute").replace(
+            r#"lower="-1" upper="1" effort="10" velocity="1"/></joint>
+  <joint name="fixed_tip""#,
+            r#"lower="1" upper="-1" effort="10" velocity="1"/></joint>
+  <joint name="fixed_tip""#,
+        ),
+        "base",
+        "tip",
+    )
+    .unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "arm.urdf: joint 'j2': limit lower 1 exceeds upper -1"
+    );
+}
+
+#[test]
+fn unknown_links() {
+    let err = load(&arm("revolute"), "bsae", "tip").unwrap_err();
+    assert!(
+        matches!(&err, UrdfError::UnknownLink { link, role: "base", .. } if link == "bsae"),
+        "{err:?}"
+    );
+    assert_eq!(err.to_string(), "arm.urdf: no link named 'bsae' (the requested base link); links are: base, l1, l2, tip, side");
+    let err = load(&arm("revolute"), "base", "tpi").unwrap_err();
+    assert!(
+        matches!(&err, UrdfError::UnknownLink { role: "tip", .. }),
+        "{err:?}"
+    );
+}
+
+#[test]
+fn tip_not_below_base() {
+    let err = load(&arm("revolute"), "tip", "base").unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "arm.urdf: tip link 'base' is not below base link 'tip'"
+    );
+    let err = load(&arm("revolute"), "side", "tip").unwrap_err();
+    assert!(matches!(err, UrdfError::TipNotBelowBase { .. }));
+}
+
+#[test]
+fn floating_and_planar_joints_on_the_chain() {
+    for kind in ["floating", "planar"] {
+        let err = load(&arm(kind), "base", "tip").unwrap_err();
+        assert!(
+            matches!(&err, UrdfError::UnsupportedJoint { joint, .. } if joint == "j2"),
+            "{err:?}"
+        );
+        assert_eq!(
+            err.to_string(),
+            format!("arm.urdf: joint 'j2' on the chain is {kind}; only revolute, continuous, prismatic and fixed joints are supported")
+        );
+    }
+}
+
+#[test]
+fn real_urdfs_load() {
+    let ur5 = common::ur5();
+    assert_eq!(ur5.nq(), 6);
+    let panda = common::panda();
+    assert_eq!(panda.nq(), 7);
+    // The hand and both fingers are merged into the last body.
+    assert!(
+        panda.joints()[6].inertia.mass > 0.8,
+        "{}",
+        panda.joints()[6].inertia.mass
+    );
+}
