@@ -9,7 +9,7 @@ use nalgebra::Vector6;
 use crate::error::{check_vector, Error};
 use crate::kinematics::{fk_unchecked, joint_motion};
 use crate::model::{Data, JointKind, Model};
-use crate::spatial::{act_force, act_inv_motion, Force, Motion};
+use crate::spatial::{act_force, act_inv_motion, Force, Inertia, Motion};
 
 #[inline(always)]
 fn s_dot_force(kind: JointKind, f: &Force) -> f64 {
@@ -160,27 +160,62 @@ pub fn crba(model: &Model, data: &mut Data, q: &[f64]) -> Result<(), Error> {
     Ok(())
 }
 
+/// The joint's motion subspace in world axes, referred to the world origin: `[p × a; a]` for a
+/// revolute joint with axis `a` through `p`, `[a; 0]` for a prismatic joint.
+#[inline(always)]
+fn world_motion_subspace(kind: JointKind, world_from_joint: &crate::Pose) -> Motion {
+    let axis = world_from_joint.rotation.matrix().column(2).into_owned();
+    match kind {
+        JointKind::Revolute => Motion {
+            linear: world_from_joint.translation.vector.cross(&axis),
+            angular: axis,
+        },
+        JointKind::Prismatic => Motion {
+            linear: axis,
+            angular: nalgebra::Vector3::zeros(),
+        },
+    }
+}
+
+/// CRBA in world axes (as Pinocchio does): composite inertias are sums of world-frame body
+/// inertias, and `M[j,i] = S_jᵀ (I_i^c S_i)` is a 6-term dot product, instead of transforming a
+/// force up the chain for every entry.
 #[inline]
 fn crba_unchecked(model: &Model, data: &mut Data) {
     let n = model.nq();
-    for i in 0..n {
-        data.composite[i] = model.joints[i].inertia;
-    }
-    for i in (0..n).rev() {
-        if let Some(p) = model.joints[i].parent {
-            let moved = data.composite[i].transformed(&data.parent_from_joint[i]);
-            data.composite[p] = data.composite[p].add(&moved);
+    if model.is_serial() {
+        // One backward sweep with the running sum in registers.
+        let mut subtree = Inertia::ZERO;
+        for i in (0..n).rev() {
+            subtree = subtree.add(
+                &model.joints[i]
+                    .inertia
+                    .transformed(&data.world_from_joint[i]),
+            );
+            data.composite[i] = subtree;
+        }
+    } else {
+        for i in 0..n {
+            data.composite[i] = model.joints[i]
+                .inertia
+                .transformed(&data.world_from_joint[i]);
+        }
+        for i in (0..n).rev() {
+            if let Some(p) = model.joints[i].parent {
+                let child = data.composite[i];
+                data.composite[p] = data.composite[p].add(&child);
+            }
         }
     }
     for i in 0..n {
-        let kind_i = model.joints[i].kind;
-        let mut f = data.composite[i].mul_motion(&joint_motion(kind_i, 1.0));
-        data.mass_matrix[(i, i)] = s_dot_force(kind_i, &f);
+        let s_i = world_motion_subspace(model.joints[i].kind, &data.world_from_joint[i]);
+        data.motion_subspace[i] = s_i;
+        let f = data.composite[i].mul_motion(&s_i);
+        data.mass_matrix[(i, i)] = s_i.dot(&f);
         let mut j = i;
         while let Some(p) = model.joints[j].parent {
-            f = act_force(&data.parent_from_joint[j], &f);
             j = p;
-            let m = s_dot_force(model.joints[j].kind, &f);
+            let m = data.motion_subspace[j].dot(&f);
             data.mass_matrix[(i, j)] = m;
             data.mass_matrix[(j, i)] = m;
         }

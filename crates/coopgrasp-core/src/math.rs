@@ -14,10 +14,11 @@ pub fn sin(x: f64) -> f64 {
 pub fn cos(x: f64) -> f64 {
     ComplexField::cos(x)
 }
-/// (sin x, cos x)
+/// (sin x, cos x), with one shared argument reduction (`libm::sincos`, musl's algorithm):
+/// measured faster than separate `sin` and `cos` calls, which is what `f64::sin_cos` does.
 #[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
-    ComplexField::sin_cos(x)
+    libm::sincos(x)
 }
 /// √x
 #[inline(always)]

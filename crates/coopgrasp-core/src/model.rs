@@ -160,6 +160,16 @@ impl Model {
         &self.joints
     }
 
+    /// Whether joint i's parent is joint i − 1 for every i (a serial chain); the algorithms use
+    /// simpler sweeps then.
+    #[inline]
+    pub fn is_serial(&self) -> bool {
+        self.joints
+            .iter()
+            .enumerate()
+            .all(|(i, j)| j.parent == i.checked_sub(1))
+    }
+
     /// Returns a copy with another gravity vector (base frame).
     pub fn with_gravity(mut self, gravity: Vector3<f64>) -> Self {
         self.gravity = gravity;
@@ -210,7 +220,9 @@ pub struct Data {
     pub acceleration: [Motion; MAX_DOF],
     /// Spatial force transmitted by each joint, in its frame.
     pub force: [Force; MAX_DOF],
-    /// Composite inertias (CRBA), each in its joint frame.
+    /// Joint motion subspaces in world axes at the world origin (CRBA).
+    pub motion_subspace: [Motion; MAX_DOF],
+    /// Composite inertias (CRBA), in world axes about the world origin.
     pub composite: [Inertia; MAX_DOF],
     /// Joint torques/forces.
     pub tau: [f64; MAX_DOF],
@@ -239,6 +251,7 @@ impl Data {
             velocity: [Motion::ZERO; MAX_DOF],
             acceleration: [Motion::ZERO; MAX_DOF],
             force: [Force::ZERO; MAX_DOF],
+            motion_subspace: [Motion::ZERO; MAX_DOF],
             composite: [Inertia::ZERO; MAX_DOF],
             tau: [0.0; MAX_DOF],
             nle: [0.0; MAX_DOF],

@@ -220,12 +220,6 @@ impl Default for Inertia {
     }
 }
 
-/// `[a]×[b]× + [b]×[a]×  =  b aᵀ + a bᵀ − 2 (a·b) I`
-#[inline]
-fn sym_cross_product(a: &Vector3<f64>, b: &Vector3<f64>) -> Matrix3<f64> {
-    b * a.transpose() + a * b.transpose() - Matrix3::from_diagonal_element(2.0 * a.dot(b))
-}
-
 impl Inertia {
     /// The inertia of nothing.
     pub const ZERO: Inertia = Inertia {
@@ -274,19 +268,35 @@ impl Inertia {
     }
 
     /// This inertia (expressed in B) expressed in A, given `a_from_b`.
+    ///
+    /// `I_A = R I_B Rᵀ − ([Rh]×[p]× + [p]×[Rh]×) − m [p]ײ`, written out on the six distinct
+    /// entries of the symmetric result (the profile of CRBA is dominated by this function).
     #[inline]
     pub fn transformed(&self, a_from_b: &Pose) -> Inertia {
         let r = a_from_b.rotation.matrix();
         let p = &a_from_b.translation.vector;
         let rh = r * self.first_moment;
-        // I_A = R I_B Rᵀ − ([Rh][p] + [p][Rh]) − m [p]²,  [p]² = p pᵀ − |p|² I
-        let pp = p * p.transpose() - Matrix3::from_diagonal_element(p.norm_squared());
+        let i = &self.rotational;
+        // A = R·I (I symmetric).
+        let a = r * i;
+        let m = self.mass;
+        // Diagonal shift: 2 (Rh·p) + m |p|².
+        let shift = 2.0 * rh.dot(p) + m * p.norm_squared();
+        let entry = |row: usize, col: usize| {
+            a[(row, 0)] * r[(col, 0)] + a[(row, 1)] * r[(col, 1)] + a[(row, 2)] * r[(col, 2)]
+                - (p[row] * rh[col] + rh[row] * p[col])
+                - m * p[row] * p[col]
+        };
+        let (xx, yy, zz) = (
+            entry(0, 0) + shift,
+            entry(1, 1) + shift,
+            entry(2, 2) + shift,
+        );
+        let (xy, xz, yz) = (entry(0, 1), entry(0, 2), entry(1, 2));
         Inertia {
-            mass: self.mass,
-            first_moment: rh + p * self.mass,
-            rotational: r * self.rotational * r.transpose()
-                - sym_cross_product(&rh, p)
-                - pp * self.mass,
+            mass: m,
+            first_moment: rh + p * m,
+            rotational: Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz),
         }
     }
 
