@@ -36,8 +36,12 @@ extern crate alloc;
 #[cfg(not(any(feature = "std", feature = "libm")))]
 compile_error!("coopgrasp-core needs either the `std` or the `libm` feature for float math");
 
+#[cfg(feature = "clarabel")]
+mod clarabel_solver;
 pub mod dynamics;
 pub mod error;
+pub mod force;
+pub mod grasp;
 pub mod ik;
 pub mod kinematics;
 pub mod math;
@@ -45,6 +49,8 @@ pub mod mdh;
 pub mod model;
 pub mod object;
 pub mod paper_arm;
+pub mod paper_method;
+pub mod qp;
 pub mod rpy;
 pub mod spatial;
 #[cfg(feature = "urdf")]
@@ -55,6 +61,10 @@ pub use dynamics::{
     rnea, rnea_with_tool_wrench,
 };
 pub use error::Error;
+pub use force::{Distribution, ForceSolver, Method, NotApplicable, Settings, Status};
+pub use grasp::{
+    ConstraintId, Contact, ContactModel, FrictionModel, Grasp, RobotTerms, MAX_CONTACTS,
+};
 pub use ik::{ik, ik_dls, IkError, IkSettings, IkSolution};
 pub use kinematics::{
     analytic_jacobian_rpy, forward_kinematics, jacobian, jacobian_drift, point_jacobian,

@@ -1,0 +1,486 @@
+//! The grasp model: contacts on the object, contact models, the grasp matrix (seed eq. 9) and
+//! the constraints of the force-distribution problem (seed eqs. 10–13, 11, 12).
+//!
+//! Everything is expressed in one **common frame** (typically the object frame, seed's
+//! (x₀, y₀, z₀)) with positions relative to the object's centre of mass. Each contact has a frame
+//! whose z axis is the **inward normal** (pointing into the object); the unknowns of contact j are
+//! its force (and moment) *on the object* in that contact frame:
+//!
+//! | model | unknowns (contact frame) | constraints |
+//! |---|---|---|
+//! | point contact with friction (the paper) | f = (fₓ, f_y, f_z) | friction cone or pyramid, f_z ≥ f_min |
+//! | soft finger | (fₓ, f_y, f_z, m_z) | as point, plus \|m_z\| ≤ γ f_z |
+//! | rigid grasp | (f, m) ∈ ℝ⁶ | none (bilateral) |
+use arrayvec::ArrayVec;
+use nalgebra::{Matrix3, SMatrix, Vector3, Vector6};
+
+use crate::error::Error;
+use crate::model::MAX_DOF;
+
+/// Most contacts in one grasp.
+pub const MAX_CONTACTS: usize = 8;
+/// Most unknowns (8 rigid grasps × 6).
+pub const MAX_UNKNOWNS: usize = 6 * MAX_CONTACTS;
+
+/// How a contact transmits force.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ContactModel {
+    /// Point contact with Coulomb friction: a force, no moment.
+    Point,
+    /// Soft finger: a force plus a torsional moment about the normal, |m_z| ≤ γ·f_z.
+    SoftFinger {
+        /// Torsional friction coefficient γ (m).
+        torsion: f64,
+    },
+    /// Rigid (welded) grasp: any force and moment, bilateral.
+    Rigid,
+}
+
+impl ContactModel {
+    /// Number of unknowns.
+    pub fn dim(&self) -> usize {
+        match self {
+            ContactModel::Point => 3,
+            ContactModel::SoftFinger { .. } => 4,
+            ContactModel::Rigid => 6,
+        }
+    }
+    /// Whether the contact is unilateral with friction (point and soft finger).
+    pub fn is_frictional(&self) -> bool {
+        !matches!(self, ContactModel::Rigid)
+    }
+}
+
+/// One contact between a robot and the object.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Contact {
+    /// Contact point relative to the object's centre of mass, common frame (m).
+    pub position: Vector3<f64>,
+    /// `common_from_contact`: columns are the contact frame's axes; z is the inward normal.
+    pub rotation: Matrix3<f64>,
+    /// Contact model.
+    pub model: ContactModel,
+    /// Coulomb friction coefficient μ (> 0; ignored by rigid grasps).
+    pub mu: f64,
+}
+
+/// How the friction cone |f_t| ≤ μ f_z is represented.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FrictionModel {
+    /// Inscribed pyramid with `facets` sides: f_t·uᵢ ≤ μ cos(π/k) f_z for uᵢ at angles 2πi/k
+    /// (k = 4 gives the paper's |fₓ|, |f_y| ≤ μ√2/2 · f_z, eq. 13 read correctly).
+    Pyramid {
+        /// Number of facets k ≥ 3.
+        facets: usize,
+    },
+    /// The exact second-order cone.
+    Cone,
+}
+
+/// The robot behind a contact: its contact Jacobian and torque terms (seed eq. 11, 18).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotTerms {
+    /// Joints.
+    pub nq: usize,
+    /// Contact Jacobian, common frame: rows 0–2 the contact point's velocity, rows 3–5 the
+    /// angular velocity (needed only for soft-finger and rigid contacts).
+    pub jacobian: SMatrix<f64, 6, MAX_DOF>,
+    /// Torque limits τ_max (N·m; ∞ for none).
+    pub tau_max: [f64; MAX_DOF],
+    /// The robot's own dynamics torque τ̂ (gravity and inertia), for the objective and the
+    /// optional total-torque limits.
+    pub tau_hat: [f64; MAX_DOF],
+    /// Diagonal weights qⱼ of the weighted-torque objective.
+    pub weights: [f64; MAX_DOF],
+    /// Limit the total torque τ̂ + Jᵀf instead of Jᵀf alone.
+    pub limit_total_torque: bool,
+}
+
+impl RobotTerms {
+    /// A robot with `nq` joints, a translational Jacobian `jacobian` (3 × nq, column-major
+    /// slice), no torque limits, zero τ̂, unit weights.
+    pub fn new(nq: usize) -> Result<Self, Error> {
+        if nq > MAX_DOF {
+            return Err(Error::TooManyJoints { max: MAX_DOF });
+        }
+        Ok(RobotTerms {
+            nq,
+            jacobian: SMatrix::zeros(),
+            tau_max: [f64::INFINITY; MAX_DOF],
+            tau_hat: [0.0; MAX_DOF],
+            weights: [1.0; MAX_DOF],
+            limit_total_torque: false,
+        })
+    }
+}
+
+/// Which constraint a message is about. Indices are 0-based in the data and printed 1-based
+/// ("contact 1" is the first contact), as in the seed ("robot 1", "robot 2").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ConstraintId {
+    /// A facet of the friction pyramid (or a tangent plane of the cone).
+    Friction {
+        /// Contact.
+        contact: usize,
+        /// Facet.
+        facet: usize,
+    },
+    /// The exact friction cone of a contact.
+    FrictionCone {
+        /// Contact.
+        contact: usize,
+    },
+    /// f_z ≥ f_min.
+    Unilateral {
+        /// Contact.
+        contact: usize,
+    },
+    /// |m_z| ≤ γ f_z, upper (`positive = true`) or lower side.
+    Torsion {
+        /// Contact.
+        contact: usize,
+        /// Which side.
+        positive: bool,
+    },
+    /// A joint-torque limit of the robot at `contact`.
+    Torque {
+        /// Contact (= robot).
+        contact: usize,
+        /// Joint.
+        joint: usize,
+        /// Upper (`true`) or lower limit.
+        upper: bool,
+    },
+}
+
+impl core::fmt::Display for ConstraintId {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            ConstraintId::Friction { contact, facet } => {
+                write!(f, "contact {} friction facet {}", contact + 1, facet + 1)
+            }
+            ConstraintId::FrictionCone { contact } => {
+                write!(f, "contact {} friction cone", contact + 1)
+            }
+            ConstraintId::Unilateral { contact } => {
+                write!(f, "contact {} normal force >= f_min", contact + 1)
+            }
+            ConstraintId::Torsion { contact, positive } => {
+                write!(
+                    f,
+                    "contact {} {} torsion limit",
+                    contact + 1,
+                    if positive { "upper" } else { "lower" }
+                )
+            }
+            ConstraintId::Torque {
+                contact,
+                joint,
+                upper,
+            } => {
+                write!(
+                    f,
+                    "robot {} joint {} {} torque",
+                    contact + 1,
+                    joint + 1,
+                    if upper { "upper" } else { "lower" }
+                )
+            }
+        }
+    }
+}
+
+/// A linear constraint local to one contact: `coeffs · g_j ≤ bound`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LocalConstraint {
+    /// Which one.
+    pub id: ConstraintId,
+    /// Contact whose unknowns it involves.
+    pub contact: usize,
+    /// Coefficients on that contact's unknowns (first `dim` used).
+    pub coeffs: [f64; 6],
+    /// Right-hand side.
+    pub bound: f64,
+}
+
+/// The force-distribution problem: a grasp, the wrench the contacts must apply, and the limits.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grasp {
+    /// The contacts.
+    pub contacts: ArrayVec<Contact, MAX_CONTACTS>,
+    /// Per contact, the robot terms (Jacobian, torque limits, weights) when known.
+    pub robots: ArrayVec<Option<RobotTerms>, MAX_CONTACTS>,
+    /// Friction representation.
+    pub friction: FrictionModel,
+    /// Minimum normal force (N, ≥ 0; the paper: 0).
+    pub f_min: f64,
+}
+
+impl Grasp {
+    /// A grasp with the paper's defaults (4-facet pyramid, f_min = 0) and no robots.
+    pub fn new(contacts: &[Contact]) -> Result<Self, Error> {
+        if contacts.is_empty() {
+            return Err(Error::Dimension {
+                what: "contacts (at least one)",
+                expected: 1,
+                got: 0,
+            });
+        }
+        if contacts.len() > MAX_CONTACTS {
+            return Err(Error::Dimension {
+                what: "contacts (capacity)",
+                expected: MAX_CONTACTS,
+                got: contacts.len(),
+            });
+        }
+        let mut g = Grasp {
+            contacts: contacts.iter().copied().collect(),
+            robots: contacts.iter().map(|_| None).collect(),
+            friction: FrictionModel::Pyramid { facets: 4 },
+            f_min: 0.0,
+        };
+        g.friction = FrictionModel::Pyramid { facets: 4 };
+        g.validate()?;
+        Ok(g)
+    }
+
+    /// Checks every number: finite positions, orthonormal right-handed rotations, μ > 0,
+    /// γ ≥ 0, f_min ≥ 0, k ≥ 3, finite Jacobians, τ_max > 0.
+    pub fn validate(&self) -> Result<(), Error> {
+        let bad = |joint: usize, message: &'static str| Error::InvalidParameter {
+            joint,
+            name: crate::model::name("contact"),
+            message,
+        };
+        if self.robots.len() != self.contacts.len() {
+            return Err(Error::Dimension {
+                what: "robots (one entry per contact)",
+                expected: self.contacts.len(),
+                got: self.robots.len(),
+            });
+        }
+        for (i, c) in self.contacts.iter().enumerate() {
+            if c.position
+                .iter()
+                .chain(c.rotation.iter())
+                .any(|x| !x.is_finite())
+            {
+                return Err(bad(i, "position and rotation must be finite"));
+            }
+            let r = &c.rotation;
+            if (r.transpose() * r - Matrix3::identity()).abs().max() > 1e-9 || r.determinant() < 0.0
+            {
+                return Err(bad(
+                    i,
+                    "rotation must be a proper rotation matrix (orthonormal, det +1)",
+                ));
+            }
+            if c.model.is_frictional() && !(c.mu > 0.0 && c.mu.is_finite()) {
+                return Err(bad(
+                    i,
+                    "friction coefficient mu must be positive and finite",
+                ));
+            }
+            if let ContactModel::SoftFinger { torsion } = c.model {
+                if !(torsion >= 0.0 && torsion.is_finite()) {
+                    return Err(bad(
+                        i,
+                        "torsional friction coefficient must be non-negative and finite",
+                    ));
+                }
+            }
+            if let Some(robot) = &self.robots[i] {
+                if robot
+                    .jacobian
+                    .columns(0, robot.nq)
+                    .iter()
+                    .any(|x| !x.is_finite())
+                    || robot.tau_hat[..robot.nq].iter().any(|x| !x.is_finite())
+                {
+                    return Err(bad(i, "robot Jacobian and tau_hat must be finite"));
+                }
+                if robot.tau_max[..robot.nq].iter().any(|x| !(*x > 0.0)) {
+                    return Err(bad(
+                        i,
+                        "torque limits must be positive (use infinity for none)",
+                    ));
+                }
+                if robot.weights[..robot.nq]
+                    .iter()
+                    .any(|x| !(*x >= 0.0 && x.is_finite()))
+                {
+                    return Err(bad(i, "weights must be non-negative and finite"));
+                }
+            }
+        }
+        if !(self.f_min >= 0.0 && self.f_min.is_finite()) {
+            return Err(bad(0, "f_min must be non-negative and finite"));
+        }
+        if let FrictionModel::Pyramid { facets } = self.friction {
+            if !(3..=64).contains(&facets) {
+                return Err(bad(0, "a friction pyramid needs 3 to 64 facets"));
+            }
+        }
+        Ok(())
+    }
+
+    /// Total number of unknowns.
+    pub fn unknowns(&self) -> usize {
+        self.contacts.iter().map(|c| c.model.dim()).sum()
+    }
+
+    /// Offset of contact `j`'s unknowns in G.
+    pub fn offset(&self, j: usize) -> usize {
+        self.contacts[..j].iter().map(|c| c.model.dim()).sum()
+    }
+
+    /// `B_j`: contact-frame unknowns → `[f; m]` at the contact point, common frame (6 × dim).
+    pub fn contact_wrench_map(&self, j: usize) -> SMatrix<f64, 6, 6> {
+        let c = &self.contacts[j];
+        let mut b = SMatrix::<f64, 6, 6>::zeros();
+        b.fixed_view_mut::<3, 3>(0, 0).copy_from(&c.rotation);
+        match c.model {
+            ContactModel::Point => {}
+            ContactModel::SoftFinger { .. } => b
+                .fixed_view_mut::<3, 1>(3, 3)
+                .copy_from(&c.rotation.column(2)),
+            ContactModel::Rigid => b.fixed_view_mut::<3, 3>(3, 3).copy_from(&c.rotation),
+        }
+        b
+    }
+
+    /// Grasp-matrix block `A_j` (6 × dim, seed eq. 9 generalised): the object wrench about the
+    /// centre of mass produced by contact `j`'s unknowns.
+    pub fn grasp_block(&self, j: usize) -> SMatrix<f64, 6, 6> {
+        let b = self.contact_wrench_map(j);
+        let p = crate::spatial::skew(&self.contacts[j].position);
+        let mut a = b;
+        let moment = p * b.fixed_view::<3, 6>(0, 0) + b.fixed_view::<3, 6>(3, 0);
+        a.fixed_view_mut::<3, 6>(3, 0).copy_from(&moment);
+        a
+    }
+
+    /// The object wrench `A·G` of a stacked unknown vector `g`.
+    pub fn wrench_of(&self, g: &[f64]) -> Vector6<f64> {
+        let mut w = Vector6::zeros();
+        for j in 0..self.contacts.len() {
+            let a = self.grasp_block(j);
+            let off = self.offset(j);
+            for k in 0..self.contacts[j].model.dim() {
+                w += a.column(k) * g[off + k];
+            }
+        }
+        w
+    }
+
+    /// The joint torques `J_jᵀ B_j g_j` that contact `j`'s unknowns cost its robot.
+    pub fn torque_map(&self, j: usize) -> Option<SMatrix<f64, MAX_DOF, 6>> {
+        self.robots[j]
+            .as_ref()
+            .map(|r| r.jacobian.transpose() * self.contact_wrench_map(j))
+    }
+
+    /// Every linear constraint (pyramid facets, unilateral, torsion, torque limits), in order.
+    /// With `FrictionModel::Cone` the friction rows are left out (the cone is not linear).
+    pub fn for_each_linear_constraint(&self, mut f: impl FnMut(LocalConstraint)) {
+        for (j, c) in self.contacts.iter().enumerate() {
+            if c.model.is_frictional() {
+                if let FrictionModel::Pyramid { facets } = self.friction {
+                    let k = facets as f64;
+                    let mu_eff = c.mu * crate::math::cos(core::f64::consts::PI / k);
+                    for i in 0..facets {
+                        let (s, co) =
+                            crate::math::sin_cos(2.0 * core::f64::consts::PI * i as f64 / k);
+                        f(LocalConstraint {
+                            id: ConstraintId::Friction {
+                                contact: j,
+                                facet: i,
+                            },
+                            contact: j,
+                            coeffs: [co, s, -mu_eff, 0.0, 0.0, 0.0],
+                            bound: 0.0,
+                        });
+                    }
+                }
+                f(LocalConstraint {
+                    id: ConstraintId::Unilateral { contact: j },
+                    contact: j,
+                    coeffs: [0.0, 0.0, -1.0, 0.0, 0.0, 0.0],
+                    bound: -self.f_min,
+                });
+                if let ContactModel::SoftFinger { torsion } = c.model {
+                    for positive in [true, false] {
+                        let sign = if positive { 1.0 } else { -1.0 };
+                        f(LocalConstraint {
+                            id: ConstraintId::Torsion {
+                                contact: j,
+                                positive,
+                            },
+                            contact: j,
+                            coeffs: [0.0, 0.0, -torsion, sign, 0.0, 0.0],
+                            bound: 0.0,
+                        });
+                    }
+                }
+            }
+            if let (Some(robot), Some(map)) = (&self.robots[j], self.torque_map(j)) {
+                for joint in 0..robot.nq {
+                    let limit = robot.tau_max[joint];
+                    if !limit.is_finite() {
+                        continue;
+                    }
+                    let hat = if robot.limit_total_torque {
+                        robot.tau_hat[joint]
+                    } else {
+                        0.0
+                    };
+                    let mut row = [0.0; 6];
+                    for (k, r) in row.iter_mut().enumerate() {
+                        *r = map[(joint, k)];
+                    }
+                    f(LocalConstraint {
+                        id: ConstraintId::Torque {
+                            contact: j,
+                            joint,
+                            upper: true,
+                        },
+                        contact: j,
+                        coeffs: row,
+                        bound: limit - hat,
+                    });
+                    let neg = row.map(|x| -x);
+                    f(LocalConstraint {
+                        id: ConstraintId::Torque {
+                            contact: j,
+                            joint,
+                            upper: false,
+                        },
+                        contact: j,
+                        coeffs: neg,
+                        bound: limit + hat,
+                    });
+                }
+            }
+        }
+    }
+
+    /// The objective's block for contact `j`: `(Q_j, p_j)` in contact-frame unknowns. With robot
+    /// terms: `Q_j = Bᵀ J diag(w) Jᵀ B`, `p_j = Bᵀ J diag(w) τ̂` (seed eq. 18); without: `Q = I`,
+    /// `p = 0` (the paper's simulation).
+    pub fn objective_block(&self, j: usize) -> (SMatrix<f64, 6, 6>, Vector6<f64>) {
+        match (&self.robots[j], self.torque_map(j)) {
+            (Some(robot), Some(map)) => {
+                let mut q = SMatrix::<f64, 6, 6>::zeros();
+                let mut p = Vector6::zeros();
+                for joint in 0..robot.nq {
+                    let w = robot.weights[joint];
+                    let row = map.row(joint).transpose();
+                    q += row * row.transpose() * w;
+                    p += row * (w * robot.tau_hat[joint]);
+                }
+                (q, p)
+            }
+            _ => (SMatrix::identity(), Vector6::zeros()),
+        }
+    }
+}

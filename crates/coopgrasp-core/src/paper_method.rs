@@ -1,0 +1,306 @@
+//! The seed paper's force-distribution method (§3.2–4), implemented as published where it is
+//! valid:
+//!
+//! 1. global ratio `k_xz = F_X / F_Z` and `f_x,j = k_xz f_z,j` for every contact (eq. 14);
+//! 2. the y friction bound `|f_y,j| ≤ μ* f_z,j` with `μ* = √(μ² − k_xz²)` (eq. 15, read as an
+//!    absolute value like eq. 13) — together with (1) this implies the exact cone (eq. 10);
+//! 3. Gauss elimination of the equalities (eqs. 16–26): with (1) substituted, the unknowns are
+//!    (f_y, f_z) per contact and the equilibrium leaves 5 independent equations (the x-force
+//!    equation is implied), so three contacts leave one design variable x (eq. 26);
+//! 4. the closed-form minimum of `a₀x² + a₁x + a₂` on `[b₁, b₂]` (eqs. 27–29), where the
+//!    interval comes from eq. 28 (friction, unilateral contact, torque limits).
+//!
+//! Generalised: other contact counts leave 0 or more design variables; 0 is checked for
+//! consistency, more than one is solved by the dual active-set QP on the same reduced problem.
+//! Premises (F_Z > 0, |k_xz| < μ, point contacts with normals along the object z axis, a
+//! non-empty interval) are checked and a failed one is reported as `NotApplicable`; forces
+//! breaking a constraint are never returned.
+use nalgebra::Vector6;
+
+use crate::force::{
+    most_violated, reduce_equalities, Distribution, ForceSolver, NotApplicable, Status,
+};
+use crate::grasp::{ContactModel, Grasp, MAX_CONTACTS, MAX_UNKNOWNS};
+use crate::math;
+use crate::qp::{QpStatus, QpWorkspace};
+
+fn not_applicable(grasp: &Grasp, r: NotApplicable) -> Distribution {
+    Distribution {
+        status: Status::NotApplicable(r),
+        n_contacts: grasp.contacts.len(),
+        contact_forces: [[0.0; 6]; MAX_CONTACTS],
+        forces: [Vector6::zeros(); MAX_CONTACTS],
+        torques: [[0.0; crate::MAX_DOF]; MAX_CONTACTS],
+        objective: 0.0,
+        residual: 0.0,
+        friction_utilisation: [0.0; MAX_CONTACTS],
+        torque_utilisation: [[0.0; crate::MAX_DOF]; MAX_CONTACTS],
+        internal_force: 0.0,
+        iterations: 0,
+    }
+}
+
+pub(crate) fn solve(
+    solver: &mut ForceSolver,
+    grasp: &Grasp,
+    wrench: &Vector6<f64>,
+) -> Distribution {
+    let n = grasp.contacts.len();
+    if n < 2 {
+        return not_applicable(
+            grasp,
+            NotApplicable::ContactCount {
+                expected: 3,
+                got: n,
+            },
+        );
+    }
+    for (j, c) in grasp.contacts.iter().enumerate() {
+        if c.model != ContactModel::Point {
+            return not_applicable(grasp, NotApplicable::ContactModel { contact: j });
+        }
+        if (c.rotation.column(2) - nalgebra::Vector3::z()).norm() > 1e-9 {
+            return not_applicable(grasp, NotApplicable::NormalNotVertical { contact: j });
+        }
+    }
+    let (fx, fy, fz) = (wrench[0], wrench[1], wrench[2]);
+    if !(fz > 0.0) {
+        return not_applicable(grasp, NotApplicable::NonPositiveVerticalForce { fz });
+    }
+    let k = fx / fz;
+    let mut mu_star = [0.0; MAX_CONTACTS];
+    for (j, c) in grasp.contacts.iter().enumerate() {
+        if math::abs(k) >= c.mu {
+            return not_applicable(
+                grasp,
+                NotApplicable::RatioExceedsFriction { ratio: k, mu: c.mu },
+            );
+        }
+        mu_star[j] = math::sqrt(c.mu * c.mu - k * k);
+    }
+    // Unknowns u = (f_y,1, f_z,1, …) in the common frame; f = T u with f_x = k f_z.
+    // Contact frames may be rotated about z: the common-frame force maps to the contact frame by Rᵀ.
+    let m = 2 * n;
+    // Equations (rows): Σf_y = F_Y, Σf_z = F_Z, Σ p × f = M.
+    let mut et = [[0.0; 6]; MAX_UNKNOWNS];
+    for (j, c) in grasp.contacts.iter().enumerate() {
+        let p = c.position;
+        // f = (k f_z, f_y, f_z); columns for f_y and f_z of [F_y; F_z; M]:
+        // p × e_y = (−p_z, 0, p_x), p × (k e_x + e_z) = k (0, p_z, −p_y) + (p_y, −p_x, 0)
+        let col_y = [1.0, 0.0, -p.z, 0.0, p.x];
+        let col_z = [0.0, 1.0, p.y, k * p.z - p.x, -k * p.y];
+        for r in 0..5 {
+            et[2 * j][r] = col_y[r];
+            et[2 * j + 1][r] = col_z[r];
+        }
+    }
+    let rhs = [fy, fz, wrench[3], wrench[4], wrench[5], 0.0];
+    let mut z = [[0.0; MAX_UNKNOWNS]; MAX_UNKNOWNS];
+    let mut u0 = [0.0; MAX_UNKNOWNS];
+    let nz = reduce_equalities(&mut et, m, 5, &rhs, &mut z, &mut u0);
+    let to_g = |u: &[f64], g: &mut [f64; MAX_UNKNOWNS]| {
+        for (j, c) in grasp.contacts.iter().enumerate() {
+            let f = nalgebra::Vector3::new(k * u[2 * j + 1], u[2 * j], u[2 * j + 1]);
+            let fc = c.rotation.transpose() * f;
+            g[3 * j..3 * j + 3].copy_from_slice(fc.as_slice());
+        }
+    };
+    let mut g = [0.0; MAX_UNKNOWNS];
+    to_g(&u0, &mut g);
+    let scale = 1.0 + wrench.norm();
+    let missing = wrench - grasp.wrench_of(&g[..3 * n]);
+    if missing.norm() > 1e-9 * scale {
+        // The substitution f_x = k f_z removed the freedom this wrench needs (or the grasp
+        // cannot produce it at all).
+        return not_applicable(grasp, NotApplicable::SingularReduction);
+    }
+    // Constraints on u, "c·u ≤ d" (eq. 21/28): |f_y| ≤ μ* f_z, f_z ≥ f_min, torque limits.
+    // Each as (contact, coefficients on (f_y, f_z), bound).
+    let mut rows: arrayvec::ArrayVec<(usize, [f64; 2], f64), { crate::qp::QP_MAX_CONSTRAINTS }> =
+        arrayvec::ArrayVec::new();
+    for j in 0..n {
+        rows.push((j, [1.0, -mu_star[j]], 0.0));
+        rows.push((j, [-1.0, -mu_star[j]], 0.0));
+        rows.push((j, [0.0, -1.0], -grasp.f_min));
+        if let (Some(robot), Some(map)) = (&grasp.robots[j], grasp.torque_map(j)) {
+            let r = grasp.contacts[j].rotation;
+            for joint in 0..robot.nq {
+                if !robot.tau_max[joint].is_finite() {
+                    continue;
+                }
+                // τ = map · (Rᵀ f) with f = (k f_z, f_y, f_z).
+                let row = nalgebra::Vector3::new(map[(joint, 0)], map[(joint, 1)], map[(joint, 2)]);
+                let w = r * row; // τ = wᵀ f
+                let cy = w.y;
+                let cz = k * w.x + w.z;
+                let hat = if robot.limit_total_torque {
+                    robot.tau_hat[joint]
+                } else {
+                    0.0
+                };
+                if rows
+                    .try_push((j, [cy, cz], robot.tau_max[joint] - hat))
+                    .is_err()
+                    || rows
+                        .try_push((j, [-cy, -cz], robot.tau_max[joint] + hat))
+                        .is_err()
+                {
+                    return not_applicable(grasp, NotApplicable::SingularReduction);
+                }
+            }
+        }
+    }
+    // Objective in u: G = T u (contact frame), Q_u = Tᵀ Q T, p_u = Tᵀ p (block per contact).
+    let mut qu = [[[0.0; 2]; 2]; MAX_CONTACTS];
+    let mut pu = [[0.0; 2]; MAX_CONTACTS];
+    for j in 0..n {
+        let (q, p) = grasp.objective_block(j);
+        let rt = grasp.contacts[j].rotation.transpose();
+        // Columns of T_j (contact frame): ∂g/∂f_y = Rᵀ e_y, ∂g/∂f_z = Rᵀ (k e_x + e_z).
+        let ty = rt * nalgebra::Vector3::y();
+        let tz = rt * nalgebra::Vector3::new(k, 0.0, 1.0);
+        let cols = [ty, tz];
+        for a in 0..2 {
+            pu[j][a] = (0..3).map(|i| cols[a][i] * p[i]).sum();
+            for b in 0..2 {
+                let mut s = 0.0;
+                for i in 0..3 {
+                    for l in 0..3 {
+                        s += cols[a][i] * q[(i, l)] * cols[b][l];
+                    }
+                }
+                qu[j][a][b] = s;
+            }
+        }
+    }
+    let mut u = u0;
+    let mut iterations = 0;
+    if nz == 1 {
+        // Eqs. 27–29: u = u₀ + N x, minimise a₀x² + a₁x on [b₁, b₂].
+        let nvec: [f64; MAX_UNKNOWNS] = core::array::from_fn(|i| z[i][0]);
+        let (mut a0, mut a1) = (0.0, 0.0);
+        for j in 0..n {
+            let (nj, uj) = ([nvec[2 * j], nvec[2 * j + 1]], [u0[2 * j], u0[2 * j + 1]]);
+            for a in 0..2 {
+                a1 += pu[j][a] * nj[a];
+                for b in 0..2 {
+                    a0 += 0.5 * nj[a] * qu[j][a][b] * nj[b];
+                    a1 += nj[a] * qu[j][a][b] * uj[b];
+                }
+            }
+        }
+        let (mut b1, mut b2) = (f64::NEG_INFINITY, f64::INFINITY);
+        for &(j, c, d) in &rows {
+            let cn = c[0] * nvec[2 * j] + c[1] * nvec[2 * j + 1];
+            let rest = d - (c[0] * u0[2 * j] + c[1] * u0[2 * j + 1]);
+            if math::abs(cn) < 1e-14 {
+                if rest < -1e-9 * scale {
+                    return not_applicable(
+                        grasp,
+                        NotApplicable::EmptyInterval {
+                            lower: 0.0,
+                            upper: -1.0,
+                        },
+                    );
+                }
+            } else if cn > 0.0 {
+                b2 = b2.min(rest / cn);
+            } else {
+                b1 = b1.max(rest / cn);
+            }
+        }
+        if b1 > b2 {
+            return not_applicable(
+                grasp,
+                NotApplicable::EmptyInterval {
+                    lower: b1,
+                    upper: b2,
+                },
+            );
+        }
+        let x = if a0 > 1e-14 {
+            (-a1 / (2.0 * a0)).clamp(b1, b2)
+        } else if a1 > 0.0 {
+            b1
+        } else {
+            b2
+        };
+        if !x.is_finite() {
+            return not_applicable(
+                grasp,
+                NotApplicable::EmptyInterval {
+                    lower: b1,
+                    upper: b2,
+                },
+            );
+        }
+        for i in 0..m {
+            u[i] = u0[i] + nvec[i] * x;
+        }
+        iterations = 1;
+    } else if nz > 1 {
+        // More design variables than the paper's one: the same reduced QP, by the active set.
+        let Ok(mut qp) = QpWorkspace::new(nz, rows.len()) else {
+            return not_applicable(grasp, NotApplicable::SingularReduction);
+        };
+        for r in 0..nz {
+            for c in 0..nz {
+                let mut s = 0.0;
+                for j in 0..n {
+                    for a in 0..2 {
+                        for b in 0..2 {
+                            s += z[2 * j + a][r] * qu[j][a][b] * z[2 * j + b][c];
+                        }
+                    }
+                }
+                qp.h[r][c] = s + if r == c { 1e-12 } else { 0.0 };
+            }
+            let mut s = 0.0;
+            for j in 0..n {
+                for a in 0..2 {
+                    let mut qa = pu[j][a];
+                    for b in 0..2 {
+                        qa += qu[j][a][b] * u0[2 * j + b];
+                    }
+                    s += z[2 * j + a][r] * qa;
+                }
+            }
+            qp.g[r] = s;
+        }
+        for (ci, &(j, c, d)) in rows.iter().enumerate() {
+            for col in 0..nz {
+                qp.c[ci][col] = -(c[0] * z[2 * j][col] + c[1] * z[2 * j + 1][col]);
+            }
+            qp.b[ci] = -(d - c[0] * u0[2 * j] - c[1] * u0[2 * j + 1]);
+        }
+        match qp.solve(false) {
+            QpStatus::Optimal => {}
+            _ => {
+                return not_applicable(
+                    grasp,
+                    NotApplicable::EmptyInterval {
+                        lower: f64::NAN,
+                        upper: f64::NAN,
+                    },
+                )
+            }
+        }
+        for i in 0..m {
+            u[i] = u0[i] + (0..nz).map(|c| z[i][c] * qp.x[c]).sum::<f64>();
+        }
+        iterations = qp.iterations;
+    }
+    to_g(&u, &mut g);
+    // Never return forces that break a constraint of the grasp as given.
+    if let Some((constraint, violation)) = most_violated(grasp, &g[..3 * n], scale) {
+        return not_applicable(
+            grasp,
+            NotApplicable::ConstraintViolated {
+                constraint,
+                violation,
+            },
+        );
+    }
+    solver.set_solution(&g[..3 * n]);
+    solver.finish(grasp, wrench, Status::Optimal, iterations)
+}

@@ -1,0 +1,492 @@
+//! A dense, allocation-free dual active-set QP solver (Goldfarb–Idnani, as in quadprog and
+//! eiquadprog) for strictly convex problems with inequality constraints only:
+//!
+//! ```text
+//! minimise ½ xᵀ H x + gᵀ x   subject to   cᵢ · x ≥ bᵢ,  i = 0..m
+//! ```
+//!
+//! Equalities are eliminated before (see [`crate::force`]: the null-space reduction of the seed's
+//! eqs. 22–26, generalised), so only inequalities reach this solver.
+//!
+//! Written here rather than taken from a crate because it must run in `no_std` without an
+//! allocator, reuse its workspace across calls (warm start from the previous active set), and
+//! report *which* constraints conflict when the problem is infeasible — none of the Rust QP
+//! crates (clarabel, osqp) does all three, and the interior-point ones are ~20× slower on these
+//! sizes (docs/benchmarks.md).
+use crate::math;
+
+/// Most variables of a reduced problem.
+pub const QP_MAX_VARS: usize = 48;
+/// Most inequality constraints.
+pub const QP_MAX_CONSTRAINTS: usize = 384;
+
+/// The outcome of [`QpWorkspace::solve`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QpStatus {
+    /// Optimal to working precision.
+    Optimal,
+    /// No feasible point: the constraints listed by [`QpWorkspace::conflict`] are incompatible.
+    Infeasible,
+    /// The Hessian is not positive definite.
+    NotConvex,
+    /// The iteration limit was reached.
+    MaxIterations,
+}
+
+/// Problem data and solver state; allocate once (it is large: box it) and reuse.
+#[derive(Clone)]
+pub struct QpWorkspace {
+    n: usize,
+    m: usize,
+    /// Hessian (row-major, leading dimension QP_MAX_VARS); overwritten by its Cholesky factor.
+    pub h: [[f64; QP_MAX_VARS]; QP_MAX_VARS],
+    /// Linear term.
+    pub g: [f64; QP_MAX_VARS],
+    /// Constraint normals `cᵢ` (rows).
+    pub c: [[f64; QP_MAX_VARS]; QP_MAX_CONSTRAINTS],
+    /// Constraint bounds `bᵢ`.
+    pub b: [f64; QP_MAX_CONSTRAINTS],
+    /// Solution.
+    pub x: [f64; QP_MAX_VARS],
+    /// Lagrange multipliers (≥ 0), by constraint index.
+    pub lambda: [f64; QP_MAX_CONSTRAINTS],
+    j: [[f64; QP_MAX_VARS]; QP_MAX_VARS],
+    r: [[f64; QP_MAX_VARS]; QP_MAX_VARS],
+    d: [f64; QP_MAX_VARS],
+    z: [f64; QP_MAX_VARS],
+    rr: [f64; QP_MAX_VARS],
+    u: [f64; QP_MAX_VARS + 1],
+    active: [usize; QP_MAX_VARS + 1],
+    is_active: [bool; QP_MAX_CONSTRAINTS],
+    excluded: [bool; QP_MAX_CONSTRAINTS],
+    s: [f64; QP_MAX_CONSTRAINTS],
+    n_active: usize,
+    /// Warm start: active set of the previous solve.
+    previous: [usize; QP_MAX_VARS],
+    n_previous: usize,
+    conflict: [usize; QP_MAX_VARS + 1],
+    n_conflict: usize,
+    /// Iterations of the last solve (constraint additions + deletions).
+    pub iterations: usize,
+    /// Iteration limit.
+    pub max_iterations: usize,
+}
+
+impl QpWorkspace {
+    /// A workspace for `n` variables and `m` constraints (both within the capacities).
+    pub fn new(n: usize, m: usize) -> Result<Self, crate::Error> {
+        let mut w = QpWorkspace {
+            n: 0,
+            m: 0,
+            h: [[0.0; QP_MAX_VARS]; QP_MAX_VARS],
+            g: [0.0; QP_MAX_VARS],
+            c: [[0.0; QP_MAX_VARS]; QP_MAX_CONSTRAINTS],
+            b: [0.0; QP_MAX_CONSTRAINTS],
+            x: [0.0; QP_MAX_VARS],
+            lambda: [0.0; QP_MAX_CONSTRAINTS],
+            j: [[0.0; QP_MAX_VARS]; QP_MAX_VARS],
+            r: [[0.0; QP_MAX_VARS]; QP_MAX_VARS],
+            d: [0.0; QP_MAX_VARS],
+            z: [0.0; QP_MAX_VARS],
+            rr: [0.0; QP_MAX_VARS],
+            u: [0.0; QP_MAX_VARS + 1],
+            active: [0; QP_MAX_VARS + 1],
+            is_active: [false; QP_MAX_CONSTRAINTS],
+            excluded: [false; QP_MAX_CONSTRAINTS],
+            s: [0.0; QP_MAX_CONSTRAINTS],
+            n_active: 0,
+            previous: [0; QP_MAX_VARS],
+            n_previous: 0,
+            conflict: [0; QP_MAX_VARS + 1],
+            n_conflict: 0,
+            iterations: 0,
+            max_iterations: 1000,
+        };
+        w.resize(n, m)?;
+        Ok(w)
+    }
+
+    /// Changes the problem size (keeps the arrays; clears the warm start if the size changes).
+    pub fn resize(&mut self, n: usize, m: usize) -> Result<(), crate::Error> {
+        if n > QP_MAX_VARS {
+            return Err(crate::Error::Dimension {
+                what: "QP variables (capacity)",
+                expected: QP_MAX_VARS,
+                got: n,
+            });
+        }
+        if m > QP_MAX_CONSTRAINTS {
+            return Err(crate::Error::Dimension {
+                what: "QP constraints (capacity)",
+                expected: QP_MAX_CONSTRAINTS,
+                got: m,
+            });
+        }
+        // A changed number of variables invalidates the previous active set; appended
+        // constraints (cutting planes) keep it meaningful.
+        if n != self.n || m < self.m {
+            self.n_previous = 0;
+        }
+        self.n = n;
+        self.m = m;
+        Ok(())
+    }
+
+    /// Variables.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+    /// Constraints.
+    pub fn m(&self) -> usize {
+        self.m
+    }
+    /// Forgets the previous active set.
+    pub fn clear_warm_start(&mut self) {
+        self.n_previous = 0;
+    }
+    /// The constraints of the last infeasibility certificate: `c_p` and the active constraints
+    /// whose combination with it proves that no point satisfies all of them.
+    pub fn conflict(&self) -> &[usize] {
+        &self.conflict[..self.n_conflict]
+    }
+    /// The active set at the solution.
+    pub fn active_set(&self) -> &[usize] {
+        &self.active[..self.n_active]
+    }
+
+    /// Solves the problem in `h`, `g`, `c`, `b`. `h` is destroyed (factorised). With
+    /// `warm = true` the constraints active at the previous solution are tried first.
+    pub fn solve(&mut self, warm: bool) -> QpStatus {
+        let n = self.n;
+        let m = self.m;
+        self.iterations = 0;
+        self.n_conflict = 0;
+        for i in 0..m {
+            self.lambda[i] = 0.0;
+            self.is_active[i] = false;
+            self.excluded[i] = false;
+        }
+        // Cholesky H = L Lᵀ (lower triangle of h holds L).
+        let mut trace_h = 0.0;
+        for i in 0..n {
+            trace_h += self.h[i][i];
+        }
+        for k in 0..n {
+            let mut dkk = self.h[k][k];
+            for p in 0..k {
+                dkk -= self.h[k][p] * self.h[k][p];
+            }
+            if !(dkk > 1e-14 * (1.0 + trace_h)) {
+                return QpStatus::NotConvex;
+            }
+            let lkk = math::sqrt(dkk);
+            self.h[k][k] = lkk;
+            for i in (k + 1)..n {
+                let mut s = self.h[i][k];
+                for p in 0..k {
+                    s -= self.h[i][p] * self.h[k][p];
+                }
+                self.h[i][k] = s / lkk;
+            }
+        }
+        // J = L⁻ᵀ (upper triangular): solve Lᵀ J = I column by column.
+        for col in 0..n {
+            for row in 0..n {
+                self.j[row][col] = 0.0;
+            }
+        }
+        for col in 0..n {
+            // Solve Lᵀ y = e_col (back substitution).
+            for row in (0..n).rev() {
+                let mut s = if row == col { 1.0 } else { 0.0 };
+                for p in (row + 1)..n {
+                    s -= self.h[p][row] * self.j[p][col];
+                }
+                self.j[row][col] = s / self.h[row][row];
+            }
+        }
+        // Unconstrained minimum x = −H⁻¹ g = −J Jᵀ g.
+        for i in 0..n {
+            let mut s = 0.0;
+            for k in 0..n {
+                s += self.j[k][i] * self.g[k];
+            }
+            self.d[i] = s;
+        }
+        for i in 0..n {
+            let mut s = 0.0;
+            for k in 0..n {
+                s += self.j[i][k] * self.d[k];
+            }
+            self.x[i] = -s;
+        }
+        self.n_active = 0;
+        let mut r_norm = 1.0;
+        let tol = 1e-12;
+        let mut warm_index = 0;
+        let n_previous = if warm { self.n_previous } else { 0 };
+
+        loop {
+            if self.iterations >= self.max_iterations {
+                self.finish();
+                return QpStatus::MaxIterations;
+            }
+            // Step 1: choose a violated constraint (previous active set first when warm).
+            let mut ip = usize::MAX;
+            while warm_index < n_previous && ip == usize::MAX {
+                let cand = self.previous[warm_index];
+                warm_index += 1;
+                if cand < m && !self.is_active[cand] && !self.excluded[cand] {
+                    let s = self.slack(cand);
+                    if s < -tol * (1.0 + math::abs(self.b[cand])) {
+                        ip = cand;
+                        self.s[cand] = s;
+                    }
+                }
+            }
+            if ip == usize::MAX {
+                let mut worst = 0.0;
+                for i in 0..m {
+                    if self.is_active[i] || self.excluded[i] {
+                        continue;
+                    }
+                    let s = self.slack(i);
+                    self.s[i] = s;
+                    // Scale-aware violation test.
+                    let scaled = s / (1.0 + math::abs(self.b[i]));
+                    if scaled < worst {
+                        worst = scaled;
+                        ip = i;
+                    }
+                }
+                if ip == usize::MAX || worst > -1e-11 {
+                    self.finish();
+                    return QpStatus::Optimal;
+                }
+            }
+            // Step 2: add constraint ip.
+            let mut np = [0.0; QP_MAX_VARS];
+            np[..n].copy_from_slice(&self.c[ip][..n]);
+            let q = self.n_active;
+            self.u[q] = 0.0;
+            self.active[q] = ip;
+            loop {
+                self.iterations += 1;
+                if self.iterations >= self.max_iterations {
+                    self.finish();
+                    return QpStatus::MaxIterations;
+                }
+                let q = self.n_active;
+                // d = Jᵀ np
+                for i in 0..n {
+                    let mut s = 0.0;
+                    for k in 0..n {
+                        s += self.j[k][i] * np[k];
+                    }
+                    self.d[i] = s;
+                }
+                // z = J₂ d₂ (primal direction), r = R⁻¹ d₁ (dual direction)
+                let mut zz = 0.0;
+                for i in 0..n {
+                    let mut s = 0.0;
+                    for k in q..n {
+                        s += self.j[i][k] * self.d[k];
+                    }
+                    self.z[i] = s;
+                    zz += s * s;
+                }
+                for i in (0..q).rev() {
+                    let mut s = self.d[i];
+                    for k in (i + 1)..q {
+                        s -= self.r[i][k] * self.rr[k];
+                    }
+                    self.rr[i] = s / self.r[i][i];
+                }
+                // Partial (dual) step length.
+                let mut t1 = f64::INFINITY;
+                let mut l = usize::MAX;
+                for k in 0..q {
+                    if self.rr[k] > 1e-14 {
+                        let t = self.u[k] / self.rr[k];
+                        if t < t1 {
+                            t1 = t;
+                            l = k;
+                        }
+                    }
+                }
+                // Full (primal) step length.
+                let znp: f64 = (0..n).map(|i| self.z[i] * np[i]).sum();
+                let t2 = if zz > 1e-20 && znp > 1e-20 {
+                    -self.slack(ip) / znp
+                } else {
+                    f64::INFINITY
+                };
+                if t1 == f64::INFINITY && t2 == f64::INFINITY {
+                    // No primal or dual step: c_ip is a non-positive combination of the active
+                    // normals — the problem is infeasible.
+                    self.n_conflict = 0;
+                    self.conflict[0] = ip;
+                    self.n_conflict = 1;
+                    for k in 0..q {
+                        if self.rr[k] < -1e-12 {
+                            self.conflict[self.n_conflict] = self.active[k];
+                            self.n_conflict += 1;
+                        }
+                    }
+                    self.finish();
+                    return QpStatus::Infeasible;
+                }
+                if t2 == f64::INFINITY {
+                    // Dual step only: drop constraint l and retry.
+                    for k in 0..q {
+                        self.u[k] -= t1 * self.rr[k];
+                    }
+                    self.u[q] += t1;
+                    self.delete_constraint(l);
+                    continue;
+                }
+                let t = t1.min(t2);
+                for i in 0..n {
+                    self.x[i] += t * self.z[i];
+                }
+                for k in 0..q {
+                    self.u[k] -= t * self.rr[k];
+                }
+                self.u[q] += t;
+                if t2 <= t1 {
+                    // Full step: ip becomes active.
+                    if self.add_constraint(ip, &mut r_norm) {
+                        break;
+                    }
+                    // Numerically dependent: exclude it and go on.
+                    self.excluded[ip] = true;
+                    break;
+                }
+                // Partial step: drop l, keep trying to add ip.
+                self.delete_constraint(l);
+            }
+        }
+    }
+
+    #[inline]
+    fn slack(&self, i: usize) -> f64 {
+        let row = &self.c[i];
+        let mut s = -self.b[i];
+        for k in 0..self.n {
+            s += row[k] * self.x[k];
+        }
+        s
+    }
+
+    fn finish(&mut self) {
+        for k in 0..self.n_active {
+            self.lambda[self.active[k]] = self.u[k];
+        }
+        self.n_previous = self.n_active.min(QP_MAX_VARS);
+        self.previous[..self.n_previous].copy_from_slice(&self.active[..self.n_previous]);
+    }
+
+    /// Adds the constraint whose `d = Jᵀ n` is in `self.d` (Givens rotations on J).
+    fn add_constraint(&mut self, ip: usize, r_norm: &mut f64) -> bool {
+        let n = self.n;
+        let q = self.n_active;
+        for jcol in ((q + 1)..n).rev() {
+            let mut cc = self.d[jcol - 1];
+            let mut ss = self.d[jcol];
+            let h = math::sqrt(cc * cc + ss * ss);
+            if h == 0.0 {
+                continue;
+            }
+            self.d[jcol] = 0.0;
+            ss /= h;
+            cc /= h;
+            if cc < 0.0 {
+                cc = -cc;
+                ss = -ss;
+                self.d[jcol - 1] = -h;
+            } else {
+                self.d[jcol - 1] = h;
+            }
+            let xny = ss / (1.0 + cc);
+            for k in 0..n {
+                let t1 = self.j[k][jcol - 1];
+                let t2 = self.j[k][jcol];
+                self.j[k][jcol - 1] = t1 * cc + t2 * ss;
+                self.j[k][jcol] = xny * (t1 + self.j[k][jcol - 1]) - t2;
+            }
+        }
+        let q1 = q + 1;
+        for i in 0..q1 {
+            self.r[i][q] = self.d[i];
+        }
+        if math::abs(self.d[q]) <= 1e-14 * *r_norm {
+            // Linearly dependent on the active set.
+            for i in 0..q1 {
+                self.r[i][q] = 0.0;
+            }
+            return false;
+        }
+        *r_norm = r_norm.max(math::abs(self.d[q]));
+        self.active[q] = ip;
+        self.is_active[ip] = true;
+        self.n_active = q1;
+        true
+    }
+
+    /// Removes the active constraint at position `qq` of the active set.
+    fn delete_constraint(&mut self, qq: usize) {
+        let n = self.n;
+        let q = self.n_active;
+        let removed = self.active[qq];
+        self.is_active[removed] = false;
+        // Shift the active set, the multipliers (including the pending u[q]) and R's columns.
+        for i in qq..q {
+            self.active[i] = self.active[i + 1];
+            self.u[i] = self.u[i + 1];
+            if i + 1 < q {
+                for row in 0..n {
+                    self.r[row][i] = self.r[row][i + 1];
+                }
+            }
+        }
+        for row in 0..n {
+            self.r[row][q - 1] = 0.0;
+        }
+        let q = q - 1;
+        self.n_active = q;
+        if q == 0 {
+            return;
+        }
+        for jj in qq..q {
+            let mut cc = self.r[jj][jj];
+            let mut ss = self.r[jj + 1][jj];
+            let h = math::sqrt(cc * cc + ss * ss);
+            if h == 0.0 {
+                continue;
+            }
+            cc /= h;
+            ss /= h;
+            self.r[jj + 1][jj] = 0.0;
+            if cc < 0.0 {
+                self.r[jj][jj] = -h;
+                cc = -cc;
+                ss = -ss;
+            } else {
+                self.r[jj][jj] = h;
+            }
+            let xny = ss / (1.0 + cc);
+            for k in (jj + 1)..q {
+                let t1 = self.r[jj][k];
+                let t2 = self.r[jj + 1][k];
+                self.r[jj][k] = t1 * cc + t2 * ss;
+                self.r[jj + 1][k] = xny * (t1 + self.r[jj][k]) - t2;
+            }
+            for k in 0..n {
+                let t1 = self.j[k][jj];
+                let t2 = self.j[k][jj + 1];
+                self.j[k][jj] = t1 * cc + t2 * ss;
+                self.j[k][jj + 1] = xny * (self.j[k][jj] + t1) - t2;
+            }
+        }
+    }
+}

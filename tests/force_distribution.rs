@@ -1,0 +1,418 @@
+//! Force distribution against Clarabel on ≥ 1000 random grasps, with an independent constraint
+//! checker, plus the paper's method on the paper's setting.
+mod common;
+use common::Rng;
+use coopgrasp::core::{
+    self as cg, Contact, ContactModel, ForceSolver, FrictionModel, Grasp, Method, RobotTerms,
+};
+use nalgebra::{Matrix3, Vector3, Vector6};
+
+/// A right-handed contact frame with z = `normal` and a random tangent.
+fn frame(rng: &mut Rng, normal: Vector3<f64>) -> Matrix3<f64> {
+    let helper = if normal.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let t1 = normal.cross(&helper).normalize();
+    let t2 = normal.cross(&t1);
+    let a = rng.uniform(0.0, std::f64::consts::TAU);
+    let x = t1 * a.cos() + t2 * a.sin();
+    let y = normal.cross(&x);
+    Matrix3::from_columns(&[x, y, normal])
+}
+
+struct Case {
+    grasp: Grasp,
+    wrench: Vector6<f64>,
+}
+
+fn random_case(
+    rng: &mut Rng,
+    n: usize,
+    model: ContactModel,
+    friction: FrictionModel,
+    with_robots: bool,
+) -> Case {
+    let half = Vector3::new(0.2, 0.15, 0.1);
+    let mut contacts = Vec::new();
+    for j in 0..n {
+        // Faces: alternate ±x (a squeezing grasp), then ±y, and the bottom.
+        let (axis, sign) = match j % 6 {
+            0 => (0, 1.0),
+            1 => (0, -1.0),
+            2 => (1, 1.0),
+            3 => (1, -1.0),
+            4 => (2, -1.0),
+            _ => (0, 1.0),
+        };
+        let mut p = Vector3::new(
+            rng.uniform(-1.0, 1.0) * half.x,
+            rng.uniform(-1.0, 1.0) * half.y,
+            rng.uniform(-1.0, 1.0) * half.z,
+        );
+        p[axis] = sign * half[axis];
+        let mut normal = Vector3::zeros();
+        normal[axis] = -sign; // inward
+        let mu = rng.uniform(0.15, 1.0);
+        let model = match model {
+            ContactModel::SoftFinger { .. } => ContactModel::SoftFinger {
+                torsion: rng.uniform(0.005, 0.05),
+            },
+            m => m,
+        };
+        contacts.push(Contact {
+            position: p,
+            rotation: frame(rng, normal),
+            model,
+            mu,
+        });
+    }
+    let mut grasp = Grasp::new(&contacts).unwrap();
+    grasp.friction = friction;
+    grasp.f_min = if rng.uniform(0.0, 1.0) < 0.3 {
+        rng.uniform(0.0, 2.0)
+    } else {
+        0.0
+    };
+    if with_robots {
+        for j in 0..n {
+            let nq = 6;
+            let mut r = RobotTerms::new(nq).unwrap();
+            for c in 0..nq {
+                for row in 0..6 {
+                    r.jacobian[(row, c)] = rng.uniform(-1.0, 1.0);
+                }
+                r.tau_max[c] = rng.uniform(5.0, 60.0);
+                r.tau_hat[c] = rng.uniform(-3.0, 3.0);
+                r.weights[c] = rng.uniform(0.5, 2.0);
+            }
+            r.limit_total_torque = rng.uniform(0.0, 1.0) < 0.5;
+            grasp.robots[j] = Some(r);
+        }
+    }
+    let mass = rng.uniform(0.5, 5.0);
+    let acc = Vector3::new(
+        rng.uniform(-3.0, 3.0),
+        rng.uniform(-3.0, 3.0),
+        rng.uniform(-3.0, 3.0),
+    );
+    let f = (acc + Vector3::new(0.0, 0.0, 9.81)) * mass;
+    let m = Vector3::new(
+        rng.uniform(-1.0, 1.0),
+        rng.uniform(-1.0, 1.0),
+        rng.uniform(-1.0, 1.0),
+    ) * rng.uniform(0.0, 2.0);
+    Case {
+        grasp,
+        wrench: Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z),
+    }
+}
+
+/// An independent check of a returned solution: equilibrium from the common-frame forces, and
+/// every constraint re-derived from the contact-frame components.
+fn check(case: &Case, d: &cg::Distribution, tol: f64, mu_scale_pyramid: bool) {
+    let g = &case.grasp;
+    let scale = 1.0 + case.wrench.norm();
+    let mut total = Vector6::zeros();
+    for (j, c) in g.contacts.iter().enumerate() {
+        let f = d.forces[j].fixed_rows::<3>(0).into_owned();
+        let m = d.forces[j].fixed_rows::<3>(3).into_owned();
+        let moment = c.position.cross(&f) + m;
+        total += Vector6::new(f.x, f.y, f.z, moment.x, moment.y, moment.z);
+        let local = c.rotation.transpose() * f;
+        let local_m = c.rotation.transpose() * m;
+        match c.model {
+            ContactModel::Rigid => {}
+            ContactModel::Point | ContactModel::SoftFinger { .. } => {
+                assert!(
+                    local.z >= g.f_min - tol * scale,
+                    "contact {j}: normal force {} < f_min",
+                    local.z
+                );
+                match g.friction {
+                    FrictionModel::Cone => {
+                        let ft = (local.x * local.x + local.y * local.y).sqrt();
+                        assert!(
+                            ft <= c.mu * local.z + tol * scale,
+                            "contact {j}: cone {ft} > {}",
+                            c.mu * local.z
+                        );
+                    }
+                    FrictionModel::Pyramid { facets } => {
+                        let mu_eff = if mu_scale_pyramid {
+                            c.mu * (std::f64::consts::PI / facets as f64).cos()
+                        } else {
+                            c.mu
+                        };
+                        for i in 0..facets {
+                            let a = std::f64::consts::TAU * i as f64 / facets as f64;
+                            let v = local.x * a.cos() + local.y * a.sin() - mu_eff * local.z;
+                            assert!(v <= tol * scale, "contact {j} facet {i}: {v}");
+                        }
+                    }
+                }
+                if let ContactModel::SoftFinger { torsion } = c.model {
+                    assert!(
+                        local_m.z.abs() <= torsion * local.z + tol * scale,
+                        "contact {j}: torsion"
+                    );
+                    assert!(local_m.x.abs() < tol * scale && local_m.y.abs() < tol * scale);
+                } else {
+                    assert!(m.norm() < tol * scale);
+                }
+            }
+        }
+        if let Some(r) = &g.robots[j] {
+            let jac = r.jacobian.columns(0, r.nq);
+            let tau = jac.transpose() * d.forces[j];
+            for k in 0..r.nq {
+                let t = if r.limit_total_torque {
+                    tau[k] + r.tau_hat[k]
+                } else {
+                    tau[k]
+                };
+                assert!(
+                    t.abs() <= r.tau_max[k] + tol * scale,
+                    "robot {j} joint {k}: {t} vs {}",
+                    r.tau_max[k]
+                );
+            }
+        }
+    }
+    assert!(
+        (total - case.wrench).norm() < tol * scale,
+        "equilibrium: {} vs {}",
+        total,
+        case.wrench
+    );
+}
+
+#[test]
+fn active_set_and_exact_cone_agree_with_clarabel_on_random_grasps() {
+    let mut rng = Rng::new(2026);
+    let mut solver = Box::new(ForceSolver::new());
+    solver.settings.warm_start = false;
+    let mut stats = [0usize; 4]; // optimal, infeasible, degenerate, total
+    let models = [
+        ContactModel::Point,
+        ContactModel::SoftFinger { torsion: 0.02 },
+        ContactModel::Rigid,
+    ];
+    let mut worst_rel: f64 = 0.0;
+    for case_index in 0..1200 {
+        let n = [2, 3, 4, 6][case_index % 4];
+        let model = models[(case_index / 4) % 3];
+        let cone = (case_index / 12) % 2 == 1;
+        let friction = if cone {
+            FrictionModel::Cone
+        } else {
+            FrictionModel::Pyramid {
+                facets: [4, 8][(case_index / 24) % 2],
+            }
+        };
+        let with_robots = (case_index / 48) % 2 == 1;
+        let case = random_case(&mut rng, n, model, friction, with_robots);
+        let ours_method = if cone {
+            Method::ExactCone
+        } else {
+            Method::ActiveSet
+        };
+        let ours = solver
+            .solve(&case.grasp, &case.wrench, ours_method)
+            .unwrap();
+        let reference = solver
+            .solve(&case.grasp, &case.wrench, Method::Clarabel)
+            .unwrap();
+        let label = format!("case {case_index}: n={n} {model:?} {friction:?} robots={with_robots}: ours {} / clarabel {}", ours.status, reference.status);
+        assert!(!matches!(ours.status, cg::Status::MaxIterations), "{label}");
+        // Verdicts agree (degenerate counts as infeasible for Clarabel).
+        assert_eq!(
+            ours.status.is_optimal(),
+            reference.status.is_optimal(),
+            "{label}"
+        );
+        stats[3] += 1;
+        match ours.status {
+            cg::Status::Optimal => {
+                stats[0] += 1;
+                check(&case, &ours, 1e-8, true);
+                let rel = (ours.objective - reference.objective).abs()
+                    / reference.objective.abs().max(1.0);
+                worst_rel = worst_rel.max(rel);
+                assert!(
+                    rel < 1e-6,
+                    "{label}: objective {} vs {} (rel {rel:e})",
+                    ours.objective,
+                    reference.objective
+                );
+            }
+            cg::Status::Infeasible { ref conflict } => {
+                stats[1] += 1;
+                assert!(
+                    !conflict.is_empty(),
+                    "{label}: an infeasible verdict names its constraints"
+                );
+            }
+            cg::Status::DegenerateGrasp { .. } => stats[2] += 1,
+            _ => panic!("{label}"),
+        }
+    }
+    eprintln!("optimal {}, infeasible {}, degenerate {}, of {}; worst relative objective gap {worst_rel:e}", stats[0], stats[1], stats[2], stats[3]);
+    // The generator must exercise both verdicts.
+    assert!(stats[0] > 300 && stats[1] + stats[2] > 100, "{stats:?}");
+}
+
+#[test]
+fn two_point_contacts_are_rank_deficient_but_solvable() {
+    // Squeeze an object between two point contacts on ±x: A has rank 5 (no moment about x).
+    let contacts = [
+        Contact {
+            position: Vector3::new(0.1, 0.0, 0.0),
+            rotation: Matrix3::from_columns(&[Vector3::z(), Vector3::y(), -Vector3::x()]),
+            model: ContactModel::Point,
+            mu: 0.5,
+        },
+        Contact {
+            position: Vector3::new(-0.1, 0.0, 0.0),
+            rotation: Matrix3::from_columns(&[Vector3::y(), Vector3::z(), Vector3::x()]),
+            model: ContactModel::Point,
+            mu: 0.5,
+        },
+    ];
+    let grasp = Grasp::new(&contacts).unwrap();
+    let mut solver = Box::new(ForceSolver::new());
+    let w = Vector6::new(0.0, 0.0, 9.81, 0.0, 0.0, 0.0);
+    let d = solver.solve(&grasp, &w, Method::ActiveSet).unwrap();
+    assert!(d.status.is_optimal(), "{}", d.status);
+    check(
+        &Case {
+            grasp: grasp.clone(),
+            wrench: w,
+        },
+        &d,
+        1e-9,
+        true,
+    );
+    let c = solver.solve(&grasp, &w, Method::Clarabel).unwrap();
+    assert!((d.objective - c.objective).abs() < 1e-6 * c.objective);
+    // The minimum-norm distribution has no squeeze: it breaks the cones.
+    let mn = solver.solve(&grasp, &w, Method::MinNorm).unwrap();
+    assert!(
+        matches!(
+            mn.status,
+            cg::Status::NotApplicable(cg::NotApplicable::ConstraintViolated { .. })
+        ),
+        "{}",
+        mn.status
+    );
+    assert!(mn.friction_utilisation[0] > 1.0);
+    // A moment about the line through the contacts cannot be produced at all.
+    let w = Vector6::new(0.0, 0.0, 9.81, 0.3, 0.0, 0.0);
+    let d = solver.solve(&grasp, &w, Method::ActiveSet).unwrap();
+    match d.status {
+        cg::Status::DegenerateGrasp { unproducible } => assert!(
+            (unproducible - Vector6::new(0.0, 0.0, 0.0, 0.3, 0.0, 0.0)).norm() < 1e-9,
+            "{unproducible}"
+        ),
+        ref s => panic!("expected degenerate, got {s}"),
+    }
+    assert!(
+        d.status.to_string().contains("M = [0.3000,"),
+        "{}",
+        d.status
+    );
+}
+
+#[test]
+fn infeasible_reasons_name_the_constraints() {
+    // One contact on the bottom, lifting is fine; pulling sideways beyond μ is not.
+    let contacts = [Contact {
+        position: Vector3::new(0.0, 0.0, -0.1),
+        rotation: Matrix3::identity(),
+        model: ContactModel::Point,
+        mu: 0.3,
+    }];
+    let grasp = Grasp::new(&contacts).unwrap();
+    let mut solver = Box::new(ForceSolver::new());
+    // F_x = 10 N with F_z = 10 N at μ = 0.3: outside the cone (the wrench has no moment issue
+    // because the moment M = p × F is supplied consistently).
+    let f = Vector3::new(10.0, 0.0, 10.0);
+    let m = Vector3::new(0.0, 0.0, -0.1).cross(&f);
+    let w = Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z);
+    let d = solver.solve(&grasp, &w, Method::ActiveSet).unwrap();
+    assert_eq!(d.status.name(), "infeasible");
+    assert!(
+        d.status.to_string().contains("contact 1 friction facet 1"),
+        "{}",
+        d.status
+    );
+    // A torque limit too low for the wrench.
+    let contacts = [
+        Contact {
+            position: Vector3::new(0.1, 0.0, 0.0),
+            rotation: Matrix3::from_columns(&[Vector3::z(), Vector3::y(), -Vector3::x()]),
+            model: ContactModel::Point,
+            mu: 0.8,
+        },
+        Contact {
+            position: Vector3::new(-0.1, 0.0, 0.0),
+            rotation: Matrix3::from_columns(&[Vector3::y(), Vector3::z(), Vector3::x()]),
+            model: ContactModel::Point,
+            mu: 0.8,
+        },
+    ];
+    let mut grasp = Grasp::new(&contacts).unwrap();
+    let mut robot = RobotTerms::new(1).unwrap();
+    robot.jacobian[(2, 0)] = 1.0; // the joint lifts the contact point along z
+    robot.tau_max[0] = 1.0;
+    // Moment balance splits the weight equally, so robot 1's limit alone is a certificate.
+    grasp.robots[0] = Some(robot);
+    let d = solver
+        .solve(
+            &grasp,
+            &Vector6::new(0.0, 0.0, 9.81, 0.0, 0.0, 0.0),
+            Method::ActiveSet,
+        )
+        .unwrap();
+    assert_eq!(d.status.to_string(), "infeasible: no force distribution satisfies the equilibrium together with robot 1 joint 1 upper torque");
+    // Clarabel agrees on the verdict.
+    assert!(solver
+        .solve(
+            &grasp,
+            &Vector6::new(0.0, 0.0, 9.81, 0.0, 0.0, 0.0),
+            Method::Clarabel
+        )
+        .unwrap()
+        .status
+        .is_infeasible());
+}
+
+#[test]
+fn bad_input_is_an_error() {
+    let ok = Contact {
+        position: Vector3::zeros(),
+        rotation: Matrix3::identity(),
+        model: ContactModel::Point,
+        mu: 0.5,
+    };
+    assert!(Grasp::new(&[]).is_err());
+    let err = Grasp::new(&[Contact { mu: 0.0, ..ok }]).unwrap_err();
+    assert!(err.to_string().contains("mu must be positive"), "{err}");
+    let err = Grasp::new(&[Contact {
+        rotation: Matrix3::identity() * 2.0,
+        ..ok
+    }])
+    .unwrap_err();
+    assert!(err.to_string().contains("proper rotation"), "{err}");
+    let grasp = Grasp::new(&[ok]).unwrap();
+    let mut solver = Box::new(ForceSolver::new());
+    let err = solver
+        .solve(
+            &grasp,
+            &Vector6::new(f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0),
+            Method::ActiveSet,
+        )
+        .unwrap_err();
+    assert!(err.to_string().contains("wrench[0] is not finite"), "{err}");
+}
