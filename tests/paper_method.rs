@@ -2,13 +2,28 @@
 //! A·G = W, and its objective is compared with the exact optimum (docs/force-distribution.md).
 mod common;
 use common::Rng;
-use coopgrasp::core::{self as cg, Contact, ContactModel, ForceSolver, FrictionModel, Grasp, Method, NotApplicable, Status};
+use coopgrasp::core::{
+    self as cg, Contact, ContactModel, ForceSolver, FrictionModel, Grasp, Method, NotApplicable,
+    Status,
+};
 use nalgebra::{Matrix3, Vector3, Vector6};
 
 fn paper_grasp(mu: f64) -> Grasp {
     // Three supports under the object (normals +z), as the seed's hexapod-inspired setting.
-    let positions = [Vector3::new(0.3, 0.0, -0.1), Vector3::new(-0.15, 0.26, -0.1), Vector3::new(-0.15, -0.26, -0.1)];
-    let contacts: Vec<Contact> = positions.iter().map(|&p| Contact { position: p, rotation: Matrix3::identity(), model: ContactModel::Point, mu }).collect();
+    let positions = [
+        Vector3::new(0.3, 0.0, -0.1),
+        Vector3::new(-0.15, 0.26, -0.1),
+        Vector3::new(-0.15, -0.26, -0.1),
+    ];
+    let contacts: Vec<Contact> = positions
+        .iter()
+        .map(|&p| Contact {
+            position: p,
+            rotation: Matrix3::identity(),
+            model: ContactModel::Point,
+            mu,
+        })
+        .collect();
     let mut g = Grasp::new(&contacts).unwrap();
     g.friction = FrictionModel::Cone;
     g
@@ -20,7 +35,8 @@ fn paper_method_is_feasible_and_close_to_the_exact_optimum() {
     let mut solver = Box::new(ForceSolver::new());
     for &mu in &[0.05, 0.3, 0.8] {
         let grasp = paper_grasp(mu);
-        let (mut solved, mut sum_ratio, mut worst_ratio, mut not_applicable, mut missed) = (0, 0.0, 1.0f64, 0, 0);
+        let (mut solved, mut sum_ratio, mut worst_ratio, mut not_applicable, mut missed) =
+            (0, 0.0, 1.0f64, 0, 0);
         for _ in 0..500 {
             let fz = rng.uniform(5.0, 50.0);
             let w = Vector6::new(
@@ -47,7 +63,12 @@ fn paper_method_is_feasible_and_close_to_the_exact_optimum() {
                     }
                     assert!((total - w).norm() < 1e-9 * (1.0 + w.norm()), "A·G = W");
                     // The paper's feasible set is inside the cones: it cannot beat the optimum.
-                    assert!(paper.objective >= exact.objective * (1.0 - 1e-7), "{} < {}", paper.objective, exact.objective);
+                    assert!(
+                        paper.objective >= exact.objective * (1.0 - 1e-7),
+                        "{} < {}",
+                        paper.objective,
+                        exact.objective
+                    );
                     let ratio = paper.objective / exact.objective;
                     solved += 1;
                     sum_ratio += ratio;
@@ -75,21 +96,91 @@ fn paper_method_is_feasible_and_close_to_the_exact_optimum() {
 fn paper_method_reports_its_failed_premises() {
     let mut solver = Box::new(ForceSolver::new());
     let grasp = paper_grasp(0.05);
-    let down = solver.solve(&grasp, &Vector6::new(0.0, 0.0, -5.0, 0.0, 0.0, 0.0), Method::Paper).unwrap();
-    assert!(matches!(down.status, Status::NotApplicable(NotApplicable::NonPositiveVerticalForce { .. })), "{}", down.status);
-    assert!(down.status.to_string().contains("F_Z = -5.000000 N <= 0"), "{}", down.status);
-    let sideways = solver.solve(&grasp, &Vector6::new(1.0, 0.0, 10.0, 0.0, 0.0, 0.0), Method::Paper).unwrap();
+    let down = solver
+        .solve(
+            &grasp,
+            &Vector6::new(0.0, 0.0, -5.0, 0.0, 0.0, 0.0),
+            Method::Paper,
+        )
+        .unwrap();
+    assert!(
+        matches!(
+            down.status,
+            Status::NotApplicable(NotApplicable::NonPositiveVerticalForce { .. })
+        ),
+        "{}",
+        down.status
+    );
+    assert!(
+        down.status.to_string().contains("F_Z = -5.000000 N <= 0"),
+        "{}",
+        down.status
+    );
+    let sideways = solver
+        .solve(
+            &grasp,
+            &Vector6::new(1.0, 0.0, 10.0, 0.0, 0.0, 0.0),
+            Method::Paper,
+        )
+        .unwrap();
     assert_eq!(sideways.status.to_string(), "not applicable: |k_xz| = 0.100000 >= mu = 0.05: mu* = sqrt(mu^2 - k_xz^2) (eq. 15) is not real");
     let mut tilted = paper_grasp(0.5);
     tilted.contacts[1].rotation = cg::rpy::rotation_from_rpy(Vector3::new(0.0, 0.3, 0.0));
-    let d = solver.solve(&tilted, &Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.0), Method::Paper).unwrap();
-    assert!(matches!(d.status, Status::NotApplicable(NotApplicable::NormalNotVertical { contact: 1 })), "{}", d.status);
+    let d = solver
+        .solve(
+            &tilted,
+            &Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.0),
+            Method::Paper,
+        )
+        .unwrap();
+    assert!(
+        matches!(
+            d.status,
+            Status::NotApplicable(NotApplicable::NormalNotVertical { contact: 1 })
+        ),
+        "{}",
+        d.status
+    );
     let mut soft = paper_grasp(0.5);
     soft.contacts[0].model = ContactModel::SoftFinger { torsion: 0.01 };
-    let d = solver.solve(&soft, &Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.0), Method::Paper).unwrap();
-    assert!(matches!(d.status, Status::NotApplicable(NotApplicable::ContactModel { contact: 0 })), "{}", d.status);
+    let d = solver
+        .solve(
+            &soft,
+            &Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.0),
+            Method::Paper,
+        )
+        .unwrap();
+    assert!(
+        matches!(
+            d.status,
+            Status::NotApplicable(NotApplicable::ContactModel { contact: 0 })
+        ),
+        "{}",
+        d.status
+    );
     // A moment the supports cannot hold without tipping: the interval [b1, b2] is empty.
-    let tip = solver.solve(&grasp, &Vector6::new(0.0, 0.0, 10.0, 0.0, 20.0, 0.0), Method::Paper).unwrap();
-    assert!(matches!(tip.status, Status::NotApplicable(NotApplicable::EmptyInterval { .. })), "{}", tip.status);
-    assert!(solver.solve(&grasp, &Vector6::new(0.0, 0.0, 10.0, 0.0, 20.0, 0.0), Method::ExactCone).unwrap().status.is_infeasible());
+    let tip = solver
+        .solve(
+            &grasp,
+            &Vector6::new(0.0, 0.0, 10.0, 0.0, 20.0, 0.0),
+            Method::Paper,
+        )
+        .unwrap();
+    assert!(
+        matches!(
+            tip.status,
+            Status::NotApplicable(NotApplicable::EmptyInterval { .. })
+        ),
+        "{}",
+        tip.status
+    );
+    assert!(solver
+        .solve(
+            &grasp,
+            &Vector6::new(0.0, 0.0, 10.0, 0.0, 20.0, 0.0),
+            Method::ExactCone
+        )
+        .unwrap()
+        .status
+        .is_infeasible());
 }

@@ -13,10 +13,13 @@ from ._errors import (
     UrdfError,
     UrdfFileNotFoundError,
 )
-from ._native import Model
+from ._native import Distribution, Model, distribute, distribute_batch
 
 __all__ = [
     "Model",
+    "Distribution",
+    "distribute",
+    "distribute_batch",
     "CoopgraspError",
     "DimensionError",
     "ModelError",

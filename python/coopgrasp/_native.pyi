@@ -36,3 +36,70 @@ class Model:
     def ik(self, target: _Array, seed: _Array) -> _F64: ...
     @staticmethod
     def rpy_from_rotation(r: _Array) -> _F64: ...
+
+class Distribution:
+    """The result of one force distribution (all arrays in the common frame)."""
+
+    @property
+    def status(self) -> str: ...
+    @property
+    def reason(self) -> str: ...
+    @property
+    def conflict(self) -> list[str]: ...
+    @property
+    def objective(self) -> float: ...
+    @property
+    def residual(self) -> float: ...
+    @property
+    def internal_force(self) -> float: ...
+    @property
+    def iterations(self) -> int: ...
+    @property
+    def forces(self) -> _F64: ...
+    @property
+    def moments(self) -> _F64: ...
+    @property
+    def contact_forces(self) -> _F64: ...
+    @property
+    def friction_utilisation(self) -> _F64: ...
+    @property
+    def torques(self) -> list[_F64]: ...
+    @property
+    def unproducible(self) -> Optional[_F64]: ...
+
+def distribute(
+    positions: _Array,
+    wrench: _Array,
+    *,
+    rotations: Optional[_Array] = None,
+    mu: _Array,
+    jacobians: Optional[list[_Array]] = None,
+    tau_max: Optional[list[_Array]] = None,
+    model: str = "point",
+    method: str = "active_set",
+    facets: int = 4,
+    f_min: float = 0.0,
+    weights: Optional[list[_Array]] = None,
+    tau_hat: Optional[list[_Array]] = None,
+    torsion: float = 0.0,
+    friction: Optional[str] = None,
+    limit_total_torque: bool = False,
+) -> Distribution: ...
+def distribute_batch(
+    positions: _Array,
+    wrenches: _Array,
+    *,
+    rotations: Optional[_Array] = None,
+    mu: _Array,
+    jacobians: Optional[list[_Array]] = None,
+    tau_max: Optional[list[_Array]] = None,
+    model: str = "point",
+    method: str = "active_set",
+    facets: int = 4,
+    f_min: float = 0.0,
+    weights: Optional[list[_Array]] = None,
+    tau_hat: Optional[list[_Array]] = None,
+    torsion: float = 0.0,
+    friction: Optional[str] = None,
+    limit_total_torque: bool = False,
+) -> Tuple[list[str], _F64, _F64]: ...

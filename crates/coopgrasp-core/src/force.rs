@@ -278,6 +278,9 @@ pub struct ForceSolver {
     nz: usize,
     g0: [f64; MAX_UNKNOWNS],
     g: [f64; MAX_UNKNOWNS],
+    qz: [[f64; MAX_UNKNOWNS]; MAX_UNKNOWNS],
+    /// Objective blocks (Q_j, p_j) of the last reduced solve, reused by `finish`.
+    blocks: ArrayVec<(nalgebra::SMatrix<f64, 6, 6>, Vector6<f64>), MAX_CONTACTS>,
     constraints: ArrayVec<LocalConstraint, QP_MAX_CONSTRAINTS>,
 }
 
@@ -296,6 +299,8 @@ impl ForceSolver {
             nz: 0,
             g0: [0.0; MAX_UNKNOWNS],
             g: [0.0; MAX_UNKNOWNS],
+            qz: [[0.0; MAX_UNKNOWNS]; MAX_UNKNOWNS],
+            blocks: ArrayVec::new(),
             constraints: ArrayVec::new(),
         }
     }
@@ -315,6 +320,7 @@ impl ForceSolver {
     ) -> Result<Distribution, Error> {
         grasp.validate()?;
         crate::error::check_finite("wrench", wrench.as_slice())?;
+        self.blocks.clear();
         match method {
             Method::Paper => return Ok(crate::paper_method::solve(self, grasp, wrench)),
             #[cfg(feature = "clarabel")]
@@ -395,8 +401,13 @@ impl ForceSolver {
             }
         }
         let mut total_iterations = 0;
-        for _round in 0..60 {
-            let d = self.solve_reduced(grasp, wrench)?;
+        let warm_setting = self.settings.warm_start;
+        for round in 0..60 {
+            // Later rounds only add cuts to the same problem: always warm start them.
+            self.settings.warm_start = warm_setting || round > 0;
+            let d = self.solve_reduced(grasp, wrench);
+            self.settings.warm_start = warm_setting;
+            let d = d?;
             total_iterations += d.iterations;
             if !d.status.is_optimal() {
                 let mut d = d;
@@ -510,7 +521,10 @@ impl ForceSolver {
         self.qp.resize(nz, nc)?;
         // Reduced Hessian and gradient: H = Zᵀ Q Z, g = Zᵀ (Q G₀ + p).
         let mut qg0p = [0.0; MAX_UNKNOWNS];
-        let mut qz = [[0.0; MAX_UNKNOWNS]; MAX_UNKNOWNS]; // Q Z, m × nz
+        let qz = &mut self.qz; // Q Z, m × nz
+        for row in qz.iter_mut().take(m) {
+            row[..nz].fill(0.0);
+        }
         let mut trace = 0.0;
         for j in 0..grasp.contacts.len() {
             let (q, _) = grasp.objective_block(j);
@@ -536,24 +550,35 @@ impl ForceSolver {
             }
         }
         for r in 0..nz {
-            for c in r..nz {
-                let s: f64 = (0..m).map(|i| self.z[i][r] * qz[i][c]).sum();
-                self.qp.h[r][c] = s;
-                self.qp.h[c][r] = s;
+            self.qp.h[r][..nz].fill(0.0);
+            self.qp.g[r] = 0.0;
+        }
+        for i in 0..m {
+            let zi = &self.z[i];
+            let qzi = &qz[i];
+            for r in 0..nz {
+                let zir = zi[r];
+                let hr = &mut self.qp.h[r];
+                for c in 0..nz {
+                    hr[c] += zir * qzi[c];
+                }
+                self.qp.g[r] += zir * qg0p[i];
             }
-            self.qp.g[r] = (0..m).map(|i| self.z[i][r] * qg0p[i]).sum();
         }
         // Constraints a·g_j ≤ b  →  (−a Z_j) x ≥ −(b − a·G₀_j).
         for (ci, con) in self.constraints.iter().enumerate() {
             let off = grasp.offset(con.contact);
             let d = grasp.contacts[con.contact].model.dim();
             let row = &mut self.qp.c[ci];
-            for col in 0..nz {
-                let mut s = 0.0;
-                for k in 0..d {
-                    s += con.coeffs[k] * self.z[off + k][col];
+            row[..nz].fill(0.0);
+            for k in 0..d {
+                let a = con.coeffs[k];
+                if a != 0.0 {
+                    let zrow = &self.z[off + k];
+                    for col in 0..nz {
+                        row[col] -= a * zrow[col];
+                    }
                 }
-                row[col] = -s;
             }
             let ag0: f64 = (0..d).map(|k| con.coeffs[k] * self.g0[off + k]).sum();
             self.qp.b[ci] = -(con.bound - ag0);
@@ -631,7 +656,11 @@ impl ForceSolver {
                     d.torque_utilisation[j][joint] = math::abs(total) / robot.tau_max[joint];
                 }
             }
-            let (q, p) = grasp.objective_block(j);
+            let (q, p) = if self.blocks.len() == n {
+                self.blocks[j]
+            } else {
+                grasp.objective_block(j)
+            };
             for a in 0..dim {
                 objective += p[a] * g[off + a];
                 for bb in 0..dim {
@@ -753,34 +782,51 @@ pub(crate) fn reduce_equalities(
         v[k] -= alpha;
         let vnorm2: f64 = (k..m).map(|i| v[i] * v[i]).sum();
         betas[k] = if vnorm2 > 0.0 { 2.0 / vnorm2 } else { 0.0 };
-        for c in k..k_eq {
-            let dot: f64 = (k..m).map(|i| v[i] * et[i][c]).sum();
-            let s = betas[k] * dot;
-            for i in k..m {
-                et[i][c] -= s * v[i];
+        // w = vᵀ E (rows k..m), E −= β v wᵀ: loops ordered so the inner one runs over
+        // independent columns (vectorised, no floating-point dependency chain).
+        let mut w = [0.0; 6];
+        for i in k..m {
+            for c in k..k_eq {
+                w[c] += v[i] * et[i][c];
+            }
+        }
+        for i in k..m {
+            let s = betas[k] * v[i];
+            for c in k..k_eq {
+                et[i][c] -= s * w[c];
             }
         }
     }
-    // Q's columns: Q e_c = H₀(…(H_{r−1} e_c)); the first `rank` span range(Eᵀ), the rest null(E).
+    // Q = H₀ H₁ … H_{r−1}: accumulate backwards on the identity, Q ← H_k Q.
+    let q = &mut *z; // reuse z as the m × m work matrix, then shift the null-space columns left
+    for (i, row) in q.iter_mut().enumerate().take(m) {
+        row[..m].fill(0.0);
+        row[i] = 1.0;
+    }
+    for k in (0..rank).rev() {
+        let v = &vs[k];
+        let mut w = [0.0; MAX_UNKNOWNS];
+        let w = &mut w[..m];
+        for i in k..m {
+            let vi = v[i];
+            for (wc, &e) in w.iter_mut().zip(&q[i][..m]) {
+                *wc += vi * e;
+            }
+        }
+        for i in k..m {
+            let s = betas[k] * v[i];
+            for (e, &wc) in q[i][..m].iter_mut().zip(w.iter()) {
+                *e -= s * wc;
+            }
+        }
+    }
+    // First `rank` columns span range(Eᵀ); the rest, null(E).
     let mut q1 = [[0.0; 6]; MAX_UNKNOWNS];
-    for c in 0..m {
-        let mut col = [0.0; MAX_UNKNOWNS];
-        col[c] = 1.0;
-        for k in (0..rank).rev() {
-            let v = &vs[k];
-            let dot: f64 = (k..m).map(|i| v[i] * col[i]).sum();
-            let s = betas[k] * dot;
-            for i in k..m {
-                col[i] -= s * v[i];
-            }
+    for i in 0..m {
+        for c in 0..rank {
+            q1[i][c] = q[i][c];
         }
-        for i in 0..m {
-            if c < rank {
-                q1[i][c] = col[i];
-            } else {
-                z[i][c - rank] = col[i];
-            }
-        }
+        q[i].copy_within(rank..m, 0);
     }
     // Least squares (R₁R₁ᵀ) y = R₁ Πᵀ rhs, G₀ = Q₁ y.
     let mut wp = [0.0; 6];

@@ -9,8 +9,10 @@ use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1, PyAr
 use pyo3::prelude::*;
 use pyo3::types::PyType;
 
+mod force;
+
 /// Raises `coopgrasp.<class_name>(message)`; falls back to `ValueError` if the facade is absent.
-fn raise(py: Python<'_>, class_name: &str, message: String) -> PyErr {
+pub(crate) fn raise(py: Python<'_>, class_name: &str, message: String) -> PyErr {
     let class = py
         .import("coopgrasp._errors")
         .and_then(|m| m.getattr(class_name))
@@ -461,6 +463,8 @@ impl Model {
 /// The native module behind `coopgrasp`.
 #[pymodule]
 mod _native {
+    #[pymodule_export]
+    use super::force::{distribute, distribute_batch, PyDistribution};
     #[pymodule_export]
     use super::Model;
 }

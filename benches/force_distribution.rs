@@ -1,0 +1,128 @@
+//! Force-distribution benchmarks: `force_distribution/<method>/<n>` for the paper's method,
+//! the active set (cold and warm along a slowly varying wrench sequence), the exact cone,
+//! Clarabel and the minimum-norm reference, on the same problems in one run.
+//!
+//! Problems: n = 3 is the paper's setting (three supports, normals along the object z axis);
+//! n = 2, 4, 6 are squeezing grasps on the side faces. Every contact's robot has a random 6-joint
+//! Jacobian and τ_max = 10 N·m (the paper's value), i.e. 12 torque rows per contact.
+use coopgrasp::core::{
+    Contact, ContactModel, ForceSolver, FrictionModel, Grasp, Method, RobotTerms,
+};
+use criterion::{criterion_group, criterion_main, Criterion};
+use nalgebra::{Matrix3, Vector3, Vector6};
+use std::hint::black_box;
+
+fn lcg(state: &mut u64) -> f64 {
+    *state = state
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    ((*state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+}
+
+fn grasp(n: usize) -> Grasp {
+    let mut contacts = Vec::new();
+    if n == 3 {
+        for k in 0..3 {
+            let a = std::f64::consts::TAU * k as f64 / 3.0;
+            contacts.push(Contact {
+                position: Vector3::new(0.3 * a.cos(), 0.3 * a.sin(), -0.1),
+                rotation: Matrix3::identity(),
+                model: ContactModel::Point,
+                mu: 0.5,
+            });
+        }
+    } else {
+        for k in 0..n {
+            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+            let y = 0.1 * ((k / 2) as f64 - ((n / 2 - 1) as f64) / 2.0);
+            let normal = Vector3::new(-sign, 0.0, 0.0);
+            let x_axis = Vector3::z();
+            let y_axis = normal.cross(&x_axis);
+            contacts.push(Contact {
+                position: Vector3::new(0.2 * sign, y, 0.0),
+                rotation: Matrix3::from_columns(&[x_axis, y_axis, normal]),
+                model: ContactModel::Point,
+                mu: 0.5,
+            });
+        }
+    }
+    let mut g = Grasp::new(&contacts).unwrap();
+    let mut state = 42u64;
+    for j in 0..n {
+        let mut r = RobotTerms::new(6).unwrap();
+        for c in 0..6 {
+            for row in 0..3 {
+                r.jacobian[(row, c)] = 0.8 * lcg(&mut state);
+            }
+            r.tau_max[c] = 10.0;
+        }
+        g.robots[j] = Some(r);
+    }
+    g
+}
+
+fn wrench(t: f64) -> Vector6<f64> {
+    let f = Vector3::new(
+        0.5 * (0.3 * t).sin(),
+        0.4 * (0.5 * t).cos(),
+        2.0 * 9.81 + 2.0 * (2.0 * t).sin(),
+    );
+    let m = Vector3::new(0.2 * t.sin(), 0.1 * (0.7 * t).cos(), 0.05 * (0.3 * t).sin());
+    Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z)
+}
+
+fn bench(c: &mut Criterion) {
+    let mut solver = Box::new(ForceSolver::new());
+    for n in [2usize, 3, 4, 6] {
+        let pyramid = grasp(n);
+        let mut cone = pyramid.clone();
+        cone.friction = FrictionModel::Cone;
+        let w = wrench(0.3);
+        let mut methods: Vec<(&str, Method, &Grasp)> = vec![
+            ("active_set", Method::ActiveSet, &pyramid),
+            ("exact_cone", Method::ExactCone, &cone),
+            ("clarabel", Method::Clarabel, &cone),
+            ("min_norm", Method::MinNorm, &pyramid),
+        ];
+        if n == 3 {
+            methods.insert(0, ("paper", Method::Paper, &cone));
+        }
+        for (name, method, g) in methods {
+            let d = solver.solve(g, &w, method).unwrap();
+            eprintln!(
+                "force_distribution/{name}/{n}: status {}, objective {:.6}, iterations {}",
+                d.status, d.objective, d.iterations
+            );
+            solver.settings.warm_start = false;
+            c.bench_function(&format!("force_distribution/{name}/{n}"), |b| {
+                b.iter(|| {
+                    solver
+                        .solve(black_box(g), black_box(&w), method)
+                        .unwrap()
+                        .objective
+                })
+            });
+        }
+        // Warm: a slowly varying sequence (1 kHz samples of the trajectory).
+        let sequence: Vec<Vector6<f64>> =
+            (0..1000).map(|k| wrench(0.3 + k as f64 * 1e-3)).collect();
+        solver.settings.warm_start = true;
+        let mut k = 0;
+        c.bench_function(&format!("force_distribution/active_set_warm/{n}"), |b| {
+            b.iter(|| {
+                k = (k + 1) % sequence.len();
+                solver
+                    .solve(black_box(&pyramid), &sequence[k], Method::ActiveSet)
+                    .unwrap()
+                    .objective
+            })
+        });
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().warm_up_time(std::time::Duration::from_millis(300)).measurement_time(std::time::Duration::from_secs(1));
+    targets = bench
+}
+criterion_main!(benches);

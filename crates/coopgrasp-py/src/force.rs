@@ -1,0 +1,493 @@
+//! `coopgrasp.distribute`: the force distribution from numpy.
+use coopgrasp_core::{
+    self as core_, Contact, ContactModel, ForceSolver, FrictionModel, Grasp, Method, RobotTerms,
+    MAX_CONTACTS, MAX_DOF,
+};
+use nalgebra::{Matrix3, Vector3, Vector6};
+use numpy::ndarray::{Array1, Array2, Array3};
+use numpy::{
+    AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyArrayLike1, PyArrayLike2,
+    PyArrayLikeDyn,
+};
+use pyo3::prelude::*;
+
+use crate::raise;
+
+/// The result of one force distribution.
+#[pyclass(module = "coopgrasp._native", name = "Distribution", frozen)]
+pub struct PyDistribution {
+    /// "optimal", "infeasible", "degenerate", "not_applicable", "max_iterations".
+    #[pyo3(get)]
+    status: String,
+    /// Human-readable reason ("" when optimal).
+    #[pyo3(get)]
+    reason: String,
+    /// Constraints in the infeasibility certificate, e.g. ["contact 2 friction facet 3"].
+    #[pyo3(get)]
+    conflict: Vec<String>,
+    #[pyo3(get)]
+    objective: f64,
+    #[pyo3(get)]
+    residual: f64,
+    #[pyo3(get)]
+    internal_force: f64,
+    #[pyo3(get)]
+    iterations: usize,
+    forces: Array2<f64>,
+    moments: Array2<f64>,
+    contact_forces: Array2<f64>,
+    friction_utilisation: Array1<f64>,
+    torques: Vec<Array1<f64>>,
+    unproducible: Option<Array1<f64>>,
+}
+
+#[pymethods]
+impl PyDistribution {
+    /// Forces on the object, common frame, (n, 3).
+    #[getter]
+    fn forces<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        self.forces.clone().into_pyarray(py)
+    }
+    /// Moments on the object about each contact point, common frame, (n, 3).
+    #[getter]
+    fn moments<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        self.moments.clone().into_pyarray(py)
+    }
+    /// Unknowns in each contact frame, (n, 6) zero-padded: (fx, fy, fz[, mz | mx, my, mz]).
+    #[getter]
+    fn contact_forces<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        self.contact_forces.clone().into_pyarray(py)
+    }
+    /// |f_t| / (μ f_n) per contact.
+    #[getter]
+    fn friction_utilisation<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.friction_utilisation.clone().into_pyarray(py)
+    }
+    /// Jᵀf per robot (list of (nq_j,) arrays; empty without Jacobians).
+    #[getter]
+    fn torques<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray1<f64>>> {
+        self.torques
+            .iter()
+            .map(|t| t.clone().into_pyarray(py))
+            .collect()
+    }
+    /// For a degenerate grasp, the part [F; M] of the wrench that cannot be produced.
+    #[getter]
+    fn unproducible<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.unproducible
+            .as_ref()
+            .map(|u| u.clone().into_pyarray(py))
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "Distribution(status={:?}, objective={:.6}, reason={:?})",
+            self.status, self.objective, self.reason
+        )
+    }
+}
+
+pub(crate) struct Problem {
+    grasp: Grasp,
+    method: Method,
+    nqs: Vec<usize>,
+}
+
+fn input_error(py: Python<'_>, message: String) -> PyErr {
+    raise(py, "DimensionError", message)
+}
+
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn build_problem(
+    py: Python<'_>,
+    positions: &PyArrayLike2<'_, f64, AllowTypeChange>,
+    rotations: Option<&PyArrayLikeDyn<'_, f64, AllowTypeChange>>,
+    mu: &PyArrayLikeDyn<'_, f64, AllowTypeChange>,
+    jacobians: Option<Vec<PyArrayLike2<'_, f64, AllowTypeChange>>>,
+    tau_max: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
+    tau_hat: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
+    weights: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
+    model: &str,
+    torsion: f64,
+    method: &str,
+    friction: Option<&str>,
+    facets: usize,
+    f_min: f64,
+    limit_total_torque: bool,
+) -> PyResult<Problem> {
+    let p = positions.as_array();
+    if p.ncols() != 3 || p.nrows() == 0 {
+        return Err(input_error(
+            py,
+            format!(
+                "positions: expected shape (n, 3) with n ≥ 1, got {:?}",
+                p.shape()
+            ),
+        ));
+    }
+    let n = p.nrows();
+    if n > MAX_CONTACTS {
+        return Err(input_error(
+            py,
+            format!("positions: at most {MAX_CONTACTS} contacts, got {n}"),
+        ));
+    }
+    let contact_model = match model {
+        "point" => ContactModel::Point,
+        "soft" | "soft_finger" => ContactModel::SoftFinger { torsion },
+        "rigid" => ContactModel::Rigid,
+        other => return Err(raise(
+            py,
+            "ModelError",
+            format!(
+                "model: unknown contact model {other:?}; expected \"point\", \"soft\" or \"rigid\""
+            ),
+        )),
+    };
+    let method_enum = match method {
+        "active_set" => Method::ActiveSet,
+        "exact_cone" => Method::ExactCone,
+        "paper" => Method::Paper,
+        "min_norm" => Method::MinNorm,
+        "clarabel" => Method::Clarabel,
+        other => return Err(raise(py, "ModelError", format!("method: unknown method {other:?}; expected \"active_set\", \"exact_cone\", \"paper\", \"min_norm\" or \"clarabel\""))),
+    };
+    let friction_model = match friction.unwrap_or(match method_enum {
+        Method::ExactCone | Method::Clarabel | Method::Paper => "cone",
+        _ => "pyramid",
+    }) {
+        "cone" => FrictionModel::Cone,
+        "pyramid" => FrictionModel::Pyramid { facets },
+        other => {
+            return Err(raise(
+                py,
+                "ModelError",
+                format!("friction: expected \"cone\" or \"pyramid\", got {other:?}"),
+            ))
+        }
+    };
+    let mus = mu.as_array();
+    let mu_of = |j: usize| -> PyResult<f64> {
+        match mus.ndim() {
+            0 => Ok(*mus.iter().next().unwrap_or(&f64::NAN)),
+            1 if mus.len() == n => Ok(mus
+                .as_slice()
+                .map(|s| s[j])
+                .unwrap_or_else(|| mus.iter().nth(j).copied().unwrap_or(f64::NAN))),
+            _ => Err(input_error(
+                py,
+                format!(
+                    "mu: expected a scalar or shape ({n},), got {:?}",
+                    mus.shape()
+                ),
+            )),
+        }
+    };
+    let rots = rotations.map(|r| r.as_array());
+    if let Some(r) = &rots {
+        if r.shape() != [n, 3, 3] {
+            return Err(input_error(
+                py,
+                format!("rotations: expected shape ({n}, 3, 3), got {:?}", r.shape()),
+            ));
+        }
+    }
+    let mut contacts = Vec::with_capacity(n);
+    for j in 0..n {
+        let rotation = match &rots {
+            Some(r) => Matrix3::from_fn(|a, b| r[[j, a, b]]),
+            None => Matrix3::identity(),
+        };
+        contacts.push(Contact {
+            position: Vector3::new(p[[j, 0]], p[[j, 1]], p[[j, 2]]),
+            rotation,
+            model: contact_model,
+            mu: mu_of(j)?,
+        });
+    }
+    let mut grasp = Grasp::new(&contacts).map_err(|e| raise(py, "ModelError", e.to_string()))?;
+    grasp.friction = friction_model;
+    grasp.f_min = f_min;
+    let mut nqs = Vec::new();
+    if let Some(jacs) = jacobians {
+        if jacs.len() != n {
+            return Err(input_error(
+                py,
+                format!(
+                    "jacobians: expected {n} arrays (one per contact), got {}",
+                    jacs.len()
+                ),
+            ));
+        }
+        let per = |what: &str,
+                   list: &Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
+                   j: usize,
+                   nq: usize,
+                   default: f64|
+         -> PyResult<[f64; MAX_DOF]> {
+            let mut out = [default; MAX_DOF];
+            if let Some(list) = list {
+                if list.len() != n {
+                    return Err(input_error(
+                        py,
+                        format!(
+                            "{what}: expected {n} arrays (one per contact), got {}",
+                            list.len()
+                        ),
+                    ));
+                }
+                let a = list[j].as_array();
+                if a.len() != nq {
+                    return Err(input_error(py, format!("{what}[{j}]: expected length {nq} (the columns of jacobians[{j}]), got {}", a.len())));
+                }
+                for (k, v) in a.iter().enumerate() {
+                    out[k] = *v;
+                }
+            }
+            Ok(out)
+        };
+        for (j, jac) in jacs.iter().enumerate() {
+            let a = jac.as_array();
+            let rows_needed = if contact_model == ContactModel::Point {
+                3
+            } else {
+                6
+            };
+            if (a.nrows() != 3 && a.nrows() != 6)
+                || a.nrows() < rows_needed
+                || a.ncols() == 0
+                || a.ncols() > MAX_DOF
+            {
+                return Err(input_error(py, format!("jacobians[{j}]: expected shape ({rows_needed}, nq) with 1 ≤ nq ≤ {MAX_DOF}, got {:?}", a.shape())));
+            }
+            let nq = a.ncols();
+            let mut r = RobotTerms::new(nq).map_err(|e| raise(py, "ModelError", e.to_string()))?;
+            for row in 0..a.nrows() {
+                for c in 0..nq {
+                    r.jacobian[(row, c)] = a[[row, c]];
+                }
+            }
+            r.tau_max = per("tau_max", &tau_max, j, nq, f64::INFINITY)?;
+            r.tau_hat = per("tau_hat", &tau_hat, j, nq, 0.0)?;
+            r.weights = per("weights", &weights, j, nq, 1.0)?;
+            r.limit_total_torque = limit_total_torque;
+            grasp.robots[j] = Some(r);
+            nqs.push(nq);
+        }
+        grasp
+            .validate()
+            .map_err(|e| raise(py, "ModelError", e.to_string()))?;
+    } else if tau_max.is_some() || tau_hat.is_some() || weights.is_some() {
+        return Err(raise(
+            py,
+            "ModelError",
+            "tau_max, tau_hat and weights need jacobians".to_string(),
+        ));
+    }
+    Ok(Problem {
+        grasp,
+        method: method_enum,
+        nqs,
+    })
+}
+
+pub(crate) fn wrench6(py: Python<'_>, w: &[f64]) -> PyResult<Vector6<f64>> {
+    if w.len() != 6 {
+        return Err(input_error(
+            py,
+            format!(
+                "wrench: expected shape (6,) = [F; M], got length {}",
+                w.len()
+            ),
+        ));
+    }
+    if let Some(i) = w.iter().position(|x| !x.is_finite()) {
+        return Err(input_error(
+            py,
+            format!("wrench[{i}] is not finite ({})", w[i]),
+        ));
+    }
+    Ok(Vector6::from_column_slice(w))
+}
+
+pub(crate) fn convert(d: &core_::Distribution, problem: &Problem) -> PyDistribution {
+    let n = d.n_contacts;
+    let conflict = match &d.status {
+        core_::Status::Infeasible { conflict } => conflict.iter().map(|c| c.to_string()).collect(),
+        _ => Vec::new(),
+    };
+    let unproducible = match &d.status {
+        core_::Status::DegenerateGrasp { unproducible } => {
+            Some(Array1::from_vec(unproducible.as_slice().to_vec()))
+        }
+        _ => None,
+    };
+    PyDistribution {
+        status: d.status.name().to_string(),
+        reason: if d.status.is_optimal() {
+            String::new()
+        } else {
+            d.status.to_string()
+        },
+        conflict,
+        objective: d.objective,
+        residual: d.residual,
+        internal_force: d.internal_force,
+        iterations: d.iterations,
+        forces: Array2::from_shape_fn((n, 3), |(j, k)| d.forces[j][k]),
+        moments: Array2::from_shape_fn((n, 3), |(j, k)| d.forces[j][3 + k]),
+        contact_forces: Array2::from_shape_fn((n, 6), |(j, k)| d.contact_forces[j][k]),
+        friction_utilisation: Array1::from_shape_fn(n, |j| d.friction_utilisation[j]),
+        torques: problem
+            .nqs
+            .iter()
+            .enumerate()
+            .map(|(j, &nq)| Array1::from_shape_fn(nq, |k| d.torques[j][k]))
+            .collect(),
+        unproducible,
+    }
+}
+
+/// See `coopgrasp.distribute` (python/coopgrasp/__init__.py) for the documentation.
+#[pyfunction]
+#[pyo3(signature = (positions, wrench, *, rotations=None, mu, jacobians=None, tau_max=None, model="point", method="active_set", facets=4, f_min=0.0, weights=None, tau_hat=None, torsion=0.0, friction=None, limit_total_torque=false))]
+#[allow(clippy::too_many_arguments)]
+pub fn distribute(
+    py: Python<'_>,
+    positions: PyArrayLike2<'_, f64, AllowTypeChange>,
+    wrench: PyArrayLike1<'_, f64, AllowTypeChange>,
+    rotations: Option<PyArrayLikeDyn<'_, f64, AllowTypeChange>>,
+    mu: PyArrayLikeDyn<'_, f64, AllowTypeChange>,
+    jacobians: Option<Vec<PyArrayLike2<'_, f64, AllowTypeChange>>>,
+    tau_max: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
+    model: &str,
+    method: &str,
+    facets: usize,
+    f_min: f64,
+    weights: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
+    tau_hat: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
+    torsion: f64,
+    friction: Option<&str>,
+    limit_total_torque: bool,
+) -> PyResult<PyDistribution> {
+    let problem = build_problem(
+        py,
+        &positions,
+        rotations.as_ref(),
+        &mu,
+        jacobians,
+        tau_max,
+        tau_hat,
+        weights,
+        model,
+        torsion,
+        method,
+        friction,
+        facets,
+        f_min,
+        limit_total_torque,
+    )?;
+    let w = wrench6(py, &wrench.as_array().to_vec())?;
+    SOLVER.with(|s| {
+        let mut s = s.borrow_mut();
+        s.settings.warm_start = false;
+        let d = s
+            .solve(&problem.grasp, &w, problem.method)
+            .map_err(|e| raise(py, "ModelError", e.to_string()))?;
+        Ok(convert(&d, &problem))
+    })
+}
+
+/// Batch form: `wrenches` (N, 6) on one grasp → (statuses, forces (N, n, 3), objectives (N,)),
+/// warm-started along the batch, without the GIL.
+#[pyfunction]
+#[pyo3(signature = (positions, wrenches, *, rotations=None, mu, jacobians=None, tau_max=None, model="point", method="active_set", facets=4, f_min=0.0, weights=None, tau_hat=None, torsion=0.0, friction=None, limit_total_torque=false))]
+#[allow(clippy::too_many_arguments)]
+#[allow(clippy::type_complexity)]
+pub fn distribute_batch<'py>(
+    py: Python<'py>,
+    positions: PyArrayLike2<'py, f64, AllowTypeChange>,
+    wrenches: PyArrayLike2<'py, f64, AllowTypeChange>,
+    rotations: Option<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
+    mu: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    jacobians: Option<Vec<PyArrayLike2<'py, f64, AllowTypeChange>>>,
+    tau_max: Option<Vec<PyArrayLike1<'py, f64, AllowTypeChange>>>,
+    model: &str,
+    method: &str,
+    facets: usize,
+    f_min: f64,
+    weights: Option<Vec<PyArrayLike1<'py, f64, AllowTypeChange>>>,
+    tau_hat: Option<Vec<PyArrayLike1<'py, f64, AllowTypeChange>>>,
+    torsion: f64,
+    friction: Option<&str>,
+    limit_total_torque: bool,
+) -> PyResult<(
+    Vec<String>,
+    Bound<'py, PyArrayDyn<f64>>,
+    Bound<'py, PyArray1<f64>>,
+)> {
+    let problem = build_problem(
+        py,
+        &positions,
+        rotations.as_ref(),
+        &mu,
+        jacobians,
+        tau_max,
+        tau_hat,
+        weights,
+        model,
+        torsion,
+        method,
+        friction,
+        facets,
+        f_min,
+        limit_total_torque,
+    )?;
+    let ws = wrenches.as_array();
+    if ws.ncols() != 6 {
+        return Err(input_error(
+            py,
+            format!("wrenches: expected shape (N, 6), got {:?}", ws.shape()),
+        ));
+    }
+    let mut list = Vec::with_capacity(ws.nrows());
+    for row in ws.rows() {
+        list.push(wrench6(py, &row.to_vec())?);
+    }
+    let n = problem.grasp.contacts.len();
+    let (statuses, forces, objectives) = py.detach(|| {
+        SOLVER.with(|s| {
+            let mut s = s.borrow_mut();
+            s.settings.warm_start = true;
+            s.reset();
+            let mut statuses = Vec::with_capacity(list.len());
+            let mut forces = Array3::<f64>::zeros((list.len(), n, 3));
+            let mut objectives = Array1::<f64>::zeros(list.len());
+            for (k, w) in list.iter().enumerate() {
+                match s.solve(&problem.grasp, w, problem.method) {
+                    Ok(d) => {
+                        statuses.push(d.status.name().to_string());
+                        for j in 0..n {
+                            for c in 0..3 {
+                                forces[[k, j, c]] = d.forces[j][c];
+                            }
+                        }
+                        objectives[k] = d.objective;
+                    }
+                    Err(_) => statuses.push("error".to_string()),
+                }
+            }
+            (statuses, forces, objectives)
+        })
+    });
+    let _ = forces.shape();
+    Ok((
+        statuses,
+        forces.into_dyn().into_pyarray(py),
+        objectives.into_pyarray(py),
+    ))
+}
+
+thread_local! {
+    /// One solver per thread, allocated once (it is large), reused across calls.
+    static SOLVER: std::cell::RefCell<Box<ForceSolver>> = std::cell::RefCell::new(Box::new(ForceSolver::new()));
+}
