@@ -61,13 +61,16 @@ fn grasp(n: usize) -> Grasp {
     g
 }
 
-fn wrench(t: f64) -> Vector6<f64> {
+/// A slowly varying object wrench; with two contacts on the x axis the moment about that axis
+/// cannot be produced, so it is left out there.
+fn wrench(t: f64, n: usize) -> Vector6<f64> {
     let f = Vector3::new(
         0.5 * (0.3 * t).sin(),
         0.4 * (0.5 * t).cos(),
         2.0 * 9.81 + 2.0 * (2.0 * t).sin(),
     );
-    let m = Vector3::new(0.2 * t.sin(), 0.1 * (0.7 * t).cos(), 0.05 * (0.3 * t).sin());
+    let mx = if n == 2 { 0.0 } else { 0.2 * t.sin() };
+    let m = Vector3::new(mx, 0.1 * (0.7 * t).cos(), 0.05 * (0.3 * t).sin());
     Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z)
 }
 
@@ -77,7 +80,7 @@ fn bench(c: &mut Criterion) {
         let pyramid = grasp(n);
         let mut cone = pyramid.clone();
         cone.friction = FrictionModel::Cone;
-        let w = wrench(0.3);
+        let w = wrench(0.3, n);
         let mut methods: Vec<(&str, Method, &Grasp)> = vec![
             ("active_set", Method::ActiveSet, &pyramid),
             ("exact_cone", Method::ExactCone, &cone),
@@ -104,8 +107,9 @@ fn bench(c: &mut Criterion) {
             });
         }
         // Warm: a slowly varying sequence (1 kHz samples of the trajectory).
-        let sequence: Vec<Vector6<f64>> =
-            (0..1000).map(|k| wrench(0.3 + k as f64 * 1e-3)).collect();
+        let sequence: Vec<Vector6<f64>> = (0..1000)
+            .map(|k| wrench(0.3 + k as f64 * 1e-3, n))
+            .collect();
         solver.settings.warm_start = true;
         let mut k = 0;
         c.bench_function(&format!("force_distribution/active_set_warm/{n}"), |b| {

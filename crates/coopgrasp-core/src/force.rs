@@ -279,6 +279,8 @@ pub struct ForceSolver {
     g0: [f64; MAX_UNKNOWNS],
     g: [f64; MAX_UNKNOWNS],
     qz: [[f64; MAX_UNKNOWNS]; MAX_UNKNOWNS],
+    /// The reduced Hessian (the QP factorises its copy in place).
+    h_saved: [[f64; MAX_UNKNOWNS]; MAX_UNKNOWNS],
     /// Objective blocks (Q_j, p_j) of the last reduced solve, reused by `finish`.
     blocks: ArrayVec<(nalgebra::SMatrix<f64, 6, 6>, Vector6<f64>), MAX_CONTACTS>,
     constraints: ArrayVec<LocalConstraint, QP_MAX_CONSTRAINTS>,
@@ -300,6 +302,7 @@ impl ForceSolver {
             g0: [0.0; MAX_UNKNOWNS],
             g: [0.0; MAX_UNKNOWNS],
             qz: [[0.0; MAX_UNKNOWNS]; MAX_UNKNOWNS],
+            h_saved: [[0.0; MAX_UNKNOWNS]; MAX_UNKNOWNS],
             blocks: ArrayVec::new(),
             constraints: ArrayVec::new(),
         }
@@ -402,10 +405,20 @@ impl ForceSolver {
         }
         let mut total_iterations = 0;
         let warm_setting = self.settings.warm_start;
+        let mut reduced = 0;
         for round in 0..60 {
-            // Later rounds only add cuts to the same problem: always warm start them.
+            // Round 0 reduces the whole problem; later rounds only reduce the new cuts and warm
+            // start from the previous active set (H, Z and the other rows are unchanged).
             self.settings.warm_start = warm_setting || round > 0;
-            let d = self.solve_reduced(grasp, wrench);
+            let d = if round == 0 {
+                self.solve_reduced(grasp, wrench)
+            } else if self.nz == 0 {
+                self.solve_reduced(grasp, wrench)
+            } else {
+                self.reduce_rows(grasp, reduced);
+                self.resume_qp(grasp, wrench)
+            };
+            reduced = self.constraints.len();
             self.settings.warm_start = warm_setting;
             let d = d?;
             total_iterations += d.iterations;
@@ -565,8 +578,17 @@ impl ForceSolver {
                 self.qp.g[r] += zir * qg0p[i];
             }
         }
-        // Constraints a·g_j ≤ b  →  (−a Z_j) x ≥ −(b − a·G₀_j).
-        for (ci, con) in self.constraints.iter().enumerate() {
+        for r in 0..nz {
+            self.h_saved[r][..nz].copy_from_slice(&self.qp.h[r][..nz]);
+        }
+        self.reduce_rows(grasp, 0);
+        self.run_qp(grasp, wrench)
+    }
+
+    /// Reduces constraints `from..` into QP rows: `a·g_j ≤ b` → `(−a Z_j) x ≥ −(b − a·G₀_j)`.
+    fn reduce_rows(&mut self, grasp: &Grasp, from: usize) {
+        let nz = self.nz;
+        for (ci, con) in self.constraints.iter().enumerate().skip(from) {
             let off = grasp.offset(con.contact);
             let d = grasp.contacts[con.contact].model.dim();
             let row = &mut self.qp.c[ci];
@@ -583,7 +605,33 @@ impl ForceSolver {
             let ag0: f64 = (0..d).map(|k| con.coeffs[k] * self.g0[off + k]).sum();
             self.qp.b[ci] = -(con.bound - ag0);
         }
+    }
+
+    /// Continues the last QP with the constraints appended since.
+    fn resume_qp(&mut self, grasp: &Grasp, wrench: &Vector6<f64>) -> Result<Distribution, Error> {
+        let status = self.qp.resume(self.constraints.len());
+        self.qp_outcome(grasp, wrench, status)
+    }
+
+    /// Solves the reduced QP whose Hessian is in `h_saved` and rows in `qp.c`, `qp.b`.
+    fn run_qp(&mut self, grasp: &Grasp, wrench: &Vector6<f64>) -> Result<Distribution, Error> {
+        let nz = self.nz;
+        self.qp.resize(nz, self.constraints.len())?;
+        for r in 0..nz {
+            self.qp.h[r][..nz].copy_from_slice(&self.h_saved[r][..nz]);
+        }
         let status = self.qp.solve(self.settings.warm_start);
+        self.qp_outcome(grasp, wrench, status)
+    }
+
+    fn qp_outcome(
+        &mut self,
+        grasp: &Grasp,
+        wrench: &Vector6<f64>,
+        status: QpStatus,
+    ) -> Result<Distribution, Error> {
+        let m = grasp.unknowns();
+        let nz = self.nz;
         for i in 0..m {
             self.g[i] = self.g0[i] + (0..nz).map(|k| self.z[i][k] * self.qp.x[k]).sum::<f64>();
         }

@@ -66,6 +66,7 @@ pub struct QpWorkspace {
     n_previous: usize,
     conflict: [usize; QP_MAX_VARS + 1],
     n_conflict: usize,
+    r_norm: f64,
     /// Iterations of the last solve (constraint additions + deletions).
     pub iterations: usize,
     /// Iteration limit.
@@ -99,6 +100,7 @@ impl QpWorkspace {
             n_previous: 0,
             conflict: [0; QP_MAX_VARS + 1],
             n_conflict: 0,
+            r_norm: 1.0,
             iterations: 0,
             max_iterations: 1000,
         };
@@ -221,14 +223,38 @@ impl QpWorkspace {
             self.x[i] = -s;
         }
         self.n_active = 0;
-        let mut r_norm = 1.0;
+        self.r_norm = 1.0;
+        self.iterate(if warm { self.n_previous } else { 0 })
+    }
+
+    /// Continues from the current optimum after constraints were appended (rows `m..new_m`
+    /// filled in `c`, `b`): the dual active-set method keeps its factorisation and active set and
+    /// only adds the newly violated constraints — the cheap re-solve cutting planes need.
+    pub fn resume(&mut self, new_m: usize) -> QpStatus {
+        if new_m > QP_MAX_CONSTRAINTS || new_m < self.m {
+            return QpStatus::MaxIterations;
+        }
+        for i in self.m..new_m {
+            self.lambda[i] = 0.0;
+            self.is_active[i] = false;
+            self.excluded[i] = false;
+        }
+        self.m = new_m;
+        self.iterations = 0;
+        self.n_conflict = 0;
+        self.iterate(0)
+    }
+
+    fn iterate(&mut self, n_previous: usize) -> QpStatus {
+        let n = self.n;
+        let m = self.m;
         let tol = 1e-12;
         let mut warm_index = 0;
-        let n_previous = if warm { self.n_previous } else { 0 };
+        let mut r_norm = self.r_norm;
 
         loop {
             if self.iterations >= self.max_iterations {
-                self.finish();
+                self.finish_with(r_norm);
                 return QpStatus::MaxIterations;
             }
             // Step 1: choose a violated constraint (previous active set first when warm).
@@ -260,7 +286,7 @@ impl QpWorkspace {
                     }
                 }
                 if ip == usize::MAX || worst > -1e-11 {
-                    self.finish();
+                    self.finish_with(r_norm);
                     return QpStatus::Optimal;
                 }
             }
@@ -273,7 +299,7 @@ impl QpWorkspace {
             loop {
                 self.iterations += 1;
                 if self.iterations >= self.max_iterations {
-                    self.finish();
+                    self.finish_with(r_norm);
                     return QpStatus::MaxIterations;
                 }
                 let q = self.n_active;
@@ -333,7 +359,7 @@ impl QpWorkspace {
                             self.n_conflict += 1;
                         }
                     }
-                    self.finish();
+                    self.finish_with(r_norm);
                     return QpStatus::Infeasible;
                 }
                 if t2 == f64::INFINITY {
@@ -376,6 +402,11 @@ impl QpWorkspace {
             s += row[k] * self.x[k];
         }
         s
+    }
+
+    fn finish_with(&mut self, r_norm: f64) {
+        self.r_norm = r_norm;
+        self.finish();
     }
 
     fn finish(&mut self) {

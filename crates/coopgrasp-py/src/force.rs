@@ -135,13 +135,15 @@ pub(crate) fn build_problem(
         "point" => ContactModel::Point,
         "soft" | "soft_finger" => ContactModel::SoftFinger { torsion },
         "rigid" => ContactModel::Rigid,
-        other => return Err(raise(
-            py,
-            "ModelError",
-            format!(
+        other => {
+            return Err(raise(
+                py,
+                "ModelError",
+                format!(
                 "model: unknown contact model {other:?}; expected \"point\", \"soft\" or \"rigid\""
             ),
-        )),
+            ))
+        }
     };
     let method_enum = match method {
         "active_set" => Method::ActiveSet,
