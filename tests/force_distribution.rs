@@ -318,7 +318,7 @@ fn two_point_contacts_are_rank_deficient_but_solvable() {
         ref s => panic!("expected degenerate, got {s}"),
     }
     assert!(
-        d.status.to_string().contains("M = [0.3000,"),
+        d.status.to_string().contains("M = [3.0000e-1,"),
         "{}",
         d.status
     );

@@ -212,7 +212,7 @@ impl core::fmt::Display for Status {
                 );
                 write!(
                     f,
-                    "degenerate grasp: the contacts cannot produce the wrench component F = [{:.4}, {:.4}, {:.4}] N, M = [{:.4}, {:.4}, {:.4}] N·m",
+                    "degenerate grasp: the contacts cannot produce the wrench component F = [{:.4e}, {:.4e}, {:.4e}] N, M = [{:.4e}, {:.4e}, {:.4e}] N·m",
                     fv[0], fv[1], fv[2], mv[0], mv[1], mv[2]
                 )
             }

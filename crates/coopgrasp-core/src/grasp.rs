@@ -214,6 +214,9 @@ pub struct Grasp {
     pub friction: FrictionModel,
     /// Minimum normal force (N, ≥ 0; the paper: 0).
     pub f_min: f64,
+    /// Use Q = I, p = 0 even when robot terms are present (the paper's simulation: torque
+    /// limits, but no torque weighting).
+    pub identity_objective: bool,
 }
 
 impl Grasp {
@@ -238,6 +241,7 @@ impl Grasp {
             robots: contacts.iter().map(|_| None).collect(),
             friction: FrictionModel::Pyramid { facets: 4 },
             f_min: 0.0,
+            identity_objective: false,
         };
         g.friction = FrictionModel::Pyramid { facets: 4 };
         g.validate()?;
@@ -505,6 +509,9 @@ impl Grasp {
     /// terms: `Q_j = Bᵀ J diag(w) Jᵀ B`, `p_j = Bᵀ J diag(w) τ̂` (seed eq. 18); without: `Q = I`,
     /// `p = 0` (the paper's simulation).
     pub fn objective_block(&self, j: usize) -> (SMatrix<f64, 6, 6>, Vector6<f64>) {
+        if self.identity_objective {
+            return (SMatrix::identity(), Vector6::zeros());
+        }
         match (&self.robots[j], self.torque_map(j)) {
             (Some(robot), Some(map)) => {
                 let mut q = SMatrix::<f64, 6, 6>::zeros();

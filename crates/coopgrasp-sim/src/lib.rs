@@ -1,6 +1,11 @@
 //! # coopgrasp-sim
 //!
-//! Simulation of cooperating arms carrying one object. This crate currently holds the demo that
-//! the README's main command runs ([`demo`]); the scenario files, the controller loop, the model
-//! plant and the Rapier plant are the subjects of the next issues.
+//! Simulation of cooperating arms carrying one object: scenario files ([`scenario`]), the
+//! desired trajectory ([`trajectory`]), the controller and the model plant ([`system`]), the
+//! run loop with its summary and CSV series ([`run`]); [`demo`] prints the paper arm's
+//! kinematics and dynamics.
 pub mod demo;
+pub mod run;
+pub mod scenario;
+pub mod system;
+pub mod trajectory;

@@ -1,0 +1,203 @@
+//! `coopgrasp`: run, check and inspect cooperative-manipulation scenarios.
+//!
+//! Exit codes: 0 ok, 1 the run failed physically (infeasible, unreachable, slipping), 2 bad input.
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use coopgrasp_sim::run::{self, RunError};
+use coopgrasp_sim::scenario::Scenario;
+use coopgrasp_sim::system::{System, SystemError};
+
+#[derive(Parser)]
+#[command(
+    name = "coopgrasp",
+    version,
+    about = "Cooperative multi-robot manipulation: the paper's simulation and more"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a scenario and write summary.json and the CSV series.
+    Run {
+        /// Scenario file (default: the embedded paper scenario).
+        scenario: Option<PathBuf>,
+        /// Output directory.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Plant: model or rapier (overrides the scenario).
+        #[arg(long)]
+        plant: Option<String>,
+        /// Simulated duration in seconds (overrides the scenario).
+        #[arg(long)]
+        duration: Option<f64>,
+    },
+    /// Validate a scenario and walk its trajectory: reachability and force feasibility.
+    Check {
+        /// Scenario file (default: the embedded paper scenario).
+        scenario: Option<PathBuf>,
+    },
+    /// One force distribution at time T, printed.
+    Distribute {
+        /// Scenario file (default: the embedded paper scenario).
+        scenario: Option<PathBuf>,
+        /// Time (s).
+        #[arg(long, default_value_t = 0.0)]
+        time: f64,
+    },
+}
+
+fn load(path: &Option<PathBuf>) -> Result<Scenario, ExitCode> {
+    match path {
+        None => Ok(Scenario::default_paper()),
+        Some(p) => Scenario::load(p).map_err(|e| {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }),
+    }
+}
+
+fn failure(e: RunError) -> ExitCode {
+    eprintln!("error: {e}");
+    match e {
+        RunError::System(SystemError::Robot { .. }) | RunError::Plant(_) | RunError::Io(_) => {
+            ExitCode::from(2)
+        }
+        _ => ExitCode::from(1),
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run {
+            scenario,
+            out,
+            plant,
+            duration,
+        } => {
+            let mut s = match load(&scenario) {
+                Ok(s) => s,
+                Err(c) => return c,
+            };
+            if let Some(p) = plant {
+                s.simulation.plant = match p.as_str() {
+                    "model" => coopgrasp_sim::scenario::PlantKind::Model,
+                    "rapier" => coopgrasp_sim::scenario::PlantKind::Rapier,
+                    other => {
+                        eprintln!("error: --plant: expected model or rapier, got {other:?}");
+                        return ExitCode::from(2);
+                    }
+                };
+            }
+            if let Some(d) = duration {
+                if !(d > 0.0 && d.is_finite()) {
+                    eprintln!("error: --duration: expected a positive number of seconds, got {d}");
+                    return ExitCode::from(2);
+                }
+            }
+            eprintln!(
+                "running '{}' ({} robots, {} s at dt = {} s)…",
+                s.name,
+                s.robots.len(),
+                duration.unwrap_or(s.simulation.duration.0),
+                s.simulation.dt.0
+            );
+            let result = match run::run(&s, duration) {
+                Ok(r) => r,
+                Err(e) => return failure(e),
+            };
+            print!("{}", run::summary_table(&result.summary));
+            if let Err(e) = run::write_outputs(&result, &out) {
+                return failure(e);
+            }
+            println!(
+                "wrote {}/summary.json, object.csv, forces.csv, joints.csv",
+                out.display()
+            );
+            if result.summary.non_optimal_steps > 0 || result.summary.would_slip {
+                eprintln!(
+                    "the run failed physically: {} non-optimal force distributions, slip = {}",
+                    result.summary.non_optimal_steps, result.summary.would_slip
+                );
+                return ExitCode::from(1);
+            }
+            ExitCode::SUCCESS
+        }
+        Command::Check { scenario } => {
+            let s = match load(&scenario) {
+                Ok(s) => s,
+                Err(c) => return c,
+            };
+            match run::check(&s) {
+                Ok(report) => {
+                    println!("checked '{}' at {} instants", s.name, report.samples);
+                    if let Some((t, why)) = &report.first_unreachable {
+                        println!("first unreachable at t = {t:.2} s: {why}");
+                    }
+                    if let Some((t, why)) = &report.first_infeasible {
+                        println!("first infeasible force distribution at t = {t:.2} s: {why}");
+                    }
+                    if report.ok() {
+                        println!("ok: every robot reaches its grasp and a force distribution exists along the whole trajectory");
+                        ExitCode::SUCCESS
+                    } else {
+                        ExitCode::from(1)
+                    }
+                }
+                Err(e) => failure(e),
+            }
+        }
+        Command::Distribute { scenario, time } => {
+            let s = match load(&scenario) {
+                Ok(s) => s,
+                Err(c) => return c,
+            };
+            let mut system = match System::new(&s) {
+                Ok(x) => x,
+                Err(e) => return failure(e.into()),
+            };
+            let m = s.trajectory.at(time);
+            let (q, v) = match system
+                .inverse_kinematics(&m, time, None)
+                .or_else(|_| system.initial_state().map(|st| (st.q, st.v)))
+            {
+                Ok(x) => x,
+                Err(e) => return failure(e.into()),
+            };
+            let state = coopgrasp_sim::system::State {
+                t: time,
+                q,
+                v,
+                position: m.position,
+                rotation: m.rotation,
+                velocity: m.velocity,
+                omega: m.omega,
+            };
+            let cmd = system.control(&state);
+            println!(
+                "t = {time} s, object wrench W = {:?}",
+                cmd.wrench.as_slice()
+            );
+            println!("status: {}", cmd.distribution.status);
+            for (j, f) in cmd.planned.iter().enumerate() {
+                println!("  {}: f = [{:.4}, {:.4}, {:.4}] N, m = [{:.4}, {:.4}, {:.4}] N·m, friction utilisation {:.3}", s.robots[j].name, f[0], f[1], f[2], f[3], f[4], f[5], cmd.distribution.friction_utilisation[j]);
+            }
+            println!(
+                "objective {:.6}, residual {:.3e}, solve time {:.1} µs",
+                cmd.distribution.objective,
+                cmd.distribution.residual,
+                cmd.solve_time * 1e6
+            );
+            if cmd.distribution.status.is_optimal() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            }
+        }
+    }
+}

@@ -1,0 +1,455 @@
+//! The run loop: controller → model plant at the scenario's time step; the `check` walk;
+//! the summary and the CSV series of the seed's Figures 9–14.
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::Instant;
+
+use coopgrasp_core::{rpy, spatial::log_rotation};
+use nalgebra::{Vector3, Vector6};
+use serde::Serialize;
+
+use crate::scenario::{PlantKind, Scenario};
+use crate::system::{State, System, SystemError};
+
+/// One logged step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sample {
+    /// Time (s).
+    pub t: f64,
+    /// Desired and actual object position (m).
+    pub position_desired: Vector3<f64>,
+    /// Actual position.
+    pub position: Vector3<f64>,
+    /// Desired and actual [yaw, pitch, roll] (rad).
+    pub rpy_desired: Vector3<f64>,
+    /// Actual RPY.
+    pub rpy: Vector3<f64>,
+    /// Position error norm (m).
+    pub position_error: f64,
+    /// Orientation error angle (rad).
+    pub orientation_error: f64,
+    /// The object wrench W (world).
+    pub wrench: Vector6<f64>,
+    /// Planned contact forces (world, on the object) per robot.
+    pub planned: Vec<Vector6<f64>>,
+    /// Actual contact forces from the plant.
+    pub actual: Vec<Vector6<f64>>,
+    /// Actual normal force per contact (N).
+    pub normal_force: Vec<f64>,
+    /// Actual |f_t| / (μ f_n) per contact.
+    pub friction_utilisation: Vec<f64>,
+    /// Joint positions per robot.
+    pub q: Vec<Vec<f64>>,
+    /// Joint torques per robot.
+    pub torques: Vec<Vec<f64>>,
+    /// Force-distribution status.
+    pub status: String,
+    /// Solve time (s).
+    pub solve_time: f64,
+}
+
+/// The figures of a run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Steps simulated.
+    pub steps: usize,
+    /// Simulated time (s).
+    pub simulated_time: f64,
+    /// RMS and max object position error after the first second (m).
+    pub rms_position_error: f64,
+    /// Max position error after the first second.
+    pub max_position_error: f64,
+    /// RMS orientation error after the first second (rad).
+    pub rms_orientation_error: f64,
+    /// Max orientation error after the first second.
+    pub max_orientation_error: f64,
+    /// Max |f_t| / (μ f_n) of the actual forces.
+    pub max_friction_utilisation: f64,
+    /// Min actual normal force (N).
+    pub min_normal_force: f64,
+    /// Max |planned − actual| contact force after the first second (N).
+    pub max_planned_actual_difference: f64,
+    /// Max |Σf − F| over the planned forces (N).
+    pub max_force_balance_error: f64,
+    /// Max |joint torque| (N·m or N).
+    pub max_joint_torque: f64,
+    /// Solver time percentiles (µs).
+    pub solver_p50_us: f64,
+    /// 99th percentile.
+    pub solver_p99_us: f64,
+    /// Simulated / wall time.
+    pub real_time_factor: f64,
+    /// Steps whose force distribution was not optimal.
+    pub non_optimal_steps: usize,
+    /// Whether the actual forces left a friction cone or pulled (a real grasp would slip).
+    pub would_slip: bool,
+}
+
+/// A run that ended.
+pub struct RunResult {
+    /// The samples.
+    pub samples: Vec<Sample>,
+    /// The summary.
+    pub summary: Summary,
+}
+
+/// Why a run stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// Building or initialising the system failed.
+    #[error(transparent)]
+    System(#[from] SystemError),
+    /// The requested plant is not available.
+    #[error("plant '{0}' is not available in this build (the Rapier plant is issue 5)")]
+    Plant(String),
+    /// I/O.
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+}
+
+fn contact_frame_force(system: &System, state: &State, j: usize, f: &Vector6<f64>) -> Vector3<f64> {
+    let r = state.rotation * system.arms[j].object_from_tool.rotation.matrix();
+    r.transpose() * f.fixed_rows::<3>(0)
+}
+
+/// Runs the scenario on its plant for `duration` (default: the scenario's).
+pub fn run(scenario: &Scenario, duration: Option<f64>) -> Result<RunResult, RunError> {
+    if scenario.simulation.plant != PlantKind::Model {
+        return Err(RunError::Plant("rapier".into()));
+    }
+    let mut system = System::new(scenario)?;
+    let mut state = system.initial_state()?;
+    let dt = scenario.simulation.dt.0;
+    let duration = duration.unwrap_or(scenario.simulation.duration.0);
+    let steps = (duration / dt).round() as usize;
+    let mut samples = Vec::with_capacity(steps + 1);
+    let wall = Instant::now();
+    for _ in 0..steps {
+        let cmd = system.control(&state);
+        let (next, actual) = system.step_model_plant(&state, &cmd.torques, dt);
+        let mut normal = Vec::new();
+        let mut util = Vec::new();
+        for (j, f) in actual.iter().enumerate() {
+            let local = contact_frame_force(&system, &state, j, f);
+            normal.push(local.z);
+            let mu = scenario.robots[j].contact.mu.0;
+            let ft = (local.x * local.x + local.y * local.y).sqrt();
+            util.push(if system.arms[j].constraint_dim() == 6 {
+                0.0
+            } else if local.z > 0.0 {
+                ft / (mu * local.z)
+            } else {
+                f64::INFINITY
+            });
+        }
+        let d = &cmd.desired;
+        let err_r = log_rotation(&(d.rotation * state.rotation.transpose())).norm();
+        samples.push(Sample {
+            t: state.t,
+            position_desired: d.position,
+            position: state.position,
+            rpy_desired: d.rpy,
+            rpy: rpy::rpy_from_rotation(&state.rotation),
+            position_error: (d.position - state.position).norm(),
+            orientation_error: err_r,
+            wrench: cmd.wrench,
+            planned: cmd.planned.clone(),
+            actual,
+            normal_force: normal,
+            friction_utilisation: util,
+            q: state.q.clone(),
+            torques: cmd.torques.clone(),
+            status: cmd.distribution.status.name().to_string(),
+            solve_time: cmd.solve_time,
+        });
+        if !next.position.iter().all(|x| x.is_finite()) {
+            return Err(SystemError::NonFinite {
+                what: "object state".into(),
+                t: state.t,
+            }
+            .into());
+        }
+        state = next;
+    }
+    let wall = wall.elapsed().as_secs_f64();
+    let summary = summarise(scenario, &samples, duration, wall);
+    Ok(RunResult { samples, summary })
+}
+
+fn summarise(scenario: &Scenario, samples: &[Sample], duration: f64, wall: f64) -> Summary {
+    let settled: Vec<&Sample> = samples.iter().filter(|s| s.t >= 1.0).collect();
+    let rms = |f: &dyn Fn(&Sample) -> f64| {
+        (settled.iter().map(|s| f(s).powi(2)).sum::<f64>() / settled.len().max(1) as f64).sqrt()
+    };
+    let max = |f: &dyn Fn(&Sample) -> f64| settled.iter().map(|s| f(s)).fold(0.0, f64::max);
+    let mut times: Vec<f64> = samples.iter().map(|s| s.solve_time * 1e6).collect();
+    times.sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
+    let pct = |p: f64| {
+        times
+            .get(((times.len() as f64 - 1.0) * p).round() as usize)
+            .copied()
+            .unwrap_or(0.0)
+    };
+    // Friction and normal force only where they mean something (not on rigid grasps).
+    let frictional_index: Vec<usize> = (0..scenario.robots.len())
+        .filter(|&j| scenario.robots[j].contact.model != crate::scenario::ContactKind::Rigid)
+        .collect();
+    let max_util = samples
+        .iter()
+        .flat_map(|s| frictional_index.iter().map(|&j| s.friction_utilisation[j]))
+        .fold(0.0, f64::max);
+    let min_fn = samples
+        .iter()
+        .flat_map(|s| frictional_index.iter().map(|&j| s.normal_force[j]))
+        .fold(f64::INFINITY, f64::min);
+    let diff = settled
+        .iter()
+        .flat_map(|s| {
+            s.planned
+                .iter()
+                .zip(&s.actual)
+                .map(|(a, b)| (a - b).fixed_rows::<3>(0).norm())
+        })
+        .fold(0.0, f64::max);
+    let balance = samples
+        .iter()
+        .filter(|s| s.status == "optimal")
+        .map(|s| {
+            (s.planned
+                .iter()
+                .map(|f| f.fixed_rows::<3>(0).into_owned())
+                .sum::<Vector3<f64>>()
+                - s.wrench.fixed_rows::<3>(0))
+            .norm()
+        })
+        .fold(0.0, f64::max);
+    let frictional = scenario
+        .robots
+        .iter()
+        .any(|r| r.contact.model != crate::scenario::ContactKind::Rigid);
+    Summary {
+        scenario: scenario.name.clone(),
+        steps: samples.len(),
+        simulated_time: duration,
+        rms_position_error: rms(&|s| s.position_error),
+        max_position_error: max(&|s| s.position_error),
+        rms_orientation_error: rms(&|s| s.orientation_error),
+        max_orientation_error: max(&|s| s.orientation_error),
+        max_friction_utilisation: max_util,
+        min_normal_force: if min_fn.is_finite() { min_fn } else { 0.0 },
+        max_planned_actual_difference: diff,
+        max_force_balance_error: balance,
+        max_joint_torque: samples
+            .iter()
+            .flat_map(|s| s.torques.iter().flatten().map(|x| x.abs()))
+            .fold(0.0, f64::max),
+        solver_p50_us: pct(0.5),
+        solver_p99_us: pct(0.99),
+        real_time_factor: if wall > 0.0 {
+            duration / wall
+        } else {
+            f64::INFINITY
+        },
+        non_optimal_steps: samples.iter().filter(|s| s.status != "optimal").count(),
+        would_slip: frictional && (max_util > 1.0 + 1e-9 || min_fn < -1e-9),
+    }
+}
+
+/// The summary as a table.
+pub fn summary_table(s: &Summary) -> String {
+    let mut out = String::new();
+    let rows: [(&str, String); 14] = [
+        ("scenario", s.scenario.clone()),
+        (
+            "steps / simulated time",
+            format!("{} / {:.3} s", s.steps, s.simulated_time),
+        ),
+        (
+            "object position error RMS / max (t ≥ 1 s)",
+            format!(
+                "{:.3e} / {:.3e} m",
+                s.rms_position_error, s.max_position_error
+            ),
+        ),
+        (
+            "object orientation error RMS / max (t ≥ 1 s)",
+            format!(
+                "{:.3e} / {:.3e} rad",
+                s.rms_orientation_error, s.max_orientation_error
+            ),
+        ),
+        (
+            "max friction utilisation (actual)",
+            format!("{:.4}", s.max_friction_utilisation),
+        ),
+        (
+            "min normal force (actual)",
+            format!("{:.4} N", s.min_normal_force),
+        ),
+        (
+            "max |planned − actual| force (t ≥ 1 s)",
+            format!("{:.3e} N", s.max_planned_actual_difference),
+        ),
+        (
+            "max |Σf − F|",
+            format!("{:.3e} N", s.max_force_balance_error),
+        ),
+        ("max joint torque", format!("{:.3} N·m", s.max_joint_torque)),
+        (
+            "solver time p50 / p99",
+            format!("{:.1} / {:.1} µs", s.solver_p50_us, s.solver_p99_us),
+        ),
+        ("real-time factor", format!("{:.1}×", s.real_time_factor)),
+        (
+            "non-optimal distributions",
+            format!("{}", s.non_optimal_steps),
+        ),
+        ("grasp would slip", format!("{}", s.would_slip)),
+        ("", String::new()),
+    ];
+    for (k, v) in rows.iter().filter(|(k, _)| !k.is_empty()) {
+        let _ = writeln!(out, "{k:<48} {v}");
+    }
+    out
+}
+
+/// Writes `summary.json` and the CSV series of the seed's Figures 9–14 into `dir`.
+pub fn write_outputs(result: &RunResult, dir: &Path) -> Result<(), RunError> {
+    std::fs::create_dir_all(dir)?;
+    std::fs::write(
+        dir.join("summary.json"),
+        serde_json::to_string_pretty(&result.summary).expect("serialisable"),
+    )?;
+    let n = result.samples.first().map_or(0, |s| s.planned.len());
+    // Figure 9/11: object position and orientation, desired and actual.
+    let mut object = String::from("t,x_d,y_d,z_d,x,y,z,yaw_d,pitch_d,roll_d,yaw,pitch,roll,position_error,orientation_error\n");
+    // Figure 14: forces per robot, with Σf = F and f_x²+f_y² against μ²f_z².
+    let mut forces = String::from("t,F_x,F_y,F_z");
+    for j in 0..n {
+        let _ = write!(forces, ",f{j}_x,f{j}_y,f{j}_z,f{j}_x_actual,f{j}_y_actual,f{j}_z_actual,f{j}_normal,f{j}_utilisation");
+    }
+    forces.push_str(",sum_fx,sum_fy,sum_fz\n");
+    // Figures 12–13: joint coordinates.
+    let mut joints = String::from("t");
+    if let Some(s) = result.samples.first() {
+        for (j, q) in s.q.iter().enumerate() {
+            for k in 0..q.len() {
+                let _ = write!(joints, ",r{j}_q{k}");
+            }
+        }
+    }
+    joints.push('\n');
+    for s in &result.samples {
+        let _ = writeln!(
+            object,
+            "{:.6},{},{},{},{},{},{},{},{},{},{},{},{},{:e},{:e}",
+            s.t,
+            s.position_desired.x,
+            s.position_desired.y,
+            s.position_desired.z,
+            s.position.x,
+            s.position.y,
+            s.position.z,
+            s.rpy_desired[0],
+            s.rpy_desired[1],
+            s.rpy_desired[2],
+            s.rpy[0],
+            s.rpy[1],
+            s.rpy[2],
+            s.position_error,
+            s.orientation_error
+        );
+        let _ = write!(
+            forces,
+            "{:.6},{},{},{}",
+            s.t, s.wrench[0], s.wrench[1], s.wrench[2]
+        );
+        let mut sum = Vector3::zeros();
+        for j in 0..n {
+            let (p, a) = (&s.planned[j], &s.actual[j]);
+            sum += p.fixed_rows::<3>(0);
+            let _ = write!(
+                forces,
+                ",{},{},{},{},{},{},{},{}",
+                p[0], p[1], p[2], a[0], a[1], a[2], s.normal_force[j], s.friction_utilisation[j]
+            );
+        }
+        let _ = writeln!(forces, ",{},{},{}", sum.x, sum.y, sum.z);
+        let _ = write!(joints, "{:.6}", s.t);
+        for q in s.q.iter().flatten() {
+            let _ = write!(joints, ",{q}");
+        }
+        joints.push('\n');
+    }
+    std::fs::write(dir.join("object.csv"), object)?;
+    std::fs::write(dir.join("forces.csv"), forces)?;
+    std::fs::write(dir.join("joints.csv"), joints)?;
+    Ok(())
+}
+
+/// What `check` found along the trajectory.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct CheckReport {
+    /// Samples checked.
+    pub samples: usize,
+    /// First time a robot cannot reach its grasp, with the reason.
+    pub first_unreachable: Option<(f64, String)>,
+    /// First time no force distribution exists, with the solver's reason.
+    pub first_infeasible: Option<(f64, String)>,
+}
+
+impl CheckReport {
+    /// Whether the whole trajectory is reachable and feasible.
+    pub fn ok(&self) -> bool {
+        self.first_unreachable.is_none() && self.first_infeasible.is_none()
+    }
+}
+
+/// Walks the whole trajectory (100 Hz): IK for every robot, then the force distribution at the
+/// desired motion, without simulating.
+pub fn check(scenario: &Scenario) -> Result<CheckReport, RunError> {
+    let mut system = System::new(scenario)?;
+    let mut report = CheckReport::default();
+    let duration = scenario.simulation.duration.0;
+    let step = 0.01f64.min(duration);
+    let count = (duration / step).round() as usize;
+    let mut seeds: Option<Vec<Vec<f64>>> = None;
+    for k in 0..=count {
+        let t = k as f64 * step;
+        let m = scenario.trajectory.at(t);
+        report.samples += 1;
+        let (q, v) = match (t, system.inverse_kinematics(&m, t, seeds.as_deref())) {
+            (0.0, Err(_)) => match system.initial_state() {
+                Ok(s) => (s.q, s.v),
+                Err(e) => {
+                    report.first_unreachable.get_or_insert((t, e.to_string()));
+                    break;
+                }
+            },
+            (_, Ok(x)) => x,
+            (_, Err(e)) => {
+                report.first_unreachable.get_or_insert((t, e.to_string()));
+                break;
+            }
+        };
+        seeds = Some(q.clone());
+        if report.first_infeasible.is_none() {
+            let state = State {
+                t,
+                q,
+                v,
+                position: m.position,
+                rotation: m.rotation,
+                velocity: m.velocity,
+                omega: m.omega,
+            };
+            let cmd = system.control(&state);
+            if !cmd.distribution.status.is_optimal() {
+                report.first_infeasible = Some((t, cmd.distribution.status.to_string()));
+            }
+        }
+    }
+    Ok(report)
+}

@@ -1,0 +1,438 @@
+//! Scenario files (TOML, schema version 1; every field in `docs/scenario.md`).
+//!
+//! Unknown keys, missing fields, wrong types and out-of-range values are [`ScenarioError`]s that
+//! name the file, line and column and say what was expected — range checks run inside
+//! deserialisation (the `Positive`/`NonNegative` newtypes) so that TOML's spans point at the
+//! offending value.
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Deserializer, Serialize};
+
+/// The paper's Section 7, closest feasible three-robot version (the embedded default).
+pub const DEFAULT_SCENARIO: &str = include_str!("../../../scenarios/paper_three_supports.toml");
+
+/// A scenario that cannot be used, with where and why.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{file}:{line}:{column}: {message}")]
+pub struct ScenarioError {
+    /// The file (or `<embedded>`).
+    pub file: PathBuf,
+    /// 1-based line (0 when unknown).
+    pub line: usize,
+    /// 1-based column (0 when unknown).
+    pub column: usize,
+    /// What is wrong and what was expected.
+    pub message: String,
+}
+
+macro_rules! bounded {
+    ($name:ident, $check:expr, $what:literal) => {
+        #[doc = concat!("A number that must be ", $what, ".")]
+        #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+        #[serde(transparent)]
+        pub struct $name(pub f64);
+        impl<'de> Deserialize<'de> for $name {
+            fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                let v = f64::deserialize(d)?;
+                let ok: fn(f64) -> bool = $check;
+                if ok(v) {
+                    Ok($name(v))
+                } else {
+                    Err(serde::de::Error::custom(format!(
+                        concat!("expected a number ", $what, ", got {}"),
+                        v
+                    )))
+                }
+            }
+        }
+    };
+}
+bounded!(Positive, |v| v > 0.0 && v.is_finite(), "> 0");
+bounded!(NonNegative, |v| v >= 0.0 && v.is_finite(), ">= 0");
+bounded!(Finite, |v| v.is_finite(), "that is finite");
+
+/// The whole scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Schema version; must be 1.
+    pub version: u32,
+    /// Short name (used in benchmark ids and logs).
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    /// Time step, duration, plant.
+    pub simulation: Simulation,
+    /// The carried object.
+    pub object: Object,
+    /// The desired object trajectory.
+    pub trajectory: Trajectory,
+    /// Gains.
+    pub controller: Controller,
+    /// Force distribution.
+    pub force_distribution: ForceDistribution,
+    /// The arms and where they hold the object.
+    pub robots: Vec<Robot>,
+}
+
+/// `[simulation]`
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Simulation {
+    /// Control and integration step (s).
+    pub dt: Positive,
+    /// Simulated time (s).
+    pub duration: Positive,
+    /// "model" (the closed-chain model plant) or "rapier".
+    #[serde(default = "default_plant")]
+    pub plant: PlantKind,
+    /// Gravity, world frame (m/s²).
+    #[serde(default = "default_gravity")]
+    pub gravity: [Finite; 3],
+    /// Baumgarte stabilisation natural frequency of the grasp constraint (rad/s).
+    #[serde(default = "default_stabilisation")]
+    pub constraint_stabilisation: Positive,
+}
+
+/// Which plant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlantKind {
+    /// Arms + object as one closed kinematic chain on the core's dynamics.
+    Model,
+    /// Rapier multibodies and frictional contacts.
+    Rapier,
+}
+
+fn default_plant() -> PlantKind {
+    PlantKind::Model
+}
+fn default_gravity() -> [Finite; 3] {
+    [Finite(0.0), Finite(0.0), Finite(-9.81)]
+}
+fn default_stabilisation() -> Positive {
+    Positive(50.0)
+}
+
+/// `[object]`
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Object {
+    /// Mass (kg).
+    pub mass: Positive,
+    /// Principal moments of inertia about the centre of mass, object axes (kg·m²).
+    pub inertia: [Positive; 3],
+    /// Box size (m), for display and contact placement checks.
+    pub size: [Positive; 3],
+}
+
+/// One coordinate `a + b·sin(ω t + φ) + c·t` (the paper's form).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Coordinate {
+    /// Offset.
+    #[serde(default = "zero")]
+    pub a: Finite,
+    /// Amplitude.
+    #[serde(default = "zero")]
+    pub b: Finite,
+    /// Angular frequency ω (rad/s).
+    #[serde(default = "zero")]
+    pub omega: Finite,
+    /// Phase φ (rad).
+    #[serde(default = "zero")]
+    pub phase: Finite,
+    /// Rate (units/s).
+    #[serde(default = "zero")]
+    pub c: Finite,
+}
+
+fn zero() -> Finite {
+    Finite(0.0)
+}
+
+impl Coordinate {
+    /// Value, first and second derivatives at `t`.
+    pub fn eval(&self, t: f64) -> [f64; 3] {
+        let (a, b, w, p, c) = (self.a.0, self.b.0, self.omega.0, self.phase.0, self.c.0);
+        let s = (w * t + p).sin();
+        let co = (w * t + p).cos();
+        [a + b * s + c * t, b * w * co + c, -b * w * w * s]
+    }
+}
+
+/// `[trajectory]`: position of the centre of mass (world, m) and roll–pitch–yaw (seed eq. 5,
+/// R = Rz(yaw)·Ry(pitch)·Rx(roll)).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Trajectory {
+    /// x (m).
+    pub x: Coordinate,
+    /// y (m).
+    pub y: Coordinate,
+    /// z (m).
+    pub z: Coordinate,
+    /// φ, about world z (rad).
+    #[serde(default)]
+    pub yaw: Option<Coordinate>,
+    /// θ, about y (rad).
+    #[serde(default)]
+    pub pitch: Option<Coordinate>,
+    /// ψ, about x (rad).
+    #[serde(default)]
+    pub roll: Option<Coordinate>,
+}
+
+/// `[controller]`: k_p = ω_n², k_v = 2ξω_n (seed §6.1) for the object and every arm.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Controller {
+    /// Natural frequency ω_n (rad/s).
+    pub omega_n: Positive,
+    /// Damping ratio ξ.
+    #[serde(default = "one")]
+    pub xi: Positive,
+    /// "so3" (default) or "rpy" (the paper's RPY difference).
+    #[serde(default)]
+    pub orientation_error: OrientationError,
+}
+
+fn one() -> Positive {
+    Positive(1.0)
+}
+
+/// How orientation errors are measured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OrientationError {
+    /// log(R_d Rᵀ).
+    #[default]
+    So3,
+    /// E(rpy)·(rpy_d − rpy), the paper's difference of angles.
+    Rpy,
+}
+
+/// `[force_distribution]`
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ForceDistribution {
+    /// "active_set", "exact_cone", "paper", "min_norm", "clarabel".
+    pub method: String,
+    /// Pyramid facets (active set, paper's k = 4).
+    #[serde(default = "four")]
+    pub facets: usize,
+    /// Minimum normal force (N).
+    #[serde(default = "zero_nn")]
+    pub f_min: NonNegative,
+    /// "identity" (Q = I, p = 0, the paper's simulation) or "weighted_torque" (eq. 18).
+    #[serde(default)]
+    pub objective: Objective,
+}
+
+fn four() -> usize {
+    4
+}
+fn zero_nn() -> NonNegative {
+    NonNegative(0.0)
+}
+
+/// The objective of the force distribution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Objective {
+    /// ½|G|².
+    #[default]
+    Identity,
+    /// ½ Σ |τ̂ + Jᵀf|² (unit weights).
+    WeightedTorque,
+}
+
+/// One `[[robots]]` entry.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Robot {
+    /// Name.
+    pub name: String,
+    /// "paper_arm", or a URDF.
+    pub model: RobotModel,
+    /// Base position in the world (m).
+    pub base_xyz: [Finite; 3],
+    /// Base orientation, roll–pitch–yaw (rad) as [yaw, pitch, roll] (eq. 5).
+    #[serde(default = "zeros3")]
+    pub base_rpy: [Finite; 3],
+    /// Limit on |Jᵀf| per joint (N·m; seed eq. 11).
+    pub tau_max: Positive,
+    /// Where and how the robot touches the object.
+    pub contact: ContactSpec,
+}
+
+fn zeros3() -> [Finite; 3] {
+    [Finite(0.0); 3]
+}
+
+/// The robot model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum RobotModel {
+    /// The seed's arm (docs/paper-arm.md).
+    PaperArm,
+    /// A URDF chain.
+    Urdf {
+        /// File (relative to the scenario file).
+        path: PathBuf,
+        /// Base link.
+        base_link: String,
+        /// Tip link (the contact point is its origin).
+        tip_link: String,
+    },
+}
+
+/// `[robots.contact]`
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactSpec {
+    /// Contact point relative to the object's centre of mass, object frame (m).
+    pub position: [Finite; 3],
+    /// Contact frame in the object frame as [yaw, pitch, roll] (rad); its z axis is the inward
+    /// normal.
+    pub rpy: [Finite; 3],
+    /// "point", "soft" or "rigid".
+    pub model: ContactKind,
+    /// Friction coefficient μ.
+    pub mu: Positive,
+    /// Torsional friction γ (m) of a soft finger.
+    #[serde(default = "zero_nn")]
+    pub torsion: NonNegative,
+}
+
+/// Contact models.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactKind {
+    /// Point contact with friction.
+    Point,
+    /// Soft finger.
+    Soft,
+    /// Rigid grasp.
+    Rigid,
+}
+
+fn position_of(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let column = before
+        .rfind('\n')
+        .map_or(before.chars().count(), |i| before[i + 1..].chars().count())
+        + 1;
+    (line, column)
+}
+
+impl Scenario {
+    /// Reads and validates a scenario file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+            file: path.to_path_buf(),
+            line: 0,
+            column: 0,
+            message: format!("cannot read scenario: {e}"),
+        })?;
+        let mut s = Self::from_toml_str(&text, path)?;
+        // URDF paths are relative to the scenario file.
+        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        for r in &mut s.robots {
+            if let RobotModel::Urdf { path, .. } = &mut r.model {
+                if path.is_relative() {
+                    *path = dir.join(&*path);
+                }
+            }
+        }
+        Ok(s)
+    }
+
+    /// The embedded default (the paper's simulation, three supports).
+    pub fn default_paper() -> Self {
+        Self::from_toml_str(DEFAULT_SCENARIO, Path::new("<embedded>"))
+            .expect("the embedded scenario is valid")
+    }
+
+    /// Parses and validates TOML text; `file` is used in messages.
+    pub fn from_toml_str(text: &str, file: &Path) -> Result<Self, ScenarioError> {
+        let scenario: Scenario = toml::from_str(text).map_err(|e| {
+            let (line, column) = e
+                .span()
+                .map(|s| position_of(text, s.start))
+                .unwrap_or((0, 0));
+            ScenarioError {
+                file: file.to_path_buf(),
+                line,
+                column,
+                message: e.message().trim().to_string(),
+            }
+        })?;
+        let err = |key: &str, message: String| {
+            // Point at the key when it can be found in the text.
+            let offset = text.find(key).unwrap_or(0);
+            let (line, column) = if text.contains(key) {
+                position_of(text, offset)
+            } else {
+                (0, 0)
+            };
+            ScenarioError {
+                file: file.to_path_buf(),
+                line,
+                column,
+                message,
+            }
+        };
+        if scenario.version != 1 {
+            return Err(err(
+                "version",
+                format!(
+                    "unsupported scenario version {}; expected 1",
+                    scenario.version
+                ),
+            ));
+        }
+        if scenario.robots.is_empty() {
+            return Err(err(
+                "robots",
+                "expected at least one [[robots]] entry".into(),
+            ));
+        }
+        if scenario.robots.len() > coopgrasp_core::MAX_CONTACTS {
+            return Err(err(
+                "robots",
+                format!("at most {} robots", coopgrasp_core::MAX_CONTACTS),
+            ));
+        }
+        if !["active_set", "exact_cone", "paper", "min_norm", "clarabel"]
+            .contains(&scenario.force_distribution.method.as_str())
+        {
+            return Err(err(
+                "method",
+                format!("unknown force-distribution method {:?}; expected one of active_set, exact_cone, paper, min_norm, clarabel", scenario.force_distribution.method),
+            ));
+        }
+        if !(3..=64).contains(&scenario.force_distribution.facets) {
+            return Err(err(
+                "facets",
+                format!(
+                    "facets must be between 3 and 64, got {}",
+                    scenario.force_distribution.facets
+                ),
+            ));
+        }
+        if scenario.simulation.dt.0 > scenario.simulation.duration.0 {
+            return Err(err(
+                "dt",
+                format!(
+                    "dt = {} s is longer than the duration {} s",
+                    scenario.simulation.dt.0, scenario.simulation.duration.0
+                ),
+            ));
+        }
+        Ok(scenario)
+    }
+}

@@ -1,0 +1,198 @@
+//! The cooperative simulation on the model plant: tracking, planned vs actual forces, the
+//! literal paper setting rejected, slip flagged, determinism, and every scenario error message.
+use coopgrasp::sim::run::{check, run, write_outputs};
+use coopgrasp::sim::scenario::{Positive, Scenario};
+use std::path::{Path, PathBuf};
+
+fn scenario(name: &str) -> Scenario {
+    Scenario::load(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("scenarios")
+            .join(name),
+    )
+    .unwrap()
+}
+
+#[test]
+fn three_supports_track_exactly_and_forces_agree() {
+    let mut s = scenario("paper_three_supports.toml");
+    s.controller.omega_n = Positive(40.0);
+    let r = run(&s, Some(3.0)).unwrap();
+    let settled: Vec<_> = r.samples.iter().filter(|x| x.t >= 1.0).collect();
+    let max_p = settled.iter().map(|x| x.position_error).fold(0.0, f64::max);
+    let max_r = settled
+        .iter()
+        .map(|x| x.orientation_error)
+        .fold(0.0, f64::max);
+    assert!(max_p < 1e-6, "position error {max_p}");
+    assert!(max_r < 1e-6, "orientation error {max_r}");
+    assert_eq!(r.summary.non_optimal_steps, 0);
+    for x in &r.samples {
+        // Σf = F at every logged step (the planned forces balance the object wrench).
+        let sum: nalgebra::Vector3<f64> = x
+            .planned
+            .iter()
+            .map(|f| f.fixed_rows::<3>(0).into_owned())
+            .sum();
+        assert!(
+            (sum - x.wrench.fixed_rows::<3>(0)).norm() < 1e-9,
+            "t = {}",
+            x.t
+        );
+    }
+    for x in &settled {
+        for (p, a) in x.planned.iter().zip(&x.actual) {
+            assert!(
+                (p - a).fixed_rows::<3>(0).norm() < 1e-3,
+                "t = {}: planned {p} vs actual {a}",
+                x.t
+            );
+        }
+    }
+    assert!(!r.summary.would_slip);
+    assert!(r.summary.min_normal_force > 0.0);
+}
+
+#[test]
+fn two_rigid_grasps_track() {
+    let mut s = scenario("paper_two_robots.toml");
+    s.controller.omega_n = Positive(40.0);
+    let r = run(&s, Some(2.5)).unwrap();
+    assert_eq!(r.summary.non_optimal_steps, 0);
+    // Position to 1e-6 m; orientation to 5e-6 rad (the torques are held over each 1 ms step:
+    // the residual is that zero-order hold, see docs/paper-reproduction.md).
+    assert!(r.summary.max_position_error < 1e-6, "{:?}", r.summary);
+    assert!(r.summary.max_orientation_error < 5e-6, "{:?}", r.summary);
+    assert!(
+        r.summary.max_planned_actual_difference < 1e-3,
+        "{:?}",
+        r.summary
+    );
+}
+
+#[test]
+fn the_literal_paper_setting_is_rejected_with_the_reasons() {
+    let report = check(&scenario("paper_literal.toml")).unwrap();
+    assert!(!report.ok());
+    let (t, why) = report
+        .first_unreachable
+        .clone()
+        .expect("y = -3 + 2t leaves the workspace");
+    assert!(t > 0.0 && t < 5.0, "{t}");
+    assert!(
+        why.contains("cannot reach its grasp") && why.contains("target unreachable"),
+        "{why}"
+    );
+    let (_, why) = report.first_infeasible.clone().expect("two point contacts");
+    assert!(
+        why.starts_with("degenerate grasp: the contacts cannot produce the wrench component"),
+        "{why}"
+    );
+    // The feasible versions pass.
+    assert!(check(&scenario("paper_three_supports.toml")).unwrap().ok());
+    assert!(check(&scenario("paper_two_robots.toml")).unwrap().ok());
+}
+
+#[test]
+fn too_little_friction_is_flagged_before_and_during_the_run() {
+    let mut s = scenario("paper_three_supports.toml");
+    for r in &mut s.robots {
+        r.contact.mu = Positive(0.002);
+    }
+    let report = check(&s).unwrap();
+    let (_, why) = report.first_infeasible.expect("mu too small for the tilt");
+    assert!(
+        why.contains("not applicable") || why.contains("infeasible"),
+        "{why}"
+    );
+    let r = run(&s, Some(1.0)).unwrap();
+    assert!(r.summary.non_optimal_steps > 0);
+    assert!(r.summary.would_slip, "{:?}", r.summary);
+}
+
+#[test]
+fn two_runs_write_identical_files() {
+    let s = scenario("paper_three_supports.toml");
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    write_outputs(&run(&s, Some(0.5)).unwrap(), &a).unwrap();
+    write_outputs(&run(&s, Some(0.5)).unwrap(), &b).unwrap();
+    for f in ["object.csv", "forces.csv", "joints.csv"] {
+        assert_eq!(
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+}
+
+fn error_of(text: &str) -> String {
+    Scenario::from_toml_str(text, &PathBuf::from("test.toml"))
+        .unwrap_err()
+        .to_string()
+}
+
+#[test]
+fn scenario_errors_name_file_line_column_and_expectation() {
+    let good = coopgrasp::sim::scenario::DEFAULT_SCENARIO;
+    assert!(Scenario::from_toml_str(good, Path::new("x.toml")).is_ok());
+    // Unknown key.
+    let e = error_of(&good.replace("dt = 0.001", "dt = 0.001\ntimestep = 2"));
+    assert!(
+        e.starts_with("test.toml:") && e.contains("unknown field `timestep`"),
+        "{e}"
+    );
+    let line: usize = e.split(':').nth(1).unwrap().parse().unwrap();
+    assert_eq!(
+        good.replace("dt = 0.001", "dt = 0.001\ntimestep = 2")
+            .lines()
+            .nth(line - 1)
+            .unwrap()
+            .trim(),
+        "timestep = 2",
+        "{e}"
+    );
+    // Missing field.
+    let e = error_of(&good.replace("mass = 2.0\n", ""));
+    assert!(e.contains("missing field `mass`"), "{e}");
+    // Out of range: the value's own line and column.
+    let e = error_of(&good.replace("mass = 2.0", "mass = -2.0"));
+    assert!(e.contains("expected a number > 0, got -2"), "{e}");
+    let bad = good.replace("mass = 2.0", "mass = -2.0");
+    let parts: Vec<&str> = e.splitn(4, ':').collect();
+    let (line, col): (usize, usize) = (parts[1].parse().unwrap(), parts[2].parse().unwrap());
+    assert!(
+        bad.lines().nth(line - 1).unwrap()[col - 1..].starts_with("-2.0"),
+        "{e}"
+    );
+    // Wrong type.
+    let e = error_of(&good.replace("omega_n = 20.0", "omega_n = \"fast\""));
+    assert!(
+        e.contains("invalid type") && e.contains("expected f64"),
+        "{e}"
+    );
+    // Unknown method, version, enum value.
+    let e = error_of(&good.replace("method = \"paper\"", "method = \"magic\""));
+    assert!(
+        e.contains("unknown force-distribution method \"magic\""),
+        "{e}"
+    );
+    let e = error_of(&good.replace("version = 1", "version = 7"));
+    assert!(
+        e.contains("unsupported scenario version 7; expected 1"),
+        "{e}"
+    );
+    let e = error_of(&good.replace("model = \"point\"", "model = \"glue\""));
+    assert!(
+        e.contains("unknown variant `glue`") && e.contains("point"),
+        "{e}"
+    );
+    // Unreadable file.
+    let e = Scenario::load("/nonexistent/s.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("/nonexistent/s.toml:0:0: cannot read scenario"),
+        "{e}"
+    );
+}
