@@ -17,8 +17,11 @@ cargo bench --no-run
 echo "== Python: environment"
 [ -x .venv/bin/python ] || python3 -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q "maturin>=1.9.4,<2" numpy pytest pin example-robot-data cvxpy
+.venv/bin/python -m pip install -q "maturin>=1.9.4,<2" numpy pytest pin example-robot-data cvxpy mcap jsonschema
 VIRTUAL_ENV="$PWD/.venv" .venv/bin/maturin develop --release -q
+
+echo "== CLI used by the Python log tests"
+cargo build --release -p coopgrasp-sim --bin coopgrasp
 
 echo "== Python: tests"
 .venv/bin/python -m pytest -q tests/python

@@ -5,6 +5,7 @@
 //! run loop with its summary and CSV series ([`run`]); [`demo`] prints the paper arm's
 //! kinematics and dynamics.
 pub mod demo;
+pub mod log;
 pub mod run;
 pub mod scenario;
 pub mod system;

@@ -107,6 +107,9 @@ pub enum RunError {
     /// I/O.
     #[error("{0}")]
     Io(#[from] std::io::Error),
+    /// The log could not be written (including a non-finite value, with where it came from).
+    #[error(transparent)]
+    Log(#[from] crate::log::LogError),
 }
 
 fn contact_frame_force(system: &System, state: &State, j: usize, f: &Vector6<f64>) -> Vector3<f64> {
@@ -114,20 +117,69 @@ fn contact_frame_force(system: &System, state: &State, j: usize, f: &Vector6<f64
     r.transpose() * f.fixed_rows::<3>(0)
 }
 
+/// How to run.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Simulated duration (default: the scenario's).
+    pub duration: Option<f64>,
+    /// Write an MCAP log here.
+    pub mcap: Option<std::path::PathBuf>,
+    /// Log rate (Hz; default 100).
+    pub log_rate: Option<f64>,
+    /// Write 0 for wall-clock quantities (solve times) so that logs are byte-identical.
+    pub reproducible: bool,
+    /// Show a progress bar on stderr.
+    pub progress: bool,
+}
+
 /// Runs the scenario on its plant for `duration` (default: the scenario's).
 pub fn run(scenario: &Scenario, duration: Option<f64>) -> Result<RunResult, RunError> {
+    run_with(
+        scenario,
+        &RunOptions {
+            duration,
+            ..Default::default()
+        },
+    )
+}
+
+/// Runs the scenario with `options` (MCAP log, progress bar).
+pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, RunError> {
     if scenario.simulation.plant != PlantKind::Model {
         return Err(RunError::Plant("rapier".into()));
     }
     let mut system = System::new(scenario)?;
     let mut state = system.initial_state()?;
     let dt = scenario.simulation.dt.0;
-    let duration = duration.unwrap_or(scenario.simulation.duration.0);
+    let duration = options.duration.unwrap_or(scenario.simulation.duration.0);
     let steps = (duration / dt).round() as usize;
     let mut samples = Vec::with_capacity(steps + 1);
+    let mut log = match &options.mcap {
+        Some(path) => Some(crate::log::McapLog::create(path, &system)?),
+        None => None,
+    };
+    let log_every = ((1.0 / options.log_rate.unwrap_or(100.0)) / dt)
+        .round()
+        .max(1.0) as usize;
+    let bar = if options.progress {
+        let b = indicatif::ProgressBar::new(steps as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} steps ({eta} left)")
+                .expect("valid template"),
+        );
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
     let wall = Instant::now();
-    for _ in 0..steps {
-        let cmd = system.control(&state);
+    for step in 0..steps {
+        if step % 1000 == 0 {
+            bar.set_position(step as u64);
+        }
+        let mut cmd = system.control(&state);
+        if options.reproducible {
+            cmd.solve_time = 0.0;
+        }
         let (next, actual) = system.step_model_plant(&state, &cmd.torques, dt);
         let mut normal = Vec::new();
         let mut util = Vec::new();
@@ -164,14 +216,36 @@ pub fn run(scenario: &Scenario, duration: Option<f64>) -> Result<RunResult, RunE
             status: cmd.distribution.status.name().to_string(),
             solve_time: cmd.solve_time,
         });
-        if !next.position.iter().all(|x| x.is_finite()) {
+        if let (Some(log), true) = (log.as_mut(), step % log_every == 0) {
+            let reason = if cmd.distribution.status.is_optimal() {
+                String::new()
+            } else {
+                cmd.distribution.status.to_string()
+            };
+            let sample = samples.last().expect("just pushed");
+            log.log(
+                &system,
+                &state,
+                sample,
+                &reason,
+                cmd.distribution.iterations,
+                cmd.distribution.objective,
+            )?;
+        }
+        if !next.position.iter().all(|x| x.is_finite())
+            || next.q.iter().flatten().any(|x| !x.is_finite())
+        {
             return Err(SystemError::NonFinite {
-                what: "object state".into(),
+                what: "plant state (object pose or joint positions)".into(),
                 t: state.t,
             }
             .into());
         }
         state = next;
+    }
+    bar.finish_and_clear();
+    if let Some(log) = log {
+        log.finish()?;
     }
     let wall = wall.elapsed().as_secs_f64();
     let summary = summarise(scenario, &samples, duration, wall);

@@ -35,6 +35,9 @@ enum Command {
         /// Simulated duration in seconds (overrides the scenario).
         #[arg(long)]
         duration: Option<f64>,
+        /// Write 0 for solve times so that two runs give byte-identical logs.
+        #[arg(long)]
+        reproducible: bool,
     },
     /// Validate a scenario and walk its trajectory: reachability and force feasibility.
     Check {
@@ -79,6 +82,7 @@ fn main() -> ExitCode {
             out,
             plant,
             duration,
+            reproducible,
         } => {
             let mut s = match load(&scenario) {
                 Ok(s) => s,
@@ -107,7 +111,18 @@ fn main() -> ExitCode {
                 duration.unwrap_or(s.simulation.duration.0),
                 s.simulation.dt.0
             );
-            let result = match run::run(&s, duration) {
+            if let Err(e) = std::fs::create_dir_all(&out) {
+                eprintln!("error: --out {}: {e}", out.display());
+                return ExitCode::from(2);
+            }
+            let options = run::RunOptions {
+                duration,
+                mcap: Some(out.join("run.mcap")),
+                log_rate: None,
+                reproducible,
+                progress: true,
+            };
+            let result = match run::run_with(&s, &options) {
                 Ok(r) => r,
                 Err(e) => return failure(e),
             };
@@ -116,7 +131,7 @@ fn main() -> ExitCode {
                 return failure(e);
             }
             println!(
-                "wrote {}/summary.json, object.csv, forces.csv, joints.csv",
+                "wrote {}/run.mcap, summary.json, object.csv, forces.csv, joints.csv",
                 out.display()
             );
             if result.summary.non_optimal_steps > 0 || result.summary.would_slip {

@@ -1,0 +1,337 @@
+//! MCAP logs for Foxglove: well-known schemas in JSON encoding (schema encoding `jsonschema`),
+//! plus three coopgrasp schemas for what Foxglove has no type for.
+//!
+//! Topics: `/tf` (foxglove.FrameTransforms: every joint frame, the object, the contact frames),
+//! `/scene` (foxglove.SceneUpdate: links as cylinders, the object as a box, planned force
+//! arrows, friction cones), `/robot<j>/joint_states` (foxglove.JointStates), `/object/desired`
+//! and `/object/actual` (foxglove.PoseInFrame), `/object/error` (coopgrasp.ObjectError),
+//! `/contacts` (coopgrasp.Contacts), `/solver` (coopgrasp.Solver).
+//!
+//! Log time = simulated time in nanoseconds from the Unix epoch (a run starts at 1970-01-01 in
+//! Foxglove; this keeps logs reproducible byte for byte). Frame ids have no leading slash. A
+//! non-finite number is never written: it stops the run with the topic and field. The file is
+//! flushed every simulated second, so a killed run loses at most its last second.
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::Path;
+
+use coopgrasp_core::spatial::log_rotation;
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use serde_json::{json, Value};
+
+use crate::run::Sample;
+use crate::system::{State, System};
+
+/// Logging failed.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    /// The MCAP writer failed.
+    #[error("MCAP: {0}")]
+    Mcap(#[from] mcap::McapError),
+    /// I/O.
+    #[error("log file: {0}")]
+    Io(#[from] std::io::Error),
+    /// A value to be logged is NaN or infinite.
+    #[error("non-finite value in topic {topic}, field {field} at t = {t:.3} s")]
+    NonFinite {
+        /// Topic.
+        topic: String,
+        /// JSON path of the field.
+        field: String,
+        /// Time.
+        t: f64,
+    },
+}
+
+const SCHEMAS: [(&str, &str); 7] = [
+    (
+        "foxglove.FrameTransforms",
+        include_str!("../schemas/foxglove/FrameTransforms.json"),
+    ),
+    (
+        "foxglove.SceneUpdate",
+        include_str!("../schemas/foxglove/SceneUpdate.json"),
+    ),
+    (
+        "foxglove.JointStates",
+        include_str!("../schemas/foxglove/JointStates.json"),
+    ),
+    (
+        "foxglove.PoseInFrame",
+        include_str!("../schemas/foxglove/PoseInFrame.json"),
+    ),
+    (
+        "coopgrasp.ObjectError",
+        include_str!("../schemas/coopgrasp.ObjectError.json"),
+    ),
+    (
+        "coopgrasp.Contacts",
+        include_str!("../schemas/coopgrasp.Contacts.json"),
+    ),
+    (
+        "coopgrasp.Solver",
+        include_str!("../schemas/coopgrasp.Solver.json"),
+    ),
+];
+
+/// An open MCAP log.
+pub struct McapLog {
+    writer: mcap::Writer<BufWriter<File>>,
+    channels: BTreeMap<String, u16>,
+    sequence: u32,
+    last_flush: f64,
+}
+
+fn stamp(t: f64) -> Value {
+    let ns = (t * 1e9).round().max(0.0) as u64;
+    json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
+}
+fn vec3(v: &Vector3<f64>) -> Value {
+    json!({"x": v.x, "y": v.y, "z": v.z})
+}
+fn quat(r: &Matrix3<f64>) -> Value {
+    let q = UnitQuaternion::from_matrix(r);
+    json!({"x": q.i, "y": q.j, "z": q.k, "w": q.w})
+}
+fn pose(p: &Vector3<f64>, r: &Matrix3<f64>) -> Value {
+    json!({"position": vec3(p), "orientation": quat(r)})
+}
+fn color(r: f64, g: f64, b: f64, a: f64) -> Value {
+    json!({"r": r, "g": g, "b": b, "a": a})
+}
+
+/// The first null (a NaN or infinity turned into JSON) in `v`, as a path.
+fn find_null(v: &Value, path: &mut String) -> bool {
+    match v {
+        Value::Null => true,
+        Value::Array(a) => a.iter().enumerate().any(|(i, x)| {
+            let len = path.len();
+            path.push_str(&format!("[{i}]"));
+            let hit = find_null(x, path);
+            if !hit {
+                path.truncate(len);
+            }
+            hit
+        }),
+        Value::Object(o) => o.iter().any(|(k, x)| {
+            let len = path.len();
+            path.push('.');
+            path.push_str(k);
+            let hit = find_null(x, path);
+            if !hit {
+                path.truncate(len);
+            }
+            hit
+        }),
+        _ => false,
+    }
+}
+
+impl McapLog {
+    /// Creates `path` with every schema and channel for `system`.
+    pub fn create(path: &Path, system: &System) -> Result<Self, LogError> {
+        let file = BufWriter::new(File::create(path)?);
+        // Single-threaded compression keeps the output byte-identical between runs.
+        let mut writer = mcap::WriteOptions::new()
+            .compression_threads(0)
+            .create(file)?;
+        let mut schema_ids = BTreeMap::new();
+        for (name, data) in SCHEMAS {
+            schema_ids.insert(
+                name,
+                writer.add_schema(name, "jsonschema", data.as_bytes())?,
+            );
+        }
+        let mut topics: Vec<(String, &str)> = vec![
+            ("/tf".into(), "foxglove.FrameTransforms"),
+            ("/scene".into(), "foxglove.SceneUpdate"),
+            ("/object/desired".into(), "foxglove.PoseInFrame"),
+            ("/object/actual".into(), "foxglove.PoseInFrame"),
+            ("/object/error".into(), "coopgrasp.ObjectError"),
+            ("/contacts".into(), "coopgrasp.Contacts"),
+            ("/solver".into(), "coopgrasp.Solver"),
+        ];
+        for j in 0..system.arms.len() {
+            topics.push((format!("/robot{j}/joint_states"), "foxglove.JointStates"));
+        }
+        let mut channels = BTreeMap::new();
+        for (topic, schema) in topics {
+            let id = writer.add_channel(schema_ids[schema], &topic, "json", &BTreeMap::new())?;
+            channels.insert(topic, id);
+        }
+        Ok(McapLog {
+            writer,
+            channels,
+            sequence: 0,
+            last_flush: 0.0,
+        })
+    }
+
+    fn write(&mut self, topic: &str, t: f64, msg: Value) -> Result<(), LogError> {
+        let mut field = String::new();
+        if find_null(&msg, &mut field) {
+            return Err(LogError::NonFinite {
+                topic: topic.into(),
+                field: field.trim_start_matches('.').to_string(),
+                t,
+            });
+        }
+        let bytes = serde_json::to_vec(&msg).expect("JSON values serialise");
+        let ns = (t * 1e9).round().max(0.0) as u64;
+        self.sequence += 1;
+        let header = mcap::records::MessageHeader {
+            channel_id: self.channels[topic],
+            sequence: self.sequence,
+            log_time: ns,
+            publish_time: ns,
+        };
+        self.writer.write_to_known_channel(&header, &bytes)?;
+        Ok(())
+    }
+
+    /// Logs one sample (and the state it was taken at).
+    pub fn log(
+        &mut self,
+        system: &System,
+        state: &State,
+        s: &Sample,
+        reason: &str,
+        iterations: usize,
+        objective: f64,
+    ) -> Result<(), LogError> {
+        let t = s.t;
+        let ts = stamp(t);
+        // Frames.
+        let mut transforms = Vec::new();
+        let mut links = Vec::new();
+        let mut cylinders = Vec::new();
+        for (j, arm) in system.arms.iter().enumerate() {
+            let frames = arm_frames(arm, &state.q[j]);
+            let mut previous = arm.model.base.translation.vector;
+            for (i, (p, r)) in frames.iter().enumerate() {
+                transforms.push(json!({"timestamp": ts, "parent_frame_id": "world", "child_frame_id": format!("robot{j}/joint{}", i + 1), "translation": vec3(p), "rotation": quat(r)}));
+                links.push((previous, *p));
+                previous = *p;
+            }
+        }
+        let object_r = state.rotation;
+        transforms.push(json!({"timestamp": ts, "parent_frame_id": "world", "child_frame_id": "object", "translation": vec3(&state.position), "rotation": quat(&object_r)}));
+        for (j, arm) in system.arms.iter().enumerate() {
+            let c = &arm.object_from_tool;
+            transforms.push(json!({"timestamp": ts, "parent_frame_id": "object", "child_frame_id": format!("contact{j}"), "translation": vec3(&c.translation.vector), "rotation": quat(c.rotation.matrix())}));
+        }
+        self.write("/tf", t, json!({"transforms": transforms}))?;
+        // Scene: links, object, force arrows, friction cones.
+        for (a, b) in &links {
+            let d = b - a;
+            let len = d.norm();
+            if len < 1e-9 {
+                continue;
+            }
+            let r = nalgebra::Rotation3::rotation_between(&Vector3::z(), &d)
+                .map(|r| *r.matrix())
+                .unwrap_or_else(Matrix3::identity);
+            cylinders.push(json!({"pose": pose(&((a + b) * 0.5), &r), "size": {"x": 0.06, "y": 0.06, "z": len}, "bottom_scale": 1.0, "top_scale": 1.0, "color": color(0.6, 0.6, 0.7, 1.0)}));
+        }
+        let mut arrows = Vec::new();
+        for (j, arm) in system.arms.iter().enumerate() {
+            let rc = object_r * arm.object_from_tool.rotation.matrix();
+            let point = state.position + object_r * arm.object_from_tool.translation.vector;
+            let f = s.planned[j].fixed_rows::<3>(0).into_owned();
+            let scale = 0.02; // m per N
+            let len = (f.norm() * scale).max(1e-6);
+            let dir = if f.norm() > 1e-12 {
+                f / f.norm()
+            } else {
+                rc.column(2).into_owned()
+            };
+            let r = nalgebra::Rotation3::rotation_between(&Vector3::x(), &dir)
+                .map(|r| *r.matrix())
+                .unwrap_or_else(|| {
+                    nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI)
+                        .into_inner()
+                });
+            // The arrow ends at the contact point: the force pushes the object.
+            arrows.push(json!({"pose": pose(&(point - dir * len), &r), "shaft_length": len * 0.8, "shaft_diameter": 0.01, "head_length": len * 0.2, "head_diameter": 0.025, "color": color(0.9, 0.2, 0.1, 1.0)}));
+            if arm.contact_model.is_frictional() {
+                let mu = system.scenario.robots[j].contact.mu.0;
+                let h = 0.1;
+                let axis = rc.column(2).into_owned();
+                cylinders.push(json!({"pose": pose(&(point - axis * (h / 2.0)), &rc), "size": {"x": 2.0 * mu * h, "y": 2.0 * mu * h, "z": h}, "bottom_scale": 1.0, "top_scale": 0.0, "color": color(0.2, 0.7, 0.3, 0.3)}));
+            }
+        }
+        let size = system.object_size;
+        let entity = json!({
+            "timestamp": ts, "frame_id": "world", "id": "system", "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": false, "metadata": [],
+            "arrows": arrows,
+            "cubes": [{"pose": pose(&state.position, &object_r), "size": vec3(&size), "color": color(0.3, 0.5, 0.9, 0.8)}],
+            "spheres": [], "cylinders": cylinders, "lines": [], "triangles": [], "texts": [], "models": []
+        });
+        self.write("/scene", t, json!({"deletions": [], "entities": [entity]}))?;
+        for (j, arm) in system.arms.iter().enumerate() {
+            let joints: Vec<Value> = arm
+                .model
+                .joints()
+                .iter()
+                .enumerate()
+                .map(|(i, jt)| json!({"name": jt.name.as_str(), "position": state.q[j][i], "velocity": state.v[j][i], "effort": s.torques[j][i]}))
+                .collect();
+            self.write(
+                &format!("/robot{j}/joint_states"),
+                t,
+                json!({"timestamp": ts, "joints": joints}),
+            )?;
+        }
+        let desired_r = coopgrasp_core::rpy::rotation_from_rpy(s.rpy_desired);
+        self.write("/object/desired", t, json!({"timestamp": ts, "frame_id": "world", "pose": pose(&s.position_desired, &desired_r)}))?;
+        self.write(
+            "/object/actual",
+            t,
+            json!({"timestamp": ts, "frame_id": "world", "pose": pose(&s.position, &object_r)}),
+        )?;
+        let er = log_rotation(&(desired_r * object_r.transpose()));
+        let ep = s.position_desired - s.position;
+        self.write("/object/error", t, json!({"timestamp": ts, "position": vec3(&ep), "orientation": vec3(&er), "position_norm": ep.norm(), "orientation_angle": er.norm()}))?;
+        let contacts: Vec<Value> = (0..system.arms.len())
+            .map(|j| {
+                json!({
+                    "robot": system.arms[j].name, "planned": vec3(&s.planned[j].fixed_rows::<3>(0).into_owned()), "actual": vec3(&s.actual[j].fixed_rows::<3>(0).into_owned()),
+                    "planned_moment": vec3(&s.planned[j].fixed_rows::<3>(3).into_owned()), "normal_force": s.normal_force[j], "friction_utilisation": s.friction_utilisation[j]
+                })
+            })
+            .collect();
+        let sum: Vector3<f64> = s
+            .planned
+            .iter()
+            .map(|f| f.fixed_rows::<3>(0).into_owned())
+            .sum();
+        self.write("/contacts", t, json!({"timestamp": ts, "contacts": contacts, "sum_planned": vec3(&sum), "object_force": vec3(&s.wrench.fixed_rows::<3>(0).into_owned())}))?;
+        self.write("/solver", t, json!({"timestamp": ts, "status": s.status, "reason": reason, "iterations": iterations, "objective": objective, "solve_time_us": s.solve_time * 1e6}))?;
+        if t - self.last_flush >= 1.0 {
+            self.writer.flush()?;
+            self.last_flush = t;
+        }
+        Ok(())
+    }
+
+    /// Writes the summary and closes the file.
+    pub fn finish(mut self) -> Result<(), LogError> {
+        self.writer.finish()?;
+        Ok(())
+    }
+}
+
+/// Placements (position, rotation) of every joint frame of `arm` at `q` (world).
+fn arm_frames(arm: &crate::system::Arm, q: &[f64]) -> Vec<(Vector3<f64>, Matrix3<f64>)> {
+    let mut data = coopgrasp_core::Data::new(&arm.model);
+    let _ = coopgrasp_core::forward_kinematics(&arm.model, &mut data, q);
+    (0..arm.model.nq())
+        .map(|i| {
+            (
+                data.world_from_joint[i].translation.vector,
+                *data.world_from_joint[i].rotation.matrix(),
+            )
+        })
+        .collect()
+}
