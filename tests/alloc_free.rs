@@ -2,14 +2,28 @@
 mod common;
 use coopgrasp::core::{self as cg, Data};
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
+use std::sync::atomic::Ordering;
 
 struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    // Per thread: the test harness runs tests in parallel threads.
+    static ALLOCATIONS_HERE: Cell<usize> = const { Cell::new(0) };
+}
+
+/// Allocations made by the calling thread so far.
+struct Allocations;
+impl Allocations {
+    fn load(&self, _: Ordering) -> usize {
+        ALLOCATIONS_HERE.with(|c| c.get())
+    }
+}
+static ALLOCATIONS: Allocations = Allocations;
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        ALLOCATIONS_HERE.with(|c| c.set(c.get() + 1));
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
@@ -61,5 +75,29 @@ fn hot_paths_do_not_allocate() {
         }
         let after = ALLOCATIONS.load(Ordering::SeqCst);
         assert_eq!(after - before, 0, "{name}: {} allocations", after - before);
+    }
+}
+
+#[test]
+fn controller_tick_does_not_allocate() {
+    use coopgrasp::sim::{scenario::Scenario, system::System};
+    for name in ["paper_three_supports.toml", "paper_two_robots.toml"] {
+        let scenario = Scenario::load(common::data_path("../../scenarios").join(name)).unwrap();
+        let mut system = System::new(&scenario).unwrap();
+        let state = system.initial_state().unwrap();
+        let mut cmd = system.new_command();
+        system.control_into(&state, &mut cmd); // warm up
+        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        for _ in 0..20 {
+            system.control_into(&state, &mut cmd);
+        }
+        let after = ALLOCATIONS.load(Ordering::SeqCst);
+        assert_eq!(
+            after - before,
+            0,
+            "{name}: {} allocations in 20 ticks",
+            after - before
+        );
+        assert!(cmd.distribution.status.is_optimal());
     }
 }

@@ -250,6 +250,11 @@ pub struct Distribution {
 }
 
 impl Distribution {
+    /// An empty (not yet solved) distribution for `n` contacts, e.g. to preallocate buffers.
+    pub fn default_for(n: usize) -> Self {
+        Self::empty(n, Status::MaxIterations)
+    }
+
     fn empty(n: usize, status: Status) -> Self {
         Distribution {
             status,

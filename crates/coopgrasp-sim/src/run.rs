@@ -85,6 +85,8 @@ pub struct Summary {
     pub non_optimal_steps: usize,
     /// Whether the actual forces left a friction cone or pulled (a real grasp would slip).
     pub would_slip: bool,
+    /// Joint torques clipped at their effort limits (count over all ticks and joints).
+    pub saturated_torques: usize,
 }
 
 /// A run that ended.
@@ -171,12 +173,15 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
     } else {
         indicatif::ProgressBar::hidden()
     };
+    let mut cmd = system.new_command();
+    let mut saturated = 0;
     let wall = Instant::now();
     for step in 0..steps {
         if step % 1000 == 0 {
             bar.set_position(step as u64);
         }
-        let mut cmd = system.control(&state);
+        system.control_into(&state, &mut cmd);
+        saturated += cmd.saturated;
         if options.reproducible {
             cmd.solve_time = 0.0;
         }
@@ -248,7 +253,8 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
         log.finish()?;
     }
     let wall = wall.elapsed().as_secs_f64();
-    let summary = summarise(scenario, &samples, duration, wall);
+    let mut summary = summarise(scenario, &samples, duration, wall);
+    summary.saturated_torques = saturated;
     Ok(RunResult { samples, summary })
 }
 
@@ -328,13 +334,18 @@ fn summarise(scenario: &Scenario, samples: &[Sample], duration: f64, wall: f64) 
         },
         non_optimal_steps: samples.iter().filter(|s| s.status != "optimal").count(),
         would_slip: frictional && (max_util > 1.0 + 1e-9 || min_fn < -1e-9),
+        saturated_torques: 0,
     }
 }
 
 /// The summary as a table.
 pub fn summary_table(s: &Summary) -> String {
     let mut out = String::new();
-    let rows: [(&str, String); 14] = [
+    let rows: [(&str, String); 15] = [
+        (
+            "saturated joint torques",
+            format!("{}", s.saturated_torques),
+        ),
         ("scenario", s.scenario.clone()),
         (
             "steps / simulated time",

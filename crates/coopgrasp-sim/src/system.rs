@@ -7,11 +7,14 @@
 //! needs normals along z₀, applies); forces are rotated to the world for the torques.
 use std::time::Instant;
 
+use coopgrasp_core::MAX_DOF;
 use coopgrasp_core::{
     self as core_, rpy, spatial::log_rotation, Contact, ContactModel, Data, ForceSolver,
     FrictionModel, Grasp, Method, Model, Pose, RigidObject, RobotTerms,
 };
-use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Translation3, Vector3, Vector6};
+use nalgebra::{
+    DMatrix, DVector, Matrix3, Matrix6, Rotation3, SMatrix, SVector, Translation3, Vector3, Vector6,
+};
 
 use crate::scenario::{self, ContactKind, OrientationError, RobotModel, Scenario};
 use crate::trajectory::ObjectMotion;
@@ -108,6 +111,8 @@ pub struct Command {
     pub solve_time: f64,
     /// Desired object motion.
     pub desired: ObjectMotion,
+    /// Joint torques clipped at their effort limits in this tick.
+    pub saturated: usize,
 }
 
 /// Arms, object, grasp, controller gains and the force solver.
@@ -381,8 +386,31 @@ impl System {
         (w, d, start.elapsed().as_secs_f64())
     }
 
-    /// One controller tick (seed eqs. 31–35).
+    /// A command buffer sized for this system (allocate once, reuse every tick).
+    pub fn new_command(&self) -> Command {
+        Command {
+            torques: self.arms.iter().map(|a| vec![0.0; a.model.nq()]).collect(),
+            planned: vec![Vector6::zeros(); self.arms.len()],
+            wrench: Vector6::zeros(),
+            distribution: core_::Distribution::default_for(self.arms.len()),
+            solve_time: 0.0,
+            desired: self.scenario.trajectory.at(0.0),
+            saturated: 0,
+        }
+    }
+
+    /// One controller tick (seed eqs. 31–35), into a fresh command.
     pub fn control(&mut self, state: &State) -> Command {
+        let mut cmd = self.new_command();
+        self.control_into(state, &mut cmd);
+        cmd
+    }
+
+    /// One controller tick into `cmd` (allocation-free): object wrench from the object
+    /// dynamics at the commanded acceleration (eq. 31 with a PD on the object pose error), the
+    /// force distribution, and per arm the task-space computed torque
+    /// `Γ = M J⁻¹(ẍ_cmd − J̇q̇) + H + Jᵀf` (eqs. 33–35), saturated at the effort limits.
+    pub fn control_into(&mut self, state: &State, cmd: &mut Command) {
         let dt = self.scenario.simulation.dt.0;
         // Feed-forward at mid-step: the torques are held for the whole step (zero-order hold).
         let desired = self.scenario.trajectory.at(state.t);
@@ -400,8 +428,7 @@ impl System {
         let omega_dot_cmd = ff.omega_dot + (desired.omega - state.omega) * kv + e_r * kp;
         let (wrench, distribution, solve_time) = self.distribute(state, &a_cmd, &omega_dot_cmd);
         let ok = distribution.status.is_optimal();
-        let mut torques = Vec::new();
-        let mut planned = Vec::new();
+        cmd.saturated = 0;
         for j in 0..self.arms.len() {
             let f_obj = distribution.forces[j];
             let f = if ok {
@@ -412,7 +439,7 @@ impl System {
             } else {
                 Vector6::zeros()
             };
-            planned.push(f);
+            cmd.planned[j] = f;
             let (pose_d, twist_d, _) = self.tool_target(j, &desired);
             let (_, _, acc_ff) = self.tool_target(j, &ff);
             let arm = &mut self.arms[j];
@@ -421,32 +448,42 @@ impl System {
             let tool = core_::forward_kinematics(&arm.model, &mut arm.data, q)
                 .expect("dimensions checked");
             core_::jacobian(&arm.model, &mut arm.data, q).expect("dimensions checked");
-            let jac = DMatrix::from_fn(6, n, |r, c| arm.data.jacobian[(r, c)]);
-            let twist = &jac * DVector::from_column_slice(v);
+            let jac = arm.data.jacobian; // 6 × MAX_DOF, zero beyond nq
+            let mut vq = SVector::<f64, MAX_DOF>::zeros();
+            vq.as_mut_slice()[..n].copy_from_slice(v);
+            let twist = jac * vq;
             let drift =
                 core_::jacobian_drift(&arm.model, &mut arm.data, q, v).expect("dimensions checked");
             let ep = pose_d.translation.vector - tool.translation.vector;
             let er = log_rotation(&(pose_d.rotation.matrix() * tool.rotation.matrix().transpose()));
-            let mut xdd = DVector::zeros(6);
+            let mut xdd = Vector6::zeros();
             for k in 0..3 {
                 xdd[k] = acc_ff[k] + kv * (twist_d[k] - twist[k]) + kp * ep[k] - drift[k];
                 xdd[3 + k] = acc_ff[3 + k] + kv * (twist_d[3 + k] - twist[3 + k]) + kp * er[k]
                     - drift[3 + k];
             }
-            let qdd = damped_solve(&jac, &xdd);
-            let tau =
-                core_::rnea_with_tool_wrench(&arm.model, &mut arm.data, q, v, qdd.as_slice(), &f)
-                    .expect("dimensions checked");
-            torques.push(tau.to_vec());
+            let qdd = task_to_joint(&jac, n, &xdd);
+            let tau = core_::rnea_with_tool_wrench(
+                &arm.model,
+                &mut arm.data,
+                q,
+                v,
+                &qdd.as_slice()[..n],
+                &f,
+            )
+            .expect("dimensions checked");
+            for (k, (out, &t)) in cmd.torques[j].iter_mut().zip(tau).enumerate() {
+                let limit = arm.model.joints()[k].limits.effort;
+                *out = t.clamp(-limit, limit);
+                if t.abs() > limit {
+                    cmd.saturated += 1;
+                }
+            }
         }
-        Command {
-            torques,
-            planned,
-            wrench,
-            distribution,
-            solve_time,
-            desired,
-        }
+        cmd.wrench = wrench;
+        cmd.distribution = distribution;
+        cmd.solve_time = solve_time;
+        cmd.desired = desired;
     }
 
     /// Accelerations and actual contact forces of the closed chain for given torques.
@@ -689,6 +726,32 @@ impl System {
     }
 }
 
+/// Joint accelerations for task accelerations `x`: `J⁻¹x` for a square, regular J, otherwise
+/// the damped pseudo-inverse `Jᵀ(JJᵀ + λ²I)⁻¹x` (λ² = 1e-8); fixed sizes, no allocation.
+pub fn task_to_joint(
+    j: &SMatrix<f64, 6, MAX_DOF>,
+    n: usize,
+    x: &Vector6<f64>,
+) -> SVector<f64, MAX_DOF> {
+    if n == 6 {
+        let square: Matrix6<f64> = j.fixed_columns::<6>(0).into_owned();
+        if let Some(y) = square.lu().solve(x) {
+            if y.iter().all(|v| v.is_finite()) && (square * y - x).norm() <= 1e-9 * (1.0 + x.norm())
+            {
+                let mut out = SVector::<f64, MAX_DOF>::zeros();
+                out.fixed_rows_mut::<6>(0).copy_from(&y);
+                return out;
+            }
+        }
+    }
+    let jjt: Matrix6<f64> = j * j.transpose() + Matrix6::identity() * 1e-8;
+    let y = jjt
+        .cholesky()
+        .map(|c| c.solve(x))
+        .unwrap_or_else(Vector6::zeros);
+    j.transpose() * y
+}
+
 /// J⁺ x with a small damping (exact for square, well-conditioned J).
 pub fn damped_solve(j: &DMatrix<f64>, x: &DVector<f64>) -> DVector<f64> {
     if j.nrows() == j.ncols() {
@@ -705,6 +768,12 @@ pub fn damped_solve(j: &DMatrix<f64>, x: &DVector<f64>) -> DVector<f64> {
         .map(|c| c.solve(x))
         .unwrap_or_else(|| DVector::zeros(j.nrows()));
     j.transpose() * y
+}
+
+/// The natural frequency for PD gains that stays below half a structural resonance ω_r
+/// (seed §6.1: ω_n < ω_r / 2), with a 10 % margin.
+pub fn omega_n_below_resonance(omega_r: f64) -> f64 {
+    0.45 * omega_r
 }
 
 /// A configuration in the middle of the limits (IK seed).
