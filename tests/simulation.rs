@@ -16,7 +16,7 @@ fn scenario(name: &str) -> Scenario {
 #[test]
 fn three_supports_track_exactly_and_forces_agree() {
     let mut s = scenario("paper_three_supports.toml");
-    s.controller.omega_n = Positive(40.0);
+    s.controller.omega_n = Some(Positive(40.0));
     let r = run(&s, Some(3.0)).unwrap();
     let settled: Vec<_> = r.samples.iter().filter(|x| x.t >= 1.0).collect();
     let max_p = settled.iter().map(|x| x.position_error).fold(0.0, f64::max);
@@ -56,7 +56,7 @@ fn three_supports_track_exactly_and_forces_agree() {
 #[test]
 fn two_rigid_grasps_track() {
     let mut s = scenario("paper_two_robots.toml");
-    s.controller.omega_n = Positive(40.0);
+    s.controller.omega_n = Some(Positive(40.0));
     let r = run(&s, Some(2.5)).unwrap();
     assert_eq!(r.summary.non_optimal_steps, 0);
     // Position to 1e-6 m; orientation to 5e-6 rad (the torques are held over each 1 ms step:
@@ -194,5 +194,114 @@ fn scenario_errors_name_file_line_column_and_expectation() {
     assert!(
         e.starts_with("/nonexistent/s.toml:0:0: cannot read scenario"),
         "{e}"
+    );
+}
+
+#[test]
+fn trajectory_derivatives_match_finite_differences() {
+    let text = coopgrasp::sim::scenario::DEFAULT_SCENARIO;
+    let with_waypoints = text.replace(
+        "[trajectory]\n",
+        "[trajectory]\nwaypoints = [{ t = 0.0, position = [0.0, 0.0, 1.2] }, { t = 2.0, position = [0.05, -0.03, 1.25], rpy = [0.2, 0.01, 0.0] }, { t = 4.0, position = [0.0, 0.02, 1.2] }]\n",
+    );
+    for src in [text.to_string(), with_waypoints] {
+        let s = Scenario::from_toml_str(&src, Path::new("t.toml")).unwrap();
+        for k in 1..40 {
+            let t = k as f64 * 0.1 + 0.013;
+            let (a, b, c) = (
+                s.trajectory.at(t - 1e-5),
+                s.trajectory.at(t),
+                s.trajectory.at(t + 1e-5),
+            );
+            assert!(((c.position - a.position) / 2e-5 - b.velocity).norm() < 1e-6);
+            assert!(((c.velocity - a.velocity) / 2e-5 - b.acceleration).norm() < 1e-5);
+            assert!(((c.omega - a.omega) / 2e-5 - b.omega_dot).norm() < 1e-5);
+            let w = coopgrasp::core::spatial::log_rotation(&(c.rotation * a.rotation.transpose()))
+                / 2e-5;
+            assert!((w - b.omega).norm() < 1e-6, "ω at t = {t}");
+        }
+    }
+    // A waypoint scenario runs and tracks.
+    let src = text.replace("[trajectory]\n", "[trajectory]\nwaypoints = [{ t = 0.0, position = [0.0, 0.0, 1.2] }, { t = 1.5, position = [0.03, 0.0, 1.22] }]\n");
+    let s = Scenario::from_toml_str(&src, Path::new("t.toml")).unwrap();
+    let r = run(&s, Some(2.0)).unwrap();
+    assert_eq!(r.summary.non_optimal_steps, 0);
+    assert!(r.summary.max_position_error < 1e-5, "{:?}", r.summary);
+}
+
+#[test]
+fn gains_weights_logging_and_mdh_robots_from_the_file() {
+    let text = coopgrasp::sim::scenario::DEFAULT_SCENARIO;
+    let s = Scenario::from_toml_str(
+        &text.replace("omega_n = 20.0\nxi = 1.0", "kp = 400.0\nkv = 40.0"),
+        Path::new("t.toml"),
+    )
+    .unwrap();
+    assert_eq!(s.controller.gains(), (400.0, 40.0));
+    assert_eq!(Scenario::default_paper().controller.gains(), (400.0, 40.0));
+    let e = error_of(&text.replace("omega_n = 20.0", "omega_n = 20.0\nkp = 3.0\nkv = 1.0"));
+    assert!(
+        e.contains("give either omega_n (and xi) or both kp and kv"),
+        "{e}"
+    );
+    let s = Scenario::from_toml_str(
+        &text
+            .replace(
+                "dt = 0.001",
+                "dt = 0.001\n\n[logging]\nrate = 50.0\nmcap = false\n\n[simulation2]",
+            )
+            .replace("[simulation2]\nduration", "[simulation2]\nduration"),
+        Path::new("t.toml"),
+    );
+    assert!(s.is_err(), "a stray table is an unknown field");
+    // The paper arm written as an MDH table in the scenario gives the same kinematics.
+    let h = std::f64::consts::FRAC_PI_2;
+    let rows = format!(
+        "[[0,0,0,0,0,0,1.0, 25,0,0,-0.5, 0.01,0.05,0.06], [0,0,0,{h},0,{h},0, 30,0,-0.375,0, 0.1,0.2,0.3], [1,0,0,{h},0,0,0.75, 15,0,0,-0.25, 0.4,0.4,0.2], [0,0,0,0,0,0,0.25, 4,0,0,-0.125, 0.3,0.31,0.01], [0,0,0,{},0,0,0, 4,0,-0.05,0, 0.01,0.04,0.03], [0,0,0,{h},0,0,0, 2,0,0,0.15, 0.2,0.2,0.4]]",
+        -h
+    );
+    let src = text.replacen("model = \"paper_arm\"", &format!("model = {{ mdh = {{ joints = {rows}, tool = [0, 0, 0.2] }} }}\nweights = [1, 2, 1, 1, 1, 1]"), 1);
+    let s = Scenario::from_toml_str(&src, Path::new("t.toml")).unwrap();
+    let mut a = coopgrasp::sim::system::System::new(&s).unwrap();
+    let mut b = coopgrasp::sim::system::System::new(&Scenario::default_paper()).unwrap();
+    // Same configuration (the paper arm's closed-form IK; the MDH rows carry no joint limits,
+    // so their numerical IK may pick another branch): same tool pose, same torques.
+    let sb = b.initial_state().unwrap();
+    let ta = coopgrasp::core::forward_kinematics(
+        &a.arms[0].model,
+        &mut coopgrasp::core::Data::new(&a.arms[0].model),
+        &sb.q[0],
+    )
+    .unwrap();
+    let tb = coopgrasp::core::forward_kinematics(
+        &b.arms[0].model,
+        &mut coopgrasp::core::Data::new(&b.arms[0].model),
+        &sb.q[0],
+    )
+    .unwrap();
+    assert!((ta.to_homogeneous() - tb.to_homogeneous()).abs().max() < 1e-12);
+    let (ca, cb) = (a.control(&sb), b.control(&sb));
+    for (x, y) in ca.torques[0].iter().zip(&cb.torques[0]) {
+        assert!(
+            (x - y).abs() < 1e-7,
+            "{:?} vs {:?}",
+            ca.torques[0],
+            cb.torques[0]
+        );
+    }
+    let e = error_of(&src.replace("weights = [1, 2, 1, 1, 1, 1]", "weights = [1, -2]"));
+    assert!(e.contains("expected a number >= 0, got -2"), "{e}");
+    let bad = Scenario::from_toml_str(
+        &src.replace("weights = [1, 2, 1, 1, 1, 1]", "weights = [1, 2]"),
+        Path::new("t.toml"),
+    )
+    .unwrap();
+    let err = coopgrasp::sim::system::System::new(&bad)
+        .err()
+        .expect("wrong weight count")
+        .to_string();
+    assert!(
+        err.contains("weights: expected 6 entries (one per joint), got 2"),
+        "{err}"
     );
 }

@@ -51,6 +51,12 @@ bounded!(Positive, |v| v > 0.0 && v.is_finite(), "> 0");
 bounded!(NonNegative, |v| v >= 0.0 && v.is_finite(), ">= 0");
 bounded!(Finite, |v| v.is_finite(), "that is finite");
 
+impl Default for Finite {
+    fn default() -> Self {
+        Finite(0.0)
+    }
+}
+
 /// The whole scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -74,6 +80,37 @@ pub struct Scenario {
     pub force_distribution: ForceDistribution,
     /// The arms and where they hold the object.
     pub robots: Vec<Robot>,
+    /// Logging.
+    #[serde(default)]
+    pub logging: Logging,
+}
+
+/// `[logging]`
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Logging {
+    /// MCAP log rate (Hz).
+    #[serde(default = "hundred")]
+    pub rate: Positive,
+    /// Write `run.mcap`.
+    #[serde(default = "yes")]
+    pub mcap: bool,
+}
+
+impl Default for Logging {
+    fn default() -> Self {
+        Logging {
+            rate: hundred(),
+            mcap: true,
+        }
+    }
+}
+
+fn hundred() -> Positive {
+    Positive(100.0)
+}
+fn yes() -> bool {
+    true
 }
 
 /// `[simulation]`
@@ -127,8 +164,21 @@ pub struct Object {
     pub size: [Positive; 3],
 }
 
-/// One coordinate `a + b·sin(ω t + φ) + c·t` (the paper's form).
+/// A minimum-jerk waypoint.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Waypoint {
+    /// Time (s), strictly increasing along the list, the first at 0.
+    pub t: NonNegative,
+    /// Centre-of-mass position (m).
+    pub position: [Finite; 3],
+    /// [yaw, pitch, roll] (rad).
+    #[serde(default = "zeros3")]
+    pub rpy: [Finite; 3],
+}
+
+/// One coordinate `a + b·sin(ω t + φ) + c·t` (the paper's form).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Coordinate {
     /// Offset.
@@ -168,11 +218,18 @@ impl Coordinate {
 #[serde(deny_unknown_fields)]
 pub struct Trajectory {
     /// x (m).
+    #[serde(default)]
     pub x: Coordinate,
     /// y (m).
+    #[serde(default)]
     pub y: Coordinate,
     /// z (m).
+    #[serde(default)]
     pub z: Coordinate,
+    /// Minimum-jerk waypoints (zero velocity and acceleration at each); when given, they
+    /// replace the per-coordinate form.
+    #[serde(default)]
+    pub waypoints: Vec<Waypoint>,
     /// φ, about world z (rad).
     #[serde(default)]
     pub yaw: Option<Coordinate>,
@@ -188,11 +245,18 @@ pub struct Trajectory {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Controller {
-    /// Natural frequency ω_n (rad/s).
-    pub omega_n: Positive,
+    /// Natural frequency ω_n (rad/s); give either `omega_n` (and `xi`) or `kp` and `kv`.
+    #[serde(default)]
+    pub omega_n: Option<Positive>,
     /// Damping ratio ξ.
     #[serde(default = "one")]
     pub xi: Positive,
+    /// Proportional gain k_p (1/s²), instead of ω_n.
+    #[serde(default)]
+    pub kp: Option<Positive>,
+    /// Derivative gain k_v (1/s), instead of ω_n.
+    #[serde(default)]
+    pub kv: Option<Positive>,
     /// "so3" (default) or "rpy" (the paper's RPY difference).
     #[serde(default)]
     pub orientation_error: OrientationError,
@@ -200,6 +264,17 @@ pub struct Controller {
 
 fn one() -> Positive {
     Positive(1.0)
+}
+
+impl Controller {
+    /// (k_p, k_v): ω_n², 2ξω_n, or the explicit gains.
+    pub fn gains(&self) -> (f64, f64) {
+        match (self.omega_n, self.kp, self.kv) {
+            (_, Some(kp), Some(kv)) => (kp.0, kv.0),
+            (Some(w), _, _) => (w.0 * w.0, 2.0 * self.xi.0 * w.0),
+            _ => (0.0, 0.0),
+        }
+    }
 }
 
 /// How orientation errors are measured.
@@ -263,6 +338,9 @@ pub struct Robot {
     pub base_rpy: [Finite; 3],
     /// Limit on |Jᵀf| per joint (N·m; seed eq. 11).
     pub tau_max: Positive,
+    /// Joint weights qⱼ of the weighted-torque objective (eq. 18); default 1 per joint.
+    #[serde(default)]
+    pub weights: Option<Vec<NonNegative>>,
     /// Where and how the robot touches the object.
     pub contact: ContactSpec,
 }
@@ -277,6 +355,16 @@ fn zeros3() -> [Finite; 3] {
 pub enum RobotModel {
     /// The seed's arm (docs/paper-arm.md).
     PaperArm,
+    /// A modified-DH table (Khalil–Kleinfinger, seed eq. 1).
+    Mdh {
+        /// Rows `[sigma, gamma, b, alpha, d, theta, r, mass, cx, cy, cz, ixx, iyy, izz]`
+        /// (σ: 0 revolute, 1 prismatic, 2 fixed; centre of mass and principal inertias in the
+        /// row's frame).
+        joints: Vec<[Finite; 14]>,
+        /// Tool offset along the last frame (m).
+        #[serde(default = "zeros3")]
+        tool: [Finite; 3],
+    },
     /// A URDF chain.
     Urdf {
         /// File (relative to the scenario file).
@@ -423,6 +511,34 @@ impl Scenario {
                     scenario.force_distribution.facets
                 ),
             ));
+        }
+        let c = &scenario.controller;
+        if !(c.omega_n.is_some() || (c.kp.is_some() && c.kv.is_some()))
+            || (c.omega_n.is_some() && (c.kp.is_some() || c.kv.is_some()))
+        {
+            return Err(err(
+                "[controller]",
+                "give either omega_n (and xi) or both kp and kv".into(),
+            ));
+        }
+        let w = &scenario.trajectory.waypoints;
+        if !w.is_empty() {
+            if w[0].t.0 != 0.0 || w.windows(2).any(|p| p[1].t.0 <= p[0].t.0) {
+                return Err(err(
+                    "waypoints",
+                    "waypoint times must start at 0 and increase strictly".into(),
+                ));
+            }
+        }
+        for r in &scenario.robots {
+            if let RobotModel::Mdh { joints, .. } = &r.model {
+                if let Some(bad) = joints
+                    .iter()
+                    .position(|row| ![0.0, 1.0, 2.0].contains(&row[0].0))
+                {
+                    return Err(err("mdh", format!("robot '{}': mdh row {}: sigma must be 0 (revolute), 1 (prismatic) or 2 (fixed)", r.name, bad + 1)));
+                }
+            }
         }
         if scenario.simulation.dt.0 > scenario.simulation.duration.0 {
             return Err(err(

@@ -158,6 +158,7 @@ impl System {
             let base = pose_from(&r.base_xyz, &r.base_rpy);
             let model = match &r.model {
                 RobotModel::PaperArm => core_::paper_arm_at(base),
+                RobotModel::Mdh { joints, tool } => mdh_model(&r.name, joints, tool, base)?,
                 RobotModel::Urdf {
                     path,
                     base_link,
@@ -224,10 +225,24 @@ impl System {
             for k in 0..arm.model.nq() {
                 terms.tau_max[k] = arm.tau_max;
             }
+            if let Some(w) = &scenario.robots[j].weights {
+                if w.len() != arm.model.nq() {
+                    return Err(SystemError::Robot {
+                        robot: arm.name.clone(),
+                        message: format!(
+                            "weights: expected {} entries (one per joint), got {}",
+                            arm.model.nq(),
+                            w.len()
+                        ),
+                    });
+                }
+                for (k, x) in w.iter().enumerate() {
+                    terms.weights[k] = x.0;
+                }
+            }
             grasp.robots[j] = Some(terms);
         }
-        let wn = scenario.controller.omega_n.0;
-        let xi = scenario.controller.xi.0;
+        let (kp, kv) = scenario.controller.gains();
         let i = scenario.object.inertia;
         Ok(System {
             arms,
@@ -246,8 +261,8 @@ impl System {
                 scenario.simulation.gravity[2].0,
             ),
             scenario: scenario.clone(),
-            kp: wn * wn,
-            kv: 2.0 * xi * wn,
+            kp,
+            kv,
             method,
             grasp,
             solver: Box::new(ForceSolver::new()),
@@ -768,6 +783,43 @@ pub fn damped_solve(j: &DMatrix<f64>, x: &DVector<f64>) -> DVector<f64> {
         .map(|c| c.solve(x))
         .unwrap_or_else(|| DVector::zeros(j.nrows()));
     j.transpose() * y
+}
+
+/// A model from a scenario's MDH rows.
+fn mdh_model(
+    name: &str,
+    joints: &[[scenario::Finite; 14]],
+    tool: &[scenario::Finite; 3],
+    base: Pose,
+) -> Result<Model, SystemError> {
+    use core_::mdh::{MdhBuilder, MdhJoint, Sigma};
+    let mut b = MdhBuilder::new(name).base(base);
+    for (i, row) in joints.iter().enumerate() {
+        let v: Vec<f64> = row.iter().map(|x| x.0).collect();
+        let sigma = match v[0] as i64 {
+            0 => Sigma::Revolute,
+            1 => Sigma::Prismatic,
+            _ => Sigma::Fixed,
+        };
+        b = b.joint(
+            MdhJoint::new(&format!("joint{}", i + 1), sigma)
+                .geometry(v[1], v[2], v[3], v[4], v[5], v[6])
+                .body(
+                    v[7],
+                    Vector3::new(v[8], v[9], v[10]),
+                    Matrix3::from_diagonal(&Vector3::new(v[11], v[12], v[13])),
+                ),
+        );
+    }
+    b.tool(Pose::from_parts(
+        Translation3::new(tool[0].0, tool[1].0, tool[2].0),
+        Rotation3::identity(),
+    ))
+    .build()
+    .map_err(|e| SystemError::Robot {
+        robot: name.into(),
+        message: e.to_string(),
+    })
 }
 
 /// The natural frequency for PD gains that stays below half a structural resonance ω_r

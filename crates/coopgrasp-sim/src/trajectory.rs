@@ -3,7 +3,7 @@
 use coopgrasp_core::rpy;
 use nalgebra::{Matrix3, Vector3};
 
-use crate::scenario::{Coordinate, Trajectory};
+use crate::scenario::{Coordinate, Trajectory, Waypoint};
 
 /// The object's desired motion at one instant (world frame).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -28,15 +28,54 @@ fn eval(c: &Option<Coordinate>, t: f64) -> [f64; 3] {
     c.as_ref().map_or([0.0; 3], |c| c.eval(t))
 }
 
+/// Minimum-jerk interpolation between waypoints: value, rate and acceleration of the six
+/// coordinates (x, y, z, yaw, pitch, roll), at rest at every waypoint.
+fn min_jerk(w: &[Waypoint], t: f64) -> [[f64; 3]; 6] {
+    let mut out = [[0.0; 3]; 6];
+    let value = |p: &Waypoint, k: usize| {
+        if k < 3 {
+            p.position[k].0
+        } else {
+            p.rpy[k - 3].0
+        }
+    };
+    let last = w.len() - 1;
+    let i = w.windows(2).position(|p| t < p[1].t.0).unwrap_or(last);
+    if i >= last {
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = [value(&w[last], k), 0.0, 0.0];
+        }
+        return out;
+    }
+    let (a, b) = (&w[i], &w[i + 1]);
+    let span = b.t.0 - a.t.0;
+    let s = ((t - a.t.0) / span).clamp(0.0, 1.0);
+    let h = 10.0 * s.powi(3) - 15.0 * s.powi(4) + 6.0 * s.powi(5);
+    let dh = (30.0 * s.powi(2) - 60.0 * s.powi(3) + 30.0 * s.powi(4)) / span;
+    let ddh = (60.0 * s - 180.0 * s.powi(2) + 120.0 * s.powi(3)) / (span * span);
+    for (k, o) in out.iter_mut().enumerate() {
+        let d = value(b, k) - value(a, k);
+        *o = [value(a, k) + d * h, d * dh, d * ddh];
+    }
+    out
+}
+
 impl Trajectory {
     /// The motion at time `t`.
     pub fn at(&self, t: f64) -> ObjectMotion {
-        let (x, y, z) = (self.x.eval(t), self.y.eval(t), self.z.eval(t));
-        let (f, th, p) = (
-            eval(&self.yaw, t),
-            eval(&self.pitch, t),
-            eval(&self.roll, t),
-        );
+        let (x, y, z, f, th, p) = if self.waypoints.is_empty() {
+            (
+                self.x.eval(t),
+                self.y.eval(t),
+                self.z.eval(t),
+                eval(&self.yaw, t),
+                eval(&self.pitch, t),
+                eval(&self.roll, t),
+            )
+        } else {
+            let c = min_jerk(&self.waypoints, t);
+            (c[0], c[1], c[2], c[3], c[4], c[5])
+        };
         let angles = Vector3::new(f[0], th[0], p[0]);
         let rates = Vector3::new(f[1], th[1], p[1]);
         let accs = Vector3::new(f[2], th[2], p[2]);
