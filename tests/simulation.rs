@@ -15,8 +15,7 @@ fn scenario(name: &str) -> Scenario {
 
 #[test]
 fn three_supports_track_exactly_and_forces_agree() {
-    let mut s = scenario("paper_three_supports.toml");
-    s.controller.omega_n = Some(Positive(40.0));
+    let s = scenario("paper_three_supports.toml");
     let r = run(&s, Some(3.0)).unwrap();
     let settled: Vec<_> = r.samples.iter().filter(|x| x.t >= 1.0).collect();
     let max_p = settled.iter().map(|x| x.position_error).fold(0.0, f64::max);
@@ -55,16 +54,15 @@ fn three_supports_track_exactly_and_forces_agree() {
 
 #[test]
 fn two_rigid_grasps_track() {
-    let mut s = scenario("paper_two_robots.toml");
-    s.controller.omega_n = Some(Positive(40.0));
-    let r = run(&s, Some(2.5)).unwrap();
+    let s = scenario("paper_two_robots.toml");
+    let r = run(&s, Some(3.0)).unwrap();
     assert_eq!(r.summary.non_optimal_steps, 0);
-    // Position to 1e-6 m; orientation to 5e-6 rad (the torques are held over each 1 ms step:
-    // the residual is that zero-order hold, see docs/paper-reproduction.md).
     assert!(r.summary.max_position_error < 1e-6, "{:?}", r.summary);
-    assert!(r.summary.max_orientation_error < 5e-6, "{:?}", r.summary);
+    assert!(r.summary.max_orientation_error < 1e-6, "{:?}", r.summary);
+    // Two rigid grasps leave an internal wrench the plant settles by its own dynamics: planned
+    // and actual agree to a few mN of ~5 N.
     assert!(
-        r.summary.max_planned_actual_difference < 1e-3,
+        r.summary.max_planned_actual_difference < 5e-3,
         "{:?}",
         r.summary
     );

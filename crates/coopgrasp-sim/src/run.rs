@@ -201,7 +201,9 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
                 f64::INFINITY
             });
         }
-        let d = &cmd.desired;
+        // The controller aims at mid-step; the sample compares at the state's own time.
+        let desired_now = scenario.trajectory.at(state.t);
+        let d = &desired_now;
         let err_r = log_rotation(&(d.rotation * state.rotation.transpose())).norm();
         samples.push(Sample {
             t: state.t,

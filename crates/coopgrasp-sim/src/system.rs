@@ -133,6 +133,12 @@ pub struct System {
     grasp: Grasp,
     solver: Box<ForceSolver>,
     stabilisation: f64,
+    /// Buffer for the predicted mid-step state (allocated on the first tick).
+    mid: Option<State>,
+    /// Joint accelerations commanded in the last tick, per arm.
+    last_qdd: Vec<SVector<f64, MAX_DOF>>,
+    /// Object acceleration and angular acceleration commanded in the last tick.
+    last_object_acc: (Vector3<f64>, Vector3<f64>),
 }
 
 fn pose_from(xyz: &[scenario::Finite; 3], ypr: &[scenario::Finite; 3]) -> Pose {
@@ -267,6 +273,9 @@ impl System {
             grasp,
             solver: Box::new(ForceSolver::new()),
             stabilisation: scenario.simulation.constraint_stabilisation.0,
+            mid: None,
+            last_qdd: vec![SVector::zeros(); scenario.robots.len()],
+            last_object_acc: (Vector3::zeros(), Vector3::zeros()),
         })
     }
 
@@ -427,9 +436,20 @@ impl System {
     /// `Γ = M J⁻¹(ẍ_cmd − J̇q̇) + H + Jᵀf` (eqs. 33–35), saturated at the effort limits.
     pub fn control_into(&mut self, state: &State, cmd: &mut Command) {
         let dt = self.scenario.simulation.dt.0;
-        // Feed-forward at mid-step: the torques are held for the whole step (zero-order hold).
+        // The torques are held for the whole step (zero-order hold). Computing them for the
+        // middle of the step — desired motion at t + dt/2 and the state predicted there from the
+        // last tick's accelerations — makes the hold error second order in dt.
+        let mut mid = self.mid.take().unwrap_or_else(|| state.clone());
+        predict_mid_step(
+            state,
+            &mut mid,
+            0.5 * dt,
+            &self.last_qdd,
+            &self.last_object_acc,
+        );
+        let state = &mid;
         let desired = self.scenario.trajectory.at(state.t);
-        let ff = self.scenario.trajectory.at(state.t + 0.5 * dt);
+        let ff = desired;
         let (kp, kv) = (self.kp, self.kv);
         let e_p = desired.position - state.position;
         let e_r = match self.scenario.controller.orientation_error {
@@ -441,6 +461,7 @@ impl System {
         };
         let a_cmd = ff.acceleration + (desired.velocity - state.velocity) * kv + e_p * kp;
         let omega_dot_cmd = ff.omega_dot + (desired.omega - state.omega) * kv + e_r * kp;
+        self.last_object_acc = (a_cmd, omega_dot_cmd);
         let (wrench, distribution, solve_time) = self.distribute(state, &a_cmd, &omega_dot_cmd);
         let ok = distribution.status.is_optimal();
         cmd.saturated = 0;
@@ -478,6 +499,7 @@ impl System {
                     - drift[3 + k];
             }
             let qdd = task_to_joint(&jac, n, &xdd);
+            self.last_qdd[j] = qdd;
             let tau = core_::rnea_with_tool_wrench(
                 &arm.model,
                 &mut arm.data,
@@ -499,6 +521,7 @@ impl System {
         cmd.distribution = distribution;
         cmd.solve_time = solve_time;
         cmd.desired = desired;
+        self.mid = Some(mid);
     }
 
     /// Accelerations and actual contact forces of the closed chain for given torques.
@@ -657,7 +680,7 @@ impl System {
 
     /// Advances the model plant by `dt` under constant torques (RK4; orientation on SO(3)
     /// through a rotation-vector chart at the step start). Returns the actual contact forces
-    /// (world frame, on the object) at the start of the step.
+    /// (world frame, on the object) at the middle of the step, where the controller aimed them.
     pub fn step_model_plant(
         &mut self,
         s: &State,
@@ -705,8 +728,8 @@ impl System {
             out.t += h;
             out
         };
-        let (k1, forces) = eval(s, &Vector3::zeros());
-        let (k2, _) = eval(&advance(s, &k1, dt / 2.0), &(k1.3 * (dt / 2.0)));
+        let (k1, _) = eval(s, &Vector3::zeros());
+        let (k2, forces) = eval(&advance(s, &k1, dt / 2.0), &(k1.3 * (dt / 2.0)));
         let (k3, _) = eval(&advance(s, &k2, dt / 2.0), &(k2.3 * (dt / 2.0)));
         let (k4, _) = eval(&advance(s, &k3, dt), &(k3.3 * dt));
         let combine =
@@ -739,6 +762,29 @@ impl System {
         next.t = s.t + dt;
         (next, forces)
     }
+}
+
+/// The state `h` later under constant accelerations (joints `qdd`, object `object_acc`), written
+/// into `mid` without allocating.
+fn predict_mid_step(
+    s: &State,
+    mid: &mut State,
+    h: f64,
+    qdd: &[SVector<f64, MAX_DOF>],
+    object_acc: &(Vector3<f64>, Vector3<f64>),
+) {
+    mid.t = s.t + h;
+    for j in 0..s.q.len() {
+        for i in 0..s.q[j].len() {
+            mid.q[j][i] = s.q[j][i] + h * s.v[j][i] + 0.5 * h * h * qdd[j][i];
+            mid.v[j][i] = s.v[j][i] + h * qdd[j][i];
+        }
+    }
+    mid.position = s.position + s.velocity * h + object_acc.0 * (0.5 * h * h);
+    mid.velocity = s.velocity + object_acc.0 * h;
+    mid.rotation = Rotation3::from_scaled_axis(s.omega * h + object_acc.1 * (0.5 * h * h)).matrix()
+        * s.rotation;
+    mid.omega = s.omega + object_acc.1 * h;
 }
 
 /// Joint accelerations for task accelerations `x`: `J⁻¹x` for a square, regular J, otherwise
