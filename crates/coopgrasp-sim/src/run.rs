@@ -261,7 +261,9 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
 }
 
 fn summarise(scenario: &Scenario, samples: &[Sample], duration: f64, wall: f64) -> Summary {
-    let settled: Vec<&Sample> = samples.iter().filter(|s| s.t >= 1.0).collect();
+    // Errors are judged after the transient (1 s), or over the whole run when it is shorter.
+    let transient = if duration > 1.0 { 1.0 } else { 0.0 };
+    let settled: Vec<&Sample> = samples.iter().filter(|s| s.t >= transient).collect();
     let rms = |f: &dyn Fn(&Sample) -> f64| {
         (settled.iter().map(|s| f(s).powi(2)).sum::<f64>() / settled.len().max(1) as f64).sqrt()
     };
@@ -344,24 +346,20 @@ fn summarise(scenario: &Scenario, samples: &[Sample], duration: f64, wall: f64) 
 pub fn summary_table(s: &Summary) -> String {
     let mut out = String::new();
     let rows: [(&str, String); 15] = [
-        (
-            "saturated joint torques",
-            format!("{}", s.saturated_torques),
-        ),
         ("scenario", s.scenario.clone()),
         (
             "steps / simulated time",
             format!("{} / {:.3} s", s.steps, s.simulated_time),
         ),
         (
-            "object position error RMS / max (t ≥ 1 s)",
+            "object position error RMS / max (after 1 s)",
             format!(
                 "{:.3e} / {:.3e} m",
                 s.rms_position_error, s.max_position_error
             ),
         ),
         (
-            "object orientation error RMS / max (t ≥ 1 s)",
+            "object orientation error RMS / max (after 1 s)",
             format!(
                 "{:.3e} / {:.3e} rad",
                 s.rms_orientation_error, s.max_orientation_error
@@ -376,7 +374,7 @@ pub fn summary_table(s: &Summary) -> String {
             format!("{:.4} N", s.min_normal_force),
         ),
         (
-            "max |planned − actual| force (t ≥ 1 s)",
+            "max |planned − actual| force (after 1 s)",
             format!("{:.3e} N", s.max_planned_actual_difference),
         ),
         (
@@ -384,6 +382,10 @@ pub fn summary_table(s: &Summary) -> String {
             format!("{:.3e} N", s.max_force_balance_error),
         ),
         ("max joint torque", format!("{:.3} N·m", s.max_joint_torque)),
+        (
+            "saturated joint torques",
+            format!("{}", s.saturated_torques),
+        ),
         (
             "solver time p50 / p99",
             format!("{:.1} / {:.1} µs", s.solver_p50_us, s.solver_p99_us),
