@@ -416,3 +416,58 @@ fn bad_input_is_an_error() {
         .unwrap_err();
     assert!(err.to_string().contains("wrench[0] is not finite"), "{err}");
 }
+
+#[test]
+fn cached_reduction_gives_the_fresh_answer() {
+    // Alternate between grasps (and between methods that bypass the reduction): a reused solver
+    // must give exactly what a fresh one gives.
+    let mut rng = Rng::new(99);
+    let cases: Vec<Case> = (0..4)
+        .map(|k| {
+            random_case(
+                &mut rng,
+                [2, 3, 4, 6][k],
+                ContactModel::Point,
+                FrictionModel::Pyramid { facets: 4 },
+                k % 2 == 1,
+            )
+        })
+        .collect();
+    let mut reused = Box::new(ForceSolver::new());
+    reused.settings.warm_start = false;
+    for round in 0..3 {
+        for (i, case) in cases.iter().enumerate() {
+            let method = [Method::ActiveSet, Method::Paper, Method::MinNorm][(round + i) % 3];
+            // The second wrench on the same geometry hits the cache.
+            for scale in [1.0, 0.9] {
+                let w = case.wrench * scale;
+                let got = reused.solve(&case.grasp, &w, method).unwrap();
+                let mut fresh = Box::new(ForceSolver::new());
+                fresh.settings.warm_start = false;
+                let want = fresh.solve(&case.grasp, &w, method).unwrap();
+                assert_eq!(
+                    got.status.name(),
+                    want.status.name(),
+                    "round {round} case {i}"
+                );
+                if let (
+                    cg::Status::DegenerateGrasp { unproducible: a },
+                    cg::Status::DegenerateGrasp { unproducible: b },
+                ) = (&got.status, &want.status)
+                {
+                    assert!((a - b).norm() < 1e-9);
+                }
+                assert!(
+                    (got.objective - want.objective).abs() <= 1e-9 * (1.0 + want.objective.abs()),
+                    "round {round} case {i}"
+                );
+                for j in 0..case.grasp.contacts.len() {
+                    assert!(
+                        (got.forces[j] - want.forces[j]).norm() < 1e-9,
+                        "round {round} case {i} contact {j}"
+                    );
+                }
+            }
+        }
+    }
+}

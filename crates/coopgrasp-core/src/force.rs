@@ -286,6 +286,11 @@ pub struct ForceSolver {
     qz: [[f64; MAX_UNKNOWNS]; MAX_UNKNOWNS],
     /// The reduced Hessian (the QP factorises its copy in place).
     h_saved: [[f64; MAX_UNKNOWNS]; MAX_UNKNOWNS],
+    /// Pseudo-inverse A⁺ (m × 6) of the cached contact geometry.
+    pinv: [[f64; 6]; MAX_UNKNOWNS],
+    /// The contacts Z and A⁺ were computed for.
+    cached_geometry: ArrayVec<crate::grasp::Contact, MAX_CONTACTS>,
+    cached_nz: usize,
     /// Objective blocks (Q_j, p_j) of the last reduced solve, reused by `finish`.
     blocks: ArrayVec<(nalgebra::SMatrix<f64, 6, 6>, Vector6<f64>), MAX_CONTACTS>,
     constraints: ArrayVec<LocalConstraint, QP_MAX_CONSTRAINTS>,
@@ -309,6 +314,9 @@ impl ForceSolver {
             qz: [[0.0; MAX_UNKNOWNS]; MAX_UNKNOWNS],
             h_saved: [[0.0; MAX_UNKNOWNS]; MAX_UNKNOWNS],
             blocks: ArrayVec::new(),
+            pinv: [[0.0; 6]; MAX_UNKNOWNS],
+            cached_geometry: ArrayVec::new(),
+            cached_nz: 0,
             constraints: ArrayVec::new(),
         }
     }
@@ -509,7 +517,26 @@ impl ForceSolver {
         }
         let mut rhs = [0.0; 6];
         rhs.copy_from_slice(wrench.as_slice());
-        self.nz = reduce_equalities(&mut at, m, 6, &rhs, &mut self.z, &mut self.g0);
+        if self.cached_geometry.as_slice() == grasp.contacts.as_slice() {
+            // Same contact geometry as the last call (e.g. along a trajectory in the object
+            // frame): Z and A⁺ are unchanged, only G₀ = A⁺W is new.
+            self.nz = self.cached_nz;
+            for i in 0..m {
+                self.g0[i] = (0..6).map(|c| self.pinv[i][c] * rhs[c]).sum();
+            }
+        } else {
+            self.nz = reduce_equalities(
+                &mut at,
+                m,
+                6,
+                &rhs,
+                &mut self.z,
+                &mut self.g0,
+                &mut self.pinv,
+            );
+            self.cached_nz = self.nz;
+            self.cached_geometry = grasp.contacts.clone();
+        }
         let produced = grasp.wrench_of(&self.g0[..m]);
         let missing = wrench - produced;
         if missing.norm() > 1e-9 * self.scale(wrench) {
@@ -797,6 +824,7 @@ pub(crate) fn reduce_equalities(
     rhs: &[f64; 6],
     z: &mut [[f64; MAX_UNKNOWNS]; MAX_UNKNOWNS],
     g0: &mut [f64; MAX_UNKNOWNS],
+    pinv: &mut [[f64; 6]; MAX_UNKNOWNS],
 ) -> usize {
     let mut perm = [0usize, 1, 2, 3, 4, 5];
     let mut vs = [[0.0; MAX_UNKNOWNS]; 6];
@@ -894,9 +922,23 @@ pub(crate) fn reduce_equalities(
         }
         b[a] = (a..k_eq).map(|c| et[a][c] * wp[c]).sum();
     }
-    let y = cholesky_solve(&mut nrm, &mut b, rank);
+    let mut factor = nrm;
+    let y = cholesky_solve(&mut factor, &mut b, rank);
     for i in 0..m {
         g0[i] = (0..rank).map(|k| q1[i][k] * y[k]).sum();
+    }
+    // The pseudo-inverse E⁺ = Q₁ (R₁R₁ᵀ)⁻¹ R₁ Πᵀ, column by column, so that later right-hand
+    // sides cost one m × k product.
+    for (c, &p) in perm.iter().enumerate().take(k_eq) {
+        let mut unit = [0.0; 6];
+        for a in 0..rank {
+            unit[a] = et[a][c];
+        }
+        let mut f = nrm;
+        let yc = cholesky_solve(&mut f, &mut unit, rank);
+        for i in 0..m {
+            pinv[i][p] = (0..rank).map(|k| q1[i][k] * yc[k]).sum();
+        }
     }
     m - rank
 }

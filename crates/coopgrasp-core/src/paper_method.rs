@@ -97,7 +97,8 @@ pub(crate) fn solve(
     let rhs = [fy, fz, wrench[3], wrench[4], wrench[5], 0.0];
     let mut z = [[0.0; MAX_UNKNOWNS]; MAX_UNKNOWNS];
     let mut u0 = [0.0; MAX_UNKNOWNS];
-    let nz = reduce_equalities(&mut et, m, 5, &rhs, &mut z, &mut u0);
+    let mut pinv = [[0.0; 6]; MAX_UNKNOWNS];
+    let nz = reduce_equalities(&mut et, m, 5, &rhs, &mut z, &mut u0, &mut pinv);
     let to_g = |u: &[f64], g: &mut [f64; MAX_UNKNOWNS]| {
         for (j, c) in grasp.contacts.iter().enumerate() {
             let f = nalgebra::Vector3::new(k * u[2 * j + 1], u[2 * j], u[2 * j + 1]);
