@@ -572,7 +572,17 @@ impl System {
             let h = DVector::from_column_slice(
                 core_::nonlinear_effects(&arm.model, &mut arm.data, q, v).expect("checked"),
             );
-            let chol = mm.cholesky().expect("mass matrix is positive definite");
+            // A diverged state (non-finite) has no factorisation: propagate NaN, which the run loop
+            // reports as a non-finite plant state instead of panicking here.
+            let Some(chol) = mm.cholesky() else {
+                let nan = DVector::from_element(n, f64::NAN);
+                return (
+                    vec![nan; n_arms],
+                    Vector3::repeat(f64::NAN),
+                    Vector3::repeat(f64::NAN),
+                    vec![Vector6::repeat(f64::NAN); n_arms],
+                );
+            };
             let mjt = chol.solve(&jc.transpose());
             let fa = chol.solve(&(DVector::from_column_slice(&torques[j]) - h));
             // Object side: point on the object where the tool is attached.
