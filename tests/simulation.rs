@@ -303,3 +303,24 @@ fn gains_weights_logging_and_mdh_robots_from_the_file() {
         "{err}"
     );
 }
+
+#[test]
+fn check_reports_how_close_the_arms_come_to_a_singularity() {
+    let report = check(&scenario("paper_two_robots.toml")).unwrap();
+    let (sigma, _, _) = report.min_singular_value.clone().unwrap();
+    assert!(sigma > 0.1, "{sigma}");
+    // Bases in line with the grasps put the tool axis along the boom: the spherical wrist's
+    // singularity.
+    let mut s = scenario("paper_two_robots.toml");
+    s.robots[0].base_xyz = [
+        coopgrasp::sim::scenario::Finite(1.6),
+        coopgrasp::sim::scenario::Finite(0.0),
+        coopgrasp::sim::scenario::Finite(0.0),
+    ];
+    let report = check(&s).unwrap();
+    let (sigma, t, robot) = report.min_singular_value.unwrap();
+    assert!(
+        sigma < 1e-6 && robot == "robot1",
+        "{sigma} at {t} for {robot}"
+    );
+}

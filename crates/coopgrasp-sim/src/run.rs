@@ -487,6 +487,10 @@ pub struct CheckReport {
     pub first_unreachable: Option<(f64, String)>,
     /// First time no force distribution exists, with the solver's reason.
     pub first_infeasible: Option<(f64, String)>,
+    /// Smallest singular value of any arm's 6 × n Jacobian along the trajectory, with the
+    /// time and robot (a warning: near a singularity J⁻¹ in the computed torque is
+    /// ill-conditioned).
+    pub min_singular_value: Option<(f64, f64, String)>,
 }
 
 impl CheckReport {
@@ -523,6 +527,21 @@ pub fn check(scenario: &Scenario) -> Result<CheckReport, RunError> {
                 break;
             }
         };
+        for (j, arm) in system.arms.iter().enumerate() {
+            let mut data = coopgrasp_core::Data::new(&arm.model);
+            if coopgrasp_core::jacobian(&arm.model, &mut data, &q[j]).is_ok() {
+                let n = arm.model.nq();
+                let jac = nalgebra::DMatrix::from_fn(6, n, |r, c| data.jacobian[(r, c)]);
+                let sigma = jac.singular_values().min();
+                if report
+                    .min_singular_value
+                    .as_ref()
+                    .is_none_or(|(s, _, _)| sigma < *s)
+                {
+                    report.min_singular_value = Some((sigma, t, arm.name.clone()));
+                }
+            }
+        }
         seeds = Some(q.clone());
         if report.first_infeasible.is_none() {
             let state = State {

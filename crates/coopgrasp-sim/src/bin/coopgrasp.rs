@@ -154,6 +154,14 @@ fn main() -> ExitCode {
                     if let Some((t, why)) = &report.first_unreachable {
                         println!("first unreachable at t = {t:.2} s: {why}");
                     }
+                    if let Some((sigma, t, robot)) = &report.min_singular_value {
+                        let warn = if *sigma < 1e-2 {
+                            " (warning: near a singularity, the computed torque is ill-conditioned)"
+                        } else {
+                            ""
+                        };
+                        println!("smallest Jacobian singular value {sigma:.3e} ({robot} at t = {t:.2} s){warn}");
+                    }
                     if let Some((t, why)) = &report.first_infeasible {
                         println!("first infeasible force distribution at t = {t:.2} s: {why}");
                     }
