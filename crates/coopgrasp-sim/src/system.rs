@@ -481,9 +481,8 @@ impl System {
             let arm = &mut self.arms[j];
             let n = arm.model.nq();
             let (q, v) = (&state.q[j], &state.v[j]);
-            let tool = core_::forward_kinematics(&arm.model, &mut arm.data, q)
-                .expect("dimensions checked");
-            core_::jacobian(&arm.model, &mut arm.data, q).expect("dimensions checked");
+            // `distribute` has just computed this arm's FK and Jacobian at `q`.
+            let tool = arm.data.world_from_tool;
             let jac = arm.data.jacobian; // 6 × MAX_DOF, zero beyond nq
             let mut vq = SVector::<f64, MAX_DOF>::zeros();
             vq.as_mut_slice()[..n].copy_from_slice(v);
