@@ -171,7 +171,7 @@ fn forward_dynamics_conserves_energy_without_gravity() {
         let zero = vec![0.0; n];
         let e0 = cg::kinetic_energy(&model, &mut data, &q, &v).unwrap();
         let dt = 1e-3;
-        let mut f = |q: &[f64], v: &[f64], data: &mut Data| {
+        let f = |q: &[f64], v: &[f64], data: &mut Data| {
             cg::forward_dynamics(&model, data, q, v, &zero)
                 .unwrap()
                 .to_vec()

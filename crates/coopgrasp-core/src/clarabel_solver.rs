@@ -121,9 +121,8 @@ pub(crate) fn solve(
     let mut ipm = match DefaultSolver::new(&p, &q, &a, &b, &cones, settings) {
         Ok(s) => s,
         Err(_) => {
-            return solver.finish_status(
-                grasp,
-                wrench,
+            return Distribution::empty(
+                grasp.contacts.len(),
                 Status::NotApplicable(crate::force::NotApplicable::SingularReduction),
             )
         }
@@ -156,12 +155,13 @@ pub(crate) fn solve(
                     let _ = conflict.try_push(ConstraintId::FrictionCone { contact: j });
                 }
             }
-            solver.finish_status(grasp, wrench, Status::Infeasible { conflict })
+            Distribution::empty(grasp.contacts.len(), Status::Infeasible { conflict })
         }
-        SolverStatus::MaxIterations => solver.finish_status(grasp, wrench, Status::MaxIterations),
-        _ => solver.finish_status(
-            grasp,
-            wrench,
+        SolverStatus::MaxIterations => {
+            Distribution::empty(grasp.contacts.len(), Status::MaxIterations)
+        }
+        _ => Distribution::empty(
+            grasp.contacts.len(),
             Status::NotApplicable(crate::force::NotApplicable::SingularReduction),
         ),
     }

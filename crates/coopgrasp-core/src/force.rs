@@ -255,7 +255,12 @@ impl Distribution {
         Self::empty(n, Status::MaxIterations)
     }
 
-    fn empty(n: usize, status: Status) -> Self {
+    /// No forces, with `status` (for outcomes decided without solving).
+    pub fn empty_with(n: usize, status: Status) -> Self {
+        Self::empty(n, status)
+    }
+
+    pub(crate) fn empty(n: usize, status: Status) -> Self {
         Distribution {
             status,
             n_contacts: n,
@@ -401,7 +406,6 @@ impl ForceSolver {
         grasp: &Grasp,
         wrench: &Vector6<f64>,
     ) -> Result<Distribution, Error> {
-        let m = grasp.unknowns();
         // Drop any pyramid facets: the cone replaces them.
         self.constraints
             .retain(|c| !matches!(c.id, ConstraintId::Friction { .. }));
@@ -465,7 +469,6 @@ impl ForceSolver {
             if !violated {
                 let mut d = d;
                 d.iterations = total_iterations;
-                let _ = m;
                 return Ok(d);
             }
         }
@@ -504,17 +507,6 @@ impl ForceSolver {
     /// QR of Aᵀ with column pivoting → Z, G₀. Err(unproducible part of W) when inconsistent.
     fn reduce(&mut self, grasp: &Grasp, wrench: &Vector6<f64>) -> Result<(), Vector6<f64>> {
         let m = grasp.unknowns();
-        // Aᵀ (m × 6), row-major.
-        let mut at = [[0.0; 6]; MAX_UNKNOWNS];
-        for j in 0..grasp.contacts.len() {
-            let a = grasp.grasp_block(j);
-            let off = grasp.offset(j);
-            for k in 0..grasp.contacts[j].model.dim() {
-                for r in 0..6 {
-                    at[off + k][r] = a[(r, k)];
-                }
-            }
-        }
         let mut rhs = [0.0; 6];
         rhs.copy_from_slice(wrench.as_slice());
         if self.cached_geometry.as_slice() == grasp.contacts.as_slice() {
@@ -525,6 +517,17 @@ impl ForceSolver {
                 self.g0[i] = (0..6).map(|c| self.pinv[i][c] * rhs[c]).sum();
             }
         } else {
+            // Aᵀ (m × 6), row-major.
+            let mut at = [[0.0; 6]; MAX_UNKNOWNS];
+            for j in 0..grasp.contacts.len() {
+                let a = grasp.grasp_block(j);
+                let off = grasp.offset(j);
+                for k in 0..grasp.contacts[j].model.dim() {
+                    for r in 0..6 {
+                        at[off + k][r] = a[(r, k)];
+                    }
+                }
+            }
             self.nz = reduce_equalities(
                 &mut at,
                 m,
@@ -758,16 +761,6 @@ impl ForceSolver {
         }
         d.internal_force = math::sqrt(internal);
         d
-    }
-
-    #[allow(dead_code)]
-    pub(crate) fn finish_status(
-        &mut self,
-        grasp: &Grasp,
-        _wrench: &Vector6<f64>,
-        status: Status,
-    ) -> Distribution {
-        Distribution::empty(grasp.contacts.len(), status)
     }
 
     pub(crate) fn set_solution(&mut self, g: &[f64]) {

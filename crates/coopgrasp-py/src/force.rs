@@ -481,7 +481,6 @@ pub fn distribute_batch<'py>(
             (statuses, forces, objectives)
         })
     });
-    let _ = forces.shape();
     Ok((
         statuses,
         forces.into_dyn().into_pyarray(py),

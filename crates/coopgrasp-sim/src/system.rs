@@ -324,10 +324,9 @@ impl System {
                 robot: arm.name.clone(),
                 message: e.to_string(),
             })?;
-            let jac = DMatrix::from_fn(6, n, |r, c| arm.data.jacobian[(r, c)]);
-            let v = damped_solve(&jac, &DVector::from_column_slice(twist.as_slice()));
+            let v = task_to_joint(&arm.data.jacobian, n, &twist);
             qs.push(q);
-            vs.push(v.as_slice().to_vec());
+            vs.push(v.as_slice()[..n].to_vec());
         }
         Ok((qs, vs))
     }
@@ -395,17 +394,17 @@ impl System {
             }
         }
         let start = Instant::now();
+        // The grasp was validated at construction; an error here means the state has diverged
+        // (non-finite Jacobians or wrench), which the run loop reports on the next step.
+        let n = self.arms.len();
         let d = self
             .solver
             .solve(&self.grasp, &w_obj, self.method)
-            .unwrap_or_else(|e| {
-                let mut d = self
-                    .solver
-                    .solve(&self.grasp, &Vector6::zeros(), Method::MinNorm)
-                    .expect("zero wrench");
-                d.status = core_::Status::NotApplicable(core_::NotApplicable::SingularReduction);
-                let _ = e;
-                d
+            .unwrap_or_else(|_| {
+                core_::Distribution::empty_with(
+                    n,
+                    core_::Status::NotApplicable(core_::NotApplicable::SingularReduction),
+                )
             });
         (w, d, start.elapsed().as_secs_f64())
     }
@@ -819,24 +818,6 @@ pub fn task_to_joint(
         .cholesky()
         .map(|c| c.solve(x))
         .unwrap_or_else(Vector6::zeros);
-    j.transpose() * y
-}
-
-/// J⁺ x with a small damping (exact for square, well-conditioned J).
-pub fn damped_solve(j: &DMatrix<f64>, x: &DVector<f64>) -> DVector<f64> {
-    if j.nrows() == j.ncols() {
-        if let Some(lu) = j.clone().lu().solve(x) {
-            if lu.iter().all(|v| v.is_finite()) {
-                return lu;
-            }
-        }
-    }
-    let lambda2 = 1e-8;
-    let jjt = j * j.transpose() + DMatrix::identity(j.nrows(), j.nrows()) * lambda2;
-    let y = jjt
-        .cholesky()
-        .map(|c| c.solve(x))
-        .unwrap_or_else(|| DVector::zeros(j.nrows()));
     j.transpose() * y
 }
 
