@@ -6,6 +6,7 @@
 //! kinematics and dynamics.
 pub mod demo;
 pub mod log;
+pub mod rapier;
 pub mod run;
 pub mod scenario;
 pub mod system;

@@ -83,6 +83,58 @@ pub struct Scenario {
     /// Logging.
     #[serde(default)]
     pub logging: Logging,
+    /// Settings of the Rapier plant (used when `simulation.plant = "rapier"`).
+    #[serde(default)]
+    pub rapier: RapierSettings,
+}
+
+/// `[rapier]`: the Rapier plant's contact and integration settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RapierSettings {
+    /// Fingertip sphere radius (m) of point and soft-finger contacts.
+    #[serde(default = "default_tip_radius")]
+    pub tip_radius: Positive,
+    /// Rapier substeps per control step (`num_solver_iterations`).
+    #[serde(default = "default_substeps")]
+    pub substeps: usize,
+    /// Contact softness: natural frequency (Hz) of the contact's position correction.
+    #[serde(default = "default_contact_frequency")]
+    pub contact_frequency: Positive,
+    /// Contact softness: damping ratio.
+    #[serde(default = "default_contact_damping")]
+    pub contact_damping_ratio: Positive,
+    /// The object counts as dropped when its position error exceeds this (m).
+    #[serde(default = "default_drop_distance")]
+    pub drop_distance: Positive,
+}
+
+impl Default for RapierSettings {
+    fn default() -> Self {
+        RapierSettings {
+            tip_radius: default_tip_radius(),
+            substeps: default_substeps(),
+            contact_frequency: default_contact_frequency(),
+            contact_damping_ratio: default_contact_damping(),
+            drop_distance: default_drop_distance(),
+        }
+    }
+}
+
+fn default_tip_radius() -> Positive {
+    Positive(0.01)
+}
+fn default_substeps() -> usize {
+    4
+}
+fn default_contact_frequency() -> Positive {
+    Positive(30.0)
+}
+fn default_contact_damping() -> Positive {
+    Positive(10.0)
+}
+fn default_drop_distance() -> Positive {
+    Positive(0.05)
 }
 
 /// `[logging]`

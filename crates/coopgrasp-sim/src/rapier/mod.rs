@@ -1,0 +1,525 @@
+//! The Rapier plant: the same arms and object in an independent physics engine
+//! (`rapier3d-f64`), where the grasp holds only if the contact forces stay inside the friction
+//! cones. A wrong force distribution makes the object slip, tilt or fall here, while the model
+//! plant (bilateral grasp constraints) would carry it regardless.
+//!
+//! What is built from the core [`Model`](coopgrasp_core::Model) of each arm:
+//! - one Rapier multibody (reduced coordinates) per arm with a fixed root at the world origin;
+//!   each link body's frame *is* the core's joint frame, so the link's mass, centre of mass and
+//!   inertia tensor are the core's, passed as explicit mass properties (colliders have zero
+//!   density). Rapier frees a joint's local X, so both joint frames are rotated to map X onto
+//!   the core's z axis. Default joint damping (0.1) is set to zero, self-contacts are off.
+//! - joint torques as equal and opposite torques on the child and parent link (a force pair at
+//!   one point for a prismatic joint): Rapier maps link wrenches through Jᵀ, so this is exactly
+//!   the generalised force on that joint and nothing on the others (tested against RNEA).
+//! - point and soft-finger contacts: a sphere on the tool link whose surface touches the object
+//!   at the contact point; the object a dynamic box. μ is combined with `Max` from the tip's μ
+//!   and the object's 0, so every contact gets exactly its scenario μ; Coulomb friction per
+//!   point, contact recycling and clustering off; collision groups let only tips touch the
+//!   object. Rapier has no torsional friction, so a soft finger is simulated as a point contact.
+//! - rigid grasps: a fixed impulse joint between the tool link and the object.
+//!
+//! Measured contact forces come from the narrow phase (impulse / dt, the impulses being totals
+//! over the step's substeps) in the tangent basis Rapier's solver uses (`-n`, its Pixar
+//! orthonormal vector, and their cross product).
+use coopgrasp_core::{JointKind, Pose};
+use nalgebra::{Matrix3, Vector3, Vector6};
+use rapier3d_f64::prelude::*;
+
+use crate::system::{State, System, SystemError};
+
+pub mod convert;
+use convert::{
+    matrix_to_glam, pose_from_glam, pose_to_glam, rotation_from_glam, vec_from_glam, vec_to_glam,
+};
+
+/// What the Rapier plant measured at one contact in the last step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ContactMeasurement {
+    /// Force on the object, world frame, at the contact point (N); for a rigid grasp the
+    /// joint's force and moment `[f; m]`.
+    pub force: Vector6<f64>,
+    /// Normal force (N, ≥ 0 pushes on the object).
+    pub normal_force: f64,
+    /// Magnitude of the friction force (N).
+    pub tangential_force: f64,
+    /// |f_t| / (μ f_n) (0 without contact or for a rigid grasp).
+    pub friction_utilisation: f64,
+    /// Whether the tip touches the object (a rigid grasp always does).
+    pub in_contact: bool,
+    /// Tangential sliding speed of the object's material point over the tip's (m/s).
+    pub slip_speed: f64,
+    /// Sliding distance accumulated since the start (m).
+    pub slip_distance: f64,
+    /// Steps on which this contact was lost (after having been made).
+    pub losses: usize,
+}
+
+const TIPS: Group = Group::GROUP_1;
+const OBJECT: Group = Group::GROUP_2;
+
+struct RapierArm {
+    /// Link bodies, one per joint (the root is not listed).
+    links: Vec<RigidBodyHandle>,
+    root: RigidBodyHandle,
+    /// Multibody link id of each joint's body.
+    link_ids: Vec<usize>,
+    /// The multibody (reached through its first joint).
+    first_joint: MultibodyJointHandle,
+    kinds: Vec<JointKind>,
+    tip: Option<ColliderHandle>,
+    grasp_joint: Option<ImpulseJointHandle>,
+    mu: f64,
+}
+
+/// Arms and object in Rapier; see the module documentation.
+pub struct RapierPlant {
+    world: PhysicsWorld,
+    arms: Vec<RapierArm>,
+    object: RigidBodyHandle,
+    object_collider: ColliderHandle,
+    tip_radius: f64,
+    dt: f64,
+    contacts: Vec<ContactMeasurement>,
+    was_in_contact: Vec<bool>,
+    t: f64,
+}
+
+fn plant_error(message: impl Into<String>) -> SystemError {
+    SystemError::Robot {
+        robot: "rapier plant".into(),
+        message: message.into(),
+    }
+}
+
+/// Rotation taking Rapier's free joint axis (local X) onto the core's joint axis (local z).
+fn x_to_z() -> Pose {
+    Pose::from_parts(
+        nalgebra::Translation3::identity(),
+        nalgebra::Rotation3::from_axis_angle(&Vector3::y_axis(), -core::f64::consts::FRAC_PI_2),
+    )
+}
+
+impl RapierPlant {
+    /// Builds the Rapier scene for `system` and puts it in `state` (joint positions and
+    /// velocities, object pose and twist).
+    pub fn new(system: &System, state: &State) -> Result<Self, SystemError> {
+        Self::build(system, state, true)
+    }
+
+    /// The arms alone (the object is a fixed body that touches nothing and no grasp joint is
+    /// made): for checking the arm dynamics against the core.
+    pub fn arms_only(system: &System, state: &State) -> Result<Self, SystemError> {
+        Self::build(system, state, false)
+    }
+
+    fn build(system: &System, state: &State, with_object: bool) -> Result<Self, SystemError> {
+        let settings = &system.scenario.rapier;
+        if settings.substeps == 0 {
+            return Err(plant_error("rapier.substeps must be at least 1"));
+        }
+        let dt = system.scenario.simulation.dt.0;
+        let mut world = PhysicsWorld::new();
+        world.gravity = vec_to_glam(&system.gravity);
+        let p = &mut world.integration_parameters;
+        p.dt = dt;
+        p.num_solver_iterations = settings.substeps;
+        p.contact_recycling = false;
+        p.contact_clustering = false;
+        p.friction_model = FrictionModel::Coulomb;
+        p.contact_softness =
+            SpringCoefficients::new(settings.contact_frequency.0, settings.contact_damping_ratio.0);
+        p.static_contact_softness = p.contact_softness;
+
+        // The object: a dynamic box at its centre of mass.
+        let object_pose = Pose::from_parts(
+            nalgebra::Translation3::from(state.position),
+            nalgebra::Rotation3::from_matrix_unchecked(state.rotation),
+        );
+        let i = system.object.inertia;
+        let object_body = if with_object {
+            RigidBodyBuilder::dynamic()
+        } else {
+            RigidBodyBuilder::fixed()
+        };
+        let object = world.insert_body(
+            object_body
+                .pose(pose_to_glam(&object_pose))
+                .linvel(vec_to_glam(&state.velocity))
+                .angvel(vec_to_glam(&state.omega))
+                .additional_mass_properties(MassProperties::with_inertia_matrix(
+                    Vec3::ZERO,
+                    system.object.mass,
+                    matrix_to_glam(&i),
+                ))
+                .can_sleep(false),
+        );
+        let half = system.object_size * 0.5;
+        let object_collider = world.insert_collider(
+            ColliderBuilder::cuboid(half.x, half.y, half.z)
+                .density(0.0)
+                .friction(0.0)
+                .friction_combine_rule(CoefficientCombineRule::Max)
+                .collision_groups(InteractionGroups::new(
+                    OBJECT,
+                    if with_object { TIPS } else { Group::NONE },
+                    InteractionTestMode::And,
+                )),
+            Some(object),
+        );
+
+        let r_tip = settings.tip_radius.0;
+        let mut arms = Vec::new();
+        for (j, arm) in system.arms.iter().enumerate() {
+            let model = &arm.model;
+            let n = model.nq();
+            let root = world.insert_body(RigidBodyBuilder::fixed());
+            let mut links = Vec::with_capacity(n);
+            let mut handles = Vec::with_capacity(n);
+            let mut parent = root;
+            for (k, joint) in model.joints().iter().enumerate() {
+                if joint.parent != k.checked_sub(1) {
+                    return Err(plant_error(format!(
+                        "robot '{}': the Rapier plant needs a serial chain",
+                        arm.name
+                    )));
+                }
+                let inertia = &joint.inertia;
+                let mass = inertia.mass;
+                let (com, i_com) = if mass > 0.0 {
+                    (inertia.com(), inertia.inertia_about_com())
+                } else {
+                    (Vector3::zeros(), Matrix3::zeros())
+                };
+                let body = world.insert_body(
+                    RigidBodyBuilder::dynamic()
+                        .additional_mass_properties(MassProperties::with_inertia_matrix(
+                            vec_to_glam(&com),
+                            mass,
+                            matrix_to_glam(&i_com),
+                        ))
+                        .can_sleep(false),
+                );
+                let frame1 = joint.placement * x_to_z();
+                let frame2 = x_to_z();
+                let locked = match joint.kind {
+                    JointKind::Revolute => JointAxesMask::LOCKED_REVOLUTE_AXES,
+                    JointKind::Prismatic => JointAxesMask::LOCKED_PRISMATIC_AXES,
+                };
+                let generic = GenericJointBuilder::new(locked)
+                    .local_frame1(pose_to_glam(&frame1))
+                    .local_frame2(pose_to_glam(&frame2))
+                    .contacts_enabled(false)
+                    .build();
+                let handle = world
+                    .insert_multibody_joint(parent, body, generic)
+                    .ok_or_else(|| plant_error(format!("robot '{}': joint {k}", arm.name)))?;
+                links.push(body);
+                handles.push(handle);
+                parent = body;
+            }
+            let spec = &system.scenario.robots[j].contact;
+            let tool_link = *links.last().ok_or_else(|| plant_error("arm without joints"))?;
+            let (tip, grasp_joint) = if arm.constraint_dim() == 6 && !with_object {
+                (None, None)
+            } else if arm.constraint_dim() == 6 {
+                let joint = FixedJointBuilder::new()
+                    .local_frame1(pose_to_glam(&model.tool))
+                    .local_frame2(pose_to_glam(&arm.object_from_tool))
+                    .contacts_enabled(false)
+                    .build();
+                (None, Some(world.insert_impulse_joint(tool_link, object, joint)))
+            } else {
+                // The sphere's surface touches the object at the tool point: its centre lies
+                // r behind it along the inward normal (the tool's z).
+                let centre = model.tool
+                    * nalgebra::Point3::new(0.0, 0.0, -r_tip);
+                let c = world.insert_collider(
+                    ColliderBuilder::ball(r_tip)
+                        .translation(vec_to_glam(&centre.coords))
+                        .density(0.0)
+                        .friction(spec.mu.0)
+                        .friction_combine_rule(CoefficientCombineRule::Max)
+                        .collision_groups(InteractionGroups::new(
+                            TIPS,
+                            OBJECT,
+                            InteractionTestMode::And,
+                        )),
+                    Some(tool_link),
+                );
+                (Some(c), None)
+            };
+            let first_joint = handles[0];
+            let link_ids = handles
+                .iter()
+                .map(|h| world.multibody_joints.get(*h).map(|(_, id)| id))
+                .collect::<Option<Vec<_>>>()
+                .ok_or_else(|| plant_error("multibody link lookup"))?;
+            arms.push(RapierArm {
+                links,
+                root,
+                link_ids,
+                first_joint,
+                kinds: model.joints().iter().map(|jt| jt.kind).collect(),
+                tip,
+                grasp_joint,
+                mu: spec.mu.0,
+            });
+        }
+        let n = arms.len();
+        let mut plant = RapierPlant {
+            world,
+            arms,
+            object,
+            object_collider,
+            tip_radius: r_tip,
+            dt,
+            contacts: vec![ContactMeasurement::default(); n],
+            was_in_contact: vec![false; n],
+            t: state.t,
+        };
+        plant.set_arm_state(state)?;
+        Ok(plant)
+    }
+
+    /// Puts every arm at `state`'s joint positions and velocities.
+    fn set_arm_state(&mut self, state: &State) -> Result<(), SystemError> {
+        let PhysicsWorld {
+            bodies,
+            multibody_joints,
+            ..
+        } = &mut self.world;
+        for (j, arm) in self.arms.iter().enumerate() {
+            let (mb, _) = multibody_joints
+                .get_mut(arm.first_joint)
+                .ok_or_else(|| plant_error("multibody vanished"))?;
+            // The fixed root collapses to 0 DoF on the first forward kinematics, which
+            // re-indexes the generalised vectors: do it before touching them.
+            mb.forward_kinematics(bodies, true);
+            mb.damping_mut().fill(0.0);
+            if mb.ndofs() != arm.links.len() {
+                return Err(plant_error(format!(
+                    "arm {}: multibody has {} DoF, the model {}",
+                    j + 1,
+                    mb.ndofs(),
+                    arm.links.len()
+                )));
+            }
+            for (k, &id) in arm.link_ids.iter().enumerate() {
+                let link = mb.link_mut(id).ok_or_else(|| plant_error("link id"))?;
+                let current = joint_coordinate(&link.joint, arm.kinds[k]);
+                link.joint
+                    .apply_displacement(&[state.q[j][k] - current]);
+            }
+            mb.forward_kinematics(bodies, true);
+            mb.update_rigid_bodies(bodies, true);
+            // Generalised velocities: one DoF per link, in link order.
+            let mut v = mb.generalized_velocity_mut();
+            for (k, &id) in arm.link_ids.iter().enumerate() {
+                // Link 0 is the root; joint k's DoF sits at index id − 1.
+                v[id - 1] = state.v[j][k];
+            }
+        }
+        Ok(())
+    }
+
+    /// The plant's current state, written into `state` (same shape as the controller's).
+    pub fn read_state(&self, state: &mut State) {
+        state.t = self.t;
+        for (j, arm) in self.arms.iter().enumerate() {
+            let Some((mb, _)) = self.world.multibody_joints.get(arm.first_joint) else {
+                continue;
+            };
+            for (k, &id) in arm.link_ids.iter().enumerate() {
+                if let Some(link) = mb.link(id) {
+                    state.q[j][k] = joint_coordinate(&link.joint, arm.kinds[k]);
+                    state.v[j][k] = mb.joint_velocity(link)[0];
+                }
+            }
+        }
+        let body = &self.world.bodies[self.object];
+        state.position = vec_from_glam(body.translation());
+        state.rotation = rotation_from_glam(*body.rotation());
+        state.velocity = vec_from_glam(body.linvel());
+        state.omega = vec_from_glam(body.angvel());
+    }
+
+    /// World pose of a link body of arm `j` (joint frame `k`), for checks.
+    pub fn link_pose(&self, j: usize, k: usize) -> Pose {
+        pose_from_glam(self.world.bodies[self.arms[j].links[k]].position())
+    }
+
+    /// The contacts measured in the last step.
+    pub fn contacts(&self) -> &[ContactMeasurement] {
+        &self.contacts
+    }
+
+    /// Simulated time (s).
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+
+    /// Applies the joint torques (held over the step) and advances by one control step.
+    /// Returns an error when Rapier quarantined a body (non-finite state).
+    pub fn step(&mut self, torques: &[Vec<f64>]) -> Result<&[ContactMeasurement], SystemError> {
+        self.apply_torques(torques);
+        self.world.step();
+        self.t += self.dt;
+        if !self.world.quarantine().is_empty() {
+            return Err(SystemError::NonFinite {
+                what: "Rapier plant (a body was quarantined)".into(),
+                t: self.t,
+            });
+        }
+        self.measure();
+        Ok(&self.contacts)
+    }
+
+    fn apply_torques(&mut self, torques: &[Vec<f64>]) {
+        let bodies = &mut self.world.bodies;
+        for (j, arm) in self.arms.iter().enumerate() {
+            bodies[arm.root].reset_forces(false);
+            bodies[arm.root].reset_torques(false);
+            for &h in &arm.links {
+                bodies[h].reset_forces(false);
+                bodies[h].reset_torques(false);
+            }
+            for (k, &h) in arm.links.iter().enumerate() {
+                let pose = *bodies[h].position();
+                // The joint axis is the link frame's z (the link frame is the joint frame).
+                let axis = pose.rotation * Vec3::Z;
+                let parent = if k == 0 { arm.root } else { arm.links[k - 1] };
+                let u = torques[j][k];
+                match arm.kinds[k] {
+                    JointKind::Revolute => {
+                        bodies[h].add_torque(axis * u, true);
+                        bodies[parent].add_torque(-axis * u, true);
+                    }
+                    JointKind::Prismatic => {
+                        let point = pose.translation;
+                        bodies[h].add_force_at_point(axis * u, point, true);
+                        bodies[parent].add_force_at_point(-axis * u, point, true);
+                    }
+                }
+            }
+        }
+    }
+
+    fn measure(&mut self) {
+        let dt = self.dt;
+        let body = &self.world.bodies[self.object];
+        let (x_obj, v_obj, w_obj) = (
+            vec_from_glam(body.translation()),
+            vec_from_glam(body.linvel()),
+            vec_from_glam(body.angvel()),
+        );
+        for (j, arm) in self.arms.iter().enumerate() {
+            let previous = self.contacts[j];
+            let mut m = ContactMeasurement {
+                slip_distance: previous.slip_distance,
+                losses: previous.losses,
+                ..Default::default()
+            };
+            if let Some(handle) = arm.grasp_joint {
+                if let Some(joint) = self.world.impulse_joints.get(handle) {
+                    // Impulses in the joint frame on body 1 (the tool link); the object feels
+                    // the opposite.
+                    let tool = self.world.bodies[joint.body1()].position();
+                    let frame = *tool * joint.data.local_frame1;
+                    let imp = joint.impulses;
+                    let f = vec_from_glam(frame.rotation * Vec3::new(imp[0], imp[1], imp[2]));
+                    let tq = vec_from_glam(frame.rotation * Vec3::new(imp[3], imp[4], imp[5]));
+                    m.force = Vector6::new(f.x, f.y, f.z, tq.x, tq.y, tq.z) / dt;
+                    m.in_contact = true;
+                }
+            } else if let Some(tip) = arm.tip {
+                let mut force = Vector3::zeros();
+                let mut normal_sum = 0.0;
+                let mut point_sum = Vector3::zeros();
+                if let Some(pair) = self.world.narrow_phase.contact_pair(tip, self.object_collider)
+                {
+                    let object_is_second = pair.collider2 == self.object_collider;
+                    for manifold in pair.manifolds() {
+                        let n = vec_from_glam(manifold.data.normal);
+                        let dir1 = -n;
+                        let t1 = orthonormal_vector(&dir1);
+                        let t2 = dir1.cross(&t1);
+                        for pt in &manifold.points {
+                            let d = &pt.data;
+                            if d.impulse <= 0.0 {
+                                continue;
+                            }
+                            // Impulse on collider 1: dir1·λn + t1·λt₁ + t2·λt₂.
+                            let on_first =
+                                dir1 * d.impulse + t1 * d.tangent_impulse[0] + t2 * d.tangent_impulse[1];
+                            force += if object_is_second { -on_first } else { on_first };
+                            normal_sum += d.impulse;
+                            let c = *self.world.colliders[if object_is_second {
+                                pair.collider2
+                            } else {
+                                pair.collider1
+                            }]
+                            .position();
+                            let local = if object_is_second {
+                                pt.local_p2
+                            } else {
+                                pt.local_p1
+                            };
+                            point_sum += vec_from_glam(c * local) * d.impulse;
+                        }
+                    }
+                }
+                if normal_sum > 0.0 {
+                    let f = force / dt;
+                    let point = point_sum / normal_sum;
+                    // Normal along the tip→object direction at the contact.
+                    let tip_body = &self.world.bodies[*arm.links.last().expect("joints")];
+                    let tip_centre = vec_from_glam(self.world.colliders[tip].translation());
+                    let normal = (point - tip_centre).normalize();
+                    let f_n = f.dot(&normal);
+                    let f_t = (f - normal * f_n).norm();
+                    // Sliding: object material point minus tip material point, tangential part.
+                    let v_tip = vec_from_glam(tip_body.linvel())
+                        + vec_from_glam(tip_body.angvel())
+                            .cross(&(point - vec_from_glam(tip_body.center_of_mass())));
+                    let v_o = v_obj + w_obj.cross(&(point - x_obj));
+                    let rel = v_o - v_tip;
+                    let slip = (rel - normal * rel.dot(&normal)).norm();
+                    m.force = Vector6::new(f.x, f.y, f.z, 0.0, 0.0, 0.0);
+                    m.normal_force = f_n;
+                    m.tangential_force = f_t;
+                    m.friction_utilisation = if f_n > 0.0 { f_t / (arm.mu * f_n) } else { 0.0 };
+                    m.in_contact = true;
+                    m.slip_speed = slip;
+                    m.slip_distance += slip * dt;
+                }
+                if self.was_in_contact[j] && !m.in_contact {
+                    m.losses += 1;
+                }
+            }
+            self.was_in_contact[j] = m.in_contact;
+            self.contacts[j] = m;
+        }
+    }
+
+    /// Fingertip radius (m).
+    pub fn tip_radius(&self) -> f64 {
+        self.tip_radius
+    }
+}
+
+fn joint_coordinate(joint: &MultibodyJoint, kind: JointKind) -> f64 {
+    match kind {
+        JointKind::Revolute => joint.coords()[3],
+        JointKind::Prismatic => joint.coords()[0],
+    }
+}
+
+/// The tangent Rapier's contact solver pairs with a normal (Pixar's branchless orthonormal
+/// basis, as in `rapier3d::utils::OrthonormalBasis::orthonormal_vector`).
+fn orthonormal_vector(v: &Vector3<f64>) -> Vector3<f64> {
+    let sign = 1.0f64.copysign(v.z);
+    let a = -1.0 / (sign + v.z);
+    let b = v.x * v.y * a;
+    Vector3::new(b, sign + v.y * v.y * a, -v.y)
+}
