@@ -58,6 +58,12 @@ fn static_torques_match_rnea() {
     for v in state.v.iter_mut() {
         v.iter_mut().for_each(|x| *x = 0.0);
     }
+    // A pose that loads every joint (the wrist included).
+    for q in state.q.iter_mut() {
+        for (k, x) in q.iter_mut().enumerate() {
+            *x += 0.4 + 0.1 * k as f64;
+        }
+    }
     let mut plant = RapierPlant::arms_only(&system, &state).unwrap();
     let mut torques = Vec::new();
     for (j, arm) in system.arms.iter().enumerate() {
@@ -77,7 +83,6 @@ fn static_torques_match_rnea() {
         assert!(g_max > 1.0, "the pose must load the joints");
         for a in 0..n {
             let err: f64 = (0..n).map(|b| data.mass_matrix[(a, b)] * qdd[b]).sum();
-            eprintln!("arm {j} joint {a}: torque error {err:.2e} of {:.3}", torques[j][a]);
             assert!(
                 err.abs() <= 0.01 * g_max,
                 "arm {j} joint {a}: torque error {err} vs gravity torque {}",
@@ -143,4 +148,123 @@ fn free_swing_matches_forward_dynamics() {
         // Measured 2.1e-4 rad after 4.7 rad of travel (Rapier semi-implicit at 1 ms, 4 substeps).
         assert!(dq < 1e-3, "arm {j}: {dq}");
     }
+}
+
+fn on_rapier(name: &str) -> Scenario {
+    let mut s = scenario(name);
+    s.simulation.plant = coopgrasp::sim::scenario::PlantKind::Rapier;
+    s
+}
+
+/// The feasible paper scenario (b) under real frictional contact for its whole trajectory:
+/// the object is carried without slipping, lost contact or drop, and tracks the trajectory.
+#[test]
+fn feasible_paper_scenario_is_carried_on_rapier() {
+    let s = on_rapier("paper_three_supports.toml");
+    let r = coopgrasp::sim::run::run(&s, None).unwrap();
+    let sum = &r.summary;
+    eprintln!("{}", coopgrasp::sim::run::summary_table(sum));
+    assert_eq!(sum.plant, "rapier");
+    assert!((sum.simulated_time - 10.0).abs() < 1e-9 && sum.steps == 10_000);
+    assert_eq!(sum.dropped_at, None);
+    assert_eq!(sum.contact_losses, 0);
+    assert!(sum.max_slip < 1e-3, "slip {}", sum.max_slip);
+    assert!(sum.max_position_error <= 5e-3, "{}", sum.max_position_error);
+    assert!(sum.max_orientation_error <= 0.02, "{}", sum.max_orientation_error);
+    assert!(!sum.would_slip);
+    for x in &r.samples {
+        for (j, m) in x.measured.as_ref().unwrap().iter().enumerate() {
+            assert!(m.in_contact, "t = {} contact {j}", x.t);
+            // Rapier's Coulomb cone: |f_t| ≤ μ f_n.
+            assert!(
+                m.tangential_force <= s.robots[j].contact.mu.0 * m.normal_force * (1.0 + 1e-6),
+                "t = {} contact {j}: {} > μ·{}",
+                x.t,
+                m.tangential_force,
+                m.normal_force
+            );
+        }
+    }
+}
+
+/// Two arms with rigid grasps (scenario a) on Rapier: tracking, and the fixed joints carry the
+/// planned wrenches.
+#[test]
+fn two_robot_rigid_grasps_on_rapier() {
+    let s = on_rapier("paper_two_robots.toml");
+    let r = coopgrasp::sim::run::run(&s, Some(3.0)).unwrap();
+    let sum = &r.summary;
+    assert!(sum.max_position_error <= 5e-3, "{}", sum.max_position_error);
+    assert!(sum.max_orientation_error <= 0.02);
+    assert!(sum.max_planned_actual_difference < 0.02, "{}", sum.max_planned_actual_difference);
+    assert_eq!(sum.dropped_at, None);
+}
+
+/// μ too low for the trajectory: `check` flags it before the run, and in Rapier the object
+/// slides on the tips and is dropped.
+#[test]
+fn too_little_friction_is_flagged_and_slips_on_rapier() {
+    let mut s = on_rapier("paper_three_supports.toml");
+    for r in &mut s.robots {
+        r.contact.mu = coopgrasp::sim::scenario::Positive(0.002);
+    }
+    let report = coopgrasp::sim::run::check(&s).unwrap();
+    let (t, reason) = report.first_infeasible.clone().expect("check must flag it");
+    assert!(t < 1.0, "{t}: {reason}");
+    let r = coopgrasp::sim::run::run(&s, None).unwrap();
+    assert!(r.summary.would_slip);
+    assert!(r.summary.max_slip > 1e-3, "{}", r.summary.max_slip);
+    assert!(r.summary.dropped_at.is_some());
+    // Sliding contacts sit on the cone's surface, never outside it.
+    for x in &r.samples {
+        for m in x.measured.as_ref().unwrap() {
+            assert!(m.friction_utilisation <= 1.0 + 1e-6);
+        }
+    }
+}
+
+/// The measured contact forces are the forces that move the object in Rapier: their sum plus
+/// gravity equals m Δv/dt at every step, and their moments about the centre of mass match
+/// the change of angular momentum.
+#[test]
+fn measured_forces_balance_the_object() {
+    let s = on_rapier("paper_three_supports.toml");
+    let mut system = System::new(&s).unwrap();
+    let mut state = system.initial_state().unwrap();
+    let mut plant = RapierPlant::new(&system, &state).unwrap();
+    let mut cmd = system.new_command();
+    let dt = s.simulation.dt.0;
+    let m = system.object.mass;
+    let (mut worst_f, mut worst_m, mut scale) = (0.0f64, 0.0f64, 0.0f64);
+    for step in 0..1000 {
+        system.control_into(&state, &mut cmd);
+        let measured = plant.step(&cmd.torques).unwrap().to_vec();
+        let mut next = state.clone();
+        plant.read_state(&mut next);
+        let sum: nalgebra::Vector3<f64> =
+            measured.iter().map(|c| c.force.fixed_rows::<3>(0).into_owned()).sum();
+        let inertia_change = m * (next.velocity - state.velocity) / dt - m * system.gravity;
+        worst_f = worst_f.max((sum - inertia_change).norm());
+        scale = scale.max(sum.norm());
+        // Moments: contact points from the object pose (tips touch the box at the contacts).
+        let i_body = system.object.inertia;
+        let l = |st: &State| st.rotation * i_body * st.rotation.transpose() * st.omega;
+        let moment: nalgebra::Vector3<f64> = measured
+            .iter()
+            .enumerate()
+            .map(|(j, c)| {
+                let r = next.rotation * system.arms[j].object_from_tool.translation.vector;
+                r.cross(&c.force.fixed_rows::<3>(0).into_owned())
+            })
+            .sum();
+        if step > 10 {
+            worst_m = worst_m.max((moment - (l(&next) - l(&state)) / dt).norm());
+        }
+        state = next;
+    }
+    eprintln!("force balance {worst_f:.2e} N of {scale:.2} N; moment balance {worst_m:.2e} N·m");
+    assert!(worst_f < 1e-6 * scale, "{worst_f}");
+    // Angular: the contact point moves with the tip's penetration and Rapier's gyroscopic
+    // term is semi-implicit, so this is looser.
+    assert!(worst_m < 2e-3, "{worst_m}");
 }

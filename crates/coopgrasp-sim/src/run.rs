@@ -8,6 +8,7 @@ use coopgrasp_core::{rpy, spatial::log_rotation};
 use nalgebra::{Vector3, Vector6};
 use serde::Serialize;
 
+use crate::rapier::{ContactMeasurement, RapierPlant};
 use crate::scenario::{PlantKind, Scenario};
 use crate::system::{State, System, SystemError};
 
@@ -46,6 +47,9 @@ pub struct Sample {
     pub status: String,
     /// Solve time (s).
     pub solve_time: f64,
+    /// What the Rapier plant measured per contact (forces, slip, contact state); `None` on the
+    /// model plant, whose grasp cannot slip.
+    pub measured: Option<Vec<ContactMeasurement>>,
 }
 
 /// The figures of a run.
@@ -87,6 +91,15 @@ pub struct Summary {
     pub would_slip: bool,
     /// Joint torques clipped at their effort limits (count over all ticks and joints).
     pub saturated_torques: usize,
+    /// "model" or "rapier".
+    pub plant: String,
+    /// Largest sliding distance accumulated at one contact (m; Rapier plant, 0 on the model).
+    pub max_slip: f64,
+    /// Contact losses over all contacts (Rapier plant).
+    pub contact_losses: usize,
+    /// When the object was dropped (its position error passed `rapier.drop_distance`); the
+    /// run stops there.
+    pub dropped_at: Option<f64>,
 }
 
 /// A run that ended.
@@ -103,9 +116,6 @@ pub enum RunError {
     /// Building or initialising the system failed.
     #[error(transparent)]
     System(#[from] SystemError),
-    /// The requested plant is not available.
-    #[error("plant '{0}' is not available in this build (the Rapier plant is issue 5)")]
-    Plant(String),
     /// I/O.
     #[error("{0}")]
     Io(#[from] std::io::Error),
@@ -147,11 +157,14 @@ pub fn run(scenario: &Scenario, duration: Option<f64>) -> Result<RunResult, RunE
 
 /// Runs the scenario with `options` (MCAP log, progress bar).
 pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, RunError> {
-    if scenario.simulation.plant != PlantKind::Model {
-        return Err(RunError::Plant("rapier".into()));
-    }
     let mut system = System::new(scenario)?;
     let mut state = system.initial_state()?;
+    let mut rapier = match scenario.simulation.plant {
+        PlantKind::Model => None,
+        PlantKind::Rapier => Some(Box::new(RapierPlant::new(&system, &state)?)),
+    };
+    let drop_distance = scenario.rapier.drop_distance.0;
+    let mut dropped_at = None;
     let dt = scenario.simulation.dt.0;
     let duration = options.duration.unwrap_or(scenario.simulation.duration.0);
     let steps = (duration / dt).round() as usize;
@@ -185,10 +198,27 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
         if options.reproducible {
             cmd.solve_time = 0.0;
         }
-        let (next, actual) = system.step_model_plant(&state, &cmd.torques, dt);
+        let (next, actual, measured) = match rapier.as_mut() {
+            None => {
+                let (next, actual) = system.step_model_plant(&state, &cmd.torques, dt);
+                (next, actual, None)
+            }
+            Some(plant) => {
+                let measured = plant.step(&cmd.torques)?.to_vec();
+                let mut next = state.clone();
+                plant.read_state(&mut next);
+                let actual = measured.iter().map(|m| m.force).collect();
+                (next, actual, Some(measured))
+            }
+        };
         let mut normal = Vec::new();
         let mut util = Vec::new();
         for (j, f) in actual.iter().enumerate() {
+            if let Some(m) = &measured {
+                normal.push(m[j].normal_force);
+                util.push(m[j].friction_utilisation);
+                continue;
+            }
             let local = contact_frame_force(&system, &state, j, f);
             normal.push(local.z);
             let mu = scenario.robots[j].contact.mu.0;
@@ -222,6 +252,7 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
             torques: cmd.torques.clone(),
             status: cmd.distribution.status.name().to_string(),
             solve_time: cmd.solve_time,
+            measured,
         });
         if let (Some(log), true) = (log.as_mut(), step % log_every == 0) {
             let reason = if cmd.distribution.status.is_optimal() {
@@ -249,6 +280,10 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
             .into());
         }
         state = next;
+        if rapier.is_some() && samples.last().is_some_and(|s| s.position_error > drop_distance) {
+            dropped_at = Some(state.t);
+            break;
+        }
     }
     bar.finish_and_clear();
     if let Some(log) = log {
@@ -257,6 +292,15 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
     let wall = wall.elapsed().as_secs_f64();
     let mut summary = summarise(scenario, &samples, duration, wall);
     summary.saturated_torques = saturated;
+    summary.dropped_at = dropped_at;
+    if rapier.is_some() {
+        summary.plant = "rapier".into();
+        // Rapier caps friction at the cone (utilisation 1 = sliding), so slip is judged by
+        // what happened: sliding distance, lost contacts, a dropped object.
+        summary.would_slip = summary.max_slip > 1e-3
+            || summary.contact_losses > 0
+            || dropped_at.is_some();
+    }
     Ok(RunResult { samples, summary })
 }
 
@@ -339,13 +383,24 @@ fn summarise(scenario: &Scenario, samples: &[Sample], duration: f64, wall: f64) 
         non_optimal_steps: samples.iter().filter(|s| s.status != "optimal").count(),
         would_slip: frictional && (max_util > 1.0 + 1e-9 || min_fn < -1e-9),
         saturated_torques: 0,
+        plant: "model".into(),
+        max_slip: samples
+            .last()
+            .and_then(|s| s.measured.as_ref())
+            .map_or(0.0, |m| m.iter().map(|c| c.slip_distance).fold(0.0, f64::max)),
+        contact_losses: samples
+            .last()
+            .and_then(|s| s.measured.as_ref())
+            .map_or(0, |m| m.iter().map(|c| c.losses).sum()),
+        dropped_at: None,
     }
 }
 
 /// The summary as a table.
 pub fn summary_table(s: &Summary) -> String {
     let mut out = String::new();
-    let rows: [(&str, String); 15] = [
+    let rows: [(&str, String); 18] = [
+        ("plant", s.plant.clone()),
         ("scenario", s.scenario.clone()),
         (
             "steps / simulated time",
@@ -395,7 +450,20 @@ pub fn summary_table(s: &Summary) -> String {
             "non-optimal distributions",
             format!("{}", s.non_optimal_steps),
         ),
-        ("grasp would slip", format!("{}", s.would_slip)),
+        ("grasp would slip / slipped", format!("{}", s.would_slip)),
+        (
+            "max slip distance per contact",
+            format!("{:.3e} m", s.max_slip),
+        ),
+        (
+            "contact losses / dropped",
+            format!(
+                "{} / {}",
+                s.contact_losses,
+                s.dropped_at
+                    .map_or("no".to_string(), |t| format!("at t = {t:.3} s"))
+            ),
+        ),
         ("", String::new()),
     ];
     for (k, v) in rows.iter().filter(|(k, _)| !k.is_empty()) {

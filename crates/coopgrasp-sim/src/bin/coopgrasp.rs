@@ -67,7 +67,7 @@ fn load(path: &Option<PathBuf>) -> Result<Scenario, ExitCode> {
 fn failure(e: RunError) -> ExitCode {
     eprintln!("error: {e}");
     match e {
-        RunError::System(SystemError::Robot { .. }) | RunError::Plant(_) | RunError::Io(_) => {
+        RunError::System(SystemError::Robot { .. }) | RunError::Io(_) => {
             ExitCode::from(2)
         }
         _ => ExitCode::from(1),

@@ -80,6 +80,7 @@ pub struct RapierPlant {
     object_collider: ColliderHandle,
     tip_radius: f64,
     dt: f64,
+    substeps: f64,
     contacts: Vec<ContactMeasurement>,
     was_in_contact: Vec<bool>,
     t: f64,
@@ -274,6 +275,7 @@ impl RapierPlant {
             object_collider,
             tip_radius: r_tip,
             dt,
+            substeps: settings.substeps as f64,
             contacts: vec![ContactMeasurement::default(); n],
             was_in_contact: vec![false; n],
             t: state.t,
@@ -422,23 +424,30 @@ impl RapierPlant {
             };
             if let Some(handle) = arm.grasp_joint {
                 if let Some(joint) = self.world.impulse_joints.get(handle) {
-                    // Impulses in the joint frame on body 1 (the tool link); the object feels
-                    // the opposite.
+                    // The joint's impulses are those of the last substep, in the joint frame on
+                    // body 1 (the tool link), about its anchor (the contact point); the object
+                    // feels the opposite. × substeps / dt turns them into the step's force.
                     let tool = self.world.bodies[joint.body1()].position();
                     let frame = *tool * joint.data.local_frame1;
                     let imp = joint.impulses;
                     let f = vec_from_glam(frame.rotation * Vec3::new(imp[0], imp[1], imp[2]));
                     let tq = vec_from_glam(frame.rotation * Vec3::new(imp[3], imp[4], imp[5]));
-                    m.force = Vector6::new(f.x, f.y, f.z, tq.x, tq.y, tq.z) / dt;
+                    m.force = -Vector6::new(f.x, f.y, f.z, tq.x, tq.y, tq.z) * self.substeps
+                        / dt;
                     m.in_contact = true;
                 }
             } else if let Some(tip) = arm.tip {
-                let mut force = Vector3::zeros();
-                let mut normal_sum = 0.0;
+                // Normal and friction impulses summed over the pair's points, as the object
+                // feels them, in the basis the solver used.
+                let mut normal_impulse = 0.0;
+                let mut normal_dir = Vector3::zeros();
+                let mut friction = Vector3::zeros();
                 let mut point_sum = Vector3::zeros();
                 if let Some(pair) = self.world.narrow_phase.contact_pair(tip, self.object_collider)
                 {
                     let object_is_second = pair.collider2 == self.object_collider;
+                    let sign = if object_is_second { -1.0 } else { 1.0 };
+                    let object_pose = *self.world.colliders[self.object_collider].position();
                     for manifold in pair.manifolds() {
                         let n = vec_from_glam(manifold.data.normal);
                         let dir1 = -n;
@@ -450,35 +459,22 @@ impl RapierPlant {
                                 continue;
                             }
                             // Impulse on collider 1: dir1·λn + t1·λt₁ + t2·λt₂.
-                            let on_first =
-                                dir1 * d.impulse + t1 * d.tangent_impulse[0] + t2 * d.tangent_impulse[1];
-                            force += if object_is_second { -on_first } else { on_first };
-                            normal_sum += d.impulse;
-                            let c = *self.world.colliders[if object_is_second {
-                                pair.collider2
-                            } else {
-                                pair.collider1
-                            }]
-                            .position();
-                            let local = if object_is_second {
-                                pt.local_p2
-                            } else {
-                                pt.local_p1
-                            };
-                            point_sum += vec_from_glam(c * local) * d.impulse;
+                            normal_impulse += d.impulse;
+                            normal_dir += dir1 * (sign * d.impulse);
+                            friction += (t1 * d.tangent_impulse[0] + t2 * d.tangent_impulse[1]) * sign;
+                            let local = if object_is_second { pt.local_p2 } else { pt.local_p1 };
+                            point_sum += vec_from_glam(object_pose * local) * d.impulse;
                         }
                     }
                 }
-                if normal_sum > 0.0 {
-                    let f = force / dt;
-                    let point = point_sum / normal_sum;
-                    // Normal along the tip→object direction at the contact.
-                    let tip_body = &self.world.bodies[*arm.links.last().expect("joints")];
-                    let tip_centre = vec_from_glam(self.world.colliders[tip].translation());
-                    let normal = (point - tip_centre).normalize();
-                    let f_n = f.dot(&normal);
-                    let f_t = (f - normal * f_n).norm();
+                if normal_impulse > 0.0 {
+                    let f_n = normal_impulse / dt;
+                    let f_t = friction / dt;
+                    let f = normal_dir / dt + f_t;
+                    let normal = normal_dir.normalize();
+                    let point = point_sum / normal_impulse;
                     // Sliding: object material point minus tip material point, tangential part.
+                    let tip_body = &self.world.bodies[*arm.links.last().expect("joints")];
                     let v_tip = vec_from_glam(tip_body.linvel())
                         + vec_from_glam(tip_body.angvel())
                             .cross(&(point - vec_from_glam(tip_body.center_of_mass())));
@@ -487,8 +483,8 @@ impl RapierPlant {
                     let slip = (rel - normal * rel.dot(&normal)).norm();
                     m.force = Vector6::new(f.x, f.y, f.z, 0.0, 0.0, 0.0);
                     m.normal_force = f_n;
-                    m.tangential_force = f_t;
-                    m.friction_utilisation = if f_n > 0.0 { f_t / (arm.mu * f_n) } else { 0.0 };
+                    m.tangential_force = f_t.norm();
+                    m.friction_utilisation = f_t.norm() / (arm.mu * f_n);
                     m.in_contact = true;
                     m.slip_speed = slip;
                     m.slip_distance += slip * dt;
