@@ -98,10 +98,14 @@ fn static_torques_match_rnea() {
     assert!(after.v.iter().flatten().any(|v| v.abs() > 1e-3));
 }
 
-/// A free swing under zero torque for 1 s matches the core's forward dynamics (RK4 at 0.1 ms).
-#[test]
-fn free_swing_matches_forward_dynamics() {
-    let (system, state) = system_and_state("paper_three_supports.toml");
+/// Largest joint-position difference between Rapier (with `substeps`) and the core's forward
+/// dynamics (RK4 at 0.1 ms) after a 1 s free swing under zero torque, over all arms.
+fn free_swing_error(substeps: usize) -> f64 {
+    let mut s = scenario("paper_three_supports.toml");
+    s.rapier.substeps = substeps;
+    let mut system = System::new(&s).unwrap();
+    let state = system.initial_state().unwrap();
+    let mut worst = 0.0f64;
     let mut plant = RapierPlant::arms_only(&system, &state).unwrap();
     let zero: Vec<Vec<f64>> = state.q.iter().map(|q| vec![0.0; q.len()]).collect();
     let dt = system.scenario.simulation.dt.0;
@@ -143,11 +147,24 @@ fn free_swing_matches_forward_dynamics() {
         let travel = (0..n)
             .map(|k| (q[k] - state.q[j][k]).abs())
             .fold(0.0, f64::max);
-        eprintln!("arm {j}: free swing travel {travel:.3}, |q_rapier − q_core| = {dq:.2e}");
+        eprintln!("{substeps} substeps, arm {j}: free swing travel {travel:.3}, |q_rapier − q_core| = {dq:.2e}");
         assert!(travel > 0.1, "the arm must actually swing");
-        // Measured 2.1e-4 rad after 4.7 rad of travel (Rapier semi-implicit at 1 ms, 4 substeps).
-        assert!(dq < 1e-3, "arm {j}: {dq}");
+        worst = worst.max(dq);
     }
+    worst
+}
+
+/// The free swing matches the core's forward dynamics, and Rapier's (semi-implicit, first
+/// order) error shrinks with the substep: measured 2.1e-4 rad at 4 substeps and 8.3e-4 at 1,
+/// after 4.7 rad of travel.
+#[test]
+fn free_swing_matches_forward_dynamics() {
+    let e4 = free_swing_error(4);
+    let e1 = free_swing_error(1);
+    assert!(e4 < 5e-4, "{e4}");
+    assert!(e1 < 2e-3, "{e1}");
+    let order = e1 / e4;
+    assert!((2.5..6.0).contains(&order), "error ratio {order} for 4× smaller substeps");
 }
 
 fn on_rapier(name: &str) -> Scenario {

@@ -100,3 +100,33 @@ def test_a_killed_run_keeps_everything_but_its_last_second(tmp_path):
             pass
     assert len(times) > 1000, len(times)
     assert max(times) > 1e9, "at least a full simulated second survived"
+
+
+def test_rapier_run_logs_measured_contacts(tmp_path):
+    """`--plant rapier` writes the same topics plus /contacts/actual, all schema-valid, and the
+    summary carries slip and contact losses."""
+    r = run(tmp_path, "--duration", "1.5", "--plant", "rapier", "--reproducible")
+    assert r.returncode == 0, r.stderr
+    assert "max slip distance per contact" in r.stdout and "contact losses" in r.stdout
+    log = tmp_path / "run.mcap"
+    with open(log, "rb") as f:
+        reader = make_reader(f)
+        topics = {c.topic for c in reader.get_summary().channels.values()}
+        assert {"/tf", "/scene", "/contacts", "/contacts/actual", "/solver", "/robot0/joint_states"} <= topics
+        validators = {}
+        actual = []
+        for schema, channel, message in reader.iter_messages():
+            if schema.id not in validators:
+                validators[schema.id] = jsonschema.Draft202012Validator(json.loads(schema.data))
+            msg = json.loads(message.data)
+            validators[schema.id].validate(msg)
+            if channel.topic == "/contacts/actual":
+                actual.append(msg)
+    assert len(actual) >= 100
+    for msg in actual:
+        assert len(msg["contacts"]) == 3
+        for c in msg["contacts"]:
+            assert c["in_contact"] and c["normal_force"] > 0
+            assert c["tangential_force"] <= 0.05 * c["normal_force"] * (1 + 1e-6)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["plant"] == "rapier" and summary["max_slip"] < 1e-3 and summary["dropped_at"] is None

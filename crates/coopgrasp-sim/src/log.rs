@@ -1,11 +1,12 @@
 //! MCAP logs for Foxglove: well-known schemas in JSON encoding (schema encoding `jsonschema`),
-//! plus three coopgrasp schemas for what Foxglove has no type for.
+//! plus coopgrasp schemas for what Foxglove has no type for.
 //!
 //! Topics: `/tf` (foxglove.FrameTransforms: every joint frame, the object, the contact frames),
 //! `/scene` (foxglove.SceneUpdate: links as cylinders, the object as a box, planned force
 //! arrows, friction cones), `/robot<j>/joint_states` (foxglove.JointStates), `/object/desired`
 //! and `/object/actual` (foxglove.PoseInFrame), `/object/error` (coopgrasp.ObjectError),
-//! `/contacts` (coopgrasp.Contacts), `/solver` (coopgrasp.Solver).
+//! `/contacts` (coopgrasp.Contacts), `/solver` (coopgrasp.Solver); on the Rapier plant also
+//! `/contacts/actual` (coopgrasp.ContactsActual: measured forces, slip, contact state).
 //!
 //! Log time = simulated time in nanoseconds from the Unix epoch (a run starts at 1970-01-01 in
 //! Foxglove; this keeps logs reproducible byte for byte). Frame ids have no leading slash. A
@@ -44,7 +45,7 @@ pub enum LogError {
     },
 }
 
-const SCHEMAS: [(&str, &str); 7] = [
+const SCHEMAS: [(&str, &str); 8] = [
     (
         "foxglove.FrameTransforms",
         include_str!("../schemas/foxglove/FrameTransforms.json"),
@@ -72,6 +73,10 @@ const SCHEMAS: [(&str, &str); 7] = [
     (
         "coopgrasp.Solver",
         include_str!("../schemas/coopgrasp.Solver.json"),
+    ),
+    (
+        "coopgrasp.ContactsActual",
+        include_str!("../schemas/coopgrasp.ContactsActual.json"),
     ),
 ];
 
@@ -152,6 +157,9 @@ impl McapLog {
             ("/contacts".into(), "coopgrasp.Contacts"),
             ("/solver".into(), "coopgrasp.Solver"),
         ];
+        if system.scenario.simulation.plant == crate::scenario::PlantKind::Rapier {
+            topics.push(("/contacts/actual".into(), "coopgrasp.ContactsActual"));
+        }
         for j in 0..system.arms.len() {
             topics.push((format!("/robot{j}/joint_states"), "foxglove.JointStates"));
         }
@@ -307,6 +315,31 @@ impl McapLog {
             .map(|f| f.fixed_rows::<3>(0).into_owned())
             .sum();
         self.write("/contacts", t, json!({"timestamp": ts, "contacts": contacts, "sum_planned": vec3(&sum), "object_force": vec3(&s.wrench.fixed_rows::<3>(0).into_owned())}))?;
+        if let Some(measured) = &s.measured {
+            let contacts: Vec<Value> = measured
+                .iter()
+                .enumerate()
+                .map(|(j, m)| {
+                    json!({
+                        "robot": system.arms[j].name,
+                        "force": vec3(&m.force.fixed_rows::<3>(0).into_owned()),
+                        "moment": vec3(&m.force.fixed_rows::<3>(3).into_owned()),
+                        "normal_force": m.normal_force, "tangential_force": m.tangential_force,
+                        "friction_utilisation": m.friction_utilisation, "in_contact": m.in_contact,
+                        "slip_speed": m.slip_speed, "slip_distance": m.slip_distance, "losses": m.losses
+                    })
+                })
+                .collect();
+            let sum: Vector3<f64> = measured
+                .iter()
+                .map(|m| m.force.fixed_rows::<3>(0).into_owned())
+                .sum();
+            self.write(
+                "/contacts/actual",
+                t,
+                json!({"timestamp": ts, "contacts": contacts, "sum": vec3(&sum)}),
+            )?;
+        }
         self.write("/solver", t, json!({"timestamp": ts, "status": s.status, "reason": reason, "iterations": iterations, "objective": objective, "solve_time_us": s.solve_time * 1e6}))?;
         if t - self.last_flush >= 1.0 {
             self.writer.flush()?;

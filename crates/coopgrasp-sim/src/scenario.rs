@@ -125,7 +125,7 @@ fn default_tip_radius() -> Positive {
     Positive(0.01)
 }
 fn default_substeps() -> usize {
-    4
+    1
 }
 fn default_contact_frequency() -> Positive {
     Positive(30.0)
