@@ -17,7 +17,7 @@ cargo bench --no-run
 echo "== Python: environment"
 [ -x .venv/bin/python ] || python3 -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q "maturin>=1.9.4,<2" numpy pytest pin example-robot-data cvxpy mcap jsonschema
+.venv/bin/python -m pip install -q "maturin>=1.9.4,<2" numpy pytest pin example-robot-data cvxpy mcap jsonschema matplotlib mypy pandas
 VIRTUAL_ENV="$PWD/.venv" .venv/bin/maturin develop --release -q
 
 echo "== CLI used by the Python log tests"

@@ -68,7 +68,11 @@ fn static_torques_match_rnea() {
     let mut torques = Vec::new();
     for (j, arm) in system.arms.iter().enumerate() {
         let mut data = Data::new(&arm.model);
-        torques.push(core_::gravity_torques(&arm.model, &mut data, &state.q[j]).unwrap().to_vec());
+        torques.push(
+            core_::gravity_torques(&arm.model, &mut data, &state.q[j])
+                .unwrap()
+                .to_vec(),
+        );
     }
     let dt = system.scenario.simulation.dt.0;
     plant.step(&torques).unwrap();
@@ -121,7 +125,9 @@ fn free_swing_error(substeps: usize) -> f64 {
         let mut data = Data::new(model);
         let tau = vec![0.0; n];
         let mut f = |q: &[f64], v: &[f64]| -> Vec<f64> {
-            core_::forward_dynamics(model, &mut data, q, v, &tau).unwrap().to_vec()
+            core_::forward_dynamics(model, &mut data, q, v, &tau)
+                .unwrap()
+                .to_vec()
         };
         let (mut q, mut v) = (state.q[j].clone(), state.v[j].clone());
         let h = 1e-4;
@@ -164,7 +170,10 @@ fn free_swing_matches_forward_dynamics() {
     assert!(e4 < 5e-4, "{e4}");
     assert!(e1 < 2e-3, "{e1}");
     let order = e1 / e4;
-    assert!((2.5..6.0).contains(&order), "error ratio {order} for 4× smaller substeps");
+    assert!(
+        (2.5..6.0).contains(&order),
+        "error ratio {order} for 4× smaller substeps"
+    );
 }
 
 fn on_rapier(name: &str) -> Scenario {
@@ -187,7 +196,11 @@ fn feasible_paper_scenario_is_carried_on_rapier() {
     assert_eq!(sum.contact_losses, 0);
     assert!(sum.max_slip < 1e-3, "slip {}", sum.max_slip);
     assert!(sum.max_position_error <= 5e-3, "{}", sum.max_position_error);
-    assert!(sum.max_orientation_error <= 0.02, "{}", sum.max_orientation_error);
+    assert!(
+        sum.max_orientation_error <= 0.02,
+        "{}",
+        sum.max_orientation_error
+    );
     assert!(!sum.would_slip);
     for x in &r.samples {
         for (j, m) in x.measured.as_ref().unwrap().iter().enumerate() {
@@ -213,7 +226,11 @@ fn two_robot_rigid_grasps_on_rapier() {
     let sum = &r.summary;
     assert!(sum.max_position_error <= 5e-3, "{}", sum.max_position_error);
     assert!(sum.max_orientation_error <= 0.02);
-    assert!(sum.max_planned_actual_difference < 0.02, "{}", sum.max_planned_actual_difference);
+    assert!(
+        sum.max_planned_actual_difference < 0.02,
+        "{}",
+        sum.max_planned_actual_difference
+    );
     assert_eq!(sum.dropped_at, None);
 }
 
@@ -258,8 +275,10 @@ fn measured_forces_balance_the_object() {
         let measured = plant.step(&cmd.torques).unwrap().to_vec();
         let mut next = state.clone();
         plant.read_state(&mut next);
-        let sum: nalgebra::Vector3<f64> =
-            measured.iter().map(|c| c.force.fixed_rows::<3>(0).into_owned()).sum();
+        let sum: nalgebra::Vector3<f64> = measured
+            .iter()
+            .map(|c| c.force.fixed_rows::<3>(0).into_owned())
+            .sum();
         let inertia_change = m * (next.velocity - state.velocity) / dt - m * system.gravity;
         worst_f = worst_f.max((sum - inertia_change).norm());
         scale = scale.max(sum.norm());

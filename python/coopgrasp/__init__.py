@@ -3,27 +3,89 @@
 Conventions: SI units; right-handed frames with z up; spatial vectors ordered
 [linear; angular]; Jacobians at the tool origin in world axes (Pinocchio's
 ``LOCAL_WORLD_ALIGNED``).
+
+Models and dynamics (:class:`Model`), force distribution (:func:`distribute`,
+:func:`distribute_batch`), scenarios and simulation (:class:`Scenario`, :func:`run`,
+:func:`read_mcap`, :class:`Run`, :class:`Controller`), the paper's figures
+(:mod:`coopgrasp.plots`, ``python -m coopgrasp plot RUN.mcap``).
 """
+
+from __future__ import annotations
+
+import os
+from typing import Optional, Union
 
 from ._errors import (
     CoopgraspError,
     DimensionError,
+    InfeasibleError,
+    LogError,
+    LogFileNotFoundError,
     ModelError,
+    ScenarioError,
+    SimulationError,
     UnreachableError,
     UrdfError,
     UrdfFileNotFoundError,
 )
-from ._native import Distribution, Model, distribute, distribute_batch
+from ._native import Controller, Distribution, Model, Scenario, distribute, distribute_batch
+from ._native import _read_mcap, _run
+from ._series import Run
+
+
+def run(
+    scenario: Union[Scenario, "str | os.PathLike[str]"],
+    plant: Optional[str] = None,
+    *,
+    duration: Optional[float] = None,
+    mcap: "Optional[str | os.PathLike[str]]" = None,
+    progress: bool = False,
+) -> Run:
+    """Simulates ``scenario`` (a :class:`Scenario` or a path to its TOML file) on ``plant``
+    ("model" or "rapier"; default: the scenario's) and returns the :class:`Run`, sampled at the
+    scenario's log rate. ``mcap`` also writes the log there. Releases the GIL; Ctrl-C stops it
+    with ``KeyboardInterrupt``."""
+    if not isinstance(scenario, Scenario):
+        scenario = Scenario.load(scenario)
+    messages, summary, scenario_json = _run(scenario, plant, duration, None if mcap is None else os.fspath(mcap), progress)
+    return Run._from_messages(messages, summary, scenario_json)
+
+
+def read_mcap(path: "str | os.PathLike[str]") -> Run:
+    """The :class:`Run` stored in an MCAP log written by ``coopgrasp run`` or :func:`run`. A
+    truncated log (a killed run) gives the samples before the cut and ``run.complete == False``."""
+    messages, summary, scenario_json, complete = _read_mcap(os.fspath(path))
+    return Run._from_messages(messages, summary, scenario_json, complete)
+
+
+def _raise_for_status(self: Distribution) -> Distribution:
+    """Returns ``self`` when optimal; raises :class:`InfeasibleError` otherwise."""
+    if self.status != "optimal":
+        raise InfeasibleError(self.reason or self.status, self.status, self.conflict)
+    return self
+
+
+Distribution.raise_for_status = _raise_for_status  # type: ignore[method-assign]
 
 __all__ = [
     "Model",
     "Distribution",
     "distribute",
     "distribute_batch",
+    "Scenario",
+    "Controller",
+    "Run",
+    "run",
+    "read_mcap",
     "CoopgraspError",
     "DimensionError",
     "ModelError",
     "UnreachableError",
     "UrdfError",
     "UrdfFileNotFoundError",
+    "ScenarioError",
+    "InfeasibleError",
+    "SimulationError",
+    "LogError",
+    "LogFileNotFoundError",
 ]

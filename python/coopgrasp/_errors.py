@@ -29,6 +29,41 @@ class UnreachableError(CoopgraspError, ValueError):
     """No configuration within the joint limits reaches the target pose."""
 
 
+class ScenarioError(CoopgraspError, ValueError):
+    """A scenario file or dict is malformed; carries ``file``, ``line``, ``column`` (1-based; 0
+    when unknown) and the bare ``message``."""
+
+    def __init__(self, text: str, file: str = "", line: int = 0, column: int = 0, message: str = "") -> None:
+        super().__init__(text)
+        self.file = file
+        self.line = line
+        self.column = column
+        self.message = message or text
+
+
+class InfeasibleError(CoopgraspError, ValueError):
+    """No contact forces satisfy the constraints (raised by ``Distribution.raise_for_status``);
+    ``status``, ``reason`` and ``conflict`` (the constraints that cannot hold together)."""
+
+    def __init__(self, reason: str, status: str = "infeasible", conflict: "list[str] | None" = None) -> None:
+        super().__init__(reason)
+        self.status = status
+        self.reason = reason
+        self.conflict = list(conflict or [])
+
+
+class SimulationError(CoopgraspError, RuntimeError):
+    """A simulation diverged (non-finite state) or failed internally."""
+
+
+class LogError(CoopgraspError, OSError):
+    """An MCAP log cannot be written or read."""
+
+
+class LogFileNotFoundError(LogError, FileNotFoundError):
+    """The MCAP log does not exist."""
+
+
 __all__ = [
     "CoopgraspError",
     "ModelError",
@@ -36,4 +71,9 @@ __all__ = [
     "UrdfError",
     "UrdfFileNotFoundError",
     "UnreachableError",
+    "ScenarioError",
+    "InfeasibleError",
+    "SimulationError",
+    "LogError",
+    "LogFileNotFoundError",
 ]

@@ -1,12 +1,15 @@
 from os import PathLike
-from typing import Optional, Tuple
+from typing import Any, Optional, Sequence, Tuple, final
 
 import numpy as np
 import numpy.typing as npt
 
+__all__ = ['distribute', 'distribute_batch', 'Distribution', 'Model', 'Controller', 'Scenario', '_read_mcap', '_run']
+
 _Array = npt.ArrayLike
 _F64 = npt.NDArray[np.float64]
 
+@final
 class Model:
     @staticmethod
     def from_urdf(path: str | PathLike[str], base: str, tip: str) -> Model: ...
@@ -37,6 +40,7 @@ class Model:
     @staticmethod
     def rpy_from_rotation(r: _Array) -> _F64: ...
 
+@final
 class Distribution:
     """The result of one force distribution (all arrays in the common frame)."""
 
@@ -66,6 +70,8 @@ class Distribution:
     def torques(self) -> list[_F64]: ...
     @property
     def unproducible(self) -> Optional[_F64]: ...
+    def raise_for_status(self) -> Distribution:
+        """Returns self when optimal; raises coopgrasp.InfeasibleError otherwise."""
 
 def distribute(
     positions: _Array,
@@ -103,3 +109,44 @@ def distribute_batch(
     friction: Optional[str] = None,
     limit_total_torque: bool = False,
 ) -> Tuple[list[str], _F64, _F64]: ...
+
+@final
+class Scenario:
+    """A validated scenario (docs/scenario.md)."""
+
+    @staticmethod
+    def load(path: str | PathLike[str]) -> Scenario: ...
+    @staticmethod
+    def from_toml(text: str, file: str = "<string>") -> Scenario: ...
+    @staticmethod
+    def default() -> Scenario: ...
+    @staticmethod
+    def from_dict(d: dict[str, Any]) -> Scenario: ...
+    def to_dict(self) -> dict[str, Any]: ...
+    def to_toml(self) -> str: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def robots(self) -> list[str]: ...
+    def check(self) -> dict[str, Any]: ...
+
+@final
+class Controller:
+    """The controller of a scenario, steppable from Python."""
+
+    def __new__(cls, scenario: Scenario) -> Controller: ...
+    def initial_state(self) -> dict[str, Any]: ...
+    def tick(self, state: dict[str, Any]) -> list[_F64]: ...
+    def last_command(self) -> dict[str, Any]: ...
+    def model_step(self, state: dict[str, Any], torques: Sequence[Sequence[float]]) -> dict[str, Any]: ...
+    @property
+    def dt(self) -> float: ...
+
+def _run(
+    scenario: Scenario,
+    plant: Optional[str] = None,
+    duration: Optional[float] = None,
+    mcap: Optional[str | PathLike[str]] = None,
+    progress: bool = False,
+) -> Tuple[list[Tuple[str, int, str]], str, str]: ...
+def _read_mcap(path: str | PathLike[str]) -> Tuple[list[Tuple[str, int, str]], Optional[str], Optional[str], bool]: ...

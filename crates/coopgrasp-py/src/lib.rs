@@ -10,6 +10,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyType;
 
 mod force;
+mod sim;
 
 /// Raises `coopgrasp.<class_name>(message)`; falls back to `ValueError` if the facade is absent.
 pub(crate) fn raise(py: Python<'_>, class_name: &str, message: String) -> PyErr {
@@ -465,6 +466,8 @@ impl Model {
 mod _native {
     #[pymodule_export]
     use super::force::{distribute, distribute_batch, PyDistribution};
+    #[pymodule_export]
+    use super::sim::{_read_mcap, _run, PyController, PyScenario};
     #[pymodule_export]
     use super::Model;
 }

@@ -82,10 +82,92 @@ const SCHEMAS: [(&str, &str); 8] = [
 
 /// An open MCAP log.
 pub struct McapLog {
-    writer: mcap::Writer<BufWriter<File>>,
+    sink: Sink,
     channels: BTreeMap<String, u16>,
     sequence: u32,
     last_flush: f64,
+}
+
+/// Where messages go: an MCAP file, or memory (what `coopgrasp.run` hands to Python: the same
+/// messages without `/scene`, which only viewers need).
+enum Sink {
+    File(Box<mcap::Writer<BufWriter<File>>>),
+    Memory(Vec<LoggedMessage>),
+}
+
+/// One logged message.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoggedMessage {
+    /// Topic.
+    pub topic: String,
+    /// Log time (ns; simulated time).
+    pub log_time: u64,
+    /// The JSON message.
+    pub data: String,
+}
+
+/// What [`read_log`] found in an MCAP file.
+#[derive(Debug, Clone, Default)]
+pub struct LogContents {
+    /// Every message, in file order.
+    pub messages: Vec<LoggedMessage>,
+    /// The run's summary (metadata record `coopgrasp.summary`), absent when the run did not
+    /// finish.
+    pub summary: Option<String>,
+    /// The scenario (metadata record `coopgrasp.scenario`, JSON).
+    pub scenario: Option<String>,
+    /// Whether the file ended properly (a killed run leaves a readable prefix).
+    pub complete: bool,
+}
+
+/// Reads the messages and coopgrasp metadata of an MCAP file; a truncated file yields the
+/// messages before the cut and `complete = false`.
+pub fn read_log(path: &Path) -> Result<LogContents, LogError> {
+    let bytes = std::fs::read(path)?;
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(LogError::Io(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            "not an MCAP file (bad magic)",
+        )));
+    }
+    let mut out = LogContents {
+        complete: true,
+        ..Default::default()
+    };
+    let stream = mcap::MessageStream::new(&bytes)?;
+    for message in stream {
+        match message {
+            Ok(m) => out.messages.push(LoggedMessage {
+                topic: m.channel.topic.clone(),
+                log_time: m.log_time,
+                data: String::from_utf8_lossy(&m.data).into_owned(),
+            }),
+            Err(_) => {
+                out.complete = false;
+                break;
+            }
+        }
+    }
+    if let Ok(reader) = mcap::read::LinearReader::new(&bytes) {
+        for record in reader {
+            match record {
+                Ok(mcap::records::Record::Metadata(m)) => {
+                    let value = m.metadata.get("json").cloned();
+                    match m.name.as_str() {
+                        "coopgrasp.summary" => out.summary = value,
+                        "coopgrasp.scenario" => out.scenario = value,
+                        _ => {}
+                    }
+                }
+                Ok(_) => {}
+                Err(_) => {
+                    out.complete = false;
+                    break;
+                }
+            }
+        }
+    }
+    Ok(out)
 }
 
 fn stamp(t: f64) -> Value {
@@ -141,12 +223,35 @@ impl McapLog {
         let mut writer = mcap::WriteOptions::new()
             .compression_threads(0)
             .create(file)?;
+        let scenario = serde_json::to_string(&system.scenario).expect("scenarios serialise");
+        writer.write_metadata(&mcap::records::Metadata {
+            name: "coopgrasp.scenario".into(),
+            metadata: BTreeMap::from([("json".to_string(), scenario)]),
+        })?;
+        Self::with_sink(Sink::File(Box::new(writer)), system)
+    }
+
+    /// A log that keeps its messages in memory (see [`McapLog::into_messages`]).
+    pub fn memory(system: &System) -> Result<Self, LogError> {
+        Self::with_sink(Sink::Memory(Vec::new()), system)
+    }
+
+    /// The messages of a memory log.
+    pub fn into_messages(self) -> Vec<LoggedMessage> {
+        match self.sink {
+            Sink::Memory(m) => m,
+            Sink::File(_) => Vec::new(),
+        }
+    }
+
+    fn with_sink(mut sink: Sink, system: &System) -> Result<Self, LogError> {
         let mut schema_ids = BTreeMap::new();
         for (name, data) in SCHEMAS {
-            schema_ids.insert(
-                name,
-                writer.add_schema(name, "jsonschema", data.as_bytes())?,
-            );
+            let id = match &mut sink {
+                Sink::File(writer) => writer.add_schema(name, "jsonschema", data.as_bytes())?,
+                Sink::Memory(_) => schema_ids.len() as u16 + 1,
+            };
+            schema_ids.insert(name, id);
         }
         let mut topics: Vec<(String, &str)> = vec![
             ("/tf".into(), "foxglove.FrameTransforms"),
@@ -165,11 +270,16 @@ impl McapLog {
         }
         let mut channels = BTreeMap::new();
         for (topic, schema) in topics {
-            let id = writer.add_channel(schema_ids[schema], &topic, "json", &BTreeMap::new())?;
+            let id = match &mut sink {
+                Sink::File(writer) => {
+                    writer.add_channel(schema_ids[schema], &topic, "json", &BTreeMap::new())?
+                }
+                Sink::Memory(_) => channels.len() as u16 + 1,
+            };
             channels.insert(topic, id);
         }
         Ok(McapLog {
-            writer,
+            sink,
             channels,
             sequence: 0,
             last_flush: 0.0,
@@ -188,13 +298,26 @@ impl McapLog {
         let bytes = serde_json::to_vec(&msg).expect("JSON values serialise");
         let ns = (t * 1e9).round().max(0.0) as u64;
         self.sequence += 1;
-        let header = mcap::records::MessageHeader {
-            channel_id: self.channels[topic],
-            sequence: self.sequence,
-            log_time: ns,
-            publish_time: ns,
-        };
-        self.writer.write_to_known_channel(&header, &bytes)?;
+        match &mut self.sink {
+            Sink::File(writer) => {
+                let header = mcap::records::MessageHeader {
+                    channel_id: self.channels[topic],
+                    sequence: self.sequence,
+                    log_time: ns,
+                    publish_time: ns,
+                };
+                writer.write_to_known_channel(&header, &bytes)?;
+            }
+            Sink::Memory(messages) => {
+                if topic != "/scene" {
+                    messages.push(LoggedMessage {
+                        topic: topic.to_string(),
+                        log_time: ns,
+                        data: String::from_utf8(bytes).expect("JSON is UTF-8"),
+                    });
+                }
+            }
+        }
         Ok(())
     }
 
@@ -215,13 +338,14 @@ impl McapLog {
         let mut links = Vec::new();
         let mut cylinders = Vec::new();
         for (j, arm) in system.arms.iter().enumerate() {
-            let frames = arm_frames(arm, &state.q[j]);
+            let (frames, tool) = arm_frames(arm, &state.q[j]);
             let mut previous = arm.model.base.translation.vector;
             for (i, (p, r)) in frames.iter().enumerate() {
                 transforms.push(json!({"timestamp": ts, "parent_frame_id": "world", "child_frame_id": format!("robot{j}/joint{}", i + 1), "translation": vec3(p), "rotation": quat(r)}));
                 links.push((previous, *p));
                 previous = *p;
             }
+            transforms.push(json!({"timestamp": ts, "parent_frame_id": "world", "child_frame_id": format!("robot{j}/tool"), "translation": vec3(&tool.0), "rotation": quat(&tool.1)}));
         }
         let object_r = state.rotation;
         transforms.push(json!({"timestamp": ts, "parent_frame_id": "world", "child_frame_id": "object", "translation": vec3(&state.position), "rotation": quat(&object_r)}));
@@ -342,29 +466,46 @@ impl McapLog {
         }
         self.write("/solver", t, json!({"timestamp": ts, "status": s.status, "reason": reason, "iterations": iterations, "objective": objective, "solve_time_us": s.solve_time * 1e6}))?;
         if t - self.last_flush >= 1.0 {
-            self.writer.flush()?;
+            if let Sink::File(writer) = &mut self.sink {
+                writer.flush()?;
+            }
             self.last_flush = t;
         }
         Ok(())
     }
 
-    /// Writes the summary and closes the file.
-    pub fn finish(mut self) -> Result<(), LogError> {
-        self.writer.finish()?;
+    /// Writes the summary (metadata record `coopgrasp.summary`, JSON) and closes the file.
+    pub fn finish(mut self, summary: &crate::run::Summary) -> Result<(), LogError> {
+        if let Sink::File(writer) = &mut self.sink {
+            let json = serde_json::to_string(summary).expect("summaries serialise");
+            writer.write_metadata(&mcap::records::Metadata {
+                name: "coopgrasp.summary".into(),
+                metadata: BTreeMap::from([("json".to_string(), json)]),
+            })?;
+            writer.finish()?;
+        }
         Ok(())
     }
 }
 
-/// Placements (position, rotation) of every joint frame of `arm` at `q` (world).
-fn arm_frames(arm: &crate::system::Arm, q: &[f64]) -> Vec<(Vector3<f64>, Matrix3<f64>)> {
+type Frame = (Vector3<f64>, Matrix3<f64>);
+
+/// Placements (position, rotation) of every joint frame of `arm` at `q`, and of its tool
+/// (world).
+fn arm_frames(arm: &crate::system::Arm, q: &[f64]) -> (Vec<Frame>, Frame) {
     let mut data = coopgrasp_core::Data::new(&arm.model);
     let _ = coopgrasp_core::forward_kinematics(&arm.model, &mut data, q);
-    (0..arm.model.nq())
+    let tool = (
+        data.world_from_tool.translation.vector,
+        *data.world_from_tool.rotation.matrix(),
+    );
+    let frames = (0..arm.model.nq())
         .map(|i| {
             (
                 data.world_from_joint[i].translation.vector,
                 *data.world_from_joint[i].rotation.matrix(),
             )
         })
-        .collect()
+        .collect();
+    (frames, tool)
 }

@@ -108,6 +108,8 @@ pub struct RunResult {
     pub samples: Vec<Sample>,
     /// The summary.
     pub summary: Summary,
+    /// The logged messages, when [`RunOptions::collect`] asked for them.
+    pub messages: Vec<crate::log::LoggedMessage>,
 }
 
 /// Why a run stopped early.
@@ -122,6 +124,12 @@ pub enum RunError {
     /// The log could not be written (including a non-finite value, with where it came from).
     #[error(transparent)]
     Log(#[from] crate::log::LogError),
+    /// [`RunOptions::cancel`] was set.
+    #[error("run interrupted at t = {t:.3} s")]
+    Interrupted {
+        /// Simulated time reached.
+        t: f64,
+    },
 }
 
 fn contact_frame_force(system: &System, state: &State, j: usize, f: &Vector6<f64>) -> Vector3<f64> {
@@ -142,6 +150,10 @@ pub struct RunOptions {
     pub reproducible: bool,
     /// Show a progress bar on stderr.
     pub progress: bool,
+    /// Keep the logged messages in memory ([`RunResult::messages`]), at the log rate.
+    pub collect: bool,
+    /// Set to stop the run early ([`RunError::Interrupted`]); checked every 100 steps.
+    pub cancel: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 /// Runs the scenario on its plant for `duration` (default: the scenario's).
@@ -173,6 +185,11 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
         Some(path) => Some(crate::log::McapLog::create(path, &system)?),
         None => None,
     };
+    let mut memory = if options.collect {
+        Some(crate::log::McapLog::memory(&system)?)
+    } else {
+        None
+    };
     let log_every = ((1.0 / options.log_rate.unwrap_or(100.0)) / dt)
         .round()
         .max(1.0) as usize;
@@ -192,6 +209,14 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
     for step in 0..steps {
         if step % 1000 == 0 {
             bar.set_position(step as u64);
+        }
+        if step % 100 == 0
+            && options
+                .cancel
+                .as_ref()
+                .is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed))
+        {
+            return Err(RunError::Interrupted { t: state.t });
         }
         system.control_into(&state, &mut cmd);
         saturated += cmd.saturated;
@@ -254,21 +279,23 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
             solve_time: cmd.solve_time,
             measured,
         });
-        if let (Some(log), true) = (log.as_mut(), step % log_every == 0) {
+        if step % log_every == 0 {
             let reason = if cmd.distribution.status.is_optimal() {
                 String::new()
             } else {
                 cmd.distribution.status.to_string()
             };
             let sample = samples.last().expect("just pushed");
-            log.log(
-                &system,
-                &state,
-                sample,
-                &reason,
-                cmd.distribution.iterations,
-                cmd.distribution.objective,
-            )?;
+            for log in [log.as_mut(), memory.as_mut()].into_iter().flatten() {
+                log.log(
+                    &system,
+                    &state,
+                    sample,
+                    &reason,
+                    cmd.distribution.iterations,
+                    cmd.distribution.objective,
+                )?;
+            }
         }
         if !next.position.iter().all(|x| x.is_finite())
             || next.q.iter().flatten().any(|x| !x.is_finite())
@@ -280,15 +307,16 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
             .into());
         }
         state = next;
-        if rapier.is_some() && samples.last().is_some_and(|s| s.position_error > drop_distance) {
+        if rapier.is_some()
+            && samples
+                .last()
+                .is_some_and(|s| s.position_error > drop_distance)
+        {
             dropped_at = Some(state.t);
             break;
         }
     }
     bar.finish_and_clear();
-    if let Some(log) = log {
-        log.finish()?;
-    }
     let wall = wall.elapsed().as_secs_f64();
     let mut summary = summarise(scenario, &samples, duration, wall);
     summary.saturated_torques = saturated;
@@ -297,11 +325,18 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
         summary.plant = "rapier".into();
         // Rapier caps friction at the cone (utilisation 1 = sliding), so slip is judged by
         // what happened: sliding distance, lost contacts, a dropped object.
-        summary.would_slip = summary.max_slip > 1e-3
-            || summary.contact_losses > 0
-            || dropped_at.is_some();
+        summary.would_slip =
+            summary.max_slip > 1e-3 || summary.contact_losses > 0 || dropped_at.is_some();
     }
-    Ok(RunResult { samples, summary })
+    if let Some(log) = log {
+        log.finish(&summary)?;
+    }
+    let messages = memory.map(|m| m.into_messages()).unwrap_or_default();
+    Ok(RunResult {
+        samples,
+        summary,
+        messages,
+    })
 }
 
 fn summarise(scenario: &Scenario, samples: &[Sample], duration: f64, wall: f64) -> Summary {
@@ -387,7 +422,9 @@ fn summarise(scenario: &Scenario, samples: &[Sample], duration: f64, wall: f64) 
         max_slip: samples
             .last()
             .and_then(|s| s.measured.as_ref())
-            .map_or(0.0, |m| m.iter().map(|c| c.slip_distance).fold(0.0, f64::max)),
+            .map_or(0.0, |m| {
+                m.iter().map(|c| c.slip_distance).fold(0.0, f64::max)
+            }),
         contact_losses: samples
             .last()
             .and_then(|s| s.measured.as_ref())

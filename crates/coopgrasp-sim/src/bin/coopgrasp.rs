@@ -67,9 +67,7 @@ fn load(path: &Option<PathBuf>) -> Result<Scenario, ExitCode> {
 fn failure(e: RunError) -> ExitCode {
     eprintln!("error: {e}");
     match e {
-        RunError::System(SystemError::Robot { .. }) | RunError::Io(_) => {
-            ExitCode::from(2)
-        }
+        RunError::System(SystemError::Robot { .. }) | RunError::Io(_) => ExitCode::from(2),
         _ => ExitCode::from(1),
     }
 }
@@ -121,6 +119,7 @@ fn main() -> ExitCode {
                 log_rate: None,
                 reproducible,
                 progress: true,
+                ..Default::default()
             };
             let result = match run::run_with(&s, &options) {
                 Ok(r) => r,

@@ -128,8 +128,10 @@ impl RapierPlant {
         p.contact_recycling = false;
         p.contact_clustering = false;
         p.friction_model = FrictionModel::Coulomb;
-        p.contact_softness =
-            SpringCoefficients::new(settings.contact_frequency.0, settings.contact_damping_ratio.0);
+        p.contact_softness = SpringCoefficients::new(
+            settings.contact_frequency.0,
+            settings.contact_damping_ratio.0,
+        );
         p.static_contact_softness = p.contact_softness;
 
         // The object: a dynamic box at its centre of mass.
@@ -220,7 +222,9 @@ impl RapierPlant {
                 parent = body;
             }
             let spec = &system.scenario.robots[j].contact;
-            let tool_link = *links.last().ok_or_else(|| plant_error("arm without joints"))?;
+            let tool_link = *links
+                .last()
+                .ok_or_else(|| plant_error("arm without joints"))?;
             let (tip, grasp_joint) = if arm.constraint_dim() == 6 && !with_object {
                 (None, None)
             } else if arm.constraint_dim() == 6 {
@@ -229,12 +233,14 @@ impl RapierPlant {
                     .local_frame2(pose_to_glam(&arm.object_from_tool))
                     .contacts_enabled(false)
                     .build();
-                (None, Some(world.insert_impulse_joint(tool_link, object, joint)))
+                (
+                    None,
+                    Some(world.insert_impulse_joint(tool_link, object, joint)),
+                )
             } else {
                 // The sphere's surface touches the object at the tool point: its centre lies
                 // r behind it along the inward normal (the tool's z).
-                let centre = model.tool
-                    * nalgebra::Point3::new(0.0, 0.0, -r_tip);
+                let centre = model.tool * nalgebra::Point3::new(0.0, 0.0, -r_tip);
                 let c = world.insert_collider(
                     ColliderBuilder::ball(r_tip)
                         .translation(vec_to_glam(&centre.coords))
@@ -310,8 +316,7 @@ impl RapierPlant {
             for (k, &id) in arm.link_ids.iter().enumerate() {
                 let link = mb.link_mut(id).ok_or_else(|| plant_error("link id"))?;
                 let current = joint_coordinate(&link.joint, arm.kinds[k]);
-                link.joint
-                    .apply_displacement(&[state.q[j][k] - current]);
+                link.joint.apply_displacement(&[state.q[j][k] - current]);
             }
             mb.forward_kinematics(bodies, true);
             mb.update_rigid_bodies(bodies, true);
@@ -432,8 +437,7 @@ impl RapierPlant {
                     let imp = joint.impulses;
                     let f = vec_from_glam(frame.rotation * Vec3::new(imp[0], imp[1], imp[2]));
                     let tq = vec_from_glam(frame.rotation * Vec3::new(imp[3], imp[4], imp[5]));
-                    m.force = -Vector6::new(f.x, f.y, f.z, tq.x, tq.y, tq.z) * self.substeps
-                        / dt;
+                    m.force = -Vector6::new(f.x, f.y, f.z, tq.x, tq.y, tq.z) * self.substeps / dt;
                     m.in_contact = true;
                 }
             } else if let Some(tip) = arm.tip {
@@ -443,7 +447,10 @@ impl RapierPlant {
                 let mut normal_dir = Vector3::zeros();
                 let mut friction = Vector3::zeros();
                 let mut point_sum = Vector3::zeros();
-                if let Some(pair) = self.world.narrow_phase.contact_pair(tip, self.object_collider)
+                if let Some(pair) = self
+                    .world
+                    .narrow_phase
+                    .contact_pair(tip, self.object_collider)
                 {
                     let object_is_second = pair.collider2 == self.object_collider;
                     let sign = if object_is_second { -1.0 } else { 1.0 };
@@ -461,8 +468,13 @@ impl RapierPlant {
                             // Impulse on collider 1: dir1·λn + t1·λt₁ + t2·λt₂.
                             normal_impulse += d.impulse;
                             normal_dir += dir1 * (sign * d.impulse);
-                            friction += (t1 * d.tangent_impulse[0] + t2 * d.tangent_impulse[1]) * sign;
-                            let local = if object_is_second { pt.local_p2 } else { pt.local_p1 };
+                            friction +=
+                                (t1 * d.tangent_impulse[0] + t2 * d.tangent_impulse[1]) * sign;
+                            let local = if object_is_second {
+                                pt.local_p2
+                            } else {
+                                pt.local_p1
+                            };
                             point_sum += vec_from_glam(object_pose * local) * d.impulse;
                         }
                     }

@@ -1,0 +1,303 @@
+"""`Run`: the time series of one simulation as numpy arrays.
+
+A `Run` is built from the logged messages (the MCAP topics, see docs/scenario.md), whether they
+come from a file (`read_mcap`) or straight from memory (`run`): one builder for both, so a run and
+its log read back are equal array for array.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple
+
+import numpy as np
+import numpy.typing as npt
+
+_F64 = npt.NDArray[np.float64]
+
+# Topics the builder reads; /tf and /scene are for viewers.
+TOPICS = ("/tf", "/object/desired", "/object/actual", "/object/error", "/contacts", "/contacts/actual", "/solver")
+
+
+def _vec(v: Dict[str, float]) -> Tuple[float, float, float]:
+    return (v["x"], v["y"], v["z"])
+
+
+def rotation_from_quaternion(q: npt.ArrayLike) -> _F64:
+    """Rotation matrices (…, 3, 3) of unit quaternions (…, 4) ordered (x, y, z, w)."""
+    q = np.asarray(q, dtype=float)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    r = np.empty(q.shape[:-1] + (3, 3))
+    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    r[..., 0, 1] = 2 * (x * y - z * w)
+    r[..., 0, 2] = 2 * (x * z + y * w)
+    r[..., 1, 0] = 2 * (x * y + z * w)
+    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    r[..., 1, 2] = 2 * (y * z - x * w)
+    r[..., 2, 0] = 2 * (x * z - y * w)
+    r[..., 2, 1] = 2 * (y * z + x * w)
+    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return r
+
+
+def rpy_from_rotation(r: npt.ArrayLike) -> _F64:
+    """[yaw, pitch, roll] (…, 3) of rotations (…, 3, 3), R = Rz(yaw)·Ry(pitch)·Rx(roll) (seed eq. 5)."""
+    r = np.asarray(r, dtype=float)
+    yaw = np.arctan2(r[..., 1, 0], r[..., 0, 0])
+    pitch = np.arcsin(np.clip(-r[..., 2, 0], -1.0, 1.0))
+    roll = np.arctan2(r[..., 2, 1], r[..., 2, 2])
+    return np.stack([yaw, pitch, roll], axis=-1)
+
+
+class Run:
+    """Time series of one run (SI units, world frame, forces on the object).
+
+    Shapes: N samples, R robots. Per-robot joint arrays are lists (robots may differ in nq).
+
+    Attributes:
+        time (N,) s; position_desired, position (N, 3) m; orientation_desired, orientation
+        (N, 4) quaternions (x, y, z, w); rpy_desired, rpy (N, 3) [yaw, pitch, roll] rad;
+        position_error, orientation_error (N, 3) (desired − actual; rotation vector);
+        object_force (N, 3) the force F the object needs; planned_forces, planned_moments,
+        actual_forces (N, R, 3); normal_force, friction_utilisation (N, R); q, v, torques:
+        list of (N, nq_j); status, reason: (N,) str; iterations (N,); objective (N,);
+        solve_time_us (N,); and on the Rapier plant measured_forces, measured_moments
+        (N, R, 3), measured_normal_force, measured_tangential_force,
+        measured_friction_utilisation, slip_speed, slip_distance (N, R), in_contact (N, R) bool.
+        summary: dict or None; scenario: dict or None; robots: names; joint_names.
+    """
+
+    time: _F64
+    position_desired: _F64
+    position: _F64
+    orientation_desired: _F64
+    orientation: _F64
+    rpy_desired: _F64
+    rpy: _F64
+    position_error: _F64
+    orientation_error: _F64
+    object_force: _F64
+    planned_forces: _F64
+    planned_moments: _F64
+    actual_forces: _F64
+    normal_force: _F64
+    friction_utilisation: _F64
+    q: List[_F64]
+    v: List[_F64]
+    torques: List[_F64]
+    status: npt.NDArray[np.str_]
+    reason: npt.NDArray[np.str_]
+    iterations: npt.NDArray[np.int64]
+    objective: _F64
+    solve_time_us: _F64
+    measured_forces: Optional[_F64]
+    measured_moments: Optional[_F64]
+    measured_normal_force: Optional[_F64]
+    measured_tangential_force: Optional[_F64]
+    measured_friction_utilisation: Optional[_F64]
+    slip_speed: Optional[_F64]
+    slip_distance: Optional[_F64]
+    in_contact: Optional[npt.NDArray[np.bool_]]
+    summary: Optional[Dict[str, Any]]
+    scenario: Optional[Dict[str, Any]]
+    robots: List[str]
+    joint_names: List[List[str]]
+    complete: bool
+    joint_positions: List[_F64]
+    tool_positions: List[_F64]
+    bases: List[_F64]
+
+    _ARRAYS = (
+        "time", "position_desired", "position", "orientation_desired", "orientation", "rpy_desired", "rpy",
+        "position_error", "orientation_error", "object_force", "planned_forces", "planned_moments",
+        "actual_forces", "normal_force", "friction_utilisation", "status", "reason", "iterations",
+        "objective", "solve_time_us", "measured_forces", "measured_moments", "measured_normal_force",
+        "measured_tangential_force", "measured_friction_utilisation", "slip_speed", "slip_distance", "in_contact",
+    )
+    _LISTS = ("q", "v", "torques", "joint_positions", "tool_positions")
+
+    @classmethod
+    def _from_messages(
+        cls,
+        messages: Iterable[Tuple[str, int, str]],
+        summary: Optional[str],
+        scenario: Optional[str],
+        complete: bool = True,
+    ) -> "Run":
+        by_topic: Dict[str, List[Tuple[int, Any]]] = {}
+        for topic, t_ns, data in messages:
+            if topic in TOPICS or topic.endswith("/joint_states"):
+                by_topic.setdefault(topic, []).append((t_ns, json.loads(data)))
+        run = cls()
+        run.summary = json.loads(summary) if summary else None
+        run.scenario = json.loads(scenario) if scenario else None
+        run.complete = complete
+        # A truncated log can end between the topics of one sample: keep whole samples only.
+        counts = [len(by_topic.get(t, [])) for t in ("/object/desired", "/object/actual", "/object/error", "/contacts", "/solver")]
+        robot_topics = sorted(
+            (t for t in by_topic if t.startswith("/robot")), key=lambda t: int(t[len("/robot") : t.index("/", 1)])
+        )
+        counts += [len(by_topic[t]) for t in robot_topics]
+        if "/contacts/actual" in by_topic:
+            counts.append(len(by_topic["/contacts/actual"]))
+        n = min(counts) if counts else 0
+
+        def take(topic: str) -> List[Any]:
+            return [m for _, m in by_topic.get(topic, [])[:n]]
+
+        run.time = np.array([t for t, _ in by_topic.get("/object/actual", [])[:n]], dtype=float) * 1e-9
+        desired, actual = take("/object/desired"), take("/object/actual")
+        run.position_desired = np.array([_vec(m["pose"]["position"]) for m in desired], dtype=float).reshape(n, 3)
+        run.position = np.array([_vec(m["pose"]["position"]) for m in actual], dtype=float).reshape(n, 3)
+        quat = lambda m: (m["pose"]["orientation"]["x"], m["pose"]["orientation"]["y"], m["pose"]["orientation"]["z"], m["pose"]["orientation"]["w"])  # noqa: E731
+        run.orientation_desired = np.array([quat(m) for m in desired], dtype=float).reshape(n, 4)
+        run.orientation = np.array([quat(m) for m in actual], dtype=float).reshape(n, 4)
+        run.rpy_desired = rpy_from_rotation(rotation_from_quaternion(run.orientation_desired))
+        run.rpy = rpy_from_rotation(rotation_from_quaternion(run.orientation))
+        err = take("/object/error")
+        run.position_error = np.array([_vec(m["position"]) for m in err], dtype=float).reshape(n, 3)
+        run.orientation_error = np.array([_vec(m["orientation"]) for m in err], dtype=float).reshape(n, 3)
+        contacts = take("/contacts")
+        r = len(contacts[0]["contacts"]) if contacts else 0
+        run.robots = [c["robot"] for c in contacts[0]["contacts"]] if contacts else []
+        run.object_force = np.array([_vec(m["object_force"]) for m in contacts], dtype=float).reshape(n, 3)
+
+        def per_contact(msgs: Sequence[Any], key: str, vector: bool) -> _F64:
+            if vector:
+                return np.array([[_vec(c[key]) for c in m["contacts"]] for m in msgs], dtype=float).reshape(n, r, 3)
+            return np.array([[c[key] for c in m["contacts"]] for m in msgs], dtype=float).reshape(n, r)
+
+        run.planned_forces = per_contact(contacts, "planned", True)
+        run.planned_moments = per_contact(contacts, "planned_moment", True)
+        run.actual_forces = per_contact(contacts, "actual", True)
+        run.normal_force = per_contact(contacts, "normal_force", False)
+        run.friction_utilisation = per_contact(contacts, "friction_utilisation", False)
+        solver = take("/solver")
+        run.status = np.array([m["status"] for m in solver], dtype=str)
+        run.reason = np.array([m["reason"] for m in solver], dtype=str)
+        run.iterations = np.array([m["iterations"] for m in solver], dtype=np.int64)
+        run.objective = np.array([m["objective"] for m in solver], dtype=float)
+        run.solve_time_us = np.array([m["solve_time_us"] for m in solver], dtype=float)
+        run.q, run.v, run.torques, run.joint_names = [], [], [], []
+        for topic in robot_topics:
+            msgs = take(topic)
+            nq = len(msgs[0]["joints"]) if msgs else 0
+            run.joint_names.append([j["name"] for j in msgs[0]["joints"]] if msgs else [])
+            for attr, key in (("q", "position"), ("v", "velocity"), ("torques", "effort")):
+                getattr(run, attr).append(np.array([[j[key] for j in m["joints"]] for m in msgs], dtype=float).reshape(n, nq))
+        # Joint-frame origins (N, nq, 3) and tool positions (N, 3) per robot from /tf.
+        frames = take("/tf")
+        run.joint_positions, run.tool_positions = [], []
+        for j, names in enumerate(run.joint_names):
+            pos = np.zeros((n, len(names), 3))
+            tool = np.full((n, 3), np.nan)
+            prefix = f"robot{j}/"
+            for i, m in enumerate(frames):
+                for tr in m["transforms"]:
+                    child = tr["child_frame_id"]
+                    if child.startswith(prefix):
+                        rest = child[len(prefix):]
+                        if rest == "tool":
+                            tool[i] = _vec(tr["translation"])
+                        elif rest.startswith("joint"):
+                            pos[i, int(rest[5:]) - 1] = _vec(tr["translation"])
+            run.joint_positions.append(pos)
+            run.tool_positions.append(tool)
+        run.bases = [np.array(r["base_xyz"], dtype=float) for r in (run.scenario or {}).get("robots", [])]
+        measured = take("/contacts/actual")
+        if "/contacts/actual" in by_topic:
+            run.measured_forces = per_contact(measured, "force", True)
+            run.measured_moments = per_contact(measured, "moment", True)
+            run.measured_normal_force = per_contact(measured, "normal_force", False)
+            run.measured_tangential_force = per_contact(measured, "tangential_force", False)
+            run.measured_friction_utilisation = per_contact(measured, "friction_utilisation", False)
+            run.slip_speed = per_contact(measured, "slip_speed", False)
+            run.slip_distance = per_contact(measured, "slip_distance", False)
+            run.in_contact = np.array([[c["in_contact"] for c in m["contacts"]] for m in measured], dtype=bool).reshape(n, r)
+        else:
+            run.measured_forces = run.measured_moments = None
+            run.measured_normal_force = run.measured_tangential_force = None
+            run.measured_friction_utilisation = run.slip_speed = run.slip_distance = None
+            run.in_contact = None
+        return run
+
+    def __len__(self) -> int:
+        return int(self.time.shape[0])
+
+    def __repr__(self) -> str:
+        name = (self.scenario or {}).get("name", "?")
+        return f"Run(scenario={name!r}, samples={len(self)}, robots={len(self.robots)}, plant={self.plant!r})"
+
+    @property
+    def plant(self) -> str:
+        """"model" or "rapier"."""
+        if self.summary and "plant" in self.summary:
+            return str(self.summary["plant"])
+        return "rapier" if self.measured_forces is not None else "model"
+
+    @property
+    def mu(self) -> _F64:
+        """Friction coefficient per robot (from the scenario; NaN when unknown)."""
+        if not self.scenario:
+            return np.full(len(self.robots), np.nan)
+        return np.array([r["contact"]["mu"] for r in self.scenario["robots"]], dtype=float)
+
+    def equals(self, other: "Run", rtol: float = 0.0, atol: float = 0.0) -> bool:
+        """Array-by-array equality (exact by default)."""
+        return not self.differences(other, rtol, atol)
+
+    def differences(self, other: "Run", rtol: float = 0.0, atol: float = 0.0) -> List[str]:
+        """Names of the series that differ."""
+        out = []
+        for name in self._ARRAYS:
+            a, b = getattr(self, name), getattr(other, name)
+            if a is None or b is None:
+                if (a is None) != (b is None):
+                    out.append(name)
+                continue
+            if a.shape != b.shape:
+                out.append(name)
+            elif a.dtype.kind in "fc":
+                if not np.allclose(a, b, rtol=rtol, atol=atol, equal_nan=True):
+                    out.append(name)
+            elif not np.array_equal(a, b):
+                out.append(name)
+        for name in self._LISTS:
+            a, b = getattr(self, name), getattr(other, name)
+            if len(a) != len(b) or any(x.shape != y.shape or not np.allclose(x, y, rtol=rtol, atol=atol, equal_nan=True) for x, y in zip(a, b)):
+                out.append(name)
+        if self.robots != other.robots or self.joint_names != other.joint_names:
+            out.append("robots")
+        return out
+
+    def to_dataframe(self) -> Any:
+        """One row per sample, one column per scalar series (requires pandas)."""
+        try:
+            import pandas as pd  # type: ignore[import-untyped,unused-ignore]
+        except ImportError as e:  # pragma: no cover - depends on the environment
+            raise ImportError("Run.to_dataframe needs pandas: pip install pandas") from e
+        cols: Dict[str, Any] = {"time": self.time}
+        for i, axis in enumerate("xyz"):
+            cols[f"{axis}_desired"] = self.position_desired[:, i]
+            cols[axis] = self.position[:, i]
+        for i, name in enumerate(("yaw", "pitch", "roll")):
+            cols[f"{name}_desired"] = self.rpy_desired[:, i]
+            cols[name] = self.rpy[:, i]
+        cols["position_error"] = np.linalg.norm(self.position_error, axis=1)
+        cols["orientation_error"] = np.linalg.norm(self.orientation_error, axis=1)
+        for i, axis in enumerate("xyz"):
+            cols[f"F_{axis}"] = self.object_force[:, i]
+        for j, robot in enumerate(self.robots):
+            for i, axis in enumerate("xyz"):
+                cols[f"{robot}.f_{axis}"] = self.planned_forces[:, j, i]
+                cols[f"{robot}.f_{axis}_actual"] = self.actual_forces[:, j, i]
+            cols[f"{robot}.normal_force"] = self.normal_force[:, j]
+            cols[f"{robot}.friction_utilisation"] = self.friction_utilisation[:, j]
+            if self.slip_distance is not None:
+                cols[f"{robot}.slip_distance"] = self.slip_distance[:, j]
+            for k, name in enumerate(self.joint_names[j]):
+                cols[f"{robot}.{name}.q"] = self.q[j][:, k]
+                cols[f"{robot}.{name}.tau"] = self.torques[j][:, k]
+        cols["status"] = self.status
+        cols["solve_time_us"] = self.solve_time_us
+        return pd.DataFrame(cols)
