@@ -146,7 +146,8 @@ pub struct RunOptions {
     pub mcap: Option<std::path::PathBuf>,
     /// Log rate (Hz; default 100).
     pub log_rate: Option<f64>,
-    /// Write 0 for wall-clock quantities (solve times) so that logs are byte-identical.
+    /// Write 0 for wall-clock quantities (solve times, the real-time factor) so that logs are
+    /// byte-identical.
     pub reproducible: bool,
     /// Show a progress bar on stderr.
     pub progress: bool,
@@ -327,6 +328,11 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
         // what happened: sliding distance, lost contacts, a dropped object.
         summary.would_slip =
             summary.max_slip > 1e-3 || summary.contact_losses > 0 || dropped_at.is_some();
+    }
+    if options.reproducible {
+        // Wall-clock quantities are written as 0 so that logs (the summary is stored in the
+        // MCAP file) are byte-identical between runs.
+        summary.real_time_factor = 0.0;
     }
     if let Some(log) = log {
         log.finish(&summary)?;
