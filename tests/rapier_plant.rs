@@ -1,19 +1,11 @@
 //! The Rapier plant against the core: two independent dynamics (static torques vs RNEA, a free
 //! swing vs the core's forward dynamics), then the paper scenarios under frictional contact.
+mod common;
+use common::scenario;
 use coopgrasp::core::{self as core_, Data};
 use coopgrasp::sim::rapier::RapierPlant;
 use coopgrasp::sim::scenario::Scenario;
 use coopgrasp::sim::system::{State, System};
-use std::path::Path;
-
-fn scenario(name: &str) -> Scenario {
-    Scenario::load(
-        Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("scenarios")
-            .join(name),
-    )
-    .unwrap()
-}
 
 fn system_and_state(name: &str) -> (System, State) {
     let s = scenario(name);

@@ -1,17 +1,10 @@
 //! The cooperative simulation on the model plant: tracking, planned vs actual forces, the
 //! literal paper setting rejected, slip flagged, determinism, and every scenario error message.
+mod common;
+use common::scenario;
 use coopgrasp::sim::run::{check, run, write_outputs};
 use coopgrasp::sim::scenario::{Positive, Scenario};
 use std::path::{Path, PathBuf};
-
-fn scenario(name: &str) -> Scenario {
-    Scenario::load(
-        Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("scenarios")
-            .join(name),
-    )
-    .unwrap()
-}
 
 #[test]
 fn three_supports_track_exactly_and_forces_agree() {

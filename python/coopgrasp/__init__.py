@@ -58,15 +58,6 @@ def read_mcap(path: "str | os.PathLike[str]") -> Run:
     return Run._from_messages(messages, summary, scenario_json, complete)
 
 
-def _raise_for_status(self: Distribution) -> Distribution:
-    """Returns ``self`` when optimal; raises :class:`InfeasibleError` otherwise."""
-    if self.status != "optimal":
-        raise InfeasibleError(self.reason or self.status, self.status, self.conflict)
-    return self
-
-
-Distribution.raise_for_status = _raise_for_status  # type: ignore[method-assign]
-
 __all__ = [
     "Model",
     "Distribution",

@@ -8,6 +8,16 @@ pub fn data_path(name: &str) -> std::path::PathBuf {
         .join(name)
 }
 
+/// A scenario file of `scenarios/`.
+pub fn scenario(name: &str) -> coopgrasp::sim::scenario::Scenario {
+    coopgrasp::sim::scenario::Scenario::load(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("scenarios")
+            .join(name),
+    )
+    .unwrap()
+}
+
 pub fn ur5() -> Model {
     cg::urdf::from_urdf(data_path("ur5_robot.urdf"), "base_link", "tool0").unwrap()
 }

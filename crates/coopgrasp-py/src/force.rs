@@ -43,6 +43,20 @@ pub struct PyDistribution {
 
 #[pymethods]
 impl PyDistribution {
+    /// Returns itself when optimal; raises `coopgrasp.InfeasibleError(reason, status,
+    /// conflict)` otherwise.
+    fn raise_for_status(slf: PyRef<'_, Self>) -> PyResult<PyRef<'_, Self>> {
+        if slf.status == "optimal" {
+            return Ok(slf);
+        }
+        let reason = if slf.reason.is_empty() {
+            slf.status.clone()
+        } else {
+            slf.reason.clone()
+        };
+        let args = (reason.clone(), slf.status.clone(), slf.conflict.clone());
+        Err(crate::raise_with(slf.py(), "InfeasibleError", args, reason))
+    }
     /// Forces on the object, common frame, (n, 3).
     #[getter]
     fn forces<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {

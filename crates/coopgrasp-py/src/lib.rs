@@ -14,12 +14,23 @@ mod sim;
 
 /// Raises `coopgrasp.<class_name>(message)`; falls back to `ValueError` if the facade is absent.
 pub(crate) fn raise(py: Python<'_>, class_name: &str, message: String) -> PyErr {
+    raise_with(py, class_name, message.clone(), message)
+}
+
+/// Raises `coopgrasp.<class_name>(*args)` (for exceptions with structured fields); falls back
+/// to `ValueError(message)` if the facade is absent.
+pub(crate) fn raise_with<A: pyo3::PyErrArguments + Send + Sync + 'static>(
+    py: Python<'_>,
+    class_name: &str,
+    args: A,
+    message: String,
+) -> PyErr {
     let class = py
         .import("coopgrasp._errors")
         .and_then(|m| m.getattr(class_name))
         .and_then(|c| c.cast_into::<PyType>().map_err(Into::into));
     match class {
-        Ok(class) => PyErr::from_type(class, message),
+        Ok(class) => PyErr::from_type(class, args),
         Err(_) => pyo3::exceptions::PyValueError::new_err(message),
     }
 }

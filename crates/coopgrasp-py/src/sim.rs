@@ -14,28 +14,19 @@ use nalgebra::{Matrix3, Vector3};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList, PyType};
+use pyo3::types::{PyDict, PyList};
 
-use crate::raise;
+use crate::{raise, raise_with};
 
 fn scenario_error(py: Python<'_>, e: &ScenarioError) -> PyErr {
-    let class = py
-        .import("coopgrasp._errors")
-        .and_then(|m| m.getattr("ScenarioError"))
-        .and_then(|c| c.cast_into::<PyType>().map_err(Into::into));
-    match class {
-        Ok(class) => PyErr::from_type(
-            class,
-            (
-                e.to_string(),
-                e.file.display().to_string(),
-                e.line,
-                e.column,
-                e.message.clone(),
-            ),
-        ),
-        Err(_) => pyo3::exceptions::PyValueError::new_err(e.to_string()),
-    }
+    let args = (
+        e.to_string(),
+        e.file.display().to_string(),
+        e.line,
+        e.column,
+        e.message.clone(),
+    );
+    raise_with(py, "ScenarioError", args, e.to_string())
 }
 
 fn system_error(py: Python<'_>, e: &SystemError) -> PyErr {
@@ -189,16 +180,10 @@ fn drop_nulls(v: &mut serde_json::Value) {
 }
 
 fn plant_kind(py: Python<'_>, plant: Option<&str>, s: &Scenario) -> PyResult<PlantKind> {
-    match plant {
-        None => Ok(s.simulation.plant),
-        Some("model") => Ok(PlantKind::Model),
-        Some("rapier") => Ok(PlantKind::Rapier),
-        Some(other) => Err(raise(
-            py,
-            "ScenarioError",
-            format!("plant: expected \"model\" or \"rapier\", got {other:?}"),
-        )),
-    }
+    plant.map_or(Ok(s.simulation.plant), |p| {
+        p.parse()
+            .map_err(|e| raise(py, "ScenarioError", format!("plant: {e}")))
+    })
 }
 
 type Messages = Vec<(String, u64, String)>;

@@ -194,6 +194,18 @@ pub enum PlantKind {
     Rapier,
 }
 
+impl std::str::FromStr for PlantKind {
+    type Err = String;
+    /// `"model"` or `"rapier"` (the scenario file's spelling).
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "model" => Ok(PlantKind::Model),
+            "rapier" => Ok(PlantKind::Rapier),
+            other => Err(format!("expected \"model\" or \"rapier\", got {other:?}")),
+        }
+    }
+}
+
 fn default_plant() -> PlantKind {
     PlantKind::Model
 }

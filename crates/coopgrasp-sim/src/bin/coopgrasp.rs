@@ -87,11 +87,10 @@ fn main() -> ExitCode {
                 Err(c) => return c,
             };
             if let Some(p) = plant {
-                s.simulation.plant = match p.as_str() {
-                    "model" => coopgrasp_sim::scenario::PlantKind::Model,
-                    "rapier" => coopgrasp_sim::scenario::PlantKind::Rapier,
-                    other => {
-                        eprintln!("error: --plant: expected model or rapier, got {other:?}");
+                s.simulation.plant = match p.parse() {
+                    Ok(kind) => kind,
+                    Err(e) => {
+                        eprintln!("error: --plant: {e}");
                         return ExitCode::from(2);
                     }
                 };

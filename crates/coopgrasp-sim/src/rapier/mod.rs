@@ -78,11 +78,9 @@ pub struct RapierPlant {
     arms: Vec<RapierArm>,
     object: RigidBodyHandle,
     object_collider: ColliderHandle,
-    tip_radius: f64,
     dt: f64,
     substeps: f64,
     contacts: Vec<ContactMeasurement>,
-    was_in_contact: Vec<bool>,
     t: f64,
 }
 
@@ -279,11 +277,9 @@ impl RapierPlant {
             arms,
             object,
             object_collider,
-            tip_radius: r_tip,
             dt,
             substeps: settings.substeps as f64,
             contacts: vec![ContactMeasurement::default(); n],
-            was_in_contact: vec![false; n],
             t: state.t,
         };
         plant.set_arm_state(state)?;
@@ -501,18 +497,12 @@ impl RapierPlant {
                     m.slip_speed = slip;
                     m.slip_distance += slip * dt;
                 }
-                if self.was_in_contact[j] && !m.in_contact {
+                if previous.in_contact && !m.in_contact {
                     m.losses += 1;
                 }
             }
-            self.was_in_contact[j] = m.in_contact;
             self.contacts[j] = m;
         }
-    }
-
-    /// Fingertip radius (m).
-    pub fn tip_radius(&self) -> f64 {
-        self.tip_radius
     }
 }
 
