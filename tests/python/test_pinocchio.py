@@ -26,8 +26,8 @@ def pinocchio_reduced(path, ours):
     return model
 
 
-def paper_arm_in_pinocchio():
-    """The paper arm built in Pinocchio directly from the MDH table of docs/paper-arm.md."""
+def _rows_of_paper_arm():
+    """The paper arm's MDH table of docs/paper-arm.md in from_mdh's row form, and its tool."""
     l1, l2, l3, l4, l5, l6 = 1.0, 0.75, 0.5, 0.25, 0.1, 0.1
     masses = [25.0, 30.0, 15.0, 4.0, 4.0, 2.0]
     inertias = [(0.01, 0.05, 0.06), (0.1, 0.2, 0.3), (0.4, 0.4, 0.2), (0.3, 0.31, 0.01), (0.01, 0.04, 0.03), (0.2, 0.2, 0.4)]
@@ -35,28 +35,38 @@ def paper_arm_in_pinocchio():
     h = np.pi / 2
     # (sigma, alpha, d, theta, r): sigma 0 revolute, 1 prismatic
     table = [(0, 0, 0, 0, l1), (0, h, 0, h, 0), (1, h, 0, 0, l2), (0, 0, 0, 0, l4), (0, -h, 0, 0, 0), (0, h, 0, 0, 0)]
+    rows = np.array([[s, 0.0, 0.0, al, d, th, r, masses[i], *coms[i], *inertias[i]] for i, (s, al, d, th, r) in enumerate(table)])
+    tool = np.eye(4)
+    tool[2, 3] = l5 + l6
+    return rows, tool
 
-    def rx(a):
-        return pin.SE3(pin.utils.rotate("x", a), np.zeros(3))
 
-    def rz(a):
-        return pin.SE3(pin.utils.rotate("z", a), np.zeros(3))
+def mdh_in_pinocchio(rows, tool):
+    """A modified-DH chain built directly in Pinocchio: placement Rz(γ)·Tz(b)·Rx(α)·Tx(d)·Rz(θ)·Tz(r)
+    per row (seed eq. 1), joint about/along the new z, body (m, c, diag I about c)."""
 
-    def tx(t):
-        return pin.SE3(np.eye(3), np.array([t, 0, 0]))
+    def rot(axis, a):
+        return pin.SE3(pin.utils.rotate(axis, a), np.zeros(3))
 
-    def tz(t):
-        return pin.SE3(np.eye(3), np.array([0, 0, t]))
+    def tr(axis, t):
+        v = np.zeros(3)
+        v["xyz".index(axis)] = t
+        return pin.SE3(np.eye(3), v)
 
     model = pin.Model()
     parent = 0
-    for i, (sigma, alpha, d, theta, r) in enumerate(table):
-        placement = rx(alpha) * tx(d) * rz(theta) * tz(r)
+    for i, (sigma, gamma, b, alpha, d, theta, r, m, cx, cy, cz, ixx, iyy, izz) in enumerate(rows):
+        placement = rot("z", gamma) * tr("z", b) * rot("x", alpha) * tr("x", d) * rot("z", theta) * tr("z", r)
         joint = pin.JointModelRZ() if sigma == 0 else pin.JointModelPZ()
         parent = model.addJoint(parent, joint, placement, f"joint{i + 1}")
-        model.appendBodyToJoint(parent, pin.Inertia(masses[i], np.array(coms[i], float), np.diag(inertias[i])), pin.SE3.Identity())
-    model.addFrame(pin.Frame("tool", parent, 0, tz(l5 + l6), pin.FrameType.OP_FRAME))
+        model.appendBodyToJoint(parent, pin.Inertia(m, np.array([cx, cy, cz]), np.diag([ixx, iyy, izz])), pin.SE3.Identity())
+    model.addFrame(pin.Frame("tool", parent, 0, pin.SE3(tool), pin.FrameType.OP_FRAME))
     return model, "tool"
+
+
+def paper_arm_in_pinocchio():
+    """The paper arm built in Pinocchio directly from the MDH table of docs/paper-arm.md."""
+    return mdh_in_pinocchio(*_rows_of_paper_arm())
 
 
 def random_state(rng, ours):
@@ -143,3 +153,66 @@ def test_ik_round_trip(rng):
             T = model.fk(q)
             seed = q + rng.uniform(-0.2, 0.2, model.nq)
             np.testing.assert_allclose(model.fk(model.ik(T, seed)), T, atol=1e-9)
+
+
+def test_from_mdh_agrees_with_pinocchio(rng):
+    """Model.from_mdh on the paper arm's table, and on random tables that use every MDH
+    parameter (γ and b included) with revolute and prismatic joints."""
+    rows, tool = _rows_of_paper_arm()
+    ours = cg.Model.from_mdh(rows, tool=tool, name="paper")
+    compare(ours, *mdh_in_pinocchio(rows, tool), None, rng)
+    # The table reproduces the built-in paper arm.
+    q = rng.uniform(-1, 1, 6)
+    np.testing.assert_allclose(ours.fk(q), cg.Model.paper_arm().fk(q), atol=1e-12)
+    for _ in range(3):
+        n = 5
+        rows = np.zeros((n, 14))
+        rows[:, 0] = rng.integers(0, 2, n)
+        rows[:, 1:7] = rng.uniform(-1, 1, (n, 6))
+        rows[:, 7] = rng.uniform(0.5, 3, n)
+        rows[:, 8:11] = rng.uniform(-0.2, 0.2, (n, 3))
+        rows[:, 11:14] = rng.uniform(0.05, 0.1, (n, 3))  # satisfies the triangle inequality
+        tool = np.eye(4)
+        tool[:3, 3] = rng.uniform(-0.1, 0.1, 3)
+        compare(cg.Model.from_mdh(rows, tool=tool), *mdh_in_pinocchio(rows, tool), None, rng)
+
+
+def test_from_mdh_rejects_bad_tables():
+    rows, _ = _rows_of_paper_arm()
+    with pytest.raises(cg.DimensionError, match=r"rows: expected shape \(n, 14\)"):
+        cg.Model.from_mdh(rows[:, :13])
+    bad = rows.copy()
+    bad[2, 0] = 3
+    with pytest.raises(cg.ModelError, match=r"joint 2 \(joint3\): sigma must be 0 \(revolute\), 1 \(prismatic\) or 2 \(fixed\)"):
+        cg.Model.from_mdh(bad)
+    bad = rows.copy()
+    bad[1, 7] = np.nan
+    with pytest.raises(cg.DimensionError, match=r"rows\[1, 7\] is not finite"):
+        cg.Model.from_mdh(bad)
+
+
+@pytest.mark.parametrize("n_states", [7, 3000])
+def test_batch_forms_equal_single_calls(n_states, rng):
+    """Every batch form (threaded above 512 rows) equals the single calls, row by row."""
+    rel, base, tip = ROBOTS["ur5"]
+    ours = cg.Model.from_urdf(f"{robots_dir()}/{rel}", base, tip)
+    Q, V, A = (rng.uniform(-2, 2, (n_states, 6)) for _ in range(3))
+    # A non-contiguous input (every other column of a wider array) is accepted too.
+    wide = np.repeat(Q, 2, axis=1)
+    fk, jac, mass = ours.fk_batch(wide[:, ::2]), ours.jacobian_batch(Q), ours.crba_batch(Q)
+    tau, grav, acc = ours.rnea_batch(Q, V, A), ours.gravity_torques_batch(Q), ours.forward_dynamics_batch(Q, V, A)
+    assert fk.shape == (n_states, 4, 4) and jac.shape == (n_states, 6, 6) and mass.shape == (n_states, 6, 6)
+    for k in range(0, n_states, max(1, n_states // 50)):
+        q, v, a = Q[k], V[k], A[k]
+        np.testing.assert_array_equal(fk[k], ours.fk(q))
+        np.testing.assert_array_equal(jac[k], ours.jacobian(q))
+        np.testing.assert_array_equal(mass[k], ours.crba(q))
+        np.testing.assert_array_equal(tau[k], ours.rnea(q, v, a))
+        np.testing.assert_array_equal(grav[k], ours.gravity_torques(q))
+        np.testing.assert_array_equal(acc[k], ours.forward_dynamics(q, v, a))
+    with pytest.raises(cg.DimensionError, match=r"v: expected shape \(%d, 6\)" % n_states):
+        ours.rnea_batch(Q, V[:, :5], A)
+    bad = Q.copy()
+    bad[-1, 2] = np.inf
+    with pytest.raises(cg.DimensionError, match=r"q\[%d, 2\] is not finite" % (n_states - 1)):
+        ours.crba_batch(bad)

@@ -171,6 +171,8 @@ pub struct MdhBuilder {
     tool: Pose,
     gravity: Vector3<f64>,
     overflow: bool,
+    /// The first [`MdhBuilder::row`] whose σ is not 0, 1 or 2.
+    bad_sigma: Option<usize>,
 }
 
 impl MdhBuilder {
@@ -183,6 +185,7 @@ impl MdhBuilder {
             tool: Pose::identity(),
             gravity: Model::DEFAULT_GRAVITY,
             overflow: false,
+            bad_sigma: None,
         }
     }
     /// `world_from_base`: where frame 0 sits.
@@ -197,6 +200,35 @@ impl MdhBuilder {
         }
         self
     }
+    /// Appends a row in the flat table form used by scenario files and Python:
+    /// `[σ, γ, b, α, d, θ, r, mass, c_x, c_y, c_z, I_xx, I_yy, I_zz]` (principal inertia about
+    /// the centre of mass in this frame's axes), named `joint<k>` (1-based). A σ other than
+    /// 0, 1 or 2 makes [`MdhBuilder::build`] fail.
+    pub fn row(mut self, row: &[f64; 14]) -> Self {
+        let index = self.rows.len();
+        let mut joint_name = arrayvec::ArrayString::<32>::new();
+        let _ = core::fmt::Write::write_fmt(&mut joint_name, format_args!("joint{}", index + 1));
+        let sigma = match row[0] {
+            x if x == 0.0 => Sigma::Revolute,
+            x if x == 1.0 => Sigma::Prismatic,
+            x if x == 2.0 => Sigma::Fixed,
+            _ => {
+                self.bad_sigma.get_or_insert(index);
+                // A placeholder keeps later rows' names and indices right.
+                Sigma::Fixed
+            }
+        };
+        self.joint(
+            MdhJoint::new(&joint_name, sigma)
+                .geometry(row[1], row[2], row[3], row[4], row[5], row[6])
+                .body(
+                    row[7],
+                    Vector3::new(row[8], row[9], row[10]),
+                    Matrix3::from_diagonal(&Vector3::new(row[11], row[12], row[13])),
+                ),
+        )
+    }
+
     /// `last_frame_from_tool`.
     pub fn tool(mut self, last_from_tool: Pose) -> Self {
         self.tool = last_from_tool;
@@ -212,6 +244,13 @@ impl MdhBuilder {
     pub fn build(self) -> Result<Model, Error> {
         if self.overflow {
             return Err(Error::TooManyJoints { max: MAX_DOF });
+        }
+        if let Some(joint) = self.bad_sigma {
+            return Err(Error::InvalidParameter {
+                joint,
+                name: self.rows[joint].name,
+                message: "sigma must be 0 (revolute), 1 (prismatic) or 2 (fixed)",
+            });
         }
         let mut joints: ArrayVec<Joint, MAX_DOF> = ArrayVec::new();
         // Placement accumulated through fixed rows since the last moving joint.

@@ -110,6 +110,96 @@ fn pose_to_array<'py>(py: Python<'py>, p: &core_::Pose) -> Bound<'py, PyArray2<f
     Array2::from_shape_fn((4, 4), |(i, j)| h[(i, j)]).into_pyarray(py)
 }
 
+/// Rows per worker thread below which a batch stays on one thread.
+const ROWS_PER_THREAD: usize = 512;
+
+/// Runs `f(model, data, [row of each input], out_row)` for every row of `K` state arrays of
+/// shape (N, nq), without the GIL, split over the machine's cores (each worker with its own
+/// `Data`); returns (N, out_len).
+fn batch<const K: usize>(
+    py: Python<'_>,
+    model: &core_::Model,
+    inputs: [(&'static str, &PyArrayLike2<'_, f64, AllowTypeChange>); K],
+    out_len: usize,
+    f: impl Fn(&core_::Model, &mut Data, [&[f64]; K], &mut [f64]) -> Result<(), core_::Error> + Sync,
+) -> PyResult<Array2<f64>> {
+    let n = model.nq();
+    let rows = inputs.first().map_or(0, |(_, x)| x.as_array().nrows());
+    let mut views = Vec::with_capacity(K);
+    for (what, x) in inputs {
+        let view = x.as_array();
+        if view.ncols() != n || view.nrows() != rows {
+            return Err(raise(
+                py,
+                "DimensionError",
+                format!(
+                    "{what}: expected shape ({rows}, {n}), got {:?}",
+                    view.shape()
+                ),
+            ));
+        }
+        if let Some(((i, j), v)) = view.indexed_iter().find(|(_, v)| !v.is_finite()) {
+            return Err(raise(
+                py,
+                "DimensionError",
+                format!("{what}[{i}, {j}] is not finite ({v})"),
+            ));
+        }
+        // Contiguous row-major copies: each row is then one slice.
+        views.push(view.as_standard_layout().into_owned());
+    }
+    let mut out = Array2::<f64>::zeros((rows, out_len));
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |t| t.get())
+        .min(rows.div_ceil(ROWS_PER_THREAD))
+        .max(1);
+    let chunk = rows.div_ceil(threads).max(1);
+    let result = py.detach(|| {
+        let out_rows = out
+            .as_slice_mut()
+            .expect("fresh arrays are contiguous")
+            .chunks_mut((chunk * out_len).max(1));
+        std::thread::scope(|scope| {
+            let workers: Vec<_> = out_rows
+                .enumerate()
+                .map(|(c, block)| {
+                    let (views, f) = (&views, &f);
+                    scope.spawn(move || -> Result<(), core_::Error> {
+                        let mut data = Data::new(model);
+                        for (r, out_row) in block.chunks_mut(out_len.max(1)).enumerate() {
+                            let k = c * chunk + r;
+                            let x: [&[f64]; K] = std::array::from_fn(|i| {
+                                views[i].row(k).to_slice().expect("standard layout")
+                            });
+                            f(model, &mut data, x, out_row)?;
+                        }
+                        Ok(())
+                    })
+                })
+                .collect();
+            workers
+                .into_iter()
+                .map(|w| w.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+                .collect::<Result<Vec<()>, _>>()
+        })
+    });
+    result.map_err(|e| model_error(py, e))?;
+    Ok(out)
+}
+
+fn reshape3<'py>(
+    py: Python<'py>,
+    out: Array2<f64>,
+    a: usize,
+    b: usize,
+) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
+    let rows = out.nrows();
+    let out = out
+        .into_shape_with_order((rows, a, b))
+        .map_err(|e| raise(py, "DimensionError", e.to_string()))?;
+    Ok(out.into_pyarray(py))
+}
+
 /// A robot model with its own workspace (kinematics, dynamics, IK).
 #[pyclass(module = "coopgrasp._native", name = "Model")]
 pub struct Model {
@@ -156,6 +246,52 @@ impl Model {
             None => core_::Pose::identity(),
         };
         Ok(Model::wrap(core_::paper_arm_at(base)))
+    }
+
+    /// A model from a modified-DH table (Khalil–Kleinfinger, seed eq. 1): `rows` (n, 14) of
+    /// `[σ, γ, b, α, d, θ, r, mass, c_x, c_y, c_z, I_xx, I_yy, I_zz]` (σ 0 revolute, 1
+    /// prismatic, 2 fixed; centre of mass and principal inertia about it in the row's frame);
+    /// `tool` is `last_frame_from_tool` and `base` `world_from_base` (4×4 each).
+    #[staticmethod]
+    #[pyo3(signature = (rows, tool=None, base=None, name="mdh"))]
+    fn from_mdh(
+        py: Python<'_>,
+        rows: PyArrayLike2<'_, f64, AllowTypeChange>,
+        tool: Option<PyArrayLike2<'_, f64, AllowTypeChange>>,
+        base: Option<PyArrayLike2<'_, f64, AllowTypeChange>>,
+        name: &str,
+    ) -> PyResult<Self> {
+        let table = rows.as_array();
+        if table.ncols() != 14 || table.nrows() == 0 {
+            return Err(raise(
+                py,
+                "DimensionError",
+                format!(
+                    "rows: expected shape (n, 14) with n ≥ 1, got {:?}",
+                    table.shape()
+                ),
+            ));
+        }
+        if let Some(((i, j), x)) = table.indexed_iter().find(|(_, x)| !x.is_finite()) {
+            return Err(raise(
+                py,
+                "DimensionError",
+                format!("rows[{i}, {j}] is not finite ({x})"),
+            ));
+        }
+        let mut b = core_::mdh::MdhBuilder::new(name);
+        if let Some(base) = base {
+            b = b.base(pose_from_array(py, "base", &base)?);
+        }
+        if let Some(tool) = tool {
+            b = b.tool(pose_from_array(py, "tool", &tool)?);
+        }
+        for row in table.rows() {
+            let mut r = [0.0; 14];
+            r.iter_mut().zip(row.iter()).for_each(|(a, b)| *a = *b);
+            b = b.row(&r);
+        }
+        b.build().map(Model::wrap).map_err(|e| model_error(py, e))
     }
 
     /// Number of joints.
@@ -288,57 +424,111 @@ impl Model {
         Ok(PyArray1::from_slice(py, tau))
     }
 
-    /// Batch inverse dynamics: q, v, a of shape (N, nq) → τ (N, nq), without the GIL.
+    /// Batch inverse dynamics: q, v, a of shape (N, nq) → τ (N, nq).
     fn rnea_batch<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         q: PyArrayLike2<'py, f64, AllowTypeChange>,
         v: PyArrayLike2<'py, f64, AllowTypeChange>,
         a: PyArrayLike2<'py, f64, AllowTypeChange>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = self.model.nq();
-        let (q, v, a) = (q.as_array(), v.as_array(), a.as_array());
-        for (what, x) in [("q", &q), ("v", &v), ("a", &a)] {
-            if x.ncols() != n || x.nrows() != q.nrows() {
-                return Err(raise(
-                    py,
-                    "DimensionError",
-                    format!(
-                        "{what}: expected shape ({}, {n}), got {:?}",
-                        q.nrows(),
-                        x.shape()
-                    ),
-                ));
+        let out = batch(
+            py,
+            &self.model,
+            [("q", &q), ("v", &v), ("a", &a)],
+            n,
+            |m, d, x, out| {
+                out.copy_from_slice(core_::rnea(m, d, x[0], x[1], x[2])?);
+                Ok(())
+            },
+        )?;
+        Ok(out.into_pyarray(py))
+    }
+
+    /// Batch forward kinematics: q (N, nq) → `base_from_tool` (N, 4, 4).
+    fn fk_batch<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyArrayLike2<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
+        let out = batch(py, &self.model, [("q", &q)], 16, |m, d, x, out| {
+            let h = core_::forward_kinematics(m, d, x[0])?.to_homogeneous();
+            for (k, o) in out.iter_mut().enumerate() {
+                *o = h[(k / 4, k % 4)];
             }
-            if x.iter().any(|x| !x.is_finite()) {
-                return Err(raise(
-                    py,
-                    "DimensionError",
-                    format!("{what}: contains non-finite entries"),
-                ));
+            Ok(())
+        })?;
+        reshape3(py, out, 4, 4)
+    }
+
+    /// Batch Jacobians: q (N, nq) → (N, 6, nq).
+    fn jacobian_batch<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyArrayLike2<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
+        let n = self.model.nq();
+        let out = batch(py, &self.model, [("q", &q)], 6 * n, |m, d, x, out| {
+            core_::jacobian(m, d, x[0])?;
+            for (k, o) in out.iter_mut().enumerate() {
+                *o = d.jacobian[(k / n, k % n)];
             }
-        }
-        let rows = q.nrows();
-        let (q, v, a) = (q.to_owned(), v.to_owned(), a.to_owned());
-        let model = &self.model;
-        let data = &mut self.data;
-        let out = py.detach(move || {
-            let mut out = Array2::<f64>::zeros((rows, n));
-            let mut buf = [[0.0; MAX_DOF]; 3];
-            for k in 0..rows {
-                for i in 0..n {
-                    buf[0][i] = q[[k, i]];
-                    buf[1][i] = v[[k, i]];
-                    buf[2][i] = a[[k, i]];
-                }
-                let tau = core_::rnea(model, data, &buf[0][..n], &buf[1][..n], &buf[2][..n])
-                    .expect("checked above");
-                for i in 0..n {
-                    out[[k, i]] = tau[i];
-                }
+            Ok(())
+        })?;
+        reshape3(py, out, 6, n)
+    }
+
+    /// Batch mass matrices: q (N, nq) → (N, nq, nq).
+    fn crba_batch<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyArrayLike2<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
+        let n = self.model.nq();
+        let out = batch(py, &self.model, [("q", &q)], n * n, |m, d, x, out| {
+            core_::crba(m, d, x[0])?;
+            for (k, o) in out.iter_mut().enumerate() {
+                *o = d.mass_matrix[(k / n, k % n)];
             }
-            out
-        });
+            Ok(())
+        })?;
+        reshape3(py, out, n, n)
+    }
+
+    /// Batch gravity torques: q (N, nq) → (N, nq).
+    fn gravity_torques_batch<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyArrayLike2<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let n = self.model.nq();
+        let out = batch(py, &self.model, [("q", &q)], n, |m, d, x, out| {
+            out.copy_from_slice(core_::gravity_torques(m, d, x[0])?);
+            Ok(())
+        })?;
+        Ok(out.into_pyarray(py))
+    }
+
+    /// Batch forward dynamics: q, v, τ (N, nq) → q̈ (N, nq).
+    fn forward_dynamics_batch<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyArrayLike2<'py, f64, AllowTypeChange>,
+        v: PyArrayLike2<'py, f64, AllowTypeChange>,
+        tau: PyArrayLike2<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let n = self.model.nq();
+        let out = batch(
+            py,
+            &self.model,
+            [("q", &q), ("v", &v), ("tau", &tau)],
+            n,
+            |m, d, x, out| {
+                out.copy_from_slice(core_::forward_dynamics(m, d, x[0], x[1], x[2])?);
+                Ok(())
+            },
+        )?;
         Ok(out.into_pyarray(py))
     }
 

@@ -828,24 +828,9 @@ fn mdh_model(
     tool: &[scenario::Finite; 3],
     base: Pose,
 ) -> Result<Model, SystemError> {
-    use core_::mdh::{MdhBuilder, MdhJoint, Sigma};
-    let mut b = MdhBuilder::new(name).base(base);
-    for (i, row) in joints.iter().enumerate() {
-        let v: Vec<f64> = row.iter().map(|x| x.0).collect();
-        let sigma = match v[0] as i64 {
-            0 => Sigma::Revolute,
-            1 => Sigma::Prismatic,
-            _ => Sigma::Fixed,
-        };
-        b = b.joint(
-            MdhJoint::new(&format!("joint{}", i + 1), sigma)
-                .geometry(v[1], v[2], v[3], v[4], v[5], v[6])
-                .body(
-                    v[7],
-                    Vector3::new(v[8], v[9], v[10]),
-                    Matrix3::from_diagonal(&Vector3::new(v[11], v[12], v[13])),
-                ),
-        );
+    let mut b = core_::mdh::MdhBuilder::new(name).base(base);
+    for row in joints {
+        b = b.row(&row.map(|x| x.0));
     }
     b.tool(Pose::from_parts(
         Translation3::new(tool[0].0, tool[1].0, tool[2].0),
