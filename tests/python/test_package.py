@@ -182,3 +182,14 @@ def test_plot_command_writes_labelled_figures(model_run, tmp_path):
 def test_stubs_match_runtime():
     r = subprocess.run([sys.executable, "-m", "mypy.stubtest", "coopgrasp", "--concise", "--ignore-disjoint-bases"], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_check_flags_too_little_friction():
+    d = cg.Scenario.default().to_dict()
+    assert cg.Scenario.from_dict(d).check()["ok"]
+    for r in d["robots"]:
+        r["contact"]["mu"] = 0.002
+    report = cg.Scenario.from_dict(d).check()
+    assert not report["ok"] and report["first_unreachable"] is None
+    t, reason = report["first_infeasible"]
+    assert t < 1.0 and "eq. 29" in reason
