@@ -4,7 +4,11 @@
 //! factor is 1 ms divided by the time per iteration); `sim/rapier_plant/<scenario>` (one 1 ms
 //! step on the Rapier plant: tick + Rapier step + state read-back) and
 //! `sim/rapier_step/<scenario>` (the Rapier step alone, torques held).
-use coopgrasp::sim::{rapier::RapierPlant, scenario::Scenario, system::System};
+//! Every plant is driven through the `Plant` trait, as the run loop drives it.
+use coopgrasp::sim::build::describe;
+use coopgrasp::sim::controller::Controller;
+use coopgrasp::sim::plant::{ModelPlant, Plant, RapierPlant};
+use coopgrasp::sim::scenario::Scenario;
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
 
@@ -14,52 +18,56 @@ fn bench(c: &mut Criterion) {
             .join("scenarios")
             .join(format!("{name}.toml"));
         let scenario = Scenario::load(path).unwrap();
-        let mut system = System::new(&scenario).unwrap();
-        let state = system.initial_state().unwrap();
-        let mut cmd = system.new_command();
+        let description = describe(&scenario).unwrap();
+        let mut controller = Controller::new(&description, &scenario).unwrap();
+        let state = controller.initial_state().unwrap();
         c.bench_function(&format!("control/tick/{name}"), |b| {
-            b.iter(|| {
-                system.control_into(black_box(&state), &mut cmd);
-                cmd.torques[0][0]
-            })
+            b.iter(|| controller.tick(black_box(&state)).torques[0][0])
         });
         let dt = scenario.simulation.dt.0;
+        let stabilisation = scenario.simulation.constraint_stabilisation.0;
+        let mut model = ModelPlant::new(&description, stabilisation, &state).unwrap();
         let mut s = state.clone();
         c.bench_function(&format!("sim/model_plant/{name}"), |b| {
             b.iter(|| {
-                system.control_into(&s, &mut cmd);
-                let (next, _) = system.step_model_plant(&s, &cmd.torques, dt);
-                s = if next.t > 5.0 { state.clone() } else { next };
+                let torques = &controller.tick(&s).torques;
+                model.step(torques, dt).unwrap();
+                if model.state().t > 5.0 {
+                    model.reset(&state).unwrap();
+                }
+                s.copy_from(model.state());
                 s.t
             })
         });
-        let mut plant = RapierPlant::new(&system, &state).unwrap();
+        let mut rapier = RapierPlant::new(&description, &scenario.rapier, dt, &state).unwrap();
         let mut s = state.clone();
         c.bench_function(&format!("sim/rapier_plant/{name}"), |b| {
             b.iter(|| {
-                system.control_into(&s, &mut cmd);
-                plant.step(&cmd.torques).unwrap();
-                plant.read_state(&mut s);
+                let torques = &controller.tick(&s).torques;
+                rapier.step(torques, dt).unwrap();
+                s.copy_from(rapier.state());
                 if s.t > 5.0 {
                     s = state.clone();
-                    plant = RapierPlant::new(&system, &state).unwrap();
+                    rapier =
+                        RapierPlant::new(&description, &scenario.rapier, dt, &state).unwrap();
                 }
                 s.t
             })
         });
         // Torques of the first tick, held: the arms carry the object for a while; restart
         // every 200 steps so the scene stays the same.
-        system.control_into(&state, &mut cmd);
-        let mut plant = RapierPlant::new(&system, &state).unwrap();
+        let torques = controller.tick(&state).torques.clone();
+        let mut rapier = RapierPlant::new(&description, &scenario.rapier, dt, &state).unwrap();
         let mut k = 0;
         c.bench_function(&format!("sim/rapier_step/{name}"), |b| {
             b.iter(|| {
-                plant.step(&cmd.torques).unwrap();
+                rapier.step(&torques, dt).unwrap();
                 k += 1;
                 if k % 200 == 0 {
-                    plant = RapierPlant::new(&system, &state).unwrap();
+                    rapier =
+                        RapierPlant::new(&description, &scenario.rapier, dt, &state).unwrap();
                 }
-                plant.time()
+                rapier.state().t
             })
         });
     }

@@ -77,30 +77,3 @@ fn hot_paths_do_not_allocate() {
         assert_eq!(after - before, 0, "{name}: {} allocations", after - before);
     }
 }
-
-#[test]
-fn controller_tick_does_not_allocate() {
-    use coopgrasp::sim::{scenario::Scenario, system::System};
-    for name in ["paper_three_supports.toml", "paper_two_robots.toml"] {
-        let scenario = Scenario::load(common::data_path("../../scenarios").join(name)).unwrap();
-        let mut system = System::new(&scenario).unwrap();
-        let mut state = system.initial_state().unwrap();
-        let mut cmd = system.new_command();
-        system.control_into(&state, &mut cmd); // the first tick sizes the mid-step buffer
-        let dt = scenario.simulation.dt.0;
-        let mut counted = 0;
-        for _ in 0..20 {
-            let before = ALLOCATIONS.load(Ordering::SeqCst);
-            system.control_into(&state, &mut cmd);
-            counted += ALLOCATIONS.load(Ordering::SeqCst) - before;
-            // The plant step (not the controller) may allocate; it is not counted.
-            state = system.step_model_plant(&state, &cmd.torques, dt).0;
-        }
-        assert_eq!(counted, 0, "{name}: {counted} allocations in 20 ticks");
-        assert!(
-            cmd.distribution.status.is_optimal(),
-            "{name}: {}",
-            cmd.distribution.status
-        );
-    }
-}

@@ -1,13 +1,17 @@
 //! # coopgrasp-sim
 //!
-//! Simulation of cooperating arms carrying one object: scenario files ([`scenario`]), the
-//! desired trajectory ([`trajectory`]), the controller and the model plant ([`system`]), the
-//! Rapier plant ([`rapier`]), the run loop with its summary and CSV series ([`run`]); [`demo`] prints the paper arm's
-//! kinematics and dynamics.
-pub mod demo;
-pub mod log;
-pub mod rapier;
+//! Simulation of cooperating arms carrying one object. Data flows one way:
+//! scenario file ([`scenario`]) → the physical description of arms and object ([`build`]) →
+//! the controller ([`controller`], following [`trajectory`]) → a plant behind the [`plant::Plant`]
+//! trait ([`plant::model`], the closed chain; [`plant::rapier`], frictional contacts) → the
+//! recorded samples and summary ([`record`]) → the writers ([`output`]: MCAP, CSV, read-back).
+//! [`run`] is the loop that connects them, and `check`.
+pub mod build;
+pub mod controller;
+pub mod output;
+pub mod plant;
+pub mod record;
 pub mod run;
 pub mod scenario;
-pub mod system;
+pub mod state;
 pub mod trajectory;

@@ -144,25 +144,16 @@ pub struct Logging {
     /// MCAP log rate (Hz).
     #[serde(default = "hundred")]
     pub rate: Positive,
-    /// Write `run.mcap`.
-    #[serde(default = "yes")]
-    pub mcap: bool,
 }
 
 impl Default for Logging {
     fn default() -> Self {
-        Logging {
-            rate: hundred(),
-            mcap: true,
-        }
+        Logging { rate: hundred() }
     }
 }
 
 fn hundred() -> Positive {
     Positive(100.0)
-}
-fn yes() -> bool {
-    true
 }
 
 /// `[simulation]`
@@ -185,7 +176,7 @@ pub struct Simulation {
 }
 
 /// Which plant.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum PlantKind {
     /// Arms + object as one closed kinematic chain on the core's dynamics.
@@ -203,6 +194,22 @@ impl std::str::FromStr for PlantKind {
             "rapier" => Ok(PlantKind::Rapier),
             other => Err(format!("expected \"model\" or \"rapier\", got {other:?}")),
         }
+    }
+}
+
+impl PlantKind {
+    /// The scenario file's spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlantKind::Model => "model",
+            PlantKind::Rapier => "rapier",
+        }
+    }
+}
+
+impl std::fmt::Display for PlantKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 

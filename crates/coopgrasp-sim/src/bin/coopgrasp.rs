@@ -1,13 +1,18 @@
 //! `coopgrasp`: run, check and inspect cooperative-manipulation scenarios.
 //!
-//! Exit codes: 0 ok, 1 the run failed physically (infeasible, unreachable, slipping), 2 bad input.
+//! Exit codes: 0 ok, 1 the run failed physically (infeasible, unreachable, slipping, diverged),
+//! 2 bad input, 3 internal error (a bug or an I/O failure, with its own message).
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use coopgrasp_sim::run::{self, RunError};
-use coopgrasp_sim::scenario::Scenario;
-use coopgrasp_sim::system::{System, SystemError};
+use coopgrasp_sim::build::describe;
+use coopgrasp_sim::controller::Controller;
+use coopgrasp_sim::output::write_outputs;
+use coopgrasp_sim::record::summary_table;
+use coopgrasp_sim::run::{self, FailureKind, RunError};
+use coopgrasp_sim::scenario::{PlantKind, Scenario};
+use coopgrasp_sim::state::State;
 
 #[derive(Parser)]
 #[command(
@@ -29,9 +34,9 @@ enum Command {
         /// Output directory.
         #[arg(long, default_value = "out")]
         out: PathBuf,
-        /// Plant: model or rapier (overrides the scenario).
-        #[arg(long)]
-        plant: Option<String>,
+        /// Plant (overrides the scenario).
+        #[arg(long, value_enum)]
+        plant: Option<PlantKind>,
         /// Simulated duration in seconds (overrides the scenario).
         #[arg(long)]
         duration: Option<f64>,
@@ -65,10 +70,19 @@ fn load(path: &Option<PathBuf>) -> Result<Scenario, ExitCode> {
 }
 
 fn failure(e: RunError) -> ExitCode {
-    eprintln!("error: {e}");
-    match e {
-        RunError::System(SystemError::Robot { .. }) | RunError::Io(_) => ExitCode::from(2),
-        _ => ExitCode::from(1),
+    match e.kind() {
+        FailureKind::BadInput => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+        FailureKind::Physical | FailureKind::Interrupted => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        }
+        FailureKind::Internal => {
+            eprintln!("internal error (not the scenario's fault; please report it): {e}");
+            ExitCode::from(3)
+        }
     }
 }
 
@@ -87,13 +101,7 @@ fn main() -> ExitCode {
                 Err(c) => return c,
             };
             if let Some(p) = plant {
-                s.simulation.plant = match p.parse() {
-                    Ok(kind) => kind,
-                    Err(e) => {
-                        eprintln!("error: --plant: {e}");
-                        return ExitCode::from(2);
-                    }
-                };
+                s.simulation.plant = p;
             }
             if let Some(d) = duration {
                 if !(d > 0.0 && d.is_finite()) {
@@ -124,9 +132,10 @@ fn main() -> ExitCode {
                 Ok(r) => r,
                 Err(e) => return failure(e),
             };
-            print!("{}", run::summary_table(&result.summary));
-            if let Err(e) = run::write_outputs(&result, &out) {
-                return failure(e);
+            print!("{}", summary_table(&result.summary));
+            if let Err(e) = write_outputs(&result.summary, &result.samples, &out) {
+                eprintln!("error: writing the outputs into {}: {e}", out.display());
+                return ExitCode::from(3);
             }
             println!(
                 "wrote {}/run.mcap, summary.json, object.csv, forces.csv, joints.csv",
@@ -178,19 +187,25 @@ fn main() -> ExitCode {
                 Ok(s) => s,
                 Err(c) => return c,
             };
-            let mut system = match System::new(&s) {
-                Ok(x) => x,
-                Err(e) => return failure(e.into()),
-            };
-            let m = s.trajectory.at(time);
-            let (q, v) = match system
-                .inverse_kinematics(&m, time, None)
-                .or_else(|_| system.initial_state().map(|st| (st.q, st.v)))
+            if !(time.is_finite() && time >= 0.0) {
+                eprintln!("error: --time: expected a non-negative number of seconds, got {time}");
+                return ExitCode::from(2);
+            }
+            let mut controller = match describe(&s)
+                .and_then(|d| Controller::new(&d, &s))
             {
                 Ok(x) => x,
                 Err(e) => return failure(e.into()),
             };
-            let state = coopgrasp_sim::system::State {
+            let m = s.trajectory.at(time);
+            let (q, v) = match controller
+                .inverse_kinematics(&m, time, None)
+                .or_else(|_| controller.initial_state().map(|st| (st.q, st.v)))
+            {
+                Ok(x) => x,
+                Err(e) => return failure(e.into()),
+            };
+            let state = State {
                 t: time,
                 q,
                 v,
@@ -199,7 +214,7 @@ fn main() -> ExitCode {
                 velocity: m.velocity,
                 omega: m.omega,
             };
-            let cmd = system.control(&state);
+            let cmd = controller.tick(&state);
             println!(
                 "t = {time} s, object wrench W = {:?}",
                 cmd.wrench.as_slice()

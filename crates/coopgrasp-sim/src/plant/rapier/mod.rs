@@ -26,34 +26,15 @@ use coopgrasp_core::{JointKind, Pose};
 use nalgebra::{Matrix3, Vector3, Vector6};
 use rapier3d_f64::prelude::*;
 
-use crate::system::{State, System, SystemError};
+use super::{ContactMeasurement, Plant, PlantError, PlantStep};
+use crate::build::SystemDescription;
+use crate::scenario::{PlantKind, RapierSettings};
+use crate::state::State;
 
 pub mod convert;
 use convert::{
     matrix_to_glam, pose_from_glam, pose_to_glam, rotation_from_glam, vec_from_glam, vec_to_glam,
 };
-
-/// What the Rapier plant measured at one contact in the last step.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ContactMeasurement {
-    /// Force on the object, world frame, at the contact point (N); for a rigid grasp the
-    /// joint's force and moment `[f; m]`.
-    pub force: Vector6<f64>,
-    /// Normal force (N, ≥ 0 pushes on the object).
-    pub normal_force: f64,
-    /// Magnitude of the friction force (N).
-    pub tangential_force: f64,
-    /// |f_t| / (μ f_n) (0 without contact or for a rigid grasp).
-    pub friction_utilisation: f64,
-    /// Whether the tip touches the object (a rigid grasp always does).
-    pub in_contact: bool,
-    /// Tangential sliding speed of the object's material point over the tip's (m/s).
-    pub slip_speed: f64,
-    /// Sliding distance accumulated since the start (m).
-    pub slip_distance: f64,
-    /// Steps on which this contact was lost (after having been made).
-    pub losses: usize,
-}
 
 const TIPS: Group = Group::GROUP_1;
 const OBJECT: Group = Group::GROUP_2;
@@ -78,15 +59,22 @@ pub struct RapierPlant {
     arms: Vec<RapierArm>,
     object: RigidBodyHandle,
     object_collider: ColliderHandle,
-    dt: f64,
     substeps: f64,
-    contacts: Vec<ContactMeasurement>,
-    t: f64,
+    last: PlantStep,
 }
 
-fn plant_error(message: impl Into<String>) -> SystemError {
-    SystemError::Robot {
-        robot: "rapier plant".into(),
+/// A failure inside Rapier that is not the scenario's fault.
+fn internal(message: impl Into<String>) -> PlantError {
+    PlantError::Internal {
+        plant: PlantKind::Rapier,
+        message: message.into(),
+    }
+}
+
+/// Something in the scenario that the Rapier plant cannot build.
+fn unsupported(message: impl Into<String>) -> PlantError {
+    PlantError::Unsupported {
+        plant: PlantKind::Rapier,
         message: message.into(),
     }
 }
@@ -100,24 +88,38 @@ fn x_to_z() -> Pose {
 }
 
 impl RapierPlant {
-    /// Builds the Rapier scene for `system` and puts it in `state` (joint positions and
-    /// velocities, object pose and twist).
-    pub fn new(system: &System, state: &State) -> Result<Self, SystemError> {
-        Self::build(system, state, true)
+    /// Builds the Rapier scene for `system` (with the `[rapier]` settings and the control step
+    /// `dt`) and puts it in `state` (joint positions and velocities, object pose and twist).
+    pub fn new(
+        system: &SystemDescription,
+        settings: &RapierSettings,
+        dt: f64,
+        state: &State,
+    ) -> Result<Self, PlantError> {
+        Self::build(system, settings, dt, state, true)
     }
 
     /// The arms alone (the object is a fixed body that touches nothing and no grasp joint is
     /// made): for checking the arm dynamics against the core.
-    pub fn arms_only(system: &System, state: &State) -> Result<Self, SystemError> {
-        Self::build(system, state, false)
+    pub fn arms_only(
+        system: &SystemDescription,
+        settings: &RapierSettings,
+        dt: f64,
+        state: &State,
+    ) -> Result<Self, PlantError> {
+        Self::build(system, settings, dt, state, false)
     }
 
-    fn build(system: &System, state: &State, with_object: bool) -> Result<Self, SystemError> {
-        let settings = &system.scenario.rapier;
+    fn build(
+        system: &SystemDescription,
+        settings: &RapierSettings,
+        dt: f64,
+        state: &State,
+        with_object: bool,
+    ) -> Result<Self, PlantError> {
         if settings.substeps == 0 {
-            return Err(plant_error("rapier.substeps must be at least 1"));
+            return Err(unsupported("rapier.substeps must be at least 1"));
         }
-        let dt = system.scenario.simulation.dt.0;
         let mut world = PhysicsWorld::new();
         world.gravity = vec_to_glam(&system.gravity);
         let p = &mut world.integration_parameters;
@@ -171,7 +173,7 @@ impl RapierPlant {
 
         let r_tip = settings.tip_radius.0;
         let mut arms = Vec::new();
-        for (j, arm) in system.arms.iter().enumerate() {
+        for arm in &system.arms {
             let model = &arm.model;
             let n = model.nq();
             let root = world.insert_body(RigidBodyBuilder::fixed());
@@ -180,7 +182,7 @@ impl RapierPlant {
             let mut parent = root;
             for (k, joint) in model.joints().iter().enumerate() {
                 if joint.parent != k.checked_sub(1) {
-                    return Err(plant_error(format!(
+                    return Err(unsupported(format!(
                         "robot '{}': the Rapier plant needs a serial chain",
                         arm.name
                     )));
@@ -214,15 +216,14 @@ impl RapierPlant {
                     .build();
                 let handle = world
                     .insert_multibody_joint(parent, body, generic)
-                    .ok_or_else(|| plant_error(format!("robot '{}': joint {k}", arm.name)))?;
+                    .ok_or_else(|| internal(format!("robot '{}': joint {k} not inserted", arm.name)))?;
                 links.push(body);
                 handles.push(handle);
                 parent = body;
             }
-            let spec = &system.scenario.robots[j].contact;
             let tool_link = *links
                 .last()
-                .ok_or_else(|| plant_error("arm without joints"))?;
+                .ok_or_else(|| unsupported(format!("robot '{}' has no joints", arm.name)))?;
             let (tip, grasp_joint) = if arm.constraint_dim() == 6 && !with_object {
                 (None, None)
             } else if arm.constraint_dim() == 6 {
@@ -243,7 +244,7 @@ impl RapierPlant {
                     ColliderBuilder::ball(r_tip)
                         .translation(vec_to_glam(&centre.coords))
                         .density(0.0)
-                        .friction(spec.mu.0)
+                        .friction(arm.mu)
                         .friction_combine_rule(CoefficientCombineRule::Max)
                         .collision_groups(InteractionGroups::new(
                             TIPS,
@@ -259,7 +260,7 @@ impl RapierPlant {
                 .iter()
                 .map(|h| world.multibody_joints.get(*h).map(|(_, id)| id))
                 .collect::<Option<Vec<_>>>()
-                .ok_or_else(|| plant_error("multibody link lookup"))?;
+                .ok_or_else(|| internal("multibody link lookup"))?;
             arms.push(RapierArm {
                 links,
                 root,
@@ -268,26 +269,29 @@ impl RapierPlant {
                 kinds: model.joints().iter().map(|jt| jt.kind).collect(),
                 tip,
                 grasp_joint,
-                mu: spec.mu.0,
+                mu: arm.mu,
             });
         }
-        let n = arms.len();
+        let contacts = vec![ContactMeasurement::default(); arms.len()];
+        world.integration_parameters.dt = dt;
         let mut plant = RapierPlant {
             world,
             arms,
             object,
             object_collider,
-            dt,
             substeps: settings.substeps as f64,
-            contacts: vec![ContactMeasurement::default(); n],
-            t: state.t,
+            last: PlantStep {
+                state: state.clone(),
+                contacts,
+            },
         };
-        plant.set_arm_state(state)?;
+        plant.reset(state)?;
         Ok(plant)
     }
 
-    /// Puts every arm at `state`'s joint positions and velocities.
-    fn set_arm_state(&mut self, state: &State) -> Result<(), SystemError> {
+    /// Puts every arm at `state`'s joint positions and velocities, and the object at its pose
+    /// and twist.
+    fn put(&mut self, state: &State) -> Result<(), PlantError> {
         let PhysicsWorld {
             bodies,
             multibody_joints,
@@ -296,13 +300,13 @@ impl RapierPlant {
         for (j, arm) in self.arms.iter().enumerate() {
             let (mb, _) = multibody_joints
                 .get_mut(arm.first_joint)
-                .ok_or_else(|| plant_error("multibody vanished"))?;
+                .ok_or_else(|| internal("multibody vanished"))?;
             // The fixed root collapses to 0 DoF on the first forward kinematics, which
             // re-indexes the generalised vectors: do it before touching them.
             mb.forward_kinematics(bodies, true);
             mb.damping_mut().fill(0.0);
             if mb.ndofs() != arm.links.len() {
-                return Err(plant_error(format!(
+                return Err(internal(format!(
                     "arm {}: multibody has {} DoF, the model {}",
                     j + 1,
                     mb.ndofs(),
@@ -310,7 +314,7 @@ impl RapierPlant {
                 )));
             }
             for (k, &id) in arm.link_ids.iter().enumerate() {
-                let link = mb.link_mut(id).ok_or_else(|| plant_error("link id"))?;
+                let link = mb.link_mut(id).ok_or_else(|| internal("link id"))?;
                 let current = joint_coordinate(&link.joint, arm.kinds[k]);
                 link.joint.apply_displacement(&[state.q[j][k] - current]);
             }
@@ -323,12 +327,23 @@ impl RapierPlant {
                 v[id - 1] = state.v[j][k];
             }
         }
+        let object_pose = Pose::from_parts(
+            nalgebra::Translation3::from(state.position),
+            nalgebra::Rotation3::from_matrix_unchecked(state.rotation),
+        );
+        let body = &mut bodies[self.object];
+        body.set_position(pose_to_glam(&object_pose), true);
+        if body.is_dynamic() {
+            body.set_linvel(vec_to_glam(&state.velocity), true);
+            body.set_angvel(vec_to_glam(&state.omega), true);
+        }
+        self.read_state();
         Ok(())
     }
 
-    /// The plant's current state, written into `state` (same shape as the controller's).
-    pub fn read_state(&self, state: &mut State) {
-        state.t = self.t;
+    /// Reads the engine's state into `self.last.state`.
+    fn read_state(&mut self) {
+        let state = &mut self.last.state;
         for (j, arm) in self.arms.iter().enumerate() {
             let Some((mb, _)) = self.world.multibody_joints.get(arm.first_joint) else {
                 continue;
@@ -350,32 +365,6 @@ impl RapierPlant {
     /// World pose of a link body of arm `j` (joint frame `k`), for checks.
     pub fn link_pose(&self, j: usize, k: usize) -> Pose {
         pose_from_glam(self.world.bodies[self.arms[j].links[k]].position())
-    }
-
-    /// The contacts measured in the last step.
-    pub fn contacts(&self) -> &[ContactMeasurement] {
-        &self.contacts
-    }
-
-    /// Simulated time (s).
-    pub fn time(&self) -> f64 {
-        self.t
-    }
-
-    /// Applies the joint torques (held over the step) and advances by one control step.
-    /// Returns an error when Rapier quarantined a body (non-finite state).
-    pub fn step(&mut self, torques: &[Vec<f64>]) -> Result<&[ContactMeasurement], SystemError> {
-        self.apply_torques(torques);
-        self.world.step();
-        self.t += self.dt;
-        if !self.world.quarantine().is_empty() {
-            return Err(SystemError::NonFinite {
-                what: "Rapier plant (a body was quarantined)".into(),
-                t: self.t,
-            });
-        }
-        self.measure();
-        Ok(&self.contacts)
     }
 
     fn apply_torques(&mut self, torques: &[Vec<f64>]) {
@@ -409,7 +398,7 @@ impl RapierPlant {
     }
 
     fn measure(&mut self) {
-        let dt = self.dt;
+        let dt = self.world.integration_parameters.dt;
         let body = &self.world.bodies[self.object];
         let (x_obj, v_obj, w_obj) = (
             vec_from_glam(body.translation()),
@@ -417,7 +406,7 @@ impl RapierPlant {
             vec_from_glam(body.angvel()),
         );
         for (j, arm) in self.arms.iter().enumerate() {
-            let previous = self.contacts[j];
+            let previous = self.last.contacts[j];
             let mut m = ContactMeasurement {
                 slip_distance: previous.slip_distance,
                 losses: previous.losses,
@@ -501,8 +490,46 @@ impl RapierPlant {
                     m.losses += 1;
                 }
             }
-            self.contacts[j] = m;
+            self.last.contacts[j] = m;
         }
+    }
+}
+
+impl Plant for RapierPlant {
+    fn kind(&self) -> PlantKind {
+        PlantKind::Rapier
+    }
+
+    fn state(&self) -> &State {
+        &self.last.state
+    }
+
+    fn last(&self) -> &PlantStep {
+        &self.last
+    }
+
+    fn set_state(&mut self, state: &State) -> Result<(), PlantError> {
+        self.last.state.t = state.t;
+        self.put(state)
+    }
+
+    /// Applies the joint torques (held over the step) and advances by `dt`. A body that Rapier
+    /// quarantined (non-finite state) is a diverged plant.
+    fn advance(&mut self, torques: &[Vec<f64>], dt: f64) -> Result<(), PlantError> {
+        self.world.integration_parameters.dt = dt;
+        self.apply_torques(torques);
+        self.world.step();
+        let t = self.last.state.t + dt;
+        if !self.world.quarantine().is_empty() {
+            return Err(PlantError::Diverged {
+                t,
+                what: "Rapier quarantined a body (non-finite state)".into(),
+            });
+        }
+        self.measure();
+        self.read_state();
+        self.last.state.t = t;
+        Ok(())
     }
 }
 

@@ -2,8 +2,9 @@
 //! literal paper setting rejected, slip flagged, determinism, and every scenario error message.
 mod common;
 use common::scenario;
-use coopgrasp::sim::run::{check, run, write_outputs};
-use coopgrasp::sim::scenario::{Positive, Scenario};
+use coopgrasp_sim::output::write_outputs;
+use coopgrasp_sim::run::{check, run};
+use coopgrasp_sim::scenario::{Positive, Scenario};
 use std::path::{Path, PathBuf};
 
 #[test]
@@ -33,7 +34,8 @@ fn three_supports_track_exactly_and_forces_agree() {
         );
     }
     for x in &settled {
-        for (p, a) in x.planned.iter().zip(&x.actual) {
+        for (p, c) in x.planned.iter().zip(&x.contacts) {
+            let a = &c.force;
             assert!(
                 (p - a).fixed_rows::<3>(0).norm() < 1e-3,
                 "t = {}: planned {p} vs actual {a}",
@@ -106,8 +108,9 @@ fn two_runs_write_identical_files() {
     let s = scenario("paper_three_supports.toml");
     let dir = tempfile::tempdir().unwrap();
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
-    write_outputs(&run(&s, Some(0.5)).unwrap(), &a).unwrap();
-    write_outputs(&run(&s, Some(0.5)).unwrap(), &b).unwrap();
+    let (ra, rb) = (run(&s, Some(0.5)).unwrap(), run(&s, Some(0.5)).unwrap());
+    write_outputs(&ra.summary, &ra.samples, &a).unwrap();
+    write_outputs(&rb.summary, &rb.samples, &b).unwrap();
     for f in ["object.csv", "forces.csv", "joints.csv"] {
         assert_eq!(
             std::fs::read(a.join(f)).unwrap(),
@@ -125,7 +128,7 @@ fn error_of(text: &str) -> String {
 
 #[test]
 fn scenario_errors_name_file_line_column_and_expectation() {
-    let good = coopgrasp::sim::scenario::DEFAULT_SCENARIO;
+    let good = coopgrasp_sim::scenario::DEFAULT_SCENARIO;
     assert!(Scenario::from_toml_str(good, Path::new("x.toml")).is_ok());
     // Unknown key.
     let e = error_of(&good.replace("dt = 0.001", "dt = 0.001\ntimestep = 2"));
@@ -190,7 +193,7 @@ fn scenario_errors_name_file_line_column_and_expectation() {
 
 #[test]
 fn trajectory_derivatives_match_finite_differences() {
-    let text = coopgrasp::sim::scenario::DEFAULT_SCENARIO;
+    let text = coopgrasp_sim::scenario::DEFAULT_SCENARIO;
     let with_waypoints = text.replace(
         "[trajectory]\n",
         "[trajectory]\nwaypoints = [{ t = 0.0, position = [0.0, 0.0, 1.2] }, { t = 2.0, position = [0.05, -0.03, 1.25], rpy = [0.2, 0.01, 0.0] }, { t = 4.0, position = [0.0, 0.02, 1.2] }]\n",
@@ -207,7 +210,7 @@ fn trajectory_derivatives_match_finite_differences() {
             assert!(((c.position - a.position) / 2e-5 - b.velocity).norm() < 1e-6);
             assert!(((c.velocity - a.velocity) / 2e-5 - b.acceleration).norm() < 1e-5);
             assert!(((c.omega - a.omega) / 2e-5 - b.omega_dot).norm() < 1e-5);
-            let w = coopgrasp::core::spatial::log_rotation(&(c.rotation * a.rotation.transpose()))
+            let w = coopgrasp_core::spatial::log_rotation(&(c.rotation * a.rotation.transpose()))
                 / 2e-5;
             assert!((w - b.omega).norm() < 1e-6, "ω at t = {t}");
         }
@@ -222,7 +225,7 @@ fn trajectory_derivatives_match_finite_differences() {
 
 #[test]
 fn gains_weights_logging_and_mdh_robots_from_the_file() {
-    let text = coopgrasp::sim::scenario::DEFAULT_SCENARIO;
+    let text = coopgrasp_sim::scenario::DEFAULT_SCENARIO;
     let s = Scenario::from_toml_str(
         &text.replace("omega_n = 20.0\nxi = 1.0", "kp = 400.0\nkv = 40.0"),
         Path::new("t.toml"),
@@ -253,25 +256,24 @@ fn gains_weights_logging_and_mdh_robots_from_the_file() {
     );
     let src = text.replacen("model = \"paper_arm\"", &format!("model = {{ mdh = {{ joints = {rows}, tool = [0, 0, 0.2] }} }}\nweights = [1, 2, 1, 1, 1, 1]"), 1);
     let s = Scenario::from_toml_str(&src, Path::new("t.toml")).unwrap();
-    let mut a = coopgrasp::sim::system::System::new(&s).unwrap();
-    let mut b = coopgrasp::sim::system::System::new(&Scenario::default_paper()).unwrap();
+    let (da, mut a, _) = common::set_up(&s);
+    let (db, mut b, sb) = common::set_up(&Scenario::default_paper());
     // Same configuration (the paper arm's closed-form IK; the MDH rows carry no joint limits,
     // so their numerical IK may pick another branch): same tool pose, same torques.
-    let sb = b.initial_state().unwrap();
-    let ta = coopgrasp::core::forward_kinematics(
-        &a.arms[0].model,
-        &mut coopgrasp::core::Data::new(&a.arms[0].model),
+    let ta = coopgrasp_core::forward_kinematics(
+        &da.arms[0].model,
+        &mut coopgrasp_core::Data::new(&da.arms[0].model),
         &sb.q[0],
     )
     .unwrap();
-    let tb = coopgrasp::core::forward_kinematics(
-        &b.arms[0].model,
-        &mut coopgrasp::core::Data::new(&b.arms[0].model),
+    let tb = coopgrasp_core::forward_kinematics(
+        &db.arms[0].model,
+        &mut coopgrasp_core::Data::new(&db.arms[0].model),
         &sb.q[0],
     )
     .unwrap();
     assert!((ta.to_homogeneous() - tb.to_homogeneous()).abs().max() < 1e-12);
-    let (ca, cb) = (a.control(&sb), b.control(&sb));
+    let (ca, cb) = (a.tick(&sb).clone(), b.tick(&sb).clone());
     for (x, y) in ca.torques[0].iter().zip(&cb.torques[0]) {
         assert!(
             (x - y).abs() < 1e-7,
@@ -287,7 +289,7 @@ fn gains_weights_logging_and_mdh_robots_from_the_file() {
         Path::new("t.toml"),
     )
     .unwrap();
-    let err = coopgrasp::sim::system::System::new(&bad)
+    let err = coopgrasp_sim::build::describe(&bad)
         .err()
         .expect("wrong weight count")
         .to_string();
@@ -306,9 +308,9 @@ fn check_reports_how_close_the_arms_come_to_a_singularity() {
     // singularity.
     let mut s = scenario("paper_two_robots.toml");
     s.robots[0].base_xyz = [
-        coopgrasp::sim::scenario::Finite(1.6),
-        coopgrasp::sim::scenario::Finite(0.0),
-        coopgrasp::sim::scenario::Finite(0.0),
+        coopgrasp_sim::scenario::Finite(1.6),
+        coopgrasp_sim::scenario::Finite(0.0),
+        coopgrasp_sim::scenario::Finite(0.0),
     ];
     let report = check(&s).unwrap();
     let (sigma, t, robot) = report.min_singular_value.unwrap();

@@ -21,8 +21,10 @@ use coopgrasp_core::spatial::log_rotation;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use serde_json::{json, Value};
 
-use crate::run::Sample;
-use crate::system::{State, System};
+use super::read::LoggedMessage;
+use crate::build::{ArmDescription, SystemDescription};
+use crate::record::{Sample, Summary};
+use crate::scenario::Scenario;
 
 /// Logging failed.
 #[derive(Debug, thiserror::Error)]
@@ -48,35 +50,35 @@ pub enum LogError {
 const SCHEMAS: [(&str, &str); 8] = [
     (
         "foxglove.FrameTransforms",
-        include_str!("../schemas/foxglove/FrameTransforms.json"),
+        include_str!("../../schemas/foxglove/FrameTransforms.json"),
     ),
     (
         "foxglove.SceneUpdate",
-        include_str!("../schemas/foxglove/SceneUpdate.json"),
+        include_str!("../../schemas/foxglove/SceneUpdate.json"),
     ),
     (
         "foxglove.JointStates",
-        include_str!("../schemas/foxglove/JointStates.json"),
+        include_str!("../../schemas/foxglove/JointStates.json"),
     ),
     (
         "foxglove.PoseInFrame",
-        include_str!("../schemas/foxglove/PoseInFrame.json"),
+        include_str!("../../schemas/foxglove/PoseInFrame.json"),
     ),
     (
         "coopgrasp.ObjectError",
-        include_str!("../schemas/coopgrasp.ObjectError.json"),
+        include_str!("../../schemas/coopgrasp.ObjectError.json"),
     ),
     (
         "coopgrasp.Contacts",
-        include_str!("../schemas/coopgrasp.Contacts.json"),
+        include_str!("../../schemas/coopgrasp.Contacts.json"),
     ),
     (
         "coopgrasp.Solver",
-        include_str!("../schemas/coopgrasp.Solver.json"),
+        include_str!("../../schemas/coopgrasp.Solver.json"),
     ),
     (
         "coopgrasp.ContactsActual",
-        include_str!("../schemas/coopgrasp.ContactsActual.json"),
+        include_str!("../../schemas/coopgrasp.ContactsActual.json"),
     ),
 ];
 
@@ -86,6 +88,9 @@ pub struct McapLog {
     channels: BTreeMap<String, u16>,
     sequence: u32,
     last_flush: f64,
+    /// What the scene draws: the arms (as the scenario describes them) and the object's size.
+    arms: Vec<ArmDescription>,
+    object_size: Vector3<f64>,
 }
 
 /// Where messages go: an MCAP file, or memory (what `coopgrasp.run` hands to Python: the same
@@ -93,81 +98,6 @@ pub struct McapLog {
 enum Sink {
     File(Box<mcap::Writer<BufWriter<File>>>),
     Memory(Vec<LoggedMessage>),
-}
-
-/// One logged message.
-#[derive(Debug, Clone, PartialEq)]
-pub struct LoggedMessage {
-    /// Topic.
-    pub topic: String,
-    /// Log time (ns; simulated time).
-    pub log_time: u64,
-    /// The JSON message.
-    pub data: String,
-}
-
-/// What [`read_log`] found in an MCAP file.
-#[derive(Debug, Clone, Default)]
-pub struct LogContents {
-    /// Every message, in file order.
-    pub messages: Vec<LoggedMessage>,
-    /// The run's summary (metadata record `coopgrasp.summary`), absent when the run did not
-    /// finish.
-    pub summary: Option<String>,
-    /// The scenario (metadata record `coopgrasp.scenario`, JSON).
-    pub scenario: Option<String>,
-    /// Whether the file ended properly (a killed run leaves a readable prefix).
-    pub complete: bool,
-}
-
-/// Reads the messages and coopgrasp metadata of an MCAP file; a truncated file yields the
-/// messages before the cut and `complete = false`.
-pub fn read_log(path: &Path) -> Result<LogContents, LogError> {
-    let bytes = std::fs::read(path)?;
-    if !bytes.starts_with(mcap::MAGIC) {
-        return Err(LogError::Io(std::io::Error::new(
-            std::io::ErrorKind::InvalidData,
-            "not an MCAP file (bad magic)",
-        )));
-    }
-    let mut out = LogContents {
-        complete: true,
-        ..Default::default()
-    };
-    let stream = mcap::MessageStream::new(&bytes)?;
-    for message in stream {
-        match message {
-            Ok(m) => out.messages.push(LoggedMessage {
-                topic: m.channel.topic.clone(),
-                log_time: m.log_time,
-                data: String::from_utf8_lossy(&m.data).into_owned(),
-            }),
-            Err(_) => {
-                out.complete = false;
-                break;
-            }
-        }
-    }
-    if let Ok(reader) = mcap::read::LinearReader::new(&bytes) {
-        for record in reader {
-            match record {
-                Ok(mcap::records::Record::Metadata(m)) => {
-                    let value = m.metadata.get("json").cloned();
-                    match m.name.as_str() {
-                        "coopgrasp.summary" => out.summary = value,
-                        "coopgrasp.scenario" => out.scenario = value,
-                        _ => {}
-                    }
-                }
-                Ok(_) => {}
-                Err(_) => {
-                    out.complete = false;
-                    break;
-                }
-            }
-        }
-    }
-    Ok(out)
 }
 
 fn stamp(t: f64) -> Value {
@@ -216,14 +146,19 @@ fn find_null(v: &Value, path: &mut String) -> bool {
 }
 
 impl McapLog {
-    /// Creates `path` with every schema and channel for `system`.
-    pub fn create(path: &Path, system: &System) -> Result<Self, LogError> {
+    /// Creates `path` with every schema and channel for `scenario`, whose arms and object are
+    /// `system`.
+    pub fn create(
+        path: &Path,
+        scenario: &Scenario,
+        system: &SystemDescription,
+    ) -> Result<Self, LogError> {
         let file = BufWriter::new(File::create(path)?);
         // Single-threaded compression keeps the output byte-identical between runs.
         let mut writer = mcap::WriteOptions::new()
             .compression_threads(0)
             .create(file)?;
-        let scenario = serde_json::to_string(&system.scenario).expect("scenarios serialise");
+        let scenario = serde_json::to_string(scenario).expect("scenarios serialise");
         writer.write_metadata(&mcap::records::Metadata {
             name: "coopgrasp.scenario".into(),
             metadata: BTreeMap::from([("json".to_string(), scenario)]),
@@ -232,7 +167,7 @@ impl McapLog {
     }
 
     /// A log that keeps its messages in memory (see [`McapLog::into_messages`]).
-    pub fn memory(system: &System) -> Result<Self, LogError> {
+    pub fn memory(system: &SystemDescription) -> Result<Self, LogError> {
         Self::with_sink(Sink::Memory(Vec::new()), system)
     }
 
@@ -244,7 +179,7 @@ impl McapLog {
         }
     }
 
-    fn with_sink(mut sink: Sink, system: &System) -> Result<Self, LogError> {
+    fn with_sink(mut sink: Sink, system: &SystemDescription) -> Result<Self, LogError> {
         let mut schema_ids = BTreeMap::new();
         for (name, data) in SCHEMAS {
             let id = match &mut sink {
@@ -261,10 +196,8 @@ impl McapLog {
             ("/object/error".into(), "coopgrasp.ObjectError"),
             ("/contacts".into(), "coopgrasp.Contacts"),
             ("/solver".into(), "coopgrasp.Solver"),
+            ("/contacts/actual".into(), "coopgrasp.ContactsActual"),
         ];
-        if system.scenario.simulation.plant == crate::scenario::PlantKind::Rapier {
-            topics.push(("/contacts/actual".into(), "coopgrasp.ContactsActual"));
-        }
         for j in 0..system.arms.len() {
             topics.push((format!("/robot{j}/joint_states"), "foxglove.JointStates"));
         }
@@ -283,6 +216,8 @@ impl McapLog {
             channels,
             sequence: 0,
             last_flush: 0.0,
+            arms: system.arms.clone(),
+            object_size: system.object_size,
         })
     }
 
@@ -321,24 +256,22 @@ impl McapLog {
         Ok(())
     }
 
-    /// Logs one sample (and the state it was taken at).
-    pub fn log(
-        &mut self,
-        system: &System,
-        state: &State,
-        s: &Sample,
-        reason: &str,
-        iterations: usize,
-        objective: f64,
-    ) -> Result<(), LogError> {
+    /// Logs one sample.
+    pub fn log(&mut self, s: &Sample) -> Result<(), LogError> {
         let t = s.t;
+        let object_r = s.rotation;
+        let reason = if s.status.is_optimal() {
+            String::new()
+        } else {
+            s.status.to_string()
+        };
         let ts = stamp(t);
         // Frames.
         let mut transforms = Vec::new();
         let mut links = Vec::new();
         let mut cylinders = Vec::new();
-        for (j, arm) in system.arms.iter().enumerate() {
-            let (frames, tool) = arm_frames(arm, &state.q[j]);
+        for (j, arm) in self.arms.iter().enumerate() {
+            let (frames, tool) = arm_frames(arm, &s.q[j]);
             let mut previous = arm.model.base.translation.vector;
             for (i, (p, r)) in frames.iter().enumerate() {
                 transforms.push(json!({"timestamp": ts, "parent_frame_id": "world", "child_frame_id": format!("robot{j}/joint{}", i + 1), "translation": vec3(p), "rotation": quat(r)}));
@@ -347,9 +280,8 @@ impl McapLog {
             }
             transforms.push(json!({"timestamp": ts, "parent_frame_id": "world", "child_frame_id": format!("robot{j}/tool"), "translation": vec3(&tool.0), "rotation": quat(&tool.1)}));
         }
-        let object_r = state.rotation;
-        transforms.push(json!({"timestamp": ts, "parent_frame_id": "world", "child_frame_id": "object", "translation": vec3(&state.position), "rotation": quat(&object_r)}));
-        for (j, arm) in system.arms.iter().enumerate() {
+        transforms.push(json!({"timestamp": ts, "parent_frame_id": "world", "child_frame_id": "object", "translation": vec3(&s.position), "rotation": quat(&object_r)}));
+        for (j, arm) in self.arms.iter().enumerate() {
             let c = &arm.object_from_tool;
             transforms.push(json!({"timestamp": ts, "parent_frame_id": "object", "child_frame_id": format!("contact{j}"), "translation": vec3(&c.translation.vector), "rotation": quat(c.rotation.matrix())}));
         }
@@ -367,9 +299,9 @@ impl McapLog {
             cylinders.push(json!({"pose": pose(&((a + b) * 0.5), &r), "size": {"x": 0.06, "y": 0.06, "z": len}, "bottom_scale": 1.0, "top_scale": 1.0, "color": color(0.6, 0.6, 0.7, 1.0)}));
         }
         let mut arrows = Vec::new();
-        for (j, arm) in system.arms.iter().enumerate() {
+        for (j, arm) in self.arms.iter().enumerate() {
             let rc = object_r * arm.object_from_tool.rotation.matrix();
-            let point = state.position + object_r * arm.object_from_tool.translation.vector;
+            let point = s.position + object_r * arm.object_from_tool.translation.vector;
             let f = s.planned[j].fixed_rows::<3>(0).into_owned();
             let scale = 0.02; // m per N
             let len = (f.norm() * scale).max(1e-6);
@@ -387,27 +319,27 @@ impl McapLog {
             // The arrow ends at the contact point: the force pushes the object.
             arrows.push(json!({"pose": pose(&(point - dir * len), &r), "shaft_length": len * 0.8, "shaft_diameter": 0.01, "head_length": len * 0.2, "head_diameter": 0.025, "color": color(0.9, 0.2, 0.1, 1.0)}));
             if arm.contact_model.is_frictional() {
-                let mu = system.scenario.robots[j].contact.mu.0;
+                let mu = arm.mu;
                 let h = 0.1;
                 let axis = rc.column(2).into_owned();
                 cylinders.push(json!({"pose": pose(&(point - axis * (h / 2.0)), &rc), "size": {"x": 2.0 * mu * h, "y": 2.0 * mu * h, "z": h}, "bottom_scale": 1.0, "top_scale": 0.0, "color": color(0.2, 0.7, 0.3, 0.3)}));
             }
         }
-        let size = system.object_size;
+        let size = self.object_size;
         let entity = json!({
             "timestamp": ts, "frame_id": "world", "id": "system", "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": false, "metadata": [],
             "arrows": arrows,
-            "cubes": [{"pose": pose(&state.position, &object_r), "size": vec3(&size), "color": color(0.3, 0.5, 0.9, 0.8)}],
+            "cubes": [{"pose": pose(&s.position, &object_r), "size": vec3(&size), "color": color(0.3, 0.5, 0.9, 0.8)}],
             "spheres": [], "cylinders": cylinders, "lines": [], "triangles": [], "texts": [], "models": []
         });
         self.write("/scene", t, json!({"deletions": [], "entities": [entity]}))?;
-        for (j, arm) in system.arms.iter().enumerate() {
-            let joints: Vec<Value> = arm
+        for j in 0..self.arms.len() {
+            let joints: Vec<Value> = self.arms[j]
                 .model
                 .joints()
                 .iter()
                 .enumerate()
-                .map(|(i, jt)| json!({"name": jt.name.as_str(), "position": state.q[j][i], "velocity": state.v[j][i], "effort": s.torques[j][i]}))
+                .map(|(i, jt)| json!({"name": jt.name.as_str(), "position": s.q[j][i], "velocity": s.v[j][i], "effort": s.torques[j][i]}))
                 .collect();
             self.write(
                 &format!("/robot{j}/joint_states"),
@@ -425,11 +357,12 @@ impl McapLog {
         let er = log_rotation(&(desired_r * object_r.transpose()));
         let ep = s.position_desired - s.position;
         self.write("/object/error", t, json!({"timestamp": ts, "position": vec3(&ep), "orientation": vec3(&er), "position_norm": ep.norm(), "orientation_angle": er.norm()}))?;
-        let contacts: Vec<Value> = (0..system.arms.len())
+        let contacts: Vec<Value> = (0..self.arms.len())
             .map(|j| {
+                let c = &s.contacts[j];
                 json!({
-                    "robot": system.arms[j].name, "planned": vec3(&s.planned[j].fixed_rows::<3>(0).into_owned()), "actual": vec3(&s.actual[j].fixed_rows::<3>(0).into_owned()),
-                    "planned_moment": vec3(&s.planned[j].fixed_rows::<3>(3).into_owned()), "normal_force": s.normal_force[j], "friction_utilisation": s.friction_utilisation[j]
+                    "robot": self.arms[j].name, "planned": vec3(&s.planned[j].fixed_rows::<3>(0).into_owned()), "actual": vec3(&c.force.fixed_rows::<3>(0).into_owned()),
+                    "planned_moment": vec3(&s.planned[j].fixed_rows::<3>(3).into_owned()), "normal_force": c.normal_force, "friction_utilisation": c.friction_utilisation
                 })
             })
             .collect();
@@ -439,13 +372,14 @@ impl McapLog {
             .map(|f| f.fixed_rows::<3>(0).into_owned())
             .sum();
         self.write("/contacts", t, json!({"timestamp": ts, "contacts": contacts, "sum_planned": vec3(&sum), "object_force": vec3(&s.wrench.fixed_rows::<3>(0).into_owned())}))?;
-        if let Some(measured) = &s.measured {
+        {
+            let measured = &s.contacts;
             let contacts: Vec<Value> = measured
                 .iter()
                 .enumerate()
                 .map(|(j, m)| {
                     json!({
-                        "robot": system.arms[j].name,
+                        "robot": self.arms[j].name,
                         "force": vec3(&m.force.fixed_rows::<3>(0).into_owned()),
                         "moment": vec3(&m.force.fixed_rows::<3>(3).into_owned()),
                         "normal_force": m.normal_force, "tangential_force": m.tangential_force,
@@ -464,7 +398,7 @@ impl McapLog {
                 json!({"timestamp": ts, "contacts": contacts, "sum": vec3(&sum)}),
             )?;
         }
-        self.write("/solver", t, json!({"timestamp": ts, "status": s.status, "reason": reason, "iterations": iterations, "objective": objective, "solve_time_us": s.solve_time * 1e6}))?;
+        self.write("/solver", t, json!({"timestamp": ts, "status": s.status.name(), "reason": reason, "iterations": s.iterations, "objective": s.objective, "solve_time_us": s.solve_time * 1e6}))?;
         if t - self.last_flush >= 1.0 {
             if let Sink::File(writer) = &mut self.sink {
                 writer.flush()?;
@@ -475,7 +409,7 @@ impl McapLog {
     }
 
     /// Writes the summary (metadata record `coopgrasp.summary`, JSON) and closes the file.
-    pub fn finish(mut self, summary: &crate::run::Summary) -> Result<(), LogError> {
+    pub fn finish(mut self, summary: &Summary) -> Result<(), LogError> {
         if let Sink::File(writer) = &mut self.sink {
             let json = serde_json::to_string(summary).expect("summaries serialise");
             writer.write_metadata(&mcap::records::Metadata {
@@ -492,7 +426,7 @@ type Frame = (Vector3<f64>, Matrix3<f64>);
 
 /// Placements (position, rotation) of every joint frame of `arm` at `q`, and of its tool
 /// (world).
-fn arm_frames(arm: &crate::system::Arm, q: &[f64]) -> (Vec<Frame>, Frame) {
+fn arm_frames(arm: &ArmDescription, q: &[f64]) -> (Vec<Frame>, Frame) {
     let mut data = coopgrasp_core::Data::new(&arm.model);
     let _ = coopgrasp_core::forward_kinematics(&arm.model, &mut data, q);
     let tool = (

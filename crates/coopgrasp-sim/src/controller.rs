@@ -1,0 +1,492 @@
+//! The task-space controller (seed eqs. 31–35): from the measured state, the object wrench at
+//! the commanded acceleration, its distribution into contact forces, and per arm the
+//! computed torque. It also plans: the joint configurations that put the tools on the grasp
+//! along the desired trajectory (IK).
+//!
+//! The controller owns its workspace — its own arm models and `Data`, the grasp, the force
+//! solver and the command buffer — and shares nothing with a plant.
+//!
+//! Conventions: world frame z up; the force distribution is solved in the **object frame**
+//! (the seed's (x₀, y₀, z₀): contact geometry is constant there and the paper's method, which
+//! needs normals along z₀, applies); forces are rotated to the world for the torques.
+use std::time::Instant;
+
+use coopgrasp_core::MAX_DOF;
+use coopgrasp_core::{
+    self as core_, rpy, spatial::log_rotation, Contact, Data, ForceSolver, FrictionModel, Grasp,
+    Method, Model, Pose, RigidObject, RobotTerms,
+};
+use nalgebra::{Matrix6, Rotation3, SMatrix, SVector, Translation3, Vector3, Vector6};
+
+use crate::build::{BuildError, SystemDescription};
+use crate::scenario::{self, OrientationError, Scenario, Trajectory};
+use crate::state::State;
+use crate::trajectory::ObjectMotion;
+
+/// A robot cannot reach its grasp (a physical failure of the plan, not bad input).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("robot '{robot}' cannot reach its grasp at t = {t:.3} s: {message}")]
+pub struct Unreachable {
+    /// Robot name.
+    pub robot: String,
+    /// Time (s).
+    pub t: f64,
+    /// The IK error with its residual.
+    pub message: String,
+}
+
+/// One arm as the controller knows it.
+struct ControllerArm {
+    name: String,
+    model: Model,
+    data: Data,
+    object_from_tool: Pose,
+}
+
+/// What the controller computed in one tick.
+#[derive(Debug, Clone)]
+pub struct Command {
+    /// Joint torques per arm.
+    pub torques: Vec<Vec<f64>>,
+    /// Planned contact forces `[f; m]` on the object, world frame, per arm.
+    pub planned: Vec<Vector6<f64>>,
+    /// The object wrench W (world frame, about the centre of mass).
+    pub wrench: Vector6<f64>,
+    /// The force distribution.
+    pub distribution: core_::Distribution,
+    /// Solve time of the force distribution (s).
+    pub solve_time: f64,
+    /// Desired object motion.
+    pub desired: ObjectMotion,
+    /// Joint torques clipped at their effort limits in this tick.
+    pub saturated: usize,
+}
+
+/// The task-space controller; see the module documentation.
+pub struct Controller {
+    arms: Vec<ControllerArm>,
+    object: RigidObject,
+    gravity: Vector3<f64>,
+    trajectory: Trajectory,
+    orientation_error: OrientationError,
+    dt: f64,
+    kp: f64,
+    kv: f64,
+    method: Method,
+    grasp: Grasp,
+    solver: Box<ForceSolver>,
+    command: Command,
+    /// Buffer for the predicted mid-step state (allocated on the first tick).
+    mid: Option<State>,
+    /// Joint accelerations commanded in the last tick, per arm.
+    last_qdd: Vec<SVector<f64, MAX_DOF>>,
+    /// Object acceleration and angular acceleration commanded in the last tick.
+    last_object_acc: (Vector3<f64>, Vector3<f64>),
+}
+
+/// `[f; m]` of a `[linear; angular]` pair.
+fn six(a: Vector3<f64>, b: Vector3<f64>) -> Vector6<f64> {
+    Vector6::new(a.x, a.y, a.z, b.x, b.y, b.z)
+}
+
+/// The force-distribution method named in the scenario.
+pub fn method_of(fd: &scenario::ForceDistribution) -> Method {
+    match fd.method.as_str() {
+        "active_set" => Method::ActiveSet,
+        "exact_cone" => Method::ExactCone,
+        "paper" => Method::Paper,
+        "min_norm" => Method::MinNorm,
+        _ => Method::Clarabel,
+    }
+}
+
+impl Controller {
+    /// Builds the controller for the arms and object of `description`, with the gains,
+    /// trajectory and force distribution of `scenario`.
+    pub fn new(description: &SystemDescription, scenario: &Scenario) -> Result<Self, BuildError> {
+        let grasp_error = |e: core_::Error| BuildError {
+            robot: "grasp".into(),
+            message: e.to_string(),
+        };
+        let contacts: Vec<Contact> = description
+            .arms
+            .iter()
+            .map(|a| Contact {
+                position: a.object_from_tool.translation.vector,
+                rotation: *a.object_from_tool.rotation.matrix(),
+                model: a.contact_model,
+                mu: a.mu,
+            })
+            .collect();
+        let fd = &scenario.force_distribution;
+        let method = method_of(fd);
+        let mut grasp = Grasp::new(&contacts).map_err(grasp_error)?;
+        grasp.friction = match method {
+            Method::ActiveSet | Method::MinNorm => FrictionModel::Pyramid { facets: fd.facets },
+            _ => FrictionModel::Cone,
+        };
+        grasp.f_min = fd.f_min.0;
+        grasp.identity_objective = fd.objective == scenario::Objective::Identity;
+        for (j, (arm, spec)) in description.arms.iter().zip(&scenario.robots).enumerate() {
+            let mut terms = RobotTerms::new(arm.model.nq()).map_err(|e| BuildError {
+                robot: arm.name.clone(),
+                message: e.to_string(),
+            })?;
+            for k in 0..arm.model.nq() {
+                terms.tau_max[k] = spec.tau_max.0;
+            }
+            if let Some(w) = &spec.weights {
+                for (k, x) in w.iter().enumerate() {
+                    terms.weights[k] = x.0;
+                }
+            }
+            grasp.robots[j] = Some(terms);
+        }
+        let (kp, kv) = scenario.controller.gains();
+        let arms: Vec<ControllerArm> = description
+            .arms
+            .iter()
+            .map(|a| ControllerArm {
+                name: a.name.clone(),
+                data: Data::new(&a.model),
+                model: a.model.clone(),
+                object_from_tool: a.object_from_tool,
+            })
+            .collect();
+        let n = arms.len();
+        let command = Command {
+            torques: arms.iter().map(|a| vec![0.0; a.model.nq()]).collect(),
+            planned: vec![Vector6::zeros(); n],
+            wrench: Vector6::zeros(),
+            distribution: core_::Distribution::default_for(n),
+            solve_time: 0.0,
+            desired: scenario.trajectory.at(0.0),
+            saturated: 0,
+        };
+        Ok(Controller {
+            arms,
+            object: description.object,
+            gravity: description.gravity,
+            trajectory: scenario.trajectory.clone(),
+            orientation_error: scenario.controller.orientation_error,
+            dt: scenario.simulation.dt.0,
+            kp,
+            kv,
+            method,
+            grasp,
+            solver: Box::new(ForceSolver::new()),
+            command,
+            mid: None,
+            last_qdd: vec![SVector::zeros(); n],
+            last_object_acc: (Vector3::zeros(), Vector3::zeros()),
+        })
+    }
+
+    /// Number of arms.
+    pub fn arm_count(&self) -> usize {
+        self.arms.len()
+    }
+
+    /// The desired object trajectory.
+    pub fn trajectory(&self) -> &Trajectory {
+        &self.trajectory
+    }
+
+    /// The command of the last tick.
+    pub fn command(&self) -> &Command {
+        &self.command
+    }
+
+    /// Desired tool pose, twist and acceleration of arm `j` when the object follows `m`.
+    fn tool_target(&self, j: usize, m: &ObjectMotion) -> (Pose, Vector6<f64>, Vector6<f64>) {
+        let object = Pose::from_parts(
+            Translation3::from(m.position),
+            Rotation3::from_matrix_unchecked(m.rotation),
+        );
+        let pose = object * self.arms[j].object_from_tool;
+        let r = m.rotation * self.arms[j].object_from_tool.translation.vector;
+        let v = m.velocity + m.omega.cross(&r);
+        let a = m.acceleration + m.omega_dot.cross(&r) + m.omega.cross(&m.omega.cross(&r));
+        (pose, six(v, m.omega), six(a, m.omega_dot))
+    }
+
+    /// Joint configurations that put every tool on its grasp for the object motion `m`, seeded
+    /// by `seeds` (or zeros); and joint velocities matching the tool twists.
+    pub fn inverse_kinematics(
+        &mut self,
+        m: &ObjectMotion,
+        t: f64,
+        seeds: Option<&[Vec<f64>]>,
+    ) -> Result<(Vec<Vec<f64>>, Vec<Vec<f64>>), Unreachable> {
+        let mut qs = Vec::new();
+        let mut vs = Vec::new();
+        for j in 0..self.arms.len() {
+            let (pose, twist, _) = self.tool_target(j, m);
+            let arm = &mut self.arms[j];
+            let n = arm.model.nq();
+            let seed = seeds.map(|s| s[j].clone()).unwrap_or_else(|| vec![0.0; n]);
+            let unreachable = |message: String| Unreachable {
+                robot: arm.name.clone(),
+                t,
+                message,
+            };
+            let sol = core_::ik(
+                &arm.model,
+                &mut arm.data,
+                &pose,
+                &seed,
+                &core_::IkSettings::default(),
+            )
+            .map_err(|e| unreachable(e.to_string()))?;
+            let q: Vec<f64> = sol.q.to_vec();
+            core_::jacobian(&arm.model, &mut arm.data, &q)
+                .map_err(|e| unreachable(e.to_string()))?;
+            let v = task_to_joint(&arm.data.jacobian, n, &twist);
+            qs.push(q);
+            vs.push(v.as_slice()[..n].to_vec());
+        }
+        Ok((qs, vs))
+    }
+
+    /// The initial state on the desired trajectory at t = 0.
+    pub fn initial_state(&mut self) -> Result<State, Unreachable> {
+        let m = self.trajectory.at(0.0);
+        let seeds: Vec<Vec<f64>> = self.arms.iter().map(|a| initial_seed(&a.model)).collect();
+        let (q, v) = self.inverse_kinematics(&m, 0.0, Some(&seeds))?;
+        Ok(State {
+            t: 0.0,
+            q,
+            v,
+            position: m.position,
+            rotation: m.rotation,
+            velocity: m.velocity,
+            omega: m.omega,
+        })
+    }
+
+    /// Smallest singular value of each arm's 6 × n Jacobian at `q` (`None` for an arm whose
+    /// Jacobian cannot be computed at `q`).
+    pub fn jacobian_singular_values(&mut self, q: &[Vec<f64>]) -> Vec<Option<f64>> {
+        self.arms
+            .iter_mut()
+            .zip(q)
+            .map(|(arm, q)| {
+                core_::jacobian(&arm.model, &mut arm.data, q).ok()?;
+                let n = arm.model.nq();
+                let jac = nalgebra::DMatrix::from_fn(6, n, |r, c| arm.data.jacobian[(r, c)]);
+                Some(jac.singular_values().min())
+            })
+            .collect()
+    }
+
+    /// Names of the arms.
+    pub fn arm_names(&self) -> impl Iterator<Item = &str> {
+        self.arms.iter().map(|a| a.name.as_str())
+    }
+
+    /// The force distribution for the commanded object acceleration with the arms at `state`
+    /// (object frame problem, world-frame result), into the command.
+    fn distribute(&mut self, state: &State, a_cmd: &Vector3<f64>, omega_dot_cmd: &Vector3<f64>) {
+        let r = state.rotation;
+        let w = core_::object_wrench(
+            &self.object,
+            &r,
+            a_cmd,
+            &state.omega,
+            omega_dot_cmd,
+            &self.gravity,
+        );
+        let w_obj = six(
+            r.transpose() * w.fixed_rows::<3>(0),
+            r.transpose() * w.fixed_rows::<3>(3),
+        );
+        // The torque rows of the force problem: each arm's Jacobian in object axes.
+        for (j, arm) in self.arms.iter_mut().enumerate() {
+            let n = arm.model.nq();
+            core_::jacobian(&arm.model, &mut arm.data, &state.q[j]).expect("dimensions checked");
+            let terms = self.grasp.robots[j]
+                .as_mut()
+                .expect("every contact has a robot");
+            for c in 0..n {
+                let lin = r.transpose()
+                    * Vector3::new(
+                        arm.data.jacobian[(0, c)],
+                        arm.data.jacobian[(1, c)],
+                        arm.data.jacobian[(2, c)],
+                    );
+                let ang = r.transpose()
+                    * Vector3::new(
+                        arm.data.jacobian[(3, c)],
+                        arm.data.jacobian[(4, c)],
+                        arm.data.jacobian[(5, c)],
+                    );
+                for k in 0..3 {
+                    terms.jacobian[(k, c)] = lin[k];
+                    terms.jacobian[(3 + k, c)] = ang[k];
+                }
+            }
+        }
+        let start = Instant::now();
+        let n = self.arms.len();
+        let d = self
+            .solver
+            .solve(&self.grasp, &w_obj, self.method)
+            .unwrap_or_else(|_| {
+                core_::Distribution::empty_with(
+                    n,
+                    core_::Status::NotApplicable(core_::NotApplicable::SingularReduction),
+                )
+            });
+        self.command.wrench = w;
+        self.command.distribution = d;
+        self.command.solve_time = start.elapsed().as_secs_f64();
+    }
+
+    /// One controller tick (allocation-free after the first): object wrench from the object
+    /// dynamics at the commanded acceleration (eq. 31 with a PD on the object pose error), the
+    /// force distribution, and per arm the task-space computed torque
+    /// `Γ = M J⁻¹(ẍ_cmd − J̇q̇) + H + Jᵀf` (eqs. 33–35), saturated at the effort limits.
+    pub fn tick(&mut self, state: &State) -> &Command {
+        let dt = self.dt;
+        // The torques are held for the whole step (zero-order hold). Computing them for the
+        // middle of the step — desired motion at t + dt/2 and the state predicted there from the
+        // last tick's accelerations — makes the hold error second order in dt.
+        let mut mid = self.mid.take().unwrap_or_else(|| state.clone());
+        predict_mid_step(
+            state,
+            &mut mid,
+            0.5 * dt,
+            &self.last_qdd,
+            &self.last_object_acc,
+        );
+        let state = &mid;
+        let desired = self.trajectory.at(state.t);
+        let (kp, kv) = (self.kp, self.kv);
+        let e_p = desired.position - state.position;
+        let e_r = match self.orientation_error {
+            OrientationError::So3 => log_rotation(&(desired.rotation * state.rotation.transpose())),
+            OrientationError::Rpy => {
+                rpy::angular_velocity_from_rpy_rates(desired.rpy)
+                    * (desired.rpy - rpy::rpy_from_rotation(&state.rotation))
+            }
+        };
+        let a_cmd = desired.acceleration + (desired.velocity - state.velocity) * kv + e_p * kp;
+        let omega_dot_cmd = desired.omega_dot + (desired.omega - state.omega) * kv + e_r * kp;
+        self.last_object_acc = (a_cmd, omega_dot_cmd);
+        self.distribute(state, &a_cmd, &omega_dot_cmd);
+        let ok = self.command.distribution.status.is_optimal();
+        self.command.saturated = 0;
+        for j in 0..self.arms.len() {
+            let f_obj = self.command.distribution.forces[j];
+            let f = if ok {
+                six(
+                    state.rotation * f_obj.fixed_rows::<3>(0),
+                    state.rotation * f_obj.fixed_rows::<3>(3),
+                )
+            } else {
+                Vector6::zeros()
+            };
+            self.command.planned[j] = f;
+            let (pose_d, twist_d, acc_ff) = self.tool_target(j, &desired);
+            let arm = &mut self.arms[j];
+            let n = arm.model.nq();
+            let (q, v) = (&state.q[j], &state.v[j]);
+            // `distribute` has just computed this arm's FK and Jacobian at `q` in the
+            // controller's own `Data`.
+            let tool = arm.data.world_from_tool;
+            let jac = arm.data.jacobian; // 6 × MAX_DOF, zero beyond nq
+            let mut vq = SVector::<f64, MAX_DOF>::zeros();
+            vq.as_mut_slice()[..n].copy_from_slice(v);
+            let twist = jac * vq;
+            let drift =
+                core_::jacobian_drift(&arm.model, &mut arm.data, q, v).expect("dimensions checked");
+            let ep = pose_d.translation.vector - tool.translation.vector;
+            let er = log_rotation(&(pose_d.rotation.matrix() * tool.rotation.matrix().transpose()));
+            let mut xdd = Vector6::zeros();
+            for k in 0..3 {
+                xdd[k] = acc_ff[k] + kv * (twist_d[k] - twist[k]) + kp * ep[k] - drift[k];
+                xdd[3 + k] = acc_ff[3 + k] + kv * (twist_d[3 + k] - twist[3 + k]) + kp * er[k]
+                    - drift[3 + k];
+            }
+            let qdd = task_to_joint(&jac, n, &xdd);
+            self.last_qdd[j] = qdd;
+            let tau = core_::rnea_with_tool_wrench(
+                &arm.model,
+                &mut arm.data,
+                q,
+                v,
+                &qdd.as_slice()[..n],
+                &f,
+            )
+            .expect("dimensions checked");
+            for (k, (out, &t)) in self.command.torques[j].iter_mut().zip(tau).enumerate() {
+                let limit = arm.model.joints()[k].limits.effort;
+                *out = t.clamp(-limit, limit);
+                if t.abs() > limit {
+                    self.command.saturated += 1;
+                }
+            }
+        }
+        self.command.desired = desired;
+        self.mid = Some(mid);
+        &self.command
+    }
+}
+
+/// The state `h` later under constant accelerations (joints `qdd`, object `object_acc`), written
+/// into `mid` without allocating.
+fn predict_mid_step(
+    s: &State,
+    mid: &mut State,
+    h: f64,
+    qdd: &[SVector<f64, MAX_DOF>],
+    object_acc: &(Vector3<f64>, Vector3<f64>),
+) {
+    mid.t = s.t + h;
+    for j in 0..s.q.len() {
+        for i in 0..s.q[j].len() {
+            mid.q[j][i] = s.q[j][i] + h * s.v[j][i] + 0.5 * h * h * qdd[j][i];
+            mid.v[j][i] = s.v[j][i] + h * qdd[j][i];
+        }
+    }
+    mid.position = s.position + s.velocity * h + object_acc.0 * (0.5 * h * h);
+    mid.velocity = s.velocity + object_acc.0 * h;
+    mid.rotation = Rotation3::from_scaled_axis(s.omega * h + object_acc.1 * (0.5 * h * h)).matrix()
+        * s.rotation;
+    mid.omega = s.omega + object_acc.1 * h;
+}
+
+/// Joint accelerations for task accelerations `x`: `J⁻¹x` for a square, regular J, otherwise
+/// the damped pseudo-inverse `Jᵀ(JJᵀ + λ²I)⁻¹x` (λ² = 1e-8); fixed sizes, no allocation.
+pub fn task_to_joint(
+    j: &SMatrix<f64, 6, MAX_DOF>,
+    n: usize,
+    x: &Vector6<f64>,
+) -> SVector<f64, MAX_DOF> {
+    if n == 6 {
+        let square: Matrix6<f64> = j.fixed_columns::<6>(0).into_owned();
+        if let Some(y) = square.lu().solve(x) {
+            if y.iter().all(|v| v.is_finite()) && (square * y - x).norm() <= 1e-9 * (1.0 + x.norm())
+            {
+                let mut out = SVector::<f64, MAX_DOF>::zeros();
+                out.fixed_rows_mut::<6>(0).copy_from(&y);
+                return out;
+            }
+        }
+    }
+    let jjt: Matrix6<f64> = j * j.transpose() + Matrix6::identity() * 1e-8;
+    let y = jjt
+        .cholesky()
+        .map(|c| c.solve(x))
+        .unwrap_or_else(Vector6::zeros);
+    j.transpose() * y
+}
+
+/// A configuration in the middle of the limits (IK seed).
+fn initial_seed(model: &Model) -> Vec<f64> {
+    model
+        .joints()
+        .iter()
+        .map(|j| 0.5 * (j.limits.lower.max(-1.0) + j.limits.upper.min(1.0)))
+        .collect()
+}

@@ -1,0 +1,373 @@
+//! What a run records: one [`Sample`] per control step (desired and actual object motion, the
+//! planned and the measured contact forces, joints, the solver's outcome) and the [`Summary`]
+//! figures computed from them. Pure data and arithmetic: the writers live in [`crate::output`].
+use std::fmt::Write as _;
+
+use coopgrasp_core::{rpy, spatial::log_rotation, Status};
+use nalgebra::{Matrix3, Vector3, Vector6};
+use serde::Serialize;
+
+use crate::controller::Command;
+use crate::plant::{ContactMeasurement, PlantStep};
+use crate::scenario::PlantKind;
+use crate::state::State;
+use crate::trajectory::ObjectMotion;
+
+/// One recorded step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sample {
+    /// Time (s).
+    pub t: f64,
+    /// Desired and actual object position (m).
+    pub position_desired: Vector3<f64>,
+    /// Actual position.
+    pub position: Vector3<f64>,
+    /// Actual orientation, `world_from_object`.
+    pub rotation: Matrix3<f64>,
+    /// Desired and actual [yaw, pitch, roll] (rad).
+    pub rpy_desired: Vector3<f64>,
+    /// Actual RPY.
+    pub rpy: Vector3<f64>,
+    /// Position error norm (m).
+    pub position_error: f64,
+    /// Orientation error angle (rad).
+    pub orientation_error: f64,
+    /// The object wrench W (world).
+    pub wrench: Vector6<f64>,
+    /// Planned contact forces (world, on the object) per robot.
+    pub planned: Vec<Vector6<f64>>,
+    /// What the plant measured per contact during the step (actual forces, normal force,
+    /// friction utilisation, slip, contact state).
+    pub contacts: Vec<ContactMeasurement>,
+    /// Joint positions per robot.
+    pub q: Vec<Vec<f64>>,
+    /// Joint velocities per robot.
+    pub v: Vec<Vec<f64>>,
+    /// Joint torques per robot.
+    pub torques: Vec<Vec<f64>>,
+    /// Force-distribution status.
+    pub status: Status,
+    /// Iterations of the force distribution.
+    pub iterations: usize,
+    /// Objective of the force distribution.
+    pub objective: f64,
+    /// Solve time (s).
+    pub solve_time: f64,
+}
+
+impl Sample {
+    /// Sample of the step from `state` (the plant's state at the step start), under `command`,
+    /// with what the plant measured (`step`), against the desired motion `desired` at `state.t`.
+    pub fn new(state: &State, desired: &ObjectMotion, command: &Command, step: &PlantStep) -> Self {
+        Sample {
+            t: state.t,
+            position_desired: desired.position,
+            position: state.position,
+            rotation: state.rotation,
+            rpy_desired: desired.rpy,
+            rpy: rpy::rpy_from_rotation(&state.rotation),
+            position_error: (desired.position - state.position).norm(),
+            orientation_error: log_rotation(&(desired.rotation * state.rotation.transpose()))
+                .norm(),
+            wrench: command.wrench,
+            planned: command.planned.clone(),
+            contacts: step.contacts.clone(),
+            q: state.q.clone(),
+            v: state.v.clone(),
+            torques: command.torques.clone(),
+            status: command.distribution.status.clone(),
+            iterations: command.distribution.iterations,
+            objective: command.distribution.objective,
+            solve_time: command.solve_time,
+        }
+    }
+
+    /// The actual contact force `[f; m]` of contact `j` (world, on the object).
+    pub fn actual(&self, j: usize) -> Vector6<f64> {
+        self.contacts[j].force
+    }
+}
+
+/// The figures of a run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Steps simulated.
+    pub steps: usize,
+    /// Simulated time (s).
+    pub simulated_time: f64,
+    /// RMS and max object position error after the first second (m).
+    pub rms_position_error: f64,
+    /// Max position error after the first second.
+    pub max_position_error: f64,
+    /// RMS orientation error after the first second (rad).
+    pub rms_orientation_error: f64,
+    /// Max orientation error after the first second.
+    pub max_orientation_error: f64,
+    /// Max |f_t| / (μ f_n) of the actual forces.
+    pub max_friction_utilisation: f64,
+    /// Min actual normal force (N).
+    pub min_normal_force: f64,
+    /// Max |planned − actual| contact force after the first second (N).
+    pub max_planned_actual_difference: f64,
+    /// Max |Σf − F| over the planned forces (N): a consistency check of the solver's own
+    /// equality, not a validation.
+    pub max_force_balance_error: f64,
+    /// Max |joint torque| (N·m or N).
+    pub max_joint_torque: f64,
+    /// Solver time percentiles (µs).
+    pub solver_p50_us: f64,
+    /// 99th percentile.
+    pub solver_p99_us: f64,
+    /// Simulated / wall time.
+    pub real_time_factor: f64,
+    /// Steps whose force distribution was not optimal.
+    pub non_optimal_steps: usize,
+    /// Whether the grasp slipped or would slip: actual forces outside a friction cone or
+    /// pulling, sliding of more than 1 mm at a contact, a lost contact, or a dropped object.
+    pub would_slip: bool,
+    /// Joint torques clipped at their effort limits (count over all ticks and joints).
+    pub saturated_torques: usize,
+    /// "model" or "rapier".
+    pub plant: String,
+    /// Largest sliding distance accumulated at one contact (m; 0 where the plant's grasp
+    /// cannot slide, as on the model plant).
+    pub max_slip: f64,
+    /// Contact losses over all contacts.
+    pub contact_losses: usize,
+    /// When the object was dropped (its position error passed `rapier.drop_distance`); the
+    /// run stops there.
+    pub dropped_at: Option<f64>,
+}
+
+/// Collects the samples of a run and computes its summary.
+pub struct Recorder {
+    scenario: String,
+    plant: PlantKind,
+    /// Which contacts are frictional (not rigid grasps).
+    frictional: Vec<bool>,
+    samples: Vec<Sample>,
+    saturated: usize,
+    /// Record solve times as 0 (byte-identical logs of reruns).
+    pub zero_wall_clock: bool,
+}
+
+impl Recorder {
+    /// A recorder for `scenario` on `plant`, with room for `capacity` samples; `frictional`
+    /// says which contacts have friction (rigid grasps do not).
+    pub fn new(scenario: &str, plant: PlantKind, frictional: Vec<bool>, capacity: usize) -> Self {
+        Recorder {
+            scenario: scenario.into(),
+            plant,
+            frictional,
+            samples: Vec::with_capacity(capacity),
+            saturated: 0,
+            zero_wall_clock: false,
+        }
+    }
+
+    /// Records one step; returns the sample.
+    pub fn record(
+        &mut self,
+        state: &State,
+        desired: &ObjectMotion,
+        command: &Command,
+        step: &PlantStep,
+    ) -> &Sample {
+        self.saturated += command.saturated;
+        let mut sample = Sample::new(state, desired, command, step);
+        if self.zero_wall_clock {
+            sample.solve_time = 0.0;
+        }
+        self.samples.push(sample);
+        self.samples.last().expect("just pushed")
+    }
+
+    /// The samples so far.
+    pub fn samples(&self) -> &[Sample] {
+        &self.samples
+    }
+
+    /// The summary of a run of `duration` (s) that took `wall` seconds and dropped the object
+    /// at `dropped_at`; and the samples.
+    pub fn finish(self, duration: f64, wall: f64, dropped_at: Option<f64>) -> (Summary, Vec<Sample>) {
+        let summary = summarise(&self, duration, wall, dropped_at);
+        (summary, self.samples)
+    }
+}
+
+fn summarise(rec: &Recorder, duration: f64, wall: f64, dropped_at: Option<f64>) -> Summary {
+    let samples = &rec.samples;
+    // Errors are judged after the transient (1 s), or over the whole run when it is shorter.
+    let transient = if duration > 1.0 { 1.0 } else { 0.0 };
+    let settled: Vec<&Sample> = samples.iter().filter(|s| s.t >= transient).collect();
+    let rms = |f: &dyn Fn(&Sample) -> f64| {
+        (settled.iter().map(|s| f(s).powi(2)).sum::<f64>() / settled.len().max(1) as f64).sqrt()
+    };
+    let max = |f: &dyn Fn(&Sample) -> f64| settled.iter().map(|s| f(s)).fold(0.0, f64::max);
+    let mut times: Vec<f64> = samples.iter().map(|s| s.solve_time * 1e6).collect();
+    times.sort_by(f64::total_cmp);
+    let pct = |p: f64| {
+        times
+            .get(((times.len() as f64 - 1.0) * p).round() as usize)
+            .copied()
+            .unwrap_or(0.0)
+    };
+    // Friction and normal force only where they mean something (not on rigid grasps).
+    let frictional_index: Vec<usize> = (0..rec.frictional.len())
+        .filter(|&j| rec.frictional[j])
+        .collect();
+    let max_util = samples
+        .iter()
+        .flat_map(|s| {
+            frictional_index
+                .iter()
+                .map(|&j| s.contacts[j].friction_utilisation)
+        })
+        .fold(0.0, f64::max);
+    let min_fn = samples
+        .iter()
+        .flat_map(|s| frictional_index.iter().map(|&j| s.contacts[j].normal_force))
+        .fold(f64::INFINITY, f64::min);
+    let diff = settled
+        .iter()
+        .flat_map(|s| {
+            s.planned
+                .iter()
+                .zip(&s.contacts)
+                .map(|(a, b)| (a - b.force).fixed_rows::<3>(0).norm())
+        })
+        .fold(0.0, f64::max);
+    let balance = samples
+        .iter()
+        .filter(|s| s.status.is_optimal())
+        .map(|s| {
+            (s.planned
+                .iter()
+                .map(|f| f.fixed_rows::<3>(0).into_owned())
+                .sum::<Vector3<f64>>()
+                - s.wrench.fixed_rows::<3>(0))
+            .norm()
+        })
+        .fold(0.0, f64::max);
+    let last = samples.last();
+    let max_slip = last.map_or(0.0, |s| {
+        s.contacts
+            .iter()
+            .map(|c| c.slip_distance)
+            .fold(0.0, f64::max)
+    });
+    let contact_losses = last.map_or(0, |s| s.contacts.iter().map(|c| c.losses).sum());
+    let frictional = !frictional_index.is_empty();
+    // Forces outside a cone (possible only where the plant does not clamp friction) or motion
+    // evidence (sliding, lost contacts, a drop: what a frictional engine shows).
+    let forces_slip = frictional && (max_util > 1.0 + 1e-9 || min_fn < -1e-9);
+    let motion_slip = max_slip > 1e-3 || contact_losses > 0 || dropped_at.is_some();
+    Summary {
+        scenario: rec.scenario.clone(),
+        steps: samples.len(),
+        simulated_time: duration,
+        rms_position_error: rms(&|s| s.position_error),
+        max_position_error: max(&|s| s.position_error),
+        rms_orientation_error: rms(&|s| s.orientation_error),
+        max_orientation_error: max(&|s| s.orientation_error),
+        max_friction_utilisation: max_util,
+        min_normal_force: if min_fn.is_finite() { min_fn } else { 0.0 },
+        max_planned_actual_difference: diff,
+        max_force_balance_error: balance,
+        max_joint_torque: samples
+            .iter()
+            .flat_map(|s| s.torques.iter().flatten().map(|x| x.abs()))
+            .fold(0.0, f64::max),
+        solver_p50_us: pct(0.5),
+        solver_p99_us: pct(0.99),
+        real_time_factor: if wall > 0.0 {
+            duration / wall
+        } else {
+            f64::INFINITY
+        },
+        non_optimal_steps: samples.iter().filter(|s| !s.status.is_optimal()).count(),
+        would_slip: forces_slip || motion_slip,
+        saturated_torques: rec.saturated,
+        plant: rec.plant.name().into(),
+        max_slip,
+        contact_losses,
+        dropped_at,
+    }
+}
+
+/// The summary as a table.
+pub fn summary_table(s: &Summary) -> String {
+    let mut out = String::new();
+    let rows: [(&str, String); 17] = [
+        ("plant", s.plant.clone()),
+        ("scenario", s.scenario.clone()),
+        (
+            "steps / simulated time",
+            format!("{} / {:.3} s", s.steps, s.simulated_time),
+        ),
+        (
+            "object position error RMS / max (after 1 s)",
+            format!(
+                "{:.3e} / {:.3e} m",
+                s.rms_position_error, s.max_position_error
+            ),
+        ),
+        (
+            "object orientation error RMS / max (after 1 s)",
+            format!(
+                "{:.3e} / {:.3e} rad",
+                s.rms_orientation_error, s.max_orientation_error
+            ),
+        ),
+        (
+            "max friction utilisation (actual)",
+            format!("{:.4}", s.max_friction_utilisation),
+        ),
+        (
+            "min normal force (actual)",
+            format!("{:.4} N", s.min_normal_force),
+        ),
+        (
+            "max |planned − actual| force (after 1 s)",
+            format!("{:.3e} N", s.max_planned_actual_difference),
+        ),
+        (
+            "max |Σf − F| (planned, consistency)",
+            format!("{:.3e} N", s.max_force_balance_error),
+        ),
+        ("max joint torque", format!("{:.3} N·m", s.max_joint_torque)),
+        (
+            "saturated joint torques",
+            format!("{}", s.saturated_torques),
+        ),
+        (
+            "solver time p50 / p99",
+            format!("{:.1} / {:.1} µs", s.solver_p50_us, s.solver_p99_us),
+        ),
+        ("real-time factor", format!("{:.1}×", s.real_time_factor)),
+        (
+            "non-optimal distributions",
+            format!("{}", s.non_optimal_steps),
+        ),
+        ("grasp would slip / slipped", format!("{}", s.would_slip)),
+        (
+            "max slip distance per contact",
+            format!("{:.3e} m", s.max_slip),
+        ),
+        (
+            "contact losses / dropped",
+            format!(
+                "{} / {}",
+                s.contact_losses,
+                s.dropped_at
+                    .map_or("no".to_string(), |t| format!("at t = {t:.3} s"))
+            ),
+        ),
+    ];
+    for (k, v) in &rows {
+        let _ = writeln!(out, "{k:<48} {v}");
+    }
+    out
+}

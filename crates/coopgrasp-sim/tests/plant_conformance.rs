@@ -1,0 +1,128 @@
+//! One conformance test for every plant behind the `Plant` trait, on the same scenario: a
+//! static hold (the core's gravity torques keep the arms still), a free swing against the
+//! core's forward dynamics, and the carried object, whose measured contact forces must move it
+//! as Newton says (Σf + m·g = m·a, with a from the plant's own object velocity). The Rapier
+//! plant is an independent implementation of the physics, so every check can fail for it; the
+//! model plant's arm dynamics *are* the core's (CRBA, RNEA), so for it the static hold is a
+//! consistency check, while the free swing (its RK4 at 1 ms against RK4 at 0.1 ms) and the
+//! object balance (its constraint forces against its own integration) still can fail.
+mod common;
+use coopgrasp_core::{crba, gravity_torques, Data};
+use coopgrasp_sim::plant::{build, build_arms_only};
+use coopgrasp_sim::scenario::PlantKind;
+
+const KINDS: [PlantKind; 2] = [PlantKind::Model, PlantKind::Rapier];
+
+/// Joint-space residual |M q̈| after one step under the gravity torques, relative to the largest
+/// gravity torque: the error of the plant's arm dynamics against the core's RNEA. Measured
+/// 0 (model: a consistency check) and 2.4e-16 (Rapier).
+#[test]
+fn static_hold_under_gravity_torques() {
+    let s = common::scenario("paper_three_supports.toml");
+    let (system, _, mut state) = common::set_up(&s);
+    for q in state.q.iter_mut() {
+        for (k, x) in q.iter_mut().enumerate() {
+            *x += 0.4 + 0.1 * k as f64;
+        }
+    }
+    state.v.iter_mut().flatten().for_each(|x| *x = 0.0);
+    let dt = s.simulation.dt.0;
+    let torques: Vec<Vec<f64>> = system
+        .arms
+        .iter()
+        .zip(&state.q)
+        .map(|(a, q)| {
+            gravity_torques(&a.model, &mut Data::new(&a.model), q)
+                .unwrap()
+                .to_vec()
+        })
+        .collect();
+    for kind in KINDS {
+        let mut plant = build_arms_only(kind, &system, &s, &state).unwrap();
+        let after = plant.step(&torques, dt).unwrap().state.clone();
+        let mut worst = 0.0f64;
+        for (j, arm) in system.arms.iter().enumerate() {
+            let n = arm.model.nq();
+            let mut data = Data::new(&arm.model);
+            crba(&arm.model, &mut data, &state.q[j]).unwrap();
+            let g_max = torques[j].iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            assert!(g_max > 1.0, "the pose must load the joints");
+            for a in 0..n {
+                let err: f64 = (0..n)
+                    .map(|b| data.mass_matrix[(a, b)] * after.v[j][b] / dt)
+                    .sum();
+                worst = worst.max(err.abs() / g_max);
+            }
+        }
+        eprintln!("{kind}: static hold residual {worst:.2e} of the gravity torque");
+        assert!(worst < 1e-14, "{kind}: {worst}");
+        // Without the torques the arms fall (the check can fail).
+        let mut plant = build_arms_only(kind, &system, &s, &state).unwrap();
+        let zero: Vec<Vec<f64>> = torques.iter().map(|t| vec![0.0; t.len()]).collect();
+        let v = &plant.step(&zero, dt).unwrap().state.v;
+        assert!(v.iter().flatten().any(|v| v.abs() > 1e-3), "{kind}");
+    }
+}
+
+/// A 1 s free swing under zero torque against the core's forward dynamics (RK4 at 0.1 ms).
+/// Measured: model plant (RK4 at 1 ms) 1.3e-11 rad, Rapier (semi-implicit, 1 substep)
+/// 8.3e-4 rad, after 4.7 rad of travel.
+#[test]
+fn free_swing_matches_forward_dynamics() {
+    let s = common::scenario("paper_three_supports.toml");
+    let (system, _, state) = common::set_up(&s);
+    let reference = common::free_swing_reference(&system, &state, 1.0, 1e-4);
+    let travel = common::max_joint_difference(&reference, &state.q);
+    assert!(travel > 1.0, "the arms must actually swing: {travel}");
+    let dt = s.simulation.dt.0;
+    for (kind, bound) in [(PlantKind::Model, 1e-10), (PlantKind::Rapier, 1e-3)] {
+        let mut plant = build_arms_only(kind, &system, &s, &state).unwrap();
+        let zero: Vec<Vec<f64>> = state.q.iter().map(|q| vec![0.0; q.len()]).collect();
+        for _ in 0..(1.0 / dt).round() as usize {
+            plant.step(&zero, dt).unwrap();
+        }
+        let err = common::max_joint_difference(&reference, &plant.state().q);
+        eprintln!("{kind}: free swing |q − q_core| = {err:.2e} rad after {travel:.2} rad");
+        assert!(err < bound, "{kind}: {err}");
+    }
+}
+
+/// The controller carries the object on both plants, and the plant's measured contact forces
+/// are what moves it: |Σf + m·g − m·Δv/dt| over 2 s, relative to the largest |Σf|.
+/// Measured: model plant 5.3e-8 (its forces are the mid-step constraint forces, the velocity
+/// change the RK4 average), Rapier 5.9e-15; tracking after 1 s 1.9e-8 m and 2.4e-4 m.
+#[test]
+fn carried_object_moves_by_the_measured_forces() {
+    let s = common::scenario("paper_three_supports.toml");
+    let dt = s.simulation.dt.0;
+    for (kind, bound) in [(PlantKind::Model, 1e-7), (PlantKind::Rapier, 1e-13)] {
+        let (system, mut controller, state) = common::set_up(&s);
+        let mut plant = build(kind, &system, &s, &state).unwrap();
+        let m = system.object.mass;
+        let (mut worst, mut scale, mut worst_tracking) = (0.0f64, 0.0f64, 0.0f64);
+        for step in 0..2000 {
+            let before = plant.state().clone();
+            let torques = controller.tick(&before).torques.clone();
+            let after = plant.step(&torques, dt).unwrap();
+            let sum: nalgebra::Vector3<f64> = after
+                .contacts
+                .iter()
+                .map(|c| c.force.fixed_rows::<3>(0).into_owned())
+                .sum();
+            let newton = m * (after.state.velocity - before.velocity) / dt - m * system.gravity;
+            worst = worst.max((sum - newton).norm());
+            scale = scale.max(sum.norm());
+            if step >= 1000 {
+                let d = controller.trajectory().at(after.state.t);
+                worst_tracking = worst_tracking.max((d.position - after.state.position).norm());
+            }
+        }
+        eprintln!(
+            "{kind}: |Σf + mg − m a| ≤ {:.2e} of {scale:.2} N; tracking after 1 s {worst_tracking:.2e} m",
+            worst / scale
+        );
+        assert!(scale > 1.0);
+        assert!(worst < bound * scale, "{kind}: {}", worst / scale);
+        assert!(worst_tracking < 5e-3, "{kind}: {worst_tracking}");
+    }
+}

@@ -1,0 +1,205 @@
+//! The Rapier plant: its link frames against the core's kinematics, the order of its
+//! integration error, and the paper scenarios under frictional contact (the static hold and the
+//! free swing are in the plant conformance test, shared with the model plant).
+mod common;
+use common::scenario;
+use coopgrasp_core::{self as core_, Data};
+use coopgrasp_sim::plant::RapierPlant;
+use coopgrasp_sim::scenario::Scenario;
+use coopgrasp_sim::build::SystemDescription;
+use coopgrasp_sim::plant::Plant;
+use coopgrasp_sim::state::State;
+
+fn system_and_state(name: &str) -> (Scenario, SystemDescription, State) {
+    let s = scenario(name);
+    let (system, _, state) = common::set_up(&s);
+    (s, system, state)
+}
+
+fn arms_only(s: &Scenario, system: &SystemDescription, state: &State) -> RapierPlant {
+    RapierPlant::arms_only(system, &s.rapier, s.simulation.dt.0, state).unwrap()
+}
+
+/// Link poses built by Rapier from the joint coordinates equal the core's joint frames.
+#[test]
+fn link_frames_match_core_kinematics() {
+    let (s, system, mut state) = system_and_state("paper_three_supports.toml");
+    for (j, q) in state.q.iter_mut().enumerate() {
+        for (k, x) in q.iter_mut().enumerate() {
+            *x += 0.1 * (k as f64 + 1.0) * if j % 2 == 0 { 1.0 } else { -1.0 };
+        }
+    }
+    let plant = arms_only(&s, &system, &state);
+    let back = plant.state().clone();
+    for j in 0..system.arms.len() {
+        let model = &system.arms[j].model;
+        let mut data = Data::new(model);
+        core_::forward_kinematics(model, &mut data, &state.q[j]).unwrap();
+        for k in 0..model.nq() {
+            let core_pose = data.world_from_joint[k];
+            let rapier_pose = plant.link_pose(j, k);
+            let d = (core_pose.to_homogeneous() - rapier_pose.to_homogeneous()).norm();
+            assert!(d < 1e-12, "arm {j} joint {k}: {d}");
+            assert!((back.q[j][k] - state.q[j][k]).abs() < 1e-12);
+            assert!((back.v[j][k] - state.v[j][k]).abs() < 1e-12);
+        }
+    }
+}
+
+/// Largest joint-position difference between Rapier (with `substeps`) and the core's forward
+/// dynamics (RK4 at 0.1 ms) after a 1 s free swing under zero torque, over all arms.
+fn free_swing_error(substeps: usize) -> f64 {
+    let mut s = scenario("paper_three_supports.toml");
+    s.rapier.substeps = substeps;
+    let (system, _, state) = common::set_up(&s);
+    let mut plant = arms_only(&s, &system, &state);
+    let zero: Vec<Vec<f64>> = state.q.iter().map(|q| vec![0.0; q.len()]).collect();
+    let dt = s.simulation.dt.0;
+    for _ in 0..(1.0 / dt).round() as usize {
+        plant.step(&zero, dt).unwrap();
+    }
+    let reference = common::free_swing_reference(&system, &state, 1.0, 1e-4);
+    let travel = common::max_joint_difference(&reference, &state.q);
+    assert!(travel > 0.1, "the arm must actually swing");
+    let dq = common::max_joint_difference(&reference, &plant.state().q);
+    eprintln!("{substeps} substeps: free swing travel {travel:.3}, |q_rapier − q_core| = {dq:.2e}");
+    dq
+}
+
+/// Rapier's (semi-implicit, first
+/// order) error shrinks with the substep: measured 2.1e-4 rad at 4 substeps and 8.3e-4 at 1,
+/// after 4.7 rad of travel.
+#[test]
+fn free_swing_error_is_first_order_in_the_substep() {
+    let e4 = free_swing_error(4);
+    let e1 = free_swing_error(1);
+    assert!(e4 < 5e-4, "{e4}");
+    assert!(e1 < 2e-3, "{e1}");
+    let order = e1 / e4;
+    assert!(
+        (2.5..6.0).contains(&order),
+        "error ratio {order} for 4× smaller substeps"
+    );
+}
+
+use common::on_rapier;
+
+/// The feasible paper scenario (b) under real frictional contact for its whole trajectory:
+/// the object is carried without slipping, lost contact or drop, and tracks the trajectory.
+#[test]
+fn feasible_paper_scenario_is_carried_on_rapier() {
+    let s = on_rapier("paper_three_supports.toml");
+    let r = coopgrasp_sim::run::run(&s, None).unwrap();
+    let sum = &r.summary;
+    eprintln!("{}", coopgrasp_sim::record::summary_table(sum));
+    assert_eq!(sum.plant, "rapier");
+    assert!((sum.simulated_time - 10.0).abs() < 1e-9 && sum.steps == 10_000);
+    assert_eq!(sum.dropped_at, None);
+    assert_eq!(sum.contact_losses, 0);
+    assert!(sum.max_slip < 1e-3, "slip {}", sum.max_slip);
+    assert!(sum.max_position_error <= 5e-3, "{}", sum.max_position_error);
+    assert!(
+        sum.max_orientation_error <= 0.02,
+        "{}",
+        sum.max_orientation_error
+    );
+    assert!(!sum.would_slip);
+    for x in &r.samples {
+        for (j, m) in x.contacts.iter().enumerate() {
+            assert!(m.in_contact, "t = {} contact {j}", x.t);
+            // Rapier's Coulomb cone: |f_t| ≤ μ f_n.
+            assert!(
+                m.tangential_force <= s.robots[j].contact.mu.0 * m.normal_force * (1.0 + 1e-6),
+                "t = {} contact {j}: {} > μ·{}",
+                x.t,
+                m.tangential_force,
+                m.normal_force
+            );
+        }
+    }
+}
+
+/// Two arms with rigid grasps (scenario a) on Rapier: tracking, and the fixed joints carry the
+/// planned wrenches.
+#[test]
+fn two_robot_rigid_grasps_on_rapier() {
+    let s = on_rapier("paper_two_robots.toml");
+    let r = coopgrasp_sim::run::run(&s, Some(3.0)).unwrap();
+    let sum = &r.summary;
+    assert!(sum.max_position_error <= 5e-3, "{}", sum.max_position_error);
+    assert!(sum.max_orientation_error <= 0.02);
+    assert!(
+        sum.max_planned_actual_difference < 0.02,
+        "{}",
+        sum.max_planned_actual_difference
+    );
+    assert_eq!(sum.dropped_at, None);
+}
+
+/// μ too low for the trajectory: `check` flags it before the run, and in Rapier the object
+/// slides on the tips and is dropped.
+#[test]
+fn too_little_friction_is_flagged_and_slips_on_rapier() {
+    let mut s = on_rapier("paper_three_supports.toml");
+    for r in &mut s.robots {
+        r.contact.mu = coopgrasp_sim::scenario::Positive(0.002);
+    }
+    let report = coopgrasp_sim::run::check(&s).unwrap();
+    let (t, reason) = report.first_infeasible.clone().expect("check must flag it");
+    assert!(t < 1.0, "{t}: {reason}");
+    let r = coopgrasp_sim::run::run(&s, None).unwrap();
+    assert!(r.summary.would_slip);
+    assert!(r.summary.max_slip > 1e-3, "{}", r.summary.max_slip);
+    assert!(r.summary.dropped_at.is_some());
+    // Sliding contacts sit on the cone's surface, never outside it.
+    for x in &r.samples {
+        for m in &x.contacts {
+            assert!(m.friction_utilisation <= 1.0 + 1e-6);
+        }
+    }
+}
+
+/// The measured contact forces are the forces that move the object in Rapier: their sum plus
+/// gravity equals m Δv/dt at every step, and their moments about the centre of mass match
+/// the change of angular momentum.
+#[test]
+fn measured_forces_balance_the_object() {
+    let s = on_rapier("paper_three_supports.toml");
+    let (system, mut controller, mut state) = common::set_up(&s);
+    let dt = s.simulation.dt.0;
+    let mut plant = RapierPlant::new(&system, &s.rapier, dt, &state).unwrap();
+    let m = system.object.mass;
+    let (mut worst_f, mut worst_m, mut scale) = (0.0f64, 0.0f64, 0.0f64);
+    for step in 0..1000 {
+        let cmd = controller.tick(&state);
+        let measured = plant.step(&cmd.torques, dt).unwrap().contacts.clone();
+        let next = plant.state().clone();
+        let sum: nalgebra::Vector3<f64> = measured
+            .iter()
+            .map(|c| c.force.fixed_rows::<3>(0).into_owned())
+            .sum();
+        let inertia_change = m * (next.velocity - state.velocity) / dt - m * system.gravity;
+        worst_f = worst_f.max((sum - inertia_change).norm());
+        scale = scale.max(sum.norm());
+        // Moments: contact points from the object pose (tips touch the box at the contacts).
+        let i_body = system.object.inertia;
+        let l = |st: &State| st.rotation * i_body * st.rotation.transpose() * st.omega;
+        let moment: nalgebra::Vector3<f64> = measured
+            .iter()
+            .enumerate()
+            .map(|(j, c)| {
+                let r = next.rotation * system.arms[j].object_from_tool.translation.vector;
+                r.cross(&c.force.fixed_rows::<3>(0).into_owned())
+            })
+            .sum();
+        if step > 10 {
+            worst_m = worst_m.max((moment - (l(&next) - l(&state)) / dt).norm());
+        }
+        state = next;
+    }
+    eprintln!("force balance {worst_f:.2e} N of {scale:.2} N; moment balance {worst_m:.2e} N·m");
+    assert!(worst_f < 1e-6 * scale, "{worst_f}");
+    // Angular: the contact point moves with the tip's penetration and Rapier's gyroscopic
+    // term is semi-implicit, so this is looser.
+    assert!(worst_m < 2e-3, "{worst_m}");
+}
