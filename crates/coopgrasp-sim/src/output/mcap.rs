@@ -21,31 +21,11 @@ use coopgrasp_core::spatial::log_rotation;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use serde_json::{json, Value};
 
+use super::error::LogError;
 use super::read::LoggedMessage;
 use crate::build::{ArmDescription, SystemDescription};
 use crate::record::{Sample, Summary};
 use crate::scenario::Scenario;
-
-/// Logging failed.
-#[derive(Debug, thiserror::Error)]
-pub enum LogError {
-    /// The MCAP writer failed.
-    #[error("MCAP: {0}")]
-    Mcap(#[from] mcap::McapError),
-    /// I/O.
-    #[error("log file: {0}")]
-    Io(#[from] std::io::Error),
-    /// A value to be logged is NaN or infinite.
-    #[error("non-finite value in topic {topic}, field {field} at t = {t:.3} s")]
-    NonFinite {
-        /// Topic.
-        topic: String,
-        /// JSON path of the field.
-        field: String,
-        /// Time.
-        t: f64,
-    },
-}
 
 const SCHEMAS: [(&str, &str); 8] = [
     (

@@ -1,9 +1,11 @@
 //! Writers and readers over recorded samples: the MCAP log for Foxglove ([`mcap`]), the
 //! summary and CSV series of the seed's figures ([`csv`]), and reading a log back ([`read`]).
 pub mod csv;
+pub mod error;
 pub mod mcap;
 pub mod read;
 
 pub use self::csv::write_outputs;
-pub use self::mcap::{LogError, McapLog};
+pub use self::error::LogError;
+pub use self::mcap::McapLog;
 pub use self::read::{read_log, LogContents, LoggedMessage};

@@ -2,7 +2,7 @@
 //! metadata records (scenario, summary); a truncated file yields what came before the cut.
 use std::path::Path;
 
-use super::mcap::LogError;
+use super::error::LogError;
 
 /// One logged message.
 #[derive(Debug, Clone, PartialEq)]

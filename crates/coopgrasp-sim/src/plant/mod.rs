@@ -168,19 +168,7 @@ pub fn build(
     scenario: &Scenario,
     initial: &State,
 ) -> Result<Box<dyn Plant>, PlantError> {
-    Ok(match kind {
-        PlantKind::Model => Box::new(ModelPlant::new(
-            description,
-            scenario.simulation.constraint_stabilisation.0,
-            initial,
-        )?),
-        PlantKind::Rapier => Box::new(RapierPlant::new(
-            description,
-            &scenario.rapier,
-            scenario.simulation.dt.0,
-            initial,
-        )?),
-    })
+    build_with(kind, description, scenario, initial, true)
 }
 
 /// The arms alone in a plant of kind `kind` (no object, no grasp): each arm moves under its
@@ -191,12 +179,31 @@ pub fn build_arms_only(
     scenario: &Scenario,
     initial: &State,
 ) -> Result<Box<dyn Plant>, PlantError> {
-    Ok(match kind {
-        PlantKind::Model => Box::new(ModelPlant::arms_only(description, initial)?),
-        PlantKind::Rapier => Box::new(RapierPlant::arms_only(
+    build_with(kind, description, scenario, initial, false)
+}
+
+fn build_with(
+    kind: PlantKind,
+    description: &SystemDescription,
+    scenario: &Scenario,
+    initial: &State,
+    with_object: bool,
+) -> Result<Box<dyn Plant>, PlantError> {
+    let dt = scenario.simulation.dt.0;
+    Ok(match (kind, with_object) {
+        (PlantKind::Model, true) => Box::new(ModelPlant::new(
+            description,
+            scenario.simulation.constraint_stabilisation.0,
+            initial,
+        )?),
+        (PlantKind::Model, false) => Box::new(ModelPlant::arms_only(description, initial)?),
+        (PlantKind::Rapier, true) => {
+            Box::new(RapierPlant::new(description, &scenario.rapier, dt, initial)?)
+        }
+        (PlantKind::Rapier, false) => Box::new(RapierPlant::arms_only(
             description,
             &scenario.rapier,
-            scenario.simulation.dt.0,
+            dt,
             initial,
         )?),
     })
