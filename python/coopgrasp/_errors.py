@@ -53,7 +53,13 @@ class InfeasibleError(CoopgraspError, ValueError):
 
 
 class SimulationError(CoopgraspError, RuntimeError):
-    """A simulation diverged (non-finite state) or failed internally."""
+    """A simulation diverged: a non-finite state or value, or physics that cannot be solved
+    (a physical failure of the simulated system, e.g. a controller with runaway gains)."""
+
+
+class InternalError(CoopgraspError, RuntimeError):
+    """Something failed inside coopgrasp or a physics engine that is neither the input's fault
+    nor the simulated system's (a bug: please report it)."""
 
 
 class LogError(CoopgraspError, OSError):
@@ -74,6 +80,7 @@ __all__ = [
     "ScenarioError",
     "InfeasibleError",
     "SimulationError",
+    "InternalError",
     "LogError",
     "LogFileNotFoundError",
 ]
