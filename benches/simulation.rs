@@ -7,7 +7,7 @@
 //! Every plant is driven through the `Plant` trait, as the run loop drives it.
 use coopgrasp::sim::build::describe;
 use coopgrasp::sim::controller::Controller;
-use coopgrasp::sim::plant::{ModelPlant, Plant, RapierPlant};
+use coopgrasp::sim::plant::{Actuation, ModelPlant, Plant, RapierPlant};
 use coopgrasp::sim::scenario::Scenario;
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
@@ -24,9 +24,11 @@ fn bench(c: &mut Criterion) {
         c.bench_function(&format!("control/tick/{name}"), |b| {
             b.iter(|| controller.tick(black_box(&state)).torques[0][0])
         });
+        let joints: Vec<usize> = description.arms.iter().map(|a| a.model.nq()).collect();
+        let ideal = || Actuation::ideal(&joints);
         let dt = scenario.simulation.dt.0;
         let stabilisation = scenario.simulation.constraint_stabilisation.0;
-        let mut model = ModelPlant::new(&description, stabilisation, &state).unwrap();
+        let mut model = ModelPlant::new(&description, stabilisation, ideal(), &state).unwrap();
         let mut s = state.clone();
         c.bench_function(&format!("sim/model_plant/{name}"), |b| {
             b.iter(|| {
@@ -39,7 +41,7 @@ fn bench(c: &mut Criterion) {
                 s.t
             })
         });
-        let mut rapier = RapierPlant::new(&description, &scenario.rapier, dt, &state).unwrap();
+        let mut rapier = RapierPlant::new(&description, &scenario.rapier, dt, ideal(), &state).unwrap();
         let mut s = state.clone();
         c.bench_function(&format!("sim/rapier_plant/{name}"), |b| {
             b.iter(|| {
@@ -49,7 +51,7 @@ fn bench(c: &mut Criterion) {
                 if s.t > 5.0 {
                     s = state.clone();
                     rapier =
-                        RapierPlant::new(&description, &scenario.rapier, dt, &state).unwrap();
+                        RapierPlant::new(&description, &scenario.rapier, dt, ideal(), &state).unwrap();
                 }
                 s.t
             })
@@ -57,7 +59,7 @@ fn bench(c: &mut Criterion) {
         // Torques of the first tick, held: the arms carry the object for a while; restart
         // every 200 steps so the scene stays the same.
         let torques = controller.tick(&state).torques.clone();
-        let mut rapier = RapierPlant::new(&description, &scenario.rapier, dt, &state).unwrap();
+        let mut rapier = RapierPlant::new(&description, &scenario.rapier, dt, ideal(), &state).unwrap();
         let mut k = 0;
         c.bench_function(&format!("sim/rapier_step/{name}"), |b| {
             b.iter(|| {
@@ -65,7 +67,7 @@ fn bench(c: &mut Criterion) {
                 k += 1;
                 if k % 200 == 0 {
                     rapier =
-                        RapierPlant::new(&description, &scenario.rapier, dt, &state).unwrap();
+                        RapierPlant::new(&description, &scenario.rapier, dt, ideal(), &state).unwrap();
                 }
                 rapier.state().t
             })

@@ -1,10 +1,12 @@
 //! Scenario → the physical description of the system: arms (models with their base and
 //! gravity), where each one holds the object, the object's mass, inertia and size.
 //!
-//! Both the controller and the plants are built from a [`SystemDescription`]; today both get the
-//! one built from the scenario's values, so a plant can be handed a description that differs
-//! from the controller's (the truth) without either knowing about the other.
-use coopgrasp_core::{self as core_, rpy, ContactModel, Model, Pose, RigidObject};
+//! Both the controller and the plants are built from a [`SystemDescription`]: the controller
+//! from [`describe`] (the scenario's nominal values, what it believes), a plant from
+//! [`describe_plant`] (the same with the scenario's `[plant]` truth applied: object mass,
+//! inertia and centre of mass, friction, link masses). Neither knows about the other.
+use arrayvec::ArrayVec;
+use coopgrasp_core::{self as core_, rpy, ContactModel, Joint, Model, Pose, RigidObject};
 use nalgebra::{Matrix3, Rotation3, Translation3, Vector3};
 
 use crate::scenario::{self, ContactKind, RobotModel, Scenario};
@@ -53,6 +55,9 @@ pub struct SystemDescription {
     pub arms: Vec<ArmDescription>,
     /// Mass and inertia of the object (about its centre of mass, object frame).
     pub object: RigidObject,
+    /// The centre of mass in the object frame (zero in the controller's belief: the object frame
+    /// sits at the centre of mass it assumes).
+    pub object_com: Vector3<f64>,
     /// Box size (m).
     pub object_size: Vector3<f64>,
     /// Gravity, world frame (m/s²).
@@ -138,7 +143,55 @@ pub fn describe(scenario: &Scenario) -> Result<SystemDescription, BuildError> {
             mass: scenario.object.mass.0,
             inertia: Matrix3::from_diagonal(&Vector3::new(i[0].0, i[1].0, i[2].0)),
         },
+        object_com: Vector3::zeros(),
         object_size: Vector3::new(s[0].0, s[1].0, s[2].0),
         gravity,
     })
+}
+
+/// The description of the simulated world: [`describe`] with the scenario's `[plant]` truth
+/// applied (see `docs/scenario.md`).
+pub fn describe_plant(scenario: &Scenario) -> Result<SystemDescription, BuildError> {
+    let mut d = describe(scenario)?;
+    let truth = &scenario.plant;
+    d.object.mass *= truth.object_mass_scale.0;
+    d.object.inertia *= truth.object_inertia_scale.0;
+    let c = truth.object_com_offset;
+    d.object_com = Vector3::new(c[0].0, c[1].0, c[2].0);
+    let link_scale = truth.link_mass_scale.0;
+    for arm in &mut d.arms {
+        arm.mu *= truth.mu_scale.0;
+        if link_scale != 1.0 {
+            arm.model = scale_link_masses(&arm.model, link_scale).map_err(|e| BuildError {
+                robot: arm.name.clone(),
+                message: format!("plant.link_mass_scale: {e}"),
+            })?;
+        }
+    }
+    Ok(d)
+}
+
+/// `model` with every link's mass, first moment and rotational inertia multiplied by `scale`
+/// (the same shape, denser). The copy keeps the placements (base included), tool and gravity.
+fn scale_link_masses(model: &Model, scale: f64) -> Result<Model, core_::Error> {
+    let joints: ArrayVec<Joint, { core_::MAX_DOF }> = model
+        .joints()
+        .iter()
+        .map(|j| {
+            let mut j = j.clone();
+            j.inertia.mass *= scale;
+            j.inertia.first_moment *= scale;
+            j.inertia.rotational *= scale;
+            j
+        })
+        .collect();
+    let mut scaled = Model::from_joints(
+        model.name.as_str(),
+        joints,
+        model.tool,
+        model.tool_name.as_str(),
+    )?;
+    scaled.base = model.base;
+    scaled.gravity = model.gravity;
+    Ok(scaled)
 }

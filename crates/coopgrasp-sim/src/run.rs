@@ -2,7 +2,7 @@
 //! log written as it goes — and the `check` walk along the trajectory without simulating.
 use std::time::Instant;
 
-use crate::build::{describe, BuildError};
+use crate::build::{describe, describe_plant, BuildError};
 use crate::controller::{Controller, Unreachable};
 use crate::output::{LogError, LoggedMessage, McapLog};
 use crate::plant::{self, PlantError};
@@ -113,7 +113,9 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
     let description = describe(scenario)?;
     let mut controller = Controller::new(&description, scenario)?;
     let initial = controller.initial_state()?;
-    let mut plant = plant::build(scenario.simulation.plant, &description, scenario, &initial)?;
+    // The plant is the world as it is ([plant] truth), the controller the world as it believes.
+    let truth = describe_plant(scenario)?;
+    let mut plant = plant::build(scenario.simulation.plant, &truth, scenario, &initial)?;
     let drop_distance = scenario.rapier.drop_distance.0;
     let mut dropped_at = None;
     let dt = scenario.simulation.dt.0;

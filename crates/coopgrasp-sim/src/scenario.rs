@@ -86,6 +86,134 @@ pub struct Scenario {
     /// Settings of the Rapier plant (used when `simulation.plant = "rapier"`).
     #[serde(default)]
     pub rapier: RapierSettings,
+    /// The plant's truth where it differs from what the controller believes (the controller
+    /// never reads this table).
+    #[serde(default)]
+    pub plant: PlantTruth,
+    /// What the controller measures, and how late and noisy.
+    #[serde(default)]
+    pub sensing: Sensing,
+}
+
+/// `[sensing]`: what the controller is allowed to see. Every key is optional; the defaults are
+/// exact, immediate measurements of the whole state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sensing {
+    /// Latency of every measurement (s); rounded to whole control steps.
+    #[serde(default = "zero_nn")]
+    pub delay: NonNegative,
+    /// Standard deviation of the joint position noise (rad or m).
+    #[serde(default = "zero_nn")]
+    pub position_noise: NonNegative,
+    /// Standard deviation of the joint velocity noise (rad/s or m/s).
+    #[serde(default = "zero_nn")]
+    pub velocity_noise: NonNegative,
+    /// Rate of the object pose measurement (Hz, as from motion capture); absent: every step,
+    /// with the object's twist measured too. With a rate, the controller estimates the twist
+    /// from the poses.
+    #[serde(default)]
+    pub object_rate: Option<Positive>,
+    /// Standard deviation of the object position noise (m).
+    #[serde(default = "zero_nn")]
+    pub object_position_noise: NonNegative,
+    /// Standard deviation of the object orientation noise (rad, a random rotation vector).
+    #[serde(default = "zero_nn")]
+    pub object_orientation_noise: NonNegative,
+    /// Standard deviation of the noise on measured contact wrenches (N and N·m), as from wrist
+    /// force/torque sensors.
+    #[serde(default = "zero_nn")]
+    pub wrench_noise: NonNegative,
+    /// Seed of every noise source (sensing and the plant's torque noise): the same seed gives
+    /// byte-identical runs.
+    #[serde(default)]
+    pub seed: u64,
+}
+
+impl Default for Sensing {
+    fn default() -> Self {
+        Sensing {
+            delay: zero_nn(),
+            position_noise: zero_nn(),
+            velocity_noise: zero_nn(),
+            object_rate: None,
+            object_position_noise: zero_nn(),
+            object_orientation_noise: zero_nn(),
+            wrench_noise: zero_nn(),
+            seed: 0,
+        }
+    }
+}
+
+/// `[plant]`: how the simulated world differs from the controller's model. Every key is
+/// optional; the defaults are the nominal values (the plant is the controller's model).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantTruth {
+    /// True object mass = scale × `object.mass`.
+    #[serde(default = "one")]
+    pub object_mass_scale: Positive,
+    /// True object inertia = scale × `object.inertia`.
+    #[serde(default = "one")]
+    pub object_inertia_scale: Positive,
+    /// True centre of mass in the object frame, relative to where the controller puts it (m).
+    #[serde(default = "zeros3")]
+    pub object_com_offset: [Finite; 3],
+    /// True μ of every contact = scale × the contact's μ.
+    #[serde(default = "one")]
+    pub mu_scale: Positive,
+    /// True mass and inertia of every arm link = scale × the model's.
+    #[serde(default = "one")]
+    pub link_mass_scale: Positive,
+    /// Viscous friction of every joint (N·m·s/rad, or N·s/m for a prismatic joint).
+    #[serde(default = "zero_nn")]
+    pub joint_viscous: NonNegative,
+    /// Coulomb friction of every joint (N·m, or N).
+    #[serde(default = "zero_nn")]
+    pub joint_coulomb: NonNegative,
+    /// The plant saturates every applied joint torque at this limit (N·m or N): one number
+    /// for every robot, or one per robot. Absent: no plant-side limit.
+    #[serde(default)]
+    pub effort_limit: Option<EffortLimit>,
+    /// Standard deviation of white noise added to every applied joint torque (N·m or N).
+    #[serde(default = "zero_nn")]
+    pub torque_noise: NonNegative,
+}
+
+impl Default for PlantTruth {
+    fn default() -> Self {
+        PlantTruth {
+            object_mass_scale: one(),
+            object_inertia_scale: one(),
+            object_com_offset: zeros3(),
+            mu_scale: one(),
+            link_mass_scale: one(),
+            joint_viscous: zero_nn(),
+            joint_coulomb: zero_nn(),
+            effort_limit: None,
+            torque_noise: zero_nn(),
+        }
+    }
+}
+
+/// A plant-side torque limit: one for all robots, or one per robot.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum EffortLimit {
+    /// The same limit for every robot.
+    All(Positive),
+    /// One limit per robot, in `[[robots]]` order.
+    PerRobot(Vec<Positive>),
+}
+
+impl EffortLimit {
+    /// The limit of robot `j`.
+    pub fn of(&self, j: usize) -> f64 {
+        match self {
+            EffortLimit::All(x) => x.0,
+            EffortLimit::PerRobot(v) => v[j].0,
+        }
+    }
 }
 
 /// `[rapier]`: the Rapier plant's contact and integration settings.
@@ -609,6 +737,18 @@ impl Scenario {
                 {
                     return Err(err("mdh", format!("robot '{}': mdh row {}: sigma must be 0 (revolute), 1 (prismatic) or 2 (fixed)", r.name, bad + 1)));
                 }
+            }
+        }
+        if let Some(EffortLimit::PerRobot(v)) = &scenario.plant.effort_limit {
+            if v.len() != scenario.robots.len() {
+                return Err(err(
+                    "effort_limit",
+                    format!(
+                        "plant.effort_limit: expected one number or {} (one per robot), got {}",
+                        scenario.robots.len(),
+                        v.len()
+                    ),
+                ));
             }
         }
         if scenario.simulation.dt.0 > scenario.simulation.duration.0 {

@@ -20,19 +20,9 @@ fn three_supports_track_exactly_and_forces_agree() {
     assert!(max_p < 1e-6, "position error {max_p}");
     assert!(max_r < 1e-6, "orientation error {max_r}");
     assert_eq!(r.summary.non_optimal_steps, 0);
-    for x in &r.samples {
-        // Σf = F at every logged step (the planned forces balance the object wrench).
-        let sum: nalgebra::Vector3<f64> = x
-            .planned
-            .iter()
-            .map(|f| f.fixed_rows::<3>(0).into_owned())
-            .sum();
-        assert!(
-            (sum - x.wrench.fixed_rows::<3>(0)).norm() < 1e-9,
-            "t = {}",
-            x.t
-        );
-    }
+    // Σf = F at every step (a consistency check of the solver's own equality).
+    let imbalance = common::max_planned_force_imbalance(&r.samples);
+    assert!(imbalance < 1e-9, "{imbalance}");
     for x in &settled {
         for (p, c) in x.planned.iter().zip(&x.contacts) {
             let a = &c.force;

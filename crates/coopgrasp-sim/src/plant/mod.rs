@@ -15,8 +15,11 @@ use crate::build::SystemDescription;
 use crate::scenario::{PlantKind, Scenario};
 use crate::state::State;
 
+pub mod actuation;
 pub mod model;
 pub mod rapier;
+
+pub use actuation::Actuation;
 
 pub use model::ModelPlant;
 pub use rapier::RapierPlant;
@@ -50,6 +53,9 @@ pub struct PlantStep {
     pub state: State,
     /// Per contact (scenario order), what the plant measured during the step.
     pub contacts: Vec<ContactMeasurement>,
+    /// Joint torques the plant clipped at its own effort limits (`[plant] effort_limit`) in
+    /// the step.
+    pub saturated: usize,
 }
 
 /// Why a plant could not step.
@@ -190,21 +196,39 @@ fn build_with(
     with_object: bool,
 ) -> Result<Box<dyn Plant>, PlantError> {
     let dt = scenario.simulation.dt.0;
+    let joints: Vec<usize> = description.arms.iter().map(|a| a.model.nq()).collect();
+    // The plant's noise stream is its own, derived from the scenario's seed.
+    let actuation = Actuation::new(
+        &scenario.plant,
+        &joints,
+        scenario.sensing.seed ^ PLANT_NOISE_STREAM,
+    );
     Ok(match (kind, with_object) {
         (PlantKind::Model, true) => Box::new(ModelPlant::new(
             description,
             scenario.simulation.constraint_stabilisation.0,
+            actuation,
             initial,
         )?),
-        (PlantKind::Model, false) => Box::new(ModelPlant::arms_only(description, initial)?),
-        (PlantKind::Rapier, true) => {
-            Box::new(RapierPlant::new(description, &scenario.rapier, dt, initial)?)
+        (PlantKind::Model, false) => {
+            Box::new(ModelPlant::arms_only(description, actuation, initial)?)
         }
+        (PlantKind::Rapier, true) => Box::new(RapierPlant::new(
+            description,
+            &scenario.rapier,
+            dt,
+            actuation,
+            initial,
+        )?),
         (PlantKind::Rapier, false) => Box::new(RapierPlant::arms_only(
             description,
             &scenario.rapier,
             dt,
+            actuation,
             initial,
         )?),
     })
 }
+
+/// Mixed into the scenario's seed for the plant's torque noise (sensing noise uses others).
+pub const PLANT_NOISE_STREAM: u64 = 0x706c_616e_745f_6e6f;

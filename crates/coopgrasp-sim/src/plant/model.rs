@@ -3,9 +3,15 @@
 //! rigid grasps) solved for its multipliers at every RK4 stage, with Baumgarte stabilisation;
 //! the multipliers are the actual contact forces. The grasp cannot slip here: a contact that
 //! would need to pull or leave its friction cone is reported through its utilisation.
+//!
+//! The state is the object *frame*'s pose and twist (what a controller measures); the object's
+//! true centre of mass may sit off that frame's origin (`[plant] object_com_offset`), so the
+//! dynamics run at the centre of mass and convert. Applied torques go through the plant's
+//! [`Actuation`] (noise, effort limits) and joint friction.
 use coopgrasp_core::{self as core_, spatial::log_rotation, Data, Model, Pose, RigidObject};
 use nalgebra::{DMatrix, DVector, Rotation3, Vector3, Vector6};
 
+use super::actuation::Actuation;
 use super::{ContactMeasurement, Plant, PlantError, PlantStep};
 use crate::build::SystemDescription;
 use crate::scenario::PlantKind;
@@ -24,8 +30,11 @@ struct PlantArm {
 pub struct ModelPlant {
     arms: Vec<PlantArm>,
     object: RigidObject,
+    /// Centre of mass in the object frame.
+    com: Vector3<f64>,
     gravity: Vector3<f64>,
     stabilisation: f64,
+    actuation: Actuation,
     /// Without the object, the arms move freely (no grasp constraints) and the object stays put.
     with_object: bool,
     last: PlantStep,
@@ -60,20 +69,26 @@ impl ModelPlant {
     pub fn new(
         description: &SystemDescription,
         stabilisation: f64,
+        actuation: Actuation,
         initial: &State,
     ) -> Result<Self, PlantError> {
-        Self::build(description, stabilisation, initial, true)
+        Self::build(description, stabilisation, actuation, initial, true)
     }
 
     /// The arms alone (no grasp constraints; the object stays where it is): for checking the
     /// arm dynamics against the core.
-    pub fn arms_only(description: &SystemDescription, initial: &State) -> Result<Self, PlantError> {
-        Self::build(description, 0.0, initial, false)
+    pub fn arms_only(
+        description: &SystemDescription,
+        actuation: Actuation,
+        initial: &State,
+    ) -> Result<Self, PlantError> {
+        Self::build(description, 0.0, actuation, initial, false)
     }
 
     fn build(
         description: &SystemDescription,
         stabilisation: f64,
+        actuation: Actuation,
         initial: &State,
         with_object: bool,
     ) -> Result<Self, PlantError> {
@@ -99,12 +114,15 @@ impl ModelPlant {
         let mut plant = ModelPlant {
             arms,
             object: description.object,
+            com: description.object_com,
             gravity: description.gravity,
             stabilisation,
+            actuation,
             with_object,
             last: PlantStep {
                 state: initial.clone(),
                 contacts,
+                saturated: 0,
             },
         };
         plant.reset(initial)?;
@@ -126,6 +144,8 @@ impl ModelPlant {
             t: s.t,
             what: "the object's inertia tensor is singular".into(),
         })?;
+        // The centre of mass, relative to the object frame's origin (world axes).
+        let rc = r * self.com;
         let apply_minv = |w: &Vector6<f64>| {
             six(
                 w.fixed_rows::<3>(0) / m_obj,
@@ -142,6 +162,7 @@ impl ModelPlant {
         let mut free_acc: Vec<DVector<f64>> = Vec::new();
         let mut off = 0;
         let ws = self.stabilisation;
+        let friction = self.actuation.friction;
         let diverged = |what: String| PlantError::Diverged { t: s.t, what };
         for j in 0..n_arms {
             let arm = &mut self.arms[j];
@@ -167,14 +188,17 @@ impl ModelPlant {
                 ))
             })?;
             let mjt = chol.solve(&jc.transpose());
-            let fa = chol.solve(&(DVector::from_column_slice(&torques[j]) - h));
+            let tau = DVector::from_fn(n, |k, _| torques[j][k] + friction.smooth(v[k]));
+            let fa = chol.solve(&(tau - h));
             if !self.with_object {
                 free_acc.push(fa);
                 continue;
             }
-            // Object side: point on the object where the tool is attached.
-            let rw = r * arm.object_from_tool.translation.vector;
-            let point = s.position + rw;
+            // Object side: point on the object where the tool is attached (`rp` from the
+            // frame origin, `rw` from the centre of mass).
+            let rp = r * arm.object_from_tool.translation.vector;
+            let rw = rp - rc;
+            let point = s.position + rp;
             let mut g = DMatrix::zeros(6, d);
             for k in 0..3 {
                 g[(k, k)] = 1.0;
@@ -192,7 +216,7 @@ impl ModelPlant {
             }
             // Constraint error and its rate (tool − object point), linear (and angular).
             let tool_twist = &jc * DVector::from_column_slice(v);
-            let point_vel = s.velocity + s.omega.cross(&rw);
+            let point_vel = s.velocity + s.omega.cross(&rp);
             let bias = s.omega.cross(&s.omega.cross(&rw));
             let e = tool.translation.vector - point;
             for k in 0..3 {
@@ -273,10 +297,13 @@ impl ModelPlant {
             off += d;
         }
         let nu = apply_minv(&wrench);
+        let omega_dot: Vector3<f64> = nu.fixed_rows::<3>(3).into_owned();
+        // The frame origin's acceleration from the centre of mass's.
+        let frame_acc = nu.fixed_rows::<3>(0) - omega_dot.cross(&rc) - s.omega.cross(&s.omega.cross(&rc));
         Ok(ChainAcceleration {
             qdd,
-            object_acc: nu.fixed_rows::<3>(0).into_owned(),
-            object_omega_dot: nu.fixed_rows::<3>(3).into_owned(),
+            object_acc: frame_acc,
+            object_omega_dot: omega_dot,
             forces,
         })
     }
@@ -324,6 +351,8 @@ impl Plant for ModelPlant {
     /// middle of the step, where the controller aimed them.
     fn advance(&mut self, torques: &[Vec<f64>], dt: f64) -> Result<(), PlantError> {
         let s = self.last.state.clone();
+        let torques = self.actuation.apply(torques).to_vec();
+        let torques = &torques[..];
         // The orientation is integrated in the chart R = exp(φ)·R₀ of the step start, where
         // φ̇ = dexp⁻¹_φ(ω) = ω − ½ φ×ω + 1/12 φ×(φ×ω) + O(|φ|³) (world-frame ω, left chart).
         let mut eval = |st: &State,
@@ -394,6 +423,7 @@ impl Plant for ModelPlant {
         // The forces are measured in the contact frames at the step start, as the controller
         // and the recorder see them.
         self.measure(&s, &forces);
+        self.last.saturated = self.actuation.saturated();
         if !next.is_finite() {
             return Err(PlantError::Diverged {
                 t: s.t,

@@ -26,6 +26,7 @@ use coopgrasp_core::{JointKind, Pose};
 use nalgebra::{Matrix3, Vector3, Vector6};
 use rapier3d_f64::prelude::*;
 
+use super::actuation::Actuation;
 use super::{ContactMeasurement, Plant, PlantError, PlantStep};
 use crate::build::SystemDescription;
 use crate::scenario::{PlantKind, RapierSettings};
@@ -59,7 +60,11 @@ pub struct RapierPlant {
     arms: Vec<RapierArm>,
     object: RigidBodyHandle,
     object_collider: ColliderHandle,
+    /// The object's centre of mass in its frame (Rapier's linear velocity is the centre of
+    /// mass's; the state's is the frame origin's).
+    com: Vector3<f64>,
     substeps: f64,
+    actuation: Actuation,
     last: PlantStep,
 }
 
@@ -94,9 +99,10 @@ impl RapierPlant {
         system: &SystemDescription,
         settings: &RapierSettings,
         dt: f64,
+        actuation: Actuation,
         state: &State,
     ) -> Result<Self, PlantError> {
-        Self::build(system, settings, dt, state, true)
+        Self::build(system, settings, dt, actuation, state, true)
     }
 
     /// The arms alone (the object is a fixed body that touches nothing and no grasp joint is
@@ -105,15 +111,17 @@ impl RapierPlant {
         system: &SystemDescription,
         settings: &RapierSettings,
         dt: f64,
+        actuation: Actuation,
         state: &State,
     ) -> Result<Self, PlantError> {
-        Self::build(system, settings, dt, state, false)
+        Self::build(system, settings, dt, actuation, state, false)
     }
 
     fn build(
         system: &SystemDescription,
         settings: &RapierSettings,
         dt: f64,
+        actuation: Actuation,
         state: &State,
         with_object: bool,
     ) -> Result<Self, PlantError> {
@@ -151,7 +159,7 @@ impl RapierPlant {
                 .linvel(vec_to_glam(&state.velocity))
                 .angvel(vec_to_glam(&state.omega))
                 .additional_mass_properties(MassProperties::with_inertia_matrix(
-                    Vec3::ZERO,
+                    vec_to_glam(&system.object_com),
                     system.object.mass,
                     matrix_to_glam(&i),
                 ))
@@ -209,11 +217,23 @@ impl RapierPlant {
                     JointKind::Revolute => JointAxesMask::LOCKED_REVOLUTE_AXES,
                     JointKind::Prismatic => JointAxesMask::LOCKED_PRISMATIC_AXES,
                 };
-                let generic = GenericJointBuilder::new(locked)
+                let mut generic = GenericJointBuilder::new(locked)
                     .local_frame1(pose_to_glam(&frame1))
                     .local_frame2(pose_to_glam(&frame2))
                     .contacts_enabled(false)
                     .build();
+                let coulomb = actuation.friction.coulomb;
+                if coulomb > 0.0 {
+                    // Coulomb friction, exactly: a motor holding zero joint velocity whose force
+                    // is capped at c (stiffness = damping = 0 makes it a hard velocity
+                    // constraint within the cap).
+                    let axis = match joint.kind {
+                        JointKind::Revolute => JointAxis::AngX,
+                        JointKind::Prismatic => JointAxis::LinX,
+                    };
+                    generic.set_motor(axis, 0.0, 0.0, 0.0, 0.0);
+                    generic.set_motor_max_force(axis, coulomb);
+                }
                 let handle = world
                     .insert_multibody_joint(parent, body, generic)
                     .ok_or_else(|| internal(format!("robot '{}': joint {k} not inserted", arm.name)))?;
@@ -279,10 +299,13 @@ impl RapierPlant {
             arms,
             object,
             object_collider,
+            com: system.object_com,
             substeps: settings.substeps as f64,
+            actuation,
             last: PlantStep {
                 state: state.clone(),
                 contacts,
+                saturated: 0,
             },
         };
         plant.reset(state)?;
@@ -304,7 +327,9 @@ impl RapierPlant {
             // The fixed root collapses to 0 DoF on the first forward kinematics, which
             // re-indexes the generalised vectors: do it before touching them.
             mb.forward_kinematics(bodies, true);
-            mb.damping_mut().fill(0.0);
+            // Rapier's default joint damping (0.1) is replaced by the plant's viscous joint
+            // friction (0 unless `[plant] joint_viscous`), which Rapier integrates implicitly.
+            mb.damping_mut().fill(self.actuation.friction.viscous);
             if mb.ndofs() != arm.links.len() {
                 return Err(internal(format!(
                     "arm {}: multibody has {} DoF, the model {}",
@@ -334,7 +359,8 @@ impl RapierPlant {
         let body = &mut bodies[self.object];
         body.set_position(pose_to_glam(&object_pose), true);
         if body.is_dynamic() {
-            body.set_linvel(vec_to_glam(&state.velocity), true);
+            let com_velocity = state.velocity + state.omega.cross(&(state.rotation * self.com));
+            body.set_linvel(vec_to_glam(&com_velocity), true);
             body.set_angvel(vec_to_glam(&state.omega), true);
         }
         self.read_state();
@@ -358,8 +384,9 @@ impl RapierPlant {
         let body = &self.world.bodies[self.object];
         state.position = vec_from_glam(body.translation());
         state.rotation = rotation_from_glam(*body.rotation());
-        state.velocity = vec_from_glam(body.linvel());
         state.omega = vec_from_glam(body.angvel());
+        state.velocity =
+            vec_from_glam(body.linvel()) - state.omega.cross(&(state.rotation * self.com));
     }
 
     /// World pose of a link body of arm `j` (joint frame `k`), for checks.
@@ -367,41 +394,12 @@ impl RapierPlant {
         pose_from_glam(self.world.bodies[self.arms[j].links[k]].position())
     }
 
-    fn apply_torques(&mut self, torques: &[Vec<f64>]) {
-        let bodies = &mut self.world.bodies;
-        for (j, arm) in self.arms.iter().enumerate() {
-            bodies[arm.root].reset_forces(false);
-            bodies[arm.root].reset_torques(false);
-            for &h in &arm.links {
-                bodies[h].reset_forces(false);
-                bodies[h].reset_torques(false);
-            }
-            for (k, &h) in arm.links.iter().enumerate() {
-                let pose = *bodies[h].position();
-                // The joint axis is the link frame's z (the link frame is the joint frame).
-                let axis = pose.rotation * Vec3::Z;
-                let parent = if k == 0 { arm.root } else { arm.links[k - 1] };
-                let u = torques[j][k];
-                match arm.kinds[k] {
-                    JointKind::Revolute => {
-                        bodies[h].add_torque(axis * u, true);
-                        bodies[parent].add_torque(-axis * u, true);
-                    }
-                    JointKind::Prismatic => {
-                        let point = pose.translation;
-                        bodies[h].add_force_at_point(axis * u, point, true);
-                        bodies[parent].add_force_at_point(-axis * u, point, true);
-                    }
-                }
-            }
-        }
-    }
-
     fn measure(&mut self) {
         let dt = self.world.integration_parameters.dt;
         let body = &self.world.bodies[self.object];
+        // Rapier's linear velocity is the centre of mass's.
         let (x_obj, v_obj, w_obj) = (
-            vec_from_glam(body.translation()),
+            vec_from_glam(body.center_of_mass()),
             vec_from_glam(body.linvel()),
             vec_from_glam(body.angvel()),
         );
@@ -517,7 +515,9 @@ impl Plant for RapierPlant {
     /// quarantined (non-finite state) is a diverged plant.
     fn advance(&mut self, torques: &[Vec<f64>], dt: f64) -> Result<(), PlantError> {
         self.world.integration_parameters.dt = dt;
-        self.apply_torques(torques);
+        let applied = self.actuation.apply(torques);
+        apply_torques(&mut self.world.bodies, &self.arms, applied);
+        self.last.saturated = self.actuation.saturated();
         self.world.step();
         let t = self.last.state.t + dt;
         if !self.world.quarantine().is_empty() {
@@ -532,6 +532,37 @@ impl Plant for RapierPlant {
         Ok(())
     }
 }
+
+/// Puts the joint torques on the link bodies (held over the step).
+fn apply_torques(bodies: &mut RigidBodySet, arms: &[RapierArm], torques: &[Vec<f64>]) {
+    for (j, arm) in arms.iter().enumerate() {
+        bodies[arm.root].reset_forces(false);
+        bodies[arm.root].reset_torques(false);
+        for &h in &arm.links {
+            bodies[h].reset_forces(false);
+            bodies[h].reset_torques(false);
+        }
+        for (k, &h) in arm.links.iter().enumerate() {
+            let pose = *bodies[h].position();
+            // The joint axis is the link frame's z (the link frame is the joint frame).
+            let axis = pose.rotation * Vec3::Z;
+            let parent = if k == 0 { arm.root } else { arm.links[k - 1] };
+            let u = torques[j][k];
+            match arm.kinds[k] {
+                JointKind::Revolute => {
+                    bodies[h].add_torque(axis * u, true);
+                    bodies[parent].add_torque(-axis * u, true);
+                }
+                JointKind::Prismatic => {
+                    let point = pose.translation;
+                    bodies[h].add_force_at_point(axis * u, point, true);
+                    bodies[parent].add_force_at_point(-axis * u, point, true);
+                }
+            }
+        }
+    }
+}
+
 
 fn joint_coordinate(joint: &MultibodyJoint, kind: JointKind) -> f64 {
     match kind {
