@@ -59,8 +59,33 @@ pub fn free_swing_reference(
     duration: f64,
     h: f64,
 ) -> Vec<Vec<f64>> {
+    reference_motion(system, state, duration, h, None, |_| 0.0).0
+}
+
+/// [`free_swing_reference`] with the joint torque `friction(q̇)` at every joint.
+pub fn free_swing_reference_with(
+    system: &SystemDescription,
+    state: &State,
+    duration: f64,
+    h: f64,
+    friction: impl Fn(f64) -> f64,
+) -> Vec<Vec<f64>> {
+    reference_motion(system, state, duration, h, None, friction).0
+}
+
+/// Joint positions and velocities of every arm after `duration` from `state` under the
+/// constant `torques` (zero if `None`) plus `friction(q̇)` at every joint: the core's forward
+/// dynamics integrated with RK4 at `h`.
+pub fn reference_motion(
+    system: &SystemDescription,
+    state: &State,
+    duration: f64,
+    h: f64,
+    torques: Option<&[Vec<f64>]>,
+    friction: impl Fn(f64) -> f64,
+) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
     let steps = (duration / h).round() as usize;
-    system
+    let motions: Vec<(Vec<f64>, Vec<f64>)> = system
         .arms
         .iter()
         .enumerate()
@@ -68,8 +93,12 @@ pub fn free_swing_reference(
             let model = &arm.model;
             let n = model.nq();
             let mut data = coopgrasp_core::Data::new(model);
-            let tau = vec![0.0; n];
             let mut f = |q: &[f64], v: &[f64]| -> Vec<f64> {
+                let tau: Vec<f64> = v
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &x)| torques.map_or(0.0, |t| t[j][k]) + friction(x))
+                    .collect();
                 coopgrasp_core::forward_dynamics(model, &mut data, q, v, &tau)
                     .unwrap()
                     .to_vec()
@@ -91,9 +120,10 @@ pub fn free_swing_reference(
                     v[k] += h / 6.0 * (a1[k] + 2.0 * a2[k] + 2.0 * a3[k] + a4[k]);
                 }
             }
-            q
+            (q, v)
         })
-        .collect()
+        .collect();
+    motions.into_iter().unzip()
 }
 
 /// Largest |a − b| over every arm's joints.
