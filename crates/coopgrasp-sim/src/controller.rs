@@ -19,6 +19,7 @@ use coopgrasp_core::{
 use nalgebra::{Matrix6, Rotation3, SMatrix, SVector, Translation3, Vector3, Vector6};
 
 use crate::build::{BuildError, SystemDescription};
+use crate::sensing::Measurement;
 use crate::scenario::{self, OrientationError, Scenario, Trajectory};
 use crate::state::State;
 use crate::trajectory::ObjectMotion;
@@ -82,6 +83,66 @@ pub struct Controller {
     last_qdd: Vec<SVector<f64, MAX_DOF>>,
     /// Object acceleration and angular acceleration commanded in the last tick.
     last_object_acc: (Vector3<f64>, Vector3<f64>),
+    /// The state estimated from the last measurement (allocated on the first one).
+    estimate: Option<State>,
+    /// How far ahead of the state it is given the controller must act (s): the measurement's
+    /// latency.
+    lead: f64,
+    /// Integral gain and the integrals of the object's position and orientation errors.
+    ki: Option<f64>,
+    integral: (Vector3<f64>, Vector3<f64>),
+    /// The object's mass as the scenario gives it, and its online estimate (when on).
+    nominal_mass: f64,
+    mass_estimator: Option<MassEstimator>,
+}
+
+/// Recursive least squares with forgetting for the object's mass from Newton's law,
+/// `Σ f_measured = m (a − g)`, with the commanded acceleration as the regressor (the measured
+/// acceleration would be the derivative of a noisy pose).
+#[derive(Debug, Clone)]
+pub struct MassEstimator {
+    /// The estimate (kg).
+    pub mass: f64,
+    /// Its variance-like gain (kg² per (m/s²)²).
+    covariance: f64,
+    /// Forgetting factor per measurement (0.999: a memory of about one second at 1 kHz).
+    forgetting: f64,
+    /// Commanded accelerations of the last ticks (oldest first), to pair each measured wrench
+    /// with the acceleration it answered.
+    regressors: std::collections::VecDeque<Vector3<f64>>,
+    /// Bounds the estimate is kept in (a fifth and five times the nominal mass).
+    bounds: (f64, f64),
+}
+
+impl MassEstimator {
+    fn new(nominal: f64, lag: usize) -> Self {
+        MassEstimator {
+            mass: nominal,
+            covariance: 1.0,
+            forgetting: 0.999,
+            regressors: {
+                let mut ring = std::collections::VecDeque::with_capacity(lag + 1);
+                ring.extend(std::iter::repeat_n(Vector3::zeros(), lag));
+                ring
+            },
+            bounds: (0.2 * nominal, 5.0 * nominal),
+        }
+    }
+
+    /// One update with the measured total contact force and the acceleration commanded now.
+    fn update(&mut self, force: &Vector3<f64>, gravity: &Vector3<f64>, a_cmd: &Vector3<f64>) {
+        // The wrench measured now answered the acceleration commanded `lag` ticks before the
+        // last one.
+        self.regressors.push_back(*a_cmd);
+        let a = self.regressors.pop_front().unwrap_or(*a_cmd);
+        let phi = a - gravity;
+        let p = self.covariance;
+        let denominator = self.forgetting + p * phi.norm_squared();
+        let gain = phi * (p / denominator);
+        self.mass += gain.dot(&(force - phi * self.mass));
+        self.mass = self.mass.clamp(self.bounds.0, self.bounds.1);
+        self.covariance = (p - p * p * phi.norm_squared() / denominator) / self.forgetting;
+    }
 }
 
 /// `[f; m]` of a `[linear; angular]` pair.
@@ -115,7 +176,8 @@ impl Controller {
                 position: a.object_from_tool.translation.vector,
                 rotation: *a.object_from_tool.rotation.matrix(),
                 model: a.contact_model,
-                mu: a.mu,
+                // The friction margin: plan inside a smaller cone than the one believed.
+                mu: a.mu * scenario.controller.friction_margin(),
             })
             .collect();
         let fd = &scenario.force_distribution;
@@ -179,6 +241,15 @@ impl Controller {
             mid: None,
             last_qdd: vec![SVector::zeros(); n],
             last_object_acc: (Vector3::zeros(), Vector3::zeros()),
+            estimate: None,
+            lead: 0.0,
+            ki: scenario.controller.integral_gain(),
+            integral: (Vector3::zeros(), Vector3::zeros()),
+            nominal_mass: description.object.mass,
+            mass_estimator: scenario.controller.estimates_mass().then(|| {
+                let lag = (scenario.sensing.delay.0 / scenario.simulation.dt.0).round() as usize;
+                MassEstimator::new(description.object.mass, lag)
+            }),
         })
     }
 
@@ -195,6 +266,16 @@ impl Controller {
     /// The command of the last tick.
     pub fn command(&self) -> &Command {
         &self.command
+    }
+
+    /// The object mass the controller uses now (its online estimate, when on; kg).
+    pub fn object_mass(&self) -> f64 {
+        self.object.mass
+    }
+
+    /// The object mass the scenario gives (kg).
+    pub fn nominal_object_mass(&self) -> f64 {
+        self.nominal_mass
     }
 
     /// Desired tool pose, twist and acceleration of arm `j` when the object follows `m`.
@@ -347,6 +428,136 @@ impl Controller {
     /// force distribution, and per arm the task-space computed torque
     /// `Γ = M J⁻¹(ẍ_cmd − J̇q̇) + H + Jᵀf` (eqs. 33–35), saturated at the effort limits.
     pub fn tick(&mut self, state: &State) -> &Command {
+        self.lead = 0.0;
+        self.tick_ahead(state)
+    }
+
+    /// One tick from a measurement: the state is estimated from it (see
+    /// [`Controller::estimate`]) and the torques are computed for the time the measurement is
+    /// received (the state predicted over the latency).
+    pub fn tick_measured(&mut self, m: &Measurement) -> &Command {
+        let mut estimate = self.estimate.take().unwrap_or_else(|| State {
+            t: m.t,
+            q: m.q.clone(),
+            v: m.v.clone(),
+            position: m.object_position,
+            rotation: m.object_rotation,
+            velocity: Vector3::zeros(),
+            omega: Vector3::zeros(),
+        });
+        self.estimate_into(m, &mut estimate);
+        if let Some(est) = &mut self.mass_estimator {
+            let total: Vector3<f64> = m
+                .wrenches
+                .iter()
+                .map(|w| w.fixed_rows::<3>(0).into_owned())
+                .sum();
+            est.update(&total, &self.gravity, &self.last_object_acc.0);
+            self.object.mass = est.mass;
+        }
+        self.lead = m.delay;
+        self.tick_ahead(&estimate);
+        self.estimate = Some(estimate);
+        &self.command
+    }
+
+    /// The state estimated from measurement `m` (at the time it describes, `m.t − m.delay`):
+    /// joints as measured; the object pose from a fresh sample, otherwise the last estimate
+    /// moved by the estimated twist over one step; the twist as measured, otherwise from the
+    /// arms' tool twists (least squares over the contacts: v_tool = v + ω × r for every
+    /// contact, ω_tool = ω for rigid grasps).
+    pub fn estimate(&mut self, m: &Measurement) -> State {
+        let mut s = self.estimate.clone().unwrap_or_else(|| State {
+            t: m.t,
+            q: m.q.clone(),
+            v: m.v.clone(),
+            position: m.object_position,
+            rotation: m.object_rotation,
+            velocity: Vector3::zeros(),
+            omega: Vector3::zeros(),
+        });
+        self.estimate_into(m, &mut s);
+        s
+    }
+
+    fn estimate_into(&mut self, m: &Measurement, s: &mut State) {
+        let t = m.t - m.delay;
+        let h = t - s.t;
+        s.t = t;
+        for (a, b) in s.q.iter_mut().zip(&m.q) {
+            a.copy_from_slice(b);
+        }
+        for (a, b) in s.v.iter_mut().zip(&m.v) {
+            a.copy_from_slice(b);
+        }
+        let twist = match m.object_twist {
+            Some(twist) => twist,
+            None => self.twist_from_tools(&m.q, &m.v, &s.rotation),
+        };
+        if m.object_pose_fresh {
+            s.position = m.object_position;
+            s.rotation = m.object_rotation;
+        } else {
+            s.position += twist.0 * h;
+            s.rotation = Rotation3::from_scaled_axis(twist.1 * h).matrix() * s.rotation;
+        }
+        s.velocity = twist.0;
+        s.omega = twist.1;
+    }
+
+    /// The object's twist from the arms' tool twists (allocation-free least squares, 6 × 6
+    /// normal equations; a 1e-12 relative regularisation leaves unobservable directions, such
+    /// as the spin about the line of two point contacts, at zero).
+    fn twist_from_tools(
+        &mut self,
+        q: &[Vec<f64>],
+        v: &[Vec<f64>],
+        rotation: &nalgebra::Matrix3<f64>,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let mut normal = Matrix6::zeros();
+        let mut rhs = Vector6::zeros();
+        for (j, arm) in self.arms.iter_mut().enumerate() {
+            if core_::jacobian(&arm.model, &mut arm.data, &q[j]).is_err() {
+                continue;
+            }
+            let n = arm.model.nq();
+            let mut vq = SVector::<f64, MAX_DOF>::zeros();
+            vq.as_mut_slice()[..n].copy_from_slice(&v[j]);
+            let tool: Vector6<f64> = arm.data.jacobian * vq;
+            let r = rotation * arm.object_from_tool.translation.vector;
+            // Linear rows: [I, −[r]×] [v; ω] = v_tool.
+            let skew = core_::spatial::skew(&r);
+            let mut a = SMatrix::<f64, 6, 6>::zeros();
+            for k in 0..3 {
+                a[(k, k)] = 1.0;
+                for c in 0..3 {
+                    a[(k, 3 + c)] = -skew[(k, c)];
+                }
+            }
+            let rows = if self.grasp.contacts[j].model == core_::ContactModel::Rigid {
+                for k in 0..3 {
+                    a[(3 + k, 3 + k)] = 1.0;
+                }
+                6
+            } else {
+                3
+            };
+            for row in 0..rows {
+                let ar = a.row(row);
+                normal += ar.transpose() * ar;
+                rhs += ar.transpose() * tool[row];
+            }
+        }
+        let reg = 1e-12 * (1.0 + normal.trace());
+        normal += Matrix6::identity() * reg;
+        let x = normal
+            .cholesky()
+            .map(|c| c.solve(&rhs))
+            .unwrap_or_else(Vector6::zeros);
+        (x.fixed_rows::<3>(0).into_owned(), x.fixed_rows::<3>(3).into_owned())
+    }
+
+    fn tick_ahead(&mut self, state: &State) -> &Command {
         let dt = self.dt;
         // The torques are held for the whole step (zero-order hold). Computing them for the
         // middle of the step — desired motion at t + dt/2 and the state predicted there from the
@@ -355,7 +566,7 @@ impl Controller {
         predict_mid_step(
             state,
             &mut mid,
-            0.5 * dt,
+            self.lead + 0.5 * dt,
             &self.last_qdd,
             &self.last_object_acc,
         );
@@ -370,8 +581,19 @@ impl Controller {
                     * (desired.rpy - rpy::rpy_from_rotation(&state.rotation))
             }
         };
-        let a_cmd = desired.acceleration + (desired.velocity - state.velocity) * kv + e_p * kp;
-        let omega_dot_cmd = desired.omega_dot + (desired.omega - state.omega) * kv + e_r * kp;
+        let mut a_cmd = desired.acceleration + (desired.velocity - state.velocity) * kv + e_p * kp;
+        let mut omega_dot_cmd =
+            desired.omega_dot + (desired.omega - state.omega) * kv + e_r * kp;
+        if let Some(ki) = self.ki {
+            // Integral action, with the integral bounded so that k_i·∫e stays within 2 m/s²
+            // (and 2 rad/s²): no wind-up while the force distribution is infeasible.
+            let limit = 2.0 / ki;
+            let clamp = |v: Vector3<f64>| v.map(|x| x.clamp(-limit, limit));
+            self.integral.0 = clamp(self.integral.0 + e_p * dt);
+            self.integral.1 = clamp(self.integral.1 + e_r * dt);
+            a_cmd += self.integral.0 * ki;
+            omega_dot_cmd += self.integral.1 * ki;
+        }
         self.last_object_acc = (a_cmd, omega_dot_cmd);
         self.distribute(state, &a_cmd, &omega_dot_cmd);
         let ok = self.command.distribution.status.is_optimal();

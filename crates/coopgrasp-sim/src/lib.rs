@@ -3,8 +3,9 @@
 //! Simulation of cooperating arms carrying one object. Data flows one way:
 //! scenario file ([`scenario`]) → the physical description of arms and object ([`build`]) →
 //! the controller ([`controller`], following [`trajectory`]) → a plant behind the [`plant::Plant`]
-//! trait ([`plant::model`], the closed chain; [`plant::rapier`], frictional contacts) → the
-//! recorded samples and summary ([`record`]) → the writers ([`output`]: MCAP, CSV, read-back).
+//! trait ([`plant::model`], the closed chain; [`plant::rapier`], frictional contacts) → what the
+//! controller may measure of it ([`sensing`]) and, beside, the recorded samples and summary
+//! ([`record`]) → the writers ([`output`]: MCAP, CSV, read-back).
 //! [`run`] is the loop that connects them, and `check`.
 pub mod build;
 pub mod controller;
@@ -13,5 +14,6 @@ pub mod plant;
 pub mod record;
 pub mod run;
 pub mod scenario;
+pub mod sensing;
 pub mod state;
 pub mod trajectory;

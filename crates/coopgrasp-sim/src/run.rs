@@ -8,6 +8,7 @@ use crate::output::{LogError, LoggedMessage, McapLog};
 use crate::plant::{self, PlantError};
 use crate::record::{Recorder, Sample, Summary};
 use crate::scenario::Scenario;
+use crate::sensing::Sensor;
 use crate::state::State;
 
 /// A run that ended.
@@ -150,8 +151,11 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
     } else {
         indicatif::ProgressBar::hidden()
     };
-    // The state at the start of the step (the plant's, read before it steps).
+    // The state at the start of the step (the plant's, read before it steps), and what the
+    // controller measures of it.
     let mut state: State = plant.state().clone();
+    let mut sensor = Sensor::new(&scenario.sensing, dt, &state);
+    sensor.measure(&state, &plant.last().contacts);
     let wall = Instant::now();
     for step in 0..steps {
         if step % 1000 == 0 {
@@ -165,7 +169,7 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
         {
             return Err(RunError::Interrupted { t: state.t });
         }
-        let command = controller.tick(&state);
+        let command = controller.tick_measured(sensor.last());
         let step_result = plant.step(&command.torques, dt)?;
         // The controller aims at mid-step; the sample compares at the state's own time.
         let desired_now = controller.trajectory().at(state.t);
@@ -178,6 +182,7 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
         }
         let dropped = sample.position_error > drop_distance;
         state.copy_from(plant.state());
+        sensor.measure(&state, &plant.last().contacts);
         if dropped {
             dropped_at = Some(state.t);
             break;

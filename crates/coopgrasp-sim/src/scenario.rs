@@ -459,6 +459,22 @@ pub struct Controller {
     /// "so3" (default) or "rpy" (the paper's RPY difference).
     #[serde(default)]
     pub orientation_error: OrientationError,
+    /// Integral gain k_i (1/s³) on the object pose error (off when absent; `robust` sets
+    /// k_i = k_p·ω_n / 3 with ω_n = √k_p).
+    #[serde(default)]
+    pub ki: Option<Positive>,
+    /// Plan the contact forces with this fraction of every contact's μ (1: the full cone;
+    /// `robust` sets 0.8).
+    #[serde(default)]
+    pub friction_margin: Option<Positive>,
+    /// Estimate the object's mass online (recursive least squares with forgetting, from the
+    /// measured contact forces and the commanded acceleration) and use it in eq. 31.
+    #[serde(default)]
+    pub estimate_mass: Option<bool>,
+    /// Turn on the recommended combination (docs/control.md): integral action, a friction
+    /// margin and mass estimation, each unless set explicitly.
+    #[serde(default)]
+    pub robust: bool,
 }
 
 fn one() -> Positive {
@@ -466,6 +482,25 @@ fn one() -> Positive {
 }
 
 impl Controller {
+    /// The integral gain in force: the explicit `ki`, or `robust`'s k_p·√k_p / 3, or none.
+    pub fn integral_gain(&self) -> Option<f64> {
+        let (kp, _) = self.gains();
+        self.ki
+            .map(|k| k.0)
+            .or((self.robust).then(|| kp * kp.sqrt() / 3.0))
+    }
+
+    /// The fraction of μ the force distribution plans with.
+    pub fn friction_margin(&self) -> f64 {
+        self.friction_margin
+            .map_or(if self.robust { 0.8 } else { 1.0 }, |m| m.0)
+    }
+
+    /// Whether the object's mass is estimated online.
+    pub fn estimates_mass(&self) -> bool {
+        self.estimate_mass.unwrap_or(self.robust)
+    }
+
     /// (k_p, k_v): ω_n², 2ξω_n, or the explicit gains.
     pub fn gains(&self) -> (f64, f64) {
         match (self.omega_n, self.kp, self.kv) {
@@ -718,6 +753,15 @@ impl Scenario {
             return Err(err(
                 "[controller]",
                 "give either omega_n (and xi) or both kp and kv".into(),
+            ));
+        }
+        if scenario.controller.friction_margin.is_some_and(|m| m.0 > 1.0) {
+            return Err(err(
+                "friction_margin",
+                format!(
+                    "controller.friction_margin must be in (0, 1], got {}",
+                    scenario.controller.friction_margin.map_or(0.0, |m| m.0)
+                ),
             ));
         }
         let w = &scenario.trajectory.waypoints;

@@ -1,0 +1,68 @@
+//! The robustness table of `docs/robustness.md`: the paper's controller and the robust one in
+//! the uncertainty cases U1–U3 on either plant, 10 s, errors after 1 s.
+//!
+//! `cargo run --release -p coopgrasp-sim --example robustness -- [rapier|model] [duration]`
+use coopgrasp_sim::run::run;
+use coopgrasp_sim::scenario::{Finite, NonNegative, PlantKind, Positive, Scenario};
+
+/// U1: object mass ×1.3, centre of mass 1 cm off, μ ×0.7; U2: U1 + 2 ms delay, joint noise
+/// 1e-4 rad / 1e-3 rad/s, object pose at 250 Hz with 0.1 mm / 1 mrad noise; U3: U2 + joint
+/// viscous 0.5 and Coulomb 0.5 N·m.
+pub fn uncertainty(s: &mut Scenario, case: usize) {
+    if case >= 1 {
+        s.plant.object_mass_scale = Positive(1.3);
+        s.plant.object_com_offset = [Finite(0.01), Finite(0.0), Finite(0.0)];
+        s.plant.mu_scale = Positive(0.7);
+    }
+    if case >= 2 {
+        s.sensing.delay = NonNegative(0.002);
+        s.sensing.position_noise = NonNegative(1e-4);
+        s.sensing.velocity_noise = NonNegative(1e-3);
+        s.sensing.object_rate = Some(Positive(250.0));
+        s.sensing.object_position_noise = NonNegative(1e-4);
+        s.sensing.object_orientation_noise = NonNegative(1e-3);
+    }
+    if case >= 3 {
+        s.plant.joint_viscous = NonNegative(0.5);
+        s.plant.joint_coulomb = NonNegative(0.5);
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let plant = match args.get(1).map(String::as_str) {
+        Some("model") => PlantKind::Model,
+        _ => PlantKind::Rapier,
+    };
+    let duration: f64 = args.get(2).and_then(|d| d.parse().ok()).unwrap_or(10.0);
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+    println!("| scenario | case | controller | RMS position (m) | RMS orientation (rad) | max slip (m) | dropped | non-optimal ticks |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for name in ["paper_two_robots", "paper_three_supports"] {
+        for case in 0..=3 {
+            for robust in [false, true] {
+                let mut s = Scenario::load(root.join(format!("{name}.toml"))).unwrap();
+                s.simulation.plant = plant;
+                uncertainty(&mut s, case);
+                s.controller.robust = robust;
+                let row = match run(&s, Some(duration)) {
+                    Ok(r) => {
+                        let m = &r.summary;
+                        format!(
+                            "{:.2e} | {:.2e} | {:.2e} | {} | {}",
+                            m.rms_position_error,
+                            m.rms_orientation_error,
+                            m.max_slip,
+                            m.dropped_at.map_or("no".into(), |t| format!("at {t:.2} s")),
+                            m.non_optimal_steps
+                        )
+                    }
+                    Err(e) => format!("error: {e} | | | |"),
+                };
+                let label = if case == 0 { "nominal".to_string() } else { format!("U{case}") };
+                let ctl = if robust { "robust" } else { "paper" };
+                println!("| {name} | {label} | {ctl} | {row} |");
+            }
+        }
+    }
+}
