@@ -6,19 +6,22 @@ Conventions: SI units; right-handed frames with z up; spatial vectors ordered
 
 Models and dynamics (:class:`Model`), force distribution (:func:`distribute`,
 :func:`distribute_batch`), scenarios and simulation (:class:`Scenario`, :func:`run`,
-:func:`read_mcap`, :class:`Run`, :class:`Controller`), the paper's figures
+:func:`read_mcap`, :class:`Run`, :class:`RunSummary`), the controller and the plants stepped
+from Python (:class:`Controller`, :class:`Plant`, :class:`State`, :class:`Command`,
+:class:`PlantStep`, :class:`Contacts`), the paper's figures
 (:mod:`coopgrasp.plots`, ``python -m coopgrasp plot RUN.mcap``).
 """
 
 from __future__ import annotations
 
 import os
-from typing import Optional, Union
+from typing import Literal, Optional, Union
 
 from ._errors import (
     CoopgraspError,
     DimensionError,
     InfeasibleError,
+    InternalError,
     LogError,
     LogFileNotFoundError,
     ModelError,
@@ -28,14 +31,15 @@ from ._errors import (
     UrdfError,
     UrdfFileNotFoundError,
 )
-from ._native import Controller, Distribution, Model, Scenario, distribute, distribute_batch
+from ._native import Controller, Distribution, Model, Plant, Scenario, distribute, distribute_batch
 from ._native import _read_mcap, _run
 from ._series import Run
+from ._types import CheckReport, Command, Contacts, Finding, PlantStep, RunSummary, SingularValue, State
 
 
 def run(
     scenario: Union[Scenario, "str | os.PathLike[str]"],
-    plant: Optional[str] = None,
+    plant: Optional[Literal["model", "rapier"]] = None,
     *,
     duration: Optional[float] = None,
     mcap: "Optional[str | os.PathLike[str]]" = None,
@@ -43,12 +47,15 @@ def run(
 ) -> Run:
     """Simulates ``scenario`` (a :class:`Scenario` or a path to its TOML file) on ``plant``
     ("model" or "rapier"; default: the scenario's) and returns the :class:`Run`, sampled at the
-    scenario's log rate. ``mcap`` also writes the log there. Releases the GIL; Ctrl-C stops it
-    with ``KeyboardInterrupt``."""
+    scenario's log rate (the samples the MCAP log holds). ``mcap`` also writes the log there.
+    Releases the GIL; Ctrl-C stops it with ``KeyboardInterrupt``.
+
+    Raises :class:`ScenarioError` / :class:`ModelError` / :class:`DimensionError` (bad input),
+    :class:`UnreachableError` (a robot cannot reach its grasp), :class:`SimulationError` (the
+    simulation diverged), :class:`LogError` (the log cannot be written), :class:`InternalError`."""
     if not isinstance(scenario, Scenario):
         scenario = Scenario.load(scenario)
-    messages, summary, scenario_json = _run(scenario, plant, duration, None if mcap is None else os.fspath(mcap), progress)
-    return Run._from_messages(messages, summary, scenario_json)
+    return _run(scenario, plant, duration, None if mcap is None else os.fspath(mcap), progress)
 
 
 def read_mcap(path: "str | os.PathLike[str]") -> Run:
@@ -65,7 +72,16 @@ __all__ = [
     "distribute_batch",
     "Scenario",
     "Controller",
+    "Plant",
+    "State",
+    "Command",
+    "Contacts",
+    "PlantStep",
+    "CheckReport",
+    "Finding",
+    "SingularValue",
     "Run",
+    "RunSummary",
     "run",
     "read_mcap",
     "CoopgraspError",
@@ -77,6 +93,7 @@ __all__ = [
     "ScenarioError",
     "InfeasibleError",
     "SimulationError",
+    "InternalError",
     "LogError",
     "LogFileNotFoundError",
 ]

@@ -1,10 +1,18 @@
 from os import PathLike
-from typing import Any, Optional, Sequence, Tuple, final
+from typing import Any, Literal, Optional, Sequence, Tuple, final
 
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ['distribute', 'distribute_batch', 'Distribution', 'Model', 'Controller', 'Scenario', '_read_mcap', '_run']
+from coopgrasp._series import Run
+from coopgrasp._types import CheckReport, Command, PlantStep, State
+
+__all__ = ['distribute', 'distribute_batch', 'Distribution', 'Model', 'Controller', 'Plant', 'Scenario', '_read_mcap', '_rpy_from_quaternions', '_run']
+
+_PlantKind = Literal["model", "rapier"]
+_ContactModel = Literal["point", "soft", "soft_finger", "rigid"]
+_Method = Literal["active_set", "exact_cone", "paper", "min_norm", "clarabel"]
+_Friction = Literal["cone", "pyramid"]
 
 _Array = npt.ArrayLike
 _F64 = npt.NDArray[np.float64]
@@ -88,14 +96,14 @@ def distribute(
     mu: _Array,
     jacobians: Optional[list[_Array]] = None,
     tau_max: Optional[list[_Array]] = None,
-    model: str = "point",
-    method: str = "active_set",
+    model: _ContactModel = "point",
+    method: _Method = "active_set",
     facets: int = 4,
     f_min: float = 0.0,
     weights: Optional[list[_Array]] = None,
     tau_hat: Optional[list[_Array]] = None,
     torsion: float = 0.0,
-    friction: Optional[str] = None,
+    friction: Optional[_Friction] = None,
     limit_total_torque: bool = False,
 ) -> Distribution: ...
 def distribute_batch(
@@ -106,14 +114,14 @@ def distribute_batch(
     mu: _Array,
     jacobians: Optional[list[_Array]] = None,
     tau_max: Optional[list[_Array]] = None,
-    model: str = "point",
-    method: str = "active_set",
+    model: _ContactModel = "point",
+    method: _Method = "active_set",
     facets: int = 4,
     f_min: float = 0.0,
     weights: Optional[list[_Array]] = None,
     tau_hat: Optional[list[_Array]] = None,
     torsion: float = 0.0,
-    friction: Optional[str] = None,
+    friction: Optional[_Friction] = None,
     limit_total_torque: bool = False,
 ) -> Tuple[list[str], _F64, _F64]: ...
 
@@ -135,25 +143,45 @@ class Scenario:
     def name(self) -> str: ...
     @property
     def robots(self) -> list[str]: ...
-    def check(self) -> dict[str, Any]: ...
+    @property
+    def plant(self) -> _PlantKind: ...
+    @property
+    def dt(self) -> float: ...
+    def check(self) -> CheckReport: ...
 
 @final
 class Controller:
     """The controller of a scenario, steppable from Python."""
 
     def __new__(cls, scenario: Scenario) -> Controller: ...
-    def initial_state(self) -> dict[str, Any]: ...
-    def tick(self, state: dict[str, Any]) -> list[_F64]: ...
-    def last_command(self) -> dict[str, Any]: ...
-    def model_step(self, state: dict[str, Any], torques: Sequence[Sequence[float]]) -> dict[str, Any]: ...
+    def initial_state(self) -> State: ...
+    def tick(self, state: State) -> list[_F64]: ...
+    def last_command(self) -> Command: ...
     @property
     def dt(self) -> float: ...
 
+@final
+class Plant:
+    """A plant ("model" or "rapier") of a scenario, stepped by joint torques from Python."""
+
+    def __new__(cls, scenario: Scenario, kind: Optional[_PlantKind] = None) -> Plant: ...
+    @property
+    def kind(self) -> _PlantKind: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def state(self) -> State: ...
+    @property
+    def last(self) -> PlantStep: ...
+    def step(self, torques: Sequence[_Array]) -> PlantStep: ...
+    def reset(self, state: State) -> None: ...
+
 def _run(
     scenario: Scenario,
-    plant: Optional[str] = None,
+    plant: Optional[_PlantKind] = None,
     duration: Optional[float] = None,
     mcap: Optional[str | PathLike[str]] = None,
     progress: bool = False,
-) -> Tuple[list[Tuple[str, int, str]], str, str]: ...
+) -> Run: ...
 def _read_mcap(path: str | PathLike[str]) -> Tuple[list[Tuple[str, int, str]], Optional[str], Optional[str], bool]: ...
+def _rpy_from_quaternions(q: _Array) -> _F64: ...

@@ -1,17 +1,22 @@
 """`Run`: the time series of one simulation as numpy arrays.
 
-A `Run` is built from the logged messages (the MCAP topics, see docs/scenario.md), whether they
-come from a file (`read_mcap`) or straight from memory (`run`): one builder for both, so a run and
-its log read back are equal array for array.
+`run` builds a `Run` natively from the loop's own samples (those at the log rate, the ones the
+MCAP log writes); `read_mcap` builds it here from the logged messages (the MCAP topics, see
+docs/scenario.md). Both compute the orientations as the log's quaternions and the RPY angles
+natively from them, so a run and its log read back are equal array for array.
 """
 
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
 import numpy.typing as npt
+
+from ._native import _rpy_from_quaternions
+from ._types import RunSummary
 
 _F64 = npt.NDArray[np.float64]
 
@@ -40,15 +45,7 @@ def rotation_from_quaternion(q: npt.ArrayLike) -> _F64:
     return r
 
 
-def rpy_from_rotation(r: npt.ArrayLike) -> _F64:
-    """[yaw, pitch, roll] (…, 3) of rotations (…, 3, 3), R = Rz(yaw)·Ry(pitch)·Rx(roll) (seed eq. 5)."""
-    r = np.asarray(r, dtype=float)
-    yaw = np.arctan2(r[..., 1, 0], r[..., 0, 0])
-    pitch = np.arcsin(np.clip(-r[..., 2, 0], -1.0, 1.0))
-    roll = np.arctan2(r[..., 2, 1], r[..., 2, 2])
-    return np.stack([yaw, pitch, roll], axis=-1)
-
-
+@dataclass(eq=False, repr=False)
 class Run:
     """Time series of one run (SI units, world frame, forces on the object).
 
@@ -56,15 +53,20 @@ class Run:
 
     Attributes:
         time (N,) s; position_desired, position (N, 3) m; orientation_desired, orientation
-        (N, 4) quaternions (x, y, z, w); rpy_desired, rpy (N, 3) [yaw, pitch, roll] rad;
-        position_error, orientation_error (N, 3) (desired − actual; rotation vector);
-        object_force (N, 3) the force F the object needs; planned_forces, planned_moments,
-        actual_forces (N, R, 3); normal_force, friction_utilisation (N, R); q, v, torques:
-        list of (N, nq_j); status, reason: (N,) str; iterations (N,); objective (N,);
-        solve_time_us (N,); and on the Rapier plant measured_forces, measured_moments
-        (N, R, 3), measured_normal_force, measured_tangential_force,
-        measured_friction_utilisation, slip_speed, slip_distance (N, R), in_contact (N, R) bool.
-        summary: dict or None; scenario: dict or None; robots: names; joint_names.
+        (N, 4) quaternions (x, y, z, w); rpy_desired, rpy (N, 3) [yaw, pitch, roll] rad (of
+        those quaternions); position_error, orientation_error (N, 3) (desired − actual;
+        rotation vector); object_force (N, 3) the force F the object needs; planned_forces,
+        planned_moments, actual_forces (N, R, 3); normal_force, friction_utilisation (N, R);
+        q, v, torques: list of (N, nq_j); status, reason: (N,) str; iterations (N,);
+        objective (N,); solve_time_us (N,); what the plant measured (both plants; None only
+        in logs written before every plant measured contacts): measured_forces,
+        measured_moments (N, R, 3), measured_normal_force, measured_tangential_force,
+        measured_friction_utilisation, slip_speed, slip_distance (N, R), in_contact (N, R)
+        bool. summary: :class:`RunSummary` or None (a run killed before its end);
+        scenario: the scenario as a dict (the TOML file's structure) or None; robots: names;
+        joint_names; joint_positions (list of (N, nq_j, 3)), tool_positions (list of (N, 3))
+        from the frames of ``/tf``; bases: robot base positions; complete: whether the log
+        ended properly.
     """
 
     time: _F64
@@ -98,7 +100,7 @@ class Run:
     slip_speed: Optional[_F64]
     slip_distance: Optional[_F64]
     in_contact: Optional[npt.NDArray[np.bool_]]
-    summary: Optional[Dict[str, Any]]
+    summary: Optional[RunSummary]
     scenario: Optional[Dict[str, Any]]
     robots: List[str]
     joint_names: List[List[str]]
@@ -128,10 +130,7 @@ class Run:
         for topic, t_ns, data in messages:
             if topic in TOPICS or topic.endswith("/joint_states"):
                 by_topic.setdefault(topic, []).append((t_ns, json.loads(data)))
-        run = cls()
-        run.summary = json.loads(summary) if summary else None
-        run.scenario = json.loads(scenario) if scenario else None
-        run.complete = complete
+        scenario_dict = json.loads(scenario) if scenario else None
         # A truncated log can end between the topics of one sample: keep whole samples only.
         counts = [len(by_topic.get(t, [])) for t in ("/object/desired", "/object/actual", "/object/error", "/contacts", "/solver")]
         robot_topics = sorted(
@@ -145,50 +144,36 @@ class Run:
         def take(topic: str) -> List[Any]:
             return [m for _, m in by_topic.get(topic, [])[:n]]
 
-        run.time = np.array([t for t, _ in by_topic.get("/object/actual", [])[:n]], dtype=float) * 1e-9
+        time = np.array([t for t, _ in by_topic.get("/object/actual", [])[:n]], dtype=float) * 1e-9
         desired, actual = take("/object/desired"), take("/object/actual")
-        run.position_desired = np.array([_vec(m["pose"]["position"]) for m in desired], dtype=float).reshape(n, 3)
-        run.position = np.array([_vec(m["pose"]["position"]) for m in actual], dtype=float).reshape(n, 3)
         quat = lambda m: (m["pose"]["orientation"]["x"], m["pose"]["orientation"]["y"], m["pose"]["orientation"]["z"], m["pose"]["orientation"]["w"])  # noqa: E731
-        run.orientation_desired = np.array([quat(m) for m in desired], dtype=float).reshape(n, 4)
-        run.orientation = np.array([quat(m) for m in actual], dtype=float).reshape(n, 4)
-        run.rpy_desired = rpy_from_rotation(rotation_from_quaternion(run.orientation_desired))
-        run.rpy = rpy_from_rotation(rotation_from_quaternion(run.orientation))
+        orientation_desired = np.array([quat(m) for m in desired], dtype=float).reshape(n, 4)
+        orientation = np.array([quat(m) for m in actual], dtype=float).reshape(n, 4)
         err = take("/object/error")
-        run.position_error = np.array([_vec(m["position"]) for m in err], dtype=float).reshape(n, 3)
-        run.orientation_error = np.array([_vec(m["orientation"]) for m in err], dtype=float).reshape(n, 3)
         contacts = take("/contacts")
         r = len(contacts[0]["contacts"]) if contacts else 0
-        run.robots = [c["robot"] for c in contacts[0]["contacts"]] if contacts else []
-        run.object_force = np.array([_vec(m["object_force"]) for m in contacts], dtype=float).reshape(n, 3)
 
         def per_contact(msgs: Sequence[Any], key: str, vector: bool) -> _F64:
             if vector:
                 return np.array([[_vec(c[key]) for c in m["contacts"]] for m in msgs], dtype=float).reshape(n, r, 3)
             return np.array([[c[key] for c in m["contacts"]] for m in msgs], dtype=float).reshape(n, r)
 
-        run.planned_forces = per_contact(contacts, "planned", True)
-        run.planned_moments = per_contact(contacts, "planned_moment", True)
-        run.actual_forces = per_contact(contacts, "actual", True)
-        run.normal_force = per_contact(contacts, "normal_force", False)
-        run.friction_utilisation = per_contact(contacts, "friction_utilisation", False)
         solver = take("/solver")
-        run.status = np.array([m["status"] for m in solver], dtype=str)
-        run.reason = np.array([m["reason"] for m in solver], dtype=str)
-        run.iterations = np.array([m["iterations"] for m in solver], dtype=np.int64)
-        run.objective = np.array([m["objective"] for m in solver], dtype=float)
-        run.solve_time_us = np.array([m["solve_time_us"] for m in solver], dtype=float)
-        run.q, run.v, run.torques, run.joint_names = [], [], [], []
+        q: List[_F64] = []
+        v: List[_F64] = []
+        torques: List[_F64] = []
+        joint_names: List[List[str]] = []
         for topic in robot_topics:
             msgs = take(topic)
             nq = len(msgs[0]["joints"]) if msgs else 0
-            run.joint_names.append([j["name"] for j in msgs[0]["joints"]] if msgs else [])
-            for attr, key in (("q", "position"), ("v", "velocity"), ("torques", "effort")):
-                getattr(run, attr).append(np.array([[j[key] for j in m["joints"]] for m in msgs], dtype=float).reshape(n, nq))
+            joint_names.append([j["name"] for j in msgs[0]["joints"]] if msgs else [])
+            for out, key in ((q, "position"), (v, "velocity"), (torques, "effort")):
+                out.append(np.array([[j[key] for j in m["joints"]] for m in msgs], dtype=float).reshape(n, nq))
         # Joint-frame origins (N, nq, 3) and tool positions (N, 3) per robot from /tf.
         frames = take("/tf")
-        run.joint_positions, run.tool_positions = [], []
-        for j, names in enumerate(run.joint_names):
+        joint_positions: List[_F64] = []
+        tool_positions: List[_F64] = []
+        for j, names in enumerate(joint_names):
             pos = np.zeros((n, len(names), 3))
             tool = np.full((n, 3), np.nan)
             prefix = f"robot{j}/"
@@ -201,39 +186,72 @@ class Run:
                             tool[i] = _vec(tr["translation"])
                         elif rest.startswith("joint"):
                             pos[i, int(rest[5:]) - 1] = _vec(tr["translation"])
-            run.joint_positions.append(pos)
-            run.tool_positions.append(tool)
-        run.bases = [np.array(r["base_xyz"], dtype=float) for r in (run.scenario or {}).get("robots", [])]
+            joint_positions.append(pos)
+            tool_positions.append(tool)
         measured = take("/contacts/actual")
-        if "/contacts/actual" in by_topic:
-            run.measured_forces = per_contact(measured, "force", True)
-            run.measured_moments = per_contact(measured, "moment", True)
-            run.measured_normal_force = per_contact(measured, "normal_force", False)
-            run.measured_tangential_force = per_contact(measured, "tangential_force", False)
-            run.measured_friction_utilisation = per_contact(measured, "friction_utilisation", False)
-            run.slip_speed = per_contact(measured, "slip_speed", False)
-            run.slip_distance = per_contact(measured, "slip_distance", False)
-            run.in_contact = np.array([[c["in_contact"] for c in m["contacts"]] for m in measured], dtype=bool).reshape(n, r)
-        else:
-            run.measured_forces = run.measured_moments = None
-            run.measured_normal_force = run.measured_tangential_force = None
-            run.measured_friction_utilisation = run.slip_speed = run.slip_distance = None
-            run.in_contact = None
-        return run
+        has_measured = "/contacts/actual" in by_topic
+        return cls(
+            time=time,
+            position_desired=np.array([_vec(m["pose"]["position"]) for m in desired], dtype=float).reshape(n, 3),
+            position=np.array([_vec(m["pose"]["position"]) for m in actual], dtype=float).reshape(n, 3),
+            orientation_desired=orientation_desired,
+            orientation=orientation,
+            rpy_desired=_rpy_from_quaternions(orientation_desired),
+            rpy=_rpy_from_quaternions(orientation),
+            position_error=np.array([_vec(m["position"]) for m in err], dtype=float).reshape(n, 3),
+            orientation_error=np.array([_vec(m["orientation"]) for m in err], dtype=float).reshape(n, 3),
+            object_force=np.array([_vec(m["object_force"]) for m in contacts], dtype=float).reshape(n, 3),
+            planned_forces=per_contact(contacts, "planned", True),
+            planned_moments=per_contact(contacts, "planned_moment", True),
+            actual_forces=per_contact(contacts, "actual", True),
+            normal_force=per_contact(contacts, "normal_force", False),
+            friction_utilisation=per_contact(contacts, "friction_utilisation", False),
+            q=q,
+            v=v,
+            torques=torques,
+            status=np.array([m["status"] for m in solver], dtype=str),
+            reason=np.array([m["reason"] for m in solver], dtype=str),
+            iterations=np.array([m["iterations"] for m in solver], dtype=np.int64),
+            objective=np.array([m["objective"] for m in solver], dtype=float),
+            solve_time_us=np.array([m["solve_time_us"] for m in solver], dtype=float),
+            measured_forces=per_contact(measured, "force", True) if has_measured else None,
+            measured_moments=per_contact(measured, "moment", True) if has_measured else None,
+            measured_normal_force=per_contact(measured, "normal_force", False) if has_measured else None,
+            measured_tangential_force=per_contact(measured, "tangential_force", False) if has_measured else None,
+            measured_friction_utilisation=per_contact(measured, "friction_utilisation", False) if has_measured else None,
+            slip_speed=per_contact(measured, "slip_speed", False) if has_measured else None,
+            slip_distance=per_contact(measured, "slip_distance", False) if has_measured else None,
+            in_contact=(
+                np.array([[c["in_contact"] for c in m["contacts"]] for m in measured], dtype=bool).reshape(n, r)
+                if has_measured
+                else None
+            ),
+            summary=RunSummary._from_json(json.loads(summary)) if summary else None,
+            scenario=scenario_dict,
+            robots=[c["robot"] for c in contacts[0]["contacts"]] if contacts else [],
+            joint_names=joint_names,
+            complete=complete,
+            joint_positions=joint_positions,
+            tool_positions=tool_positions,
+            bases=[np.array(rb["base_xyz"], dtype=float) for rb in (scenario_dict or {}).get("robots", [])],
+        )
 
     def __len__(self) -> int:
         return int(self.time.shape[0])
 
     def __repr__(self) -> str:
         name = (self.scenario or {}).get("name", "?")
-        return f"Run(scenario={name!r}, samples={len(self)}, robots={len(self.robots)}, plant={self.plant!r})"
+        plant = self.plant if self.summary is not None or self.scenario is not None else "?"
+        return f"Run(scenario={name!r}, samples={len(self)}, robots={len(self.robots)}, plant={plant!r})"
 
     @property
     def plant(self) -> str:
         """"model" or "rapier"."""
-        if self.summary and "plant" in self.summary:
-            return str(self.summary["plant"])
-        return "rapier" if self.measured_forces is not None else "model"
+        if self.summary is not None:
+            return self.summary.plant
+        if self.scenario is not None:
+            return str(self.scenario["simulation"]["plant"])
+        raise ValueError("this run has neither a summary nor a scenario: its plant is unknown")
 
     @property
     def mu(self) -> _F64:

@@ -183,7 +183,7 @@ def figures(run: Run) -> Dict[str, Any]:
         a.semilogy(t, np.maximum(local[:, 0] ** 2 + local[:, 1] ** 2, 1e-12), color=_COLOURS[j % 8], label="f_x² + f_y² (planned)")
         a.semilogy(t, np.maximum(mu[j] ** 2 * local[:, 2] ** 2, 1e-12), "k--", label="μ² f_z²")
         if run.measured_tangential_force is not None:
-            a.semilogy(t, np.maximum(run.measured_tangential_force[:, j] ** 2, 1e-12), ":", color=_COLOURS[j % 8], label="|f_t|² (Rapier)")
+            a.semilogy(t, np.maximum(run.measured_tangential_force[:, j] ** 2, 1e-12), ":", color=_COLOURS[j % 8], label="|f_t|² (measured)")
         a.set_xlabel("time (s)")
         a.set_ylabel("squared force (N²)")
         a.set_title(robot)

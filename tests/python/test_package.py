@@ -1,12 +1,14 @@
 """The Python package end to end: scenarios, runs on both plants, read_mcap == run, the
 controller stepped from Python, the figures, every exception type, Ctrl-C, and the stubs."""
 
+import dataclasses
 import json
 import pathlib
 import signal
 import subprocess
 import sys
 import threading
+import types
 
 import numpy as np
 import pytest
@@ -73,7 +75,7 @@ def test_rapier_run_through_python():
     assert run.plant == "rapier" and run.slip_distance is not None
     assert run.in_contact.all()
     assert np.all(run.measured_tangential_force <= run.mu * run.measured_normal_force * (1 + 1e-6))
-    assert run.summary["max_slip"] < 1e-3
+    assert run.summary is not None and run.summary.max_slip < 1e-3
 
 
 def test_dataframe(model_run):
@@ -85,25 +87,29 @@ def test_dataframe(model_run):
 def test_controller_steps_from_python_like_the_run():
     s = cg.Scenario.load(SCENARIOS / "paper_three_supports.toml")
     c = cg.Controller(s)
+    plant = cg.Plant(s, "model")
     state = c.initial_state()
+    assert isinstance(state, cg.State) and np.array_equal(plant.state.position, state.position)
     for _ in range(300):
         tau = c.tick(state)
         assert len(tau) == 3 and tau[0].shape == (6,)
-        state = c.model_step(state, tau)
+        state = plant.step(tau).state
     run = cg.run(s, "model", duration=0.31)
     # The Python loop reproduces the Rust loop (sample at t = 0.30 s).
     i = int(np.argmin(abs(run.time - 0.30)))
-    assert abs(state["t"] - 0.30) < 1e-9
-    assert np.allclose(state["position"], run.position[i], atol=1e-12)
-    assert np.allclose(state["q"][0], run.q[0][i], atol=1e-10)
+    assert abs(state.t - 0.30) < 1e-9
+    assert np.allclose(state.position, run.position[i], atol=1e-12)
+    assert np.allclose(state.q[0], run.q[0][i], atol=1e-10)
     info = c.last_command()
-    assert info["status"] == "optimal" and info["planned"].shape == (3, 6)
-    with pytest.raises(cg.DimensionError, match=r'state\["q"\]\[1\]: expected 6 joints, got 2'):
-        c.tick({**state, "q": [state["q"][0], [0.0, 1.0], state["q"][2]]})
-    with pytest.raises(cg.DimensionError, match='missing key "omega"'):
-        c.tick({k: v for k, v in state.items() if k != "omega"})
+    assert isinstance(info, cg.Command)
+    assert info.status == "optimal" and info.reason == "" and info.planned.shape == (3, 6)
+    with pytest.raises(cg.DimensionError, match=r"state\.q\[1\]: expected 6 joints, got 2"):
+        c.tick(dataclasses.replace(state, q=[state.q[0], np.array([0.0, 1.0]), state.q[2]]))
+    partial = types.SimpleNamespace(**{f.name: getattr(state, f.name) for f in dataclasses.fields(state) if f.name != "omega"})
+    with pytest.raises(cg.DimensionError, match='missing field "omega"'):
+        c.tick(partial)
     with pytest.raises(cg.ModelError, match="not a rotation matrix"):
-        c.tick({**state, "rotation": np.eye(3) * 2})
+        c.tick(dataclasses.replace(state, rotation=np.eye(3) * 2))
 
 
 def test_unreachable_scenario_raises():
@@ -138,7 +144,7 @@ def test_log_errors(tmp_path):
 def test_simulation_error_on_divergence():
     d = cg.Scenario.default().to_dict()
     d["controller"] = {"kp": 1e12, "kv": 1e6}
-    with pytest.raises(cg.SimulationError, match="non-finite"):
+    with pytest.raises(cg.SimulationError, match="plant diverged|non-finite"):
         cg.run(cg.Scenario.from_dict(d), duration=1.0)
 
 
@@ -186,10 +192,15 @@ def test_stubs_match_runtime():
 
 def test_check_flags_too_little_friction():
     d = cg.Scenario.default().to_dict()
-    assert cg.Scenario.from_dict(d).check()["ok"]
+    good = cg.Scenario.from_dict(d).check()
+    assert isinstance(good, cg.CheckReport) and good.ok and good.samples > 100
+    assert good.first_unreachable is None and good.first_infeasible is None
+    assert good.min_singular_value is not None and good.min_singular_value.sigma > 0
+    assert good.min_singular_value.robot in cg.Scenario.from_dict(d).robots
     for r in d["robots"]:
         r["contact"]["mu"] = 0.002
     report = cg.Scenario.from_dict(d).check()
-    assert not report["ok"] and report["first_unreachable"] is None
-    t, reason = report["first_infeasible"]
+    assert not report.ok and report.first_unreachable is None
+    assert isinstance(report.first_infeasible, cg.Finding)
+    t, reason = report.first_infeasible
     assert t < 1.0 and "eq. 29" in reason

@@ -668,7 +668,7 @@ mod _native {
     #[pymodule_export]
     use super::force::{distribute, distribute_batch, PyDistribution};
     #[pymodule_export]
-    use super::sim::{_read_mcap, _run, PyController, PyScenario};
+    use super::sim::{_read_mcap, _rpy_from_quaternions, _run, PyController, PyPlant, PyScenario};
     #[pymodule_export]
     use super::Model;
 }

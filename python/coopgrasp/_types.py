@@ -1,0 +1,167 @@
+"""Structured results of the simulation API: plain dataclasses (and named tuples), built natively.
+
+Arrays are float64 numpy arrays in SI units, world frame, forces on the object, spatial
+vectors ordered [linear; angular]. Per-robot joint arrays are lists (robots may differ in nq).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import List, NamedTuple, Optional, Union
+
+import numpy as np
+import numpy.typing as npt
+
+_F64 = npt.NDArray[np.float64]
+
+
+@dataclass(eq=False)
+class State:
+    """The state of the whole system (what a plant has and what the controller measures).
+
+    Attributes:
+        t: time (s); q, v: joint positions and velocities, one (nq,) array per robot;
+        position (3,) the object's centre of mass (m); rotation (3, 3) ``world_from_object``;
+        velocity (3,) m/s; omega (3,) angular velocity, world axes (rad/s).
+    """
+
+    t: float
+    q: List[_F64]
+    v: List[_F64]
+    position: _F64
+    rotation: _F64
+    velocity: _F64
+    omega: _F64
+
+
+@dataclass(eq=False)
+class Command:
+    """What the controller computed in its last tick (:meth:`Controller.last_command`).
+
+    Attributes:
+        status: force-distribution status ("optimal", "infeasible", …); reason: "" when
+        optimal, else why; planned (R, 6) the planned contact forces [f; m] on the object
+        (world); wrench (6,) the object wrench W (world, about the centre of mass);
+        torques: one (nq,) array per robot; solve_time (s); saturated: joint torques clipped
+        at their effort limits in this tick.
+    """
+
+    status: str
+    reason: str
+    planned: _F64
+    wrench: _F64
+    torques: List[_F64]
+    solve_time: float
+    saturated: int
+
+
+@dataclass(eq=False)
+class Contacts:
+    """What a plant measured at each contact during one step (R contacts, scenario order).
+
+    Attributes:
+        force (R, 6) the force [f; m] on the object at the contact point (world);
+        normal_force (R,) N (negative: the contact pulls); tangential_force (R,) N;
+        friction_utilisation (R,) |f_t| / (μ f_n) (0 on a rigid grasp, +inf when pulling);
+        in_contact (R,) bool; slip_speed (R,) m/s; slip_distance (R,) m accumulated since the
+        start; losses (R,) steps on which the contact was lost.
+    """
+
+    force: _F64
+    normal_force: _F64
+    tangential_force: _F64
+    friction_utilisation: _F64
+    in_contact: npt.NDArray[np.bool_]
+    slip_speed: _F64
+    slip_distance: _F64
+    losses: npt.NDArray[np.int64]
+
+
+@dataclass(eq=False)
+class PlantStep:
+    """The result of :meth:`Plant.step`: the state at the end of the step, what the plant
+    measured at the contacts during it, and how many joint torques it clipped at its own effort
+    limits (the scenario's ``[plant] effort_limit``)."""
+
+    state: State
+    contacts: Contacts
+    saturated: int
+
+
+class Finding(NamedTuple):
+    """A time along the trajectory and what went wrong there."""
+
+    t: float
+    reason: str
+
+
+class SingularValue(NamedTuple):
+    """The smallest singular value of a robot's Jacobian, where it occurred."""
+
+    sigma: float
+    t: float
+    robot: str
+
+
+@dataclass(frozen=True)
+class CheckReport:
+    """What :meth:`Scenario.check` found along the trajectory (100 Hz, no simulation).
+
+    Attributes:
+        ok: the whole trajectory is reachable and feasible; samples: times checked;
+        first_unreachable, first_infeasible: the first failure (t, reason) or None;
+        min_singular_value: (σ, t, robot) of the worst-conditioned Jacobian, or None.
+    """
+
+    ok: bool
+    samples: int
+    first_unreachable: Optional[Finding]
+    first_infeasible: Optional[Finding]
+    min_singular_value: Optional[SingularValue]
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """The figures of a run (``coopgrasp run``'s table, ``summary.json``).
+
+    Errors are judged after the first second (or over the whole run when shorter). Times of
+    the solver in µs. ``real_time_factor`` is 0 for reproducible runs; ``dropped_at`` is the
+    time the object was dropped (None when it was not).
+    """
+
+    scenario: str
+    steps: int
+    simulated_time: float
+    rms_position_error: float
+    max_position_error: float
+    rms_orientation_error: float
+    max_orientation_error: float
+    max_friction_utilisation: float
+    min_normal_force: float
+    max_planned_actual_difference: float
+    max_force_balance_error: float
+    max_joint_torque: float
+    solver_p50_us: float
+    solver_p99_us: float
+    real_time_factor: float
+    non_optimal_steps: int
+    would_slip: bool
+    saturated_torques: int
+    plant: str
+    max_slip: float
+    contact_losses: int
+    dropped_at: Optional[float]
+
+    @classmethod
+    def _from_json(cls, d: "dict[str, Union[str, int, float, bool, None]]") -> "RunSummary":
+        """From the summary's JSON object (``summary.json``, the MCAP metadata). JSON has no
+        infinity: serde writes the real-time factor of a run that took no wall time (+inf) as
+        null."""
+        values = dict(d)
+        if values.get("real_time_factor") is None:
+            values["real_time_factor"] = math.inf
+        return cls(**values)  # type: ignore[arg-type]
+
+
+__all__ = ["State", "Command", "Contacts", "PlantStep", "Finding", "SingularValue", "CheckReport", "RunSummary"]
