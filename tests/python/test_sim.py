@@ -190,3 +190,26 @@ def test_rpy_is_native_and_matches_the_core():
         np.testing.assert_allclose(qi, m.rpy_from_rotation(r), atol=1e-12)
     with pytest.raises(cg.DimensionError, match=r"expected shape \(N, 4\)"):
         cg._native._rpy_from_quaternions(np.zeros((2, 3)))
+
+
+def test_a_scenario_the_plant_cannot_simulate_is_a_scenario_error():
+    d = cg.Scenario.default().to_dict()
+    d["rapier"]["substeps"] = 0
+    s = cg.Scenario.from_dict(d)
+    for make in (lambda: cg.Plant(s, "rapier"), lambda: cg.run(s, "rapier", duration=0.01)):
+        with pytest.raises(cg.ScenarioError, match="rapier plant cannot simulate this scenario: rapier.substeps"):
+            make()
+    assert cg.Plant(s, "model").kind == "model"  # the model plant has no substeps
+
+
+def test_run_does_not_go_through_json(monkeypatch):
+    """`run` hands over the loop's own arrays: no JSON is parsed on the way (read_mcap does)."""
+
+    def no_json(*args, **kwargs):
+        raise AssertionError("run parsed JSON")
+
+    monkeypatch.setattr(json, "loads", no_json)
+    monkeypatch.setattr(json, "load", no_json)
+    run = cg.run(cg.Scenario.load(SCENARIO), "model", duration=0.05)
+    assert len(run) == 5 and run.summary is not None and run.summary.steps == 50
+    assert run.scenario is not None and run.scenario["name"] == "paper_three_supports"
