@@ -96,7 +96,7 @@ fn bench(c: &mut Criterion) {
                 "force_distribution/{name}/{n}: status {}, objective {:.6}, iterations {}",
                 d.status, d.objective, d.iterations
             );
-            solver.settings.warm_start = false;
+            solver.set_warm_start(false);
             c.bench_function(&format!("force_distribution/{name}/{n}"), |b| {
                 b.iter(|| {
                     solver
@@ -110,7 +110,7 @@ fn bench(c: &mut Criterion) {
         let sequence: Vec<Vector6<f64>> = (0..1000)
             .map(|k| wrench(0.3 + k as f64 * 1e-3, n))
             .collect();
-        solver.settings.warm_start = true;
+        solver.set_warm_start(true);
         let mut k = 0;
         c.bench_function(&format!("force_distribution/active_set_warm/{n}"), |b| {
             b.iter(|| {

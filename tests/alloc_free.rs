@@ -1,6 +1,5 @@
 //! Proves the hot paths allocate nothing after `Data::new`: a counting global allocator.
 mod common;
-use coopgrasp::core::{self as cg, Data};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::Ordering;
@@ -33,50 +32,6 @@ unsafe impl GlobalAlloc for Counting {
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
-
-#[test]
-fn hot_paths_do_not_allocate() {
-    for (name, model) in common::robots() {
-        let n = model.nq();
-        let mut data = Data::new(&model);
-        // A configuration inside the limits.
-        let mut q = [0.0; cg::MAX_DOF];
-        for (x, j) in q.iter_mut().zip(model.joints()) {
-            *x = 0.5 * (j.limits.lower.max(-3.0) + j.limits.upper.min(3.0)) + 0.1;
-        }
-        let v = [0.2; cg::MAX_DOF];
-        let a = [-0.1; cg::MAX_DOF];
-        let w = nalgebra::Vector6::new(1.0, 2.0, 3.0, 0.1, 0.2, 0.3);
-        let target = cg::forward_kinematics(&model, &mut data, &q[..n]).unwrap();
-        let mut seed = q;
-        for x in seed.iter_mut() {
-            *x += 0.05;
-        }
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
-        for _ in 0..10 {
-            cg::forward_kinematics(&model, &mut data, &q[..n]).unwrap();
-            cg::jacobian(&model, &mut data, &q[..n]).unwrap();
-            cg::jacobian_drift(&model, &mut data, &q[..n], &v[..n]).unwrap();
-            cg::rnea(&model, &mut data, &q[..n], &v[..n], &a[..n]).unwrap();
-            cg::rnea_with_tool_wrench(&model, &mut data, &q[..n], &v[..n], &a[..n], &w).unwrap();
-            cg::crba(&model, &mut data, &q[..n]).unwrap();
-            cg::nonlinear_effects(&model, &mut data, &q[..n], &v[..n]).unwrap();
-            cg::gravity_torques(&model, &mut data, &q[..n]).unwrap();
-            cg::forward_dynamics(&model, &mut data, &q[..n], &v[..n], &a[..n]).unwrap();
-            let sol = cg::ik(
-                &model,
-                &mut data,
-                &target,
-                &seed[..n],
-                &cg::IkSettings::default(),
-            )
-            .unwrap_or_else(|e| panic!("{name}: {e}"));
-            assert!(model.closed_form_ik.is_some() || sol.iterations > 0);
-        }
-        let after = ALLOCATIONS.load(Ordering::SeqCst);
-        assert_eq!(after - before, 0, "{name}: {} allocations", after - before);
-    }
-}
 
 #[test]
 fn controller_tick_does_not_allocate() {

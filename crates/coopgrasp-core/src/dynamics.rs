@@ -7,6 +7,7 @@
 use nalgebra::Vector6;
 
 use crate::error::{check_vector, Error};
+use crate::linalg;
 use crate::kinematics::{fk_unchecked, joint_motion};
 use crate::model::{Data, JointKind, Model};
 use crate::spatial::{act_force, act_inv_motion, Force, Inertia, Motion};
@@ -238,46 +239,17 @@ pub fn forward_dynamics<'d>(
     for i in 0..n {
         data.ddq[i] = tau[i] - data.nle[i];
     }
-    // In-place Cholesky of the leading n×n block (nalgebra's decompositions need owned,
-    // exactly-sized matrices; this block lives in a fixed-capacity array).
-    let l = &mut data.cholesky;
+    // Cholesky of the leading n×n block in the workspace's scratch matrix (nalgebra's
+    // decompositions need owned, exactly-sized matrices; this block lives in a fixed-capacity
+    // array). Only the lower triangle is read.
     for j in 0..n {
-        let mut d = data.mass_matrix[(j, j)];
-        for k in 0..j {
-            d -= l[(j, k)] * l[(j, k)];
-        }
-        if !(d > 0.0) {
-            return Err(Error::InvalidParameter {
-                joint: j,
-                name: model.joints[j].name,
-                message: "mass matrix is not positive definite (massless subchain)",
-            });
-        }
-        let d = crate::math::sqrt(d);
-        l[(j, j)] = d;
-        for i in (j + 1)..n {
-            let mut s = data.mass_matrix[(i, j)];
-            for k in 0..j {
-                s -= l[(i, k)] * l[(j, k)];
-            }
-            l[(i, j)] = s / d;
+        for i in j..n {
+            data.cholesky[(i, j)] = data.mass_matrix[(i, j)];
         }
     }
-    let x = &mut data.ddq;
-    for i in 0..n {
-        let mut s = x[i];
-        for k in 0..i {
-            s -= l[(i, k)] * x[k];
-        }
-        x[i] = s / l[(i, i)];
-    }
-    for i in (0..n).rev() {
-        let mut s = x[i];
-        for k in (i + 1)..n {
-            s -= l[(k, i)] * x[k];
-        }
-        x[i] = s / l[(i, i)];
-    }
+    linalg::cholesky_in_place(&mut data.cholesky, n, 0.0)
+        .map_err(|e| e.into_error("mass matrix (a massless subchain?)"))?;
+    linalg::cholesky_solve_in_place(&data.cholesky, n, &mut data.ddq[..n]);
     Ok(&data.ddq[..n])
 }
 

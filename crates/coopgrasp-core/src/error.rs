@@ -33,6 +33,73 @@ pub enum Error {
         /// The capacity.
         max: usize,
     },
+    /// A fixed-capacity buffer is too small for the problem (more constraints than the QP holds,
+    /// ...).
+    #[error("{what}: more than the capacity of {limit}")]
+    CapacityExceeded {
+        /// What overflowed.
+        what: &'static str,
+        /// The capacity.
+        limit: usize,
+    },
+    /// A matrix that must be a rotation is not one (see [`crate::spatial::check_rotation`]).
+    #[error("{what} is not a rotation matrix (a proper rotation: finite, orthonormal, det +1): {defect}")]
+    NotARotation {
+        /// Which argument.
+        what: &'static str,
+        /// How it fails.
+        defect: RotationDefect,
+    },
+    /// A 4×4 homogeneous pose whose bottom row is not `[0 0 0 1]`.
+    #[error("{what}: bottom row of the homogeneous pose must be [0, 0, 0, 1], got {row:?}")]
+    NotAHomogeneousPose {
+        /// Which argument.
+        what: &'static str,
+        /// The bottom row as given.
+        row: [f64; 4],
+    },
+    /// A symmetric matrix that must be positive definite is not (Cholesky pivot ≤ threshold).
+    #[error("{what} is not positive definite: Cholesky pivot {index} is {pivot:e}")]
+    NotPositiveDefinite {
+        /// Which matrix.
+        what: &'static str,
+        /// The row/column where the factorisation broke down.
+        index: usize,
+        /// The pivot found there (before the square root).
+        pivot: f64,
+    },
+    /// A contact of a grasp is invalid (bad rotation, μ ≤ 0, negative torsion, ...).
+    #[error("contact {contact}: {message}")]
+    InvalidContact {
+        /// Index of the contact in the grasp.
+        contact: usize,
+        /// What is wrong.
+        message: &'static str,
+    },
+    /// A grasp-wide parameter is invalid (f_min, the number of pyramid facets).
+    #[error("grasp: {message}")]
+    InvalidGrasp {
+        /// What is wrong.
+        message: &'static str,
+    },
+    /// A solver setting is invalid (non-finite, negative, ...).
+    #[error("setting {field} = {value}: {message}")]
+    InvalidSetting {
+        /// The field of the settings.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// What is wrong.
+        message: &'static str,
+    },
+    /// The request needs a cargo feature this build does not have.
+    #[error("{what} needs the `{feature}` feature of coopgrasp-core")]
+    FeatureDisabled {
+        /// What was asked for.
+        what: &'static str,
+        /// The feature.
+        feature: &'static str,
+    },
     /// A model parameter is invalid (negative mass, non-symmetric inertia, lower > upper, ...).
     #[error("joint {joint} ({name}): {message}")]
     InvalidParameter {
@@ -53,6 +120,43 @@ pub enum Error {
         /// The distance to ±π/2 below which the representation is refused.
         tolerance: f64,
     },
+}
+
+/// Why a matrix is not a rotation (see [`crate::spatial::check_rotation`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RotationDefect {
+    /// An entry is NaN or infinite.
+    NonFinite,
+    /// `max |RᵀR − I|` exceeds [`crate::spatial::ROTATION_TOLERANCE`].
+    NotOrthonormal {
+        /// `max |RᵀR − I|`.
+        deviation: f64,
+        /// The tolerance it exceeds.
+        tolerance: f64,
+    },
+    /// Orthonormal but `det R < 0`: a reflection.
+    Reflection {
+        /// The determinant.
+        determinant: f64,
+    },
+}
+
+impl core::fmt::Display for RotationDefect {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            RotationDefect::NonFinite => write!(f, "an entry is not finite"),
+            RotationDefect::NotOrthonormal {
+                deviation,
+                tolerance,
+            } => write!(
+                f,
+                "max |R^T R - I| = {deviation:.3e} exceeds {tolerance:e}"
+            ),
+            RotationDefect::Reflection { determinant } => {
+                write!(f, "det = {determinant:.6} (a reflection)")
+            }
+        }
+    }
 }
 
 /// Checks that `x` has length `expected` and only finite entries.

@@ -15,6 +15,7 @@ use arrayvec::ArrayVec;
 use nalgebra::{Matrix3, SMatrix, Vector3, Vector6};
 
 use crate::error::Error;
+use crate::options::{ContactKind, FrictionKind};
 use crate::model::MAX_DOF;
 
 /// Most contacts in one grasp.
@@ -49,6 +50,22 @@ impl ContactModel {
     pub fn is_frictional(&self) -> bool {
         !matches!(self, ContactModel::Rigid)
     }
+    /// The model of `kind`; `torsion` (γ, m) is used by the soft finger only.
+    pub fn from_kind(kind: ContactKind, torsion: f64) -> Self {
+        match kind {
+            ContactKind::Point => ContactModel::Point,
+            ContactKind::Soft => ContactModel::SoftFinger { torsion },
+            ContactKind::Rigid => ContactModel::Rigid,
+        }
+    }
+    /// The model's kind, without its parameters (its name: `point`, `soft`, `rigid`).
+    pub fn kind(&self) -> ContactKind {
+        match self {
+            ContactModel::Point => ContactKind::Point,
+            ContactModel::SoftFinger { .. } => ContactKind::Soft,
+            ContactModel::Rigid => ContactKind::Rigid,
+        }
+    }
 }
 
 /// One contact between a robot and the object.
@@ -75,6 +92,23 @@ pub enum FrictionModel {
     },
     /// The exact second-order cone.
     Cone,
+}
+
+impl FrictionModel {
+    /// The model's kind, without its parameters (its name: `pyramid`, `cone`).
+    pub fn kind(&self) -> FrictionKind {
+        match self {
+            FrictionModel::Pyramid { .. } => FrictionKind::Pyramid,
+            FrictionModel::Cone => FrictionKind::Cone,
+        }
+    }
+    /// The model of `kind`, a pyramid with `facets` sides.
+    pub fn from_kind(kind: FrictionKind, facets: usize) -> Self {
+        match kind {
+            FrictionKind::Pyramid => FrictionModel::Pyramid { facets },
+            FrictionKind::Cone => FrictionModel::Cone,
+        }
+    }
 }
 
 /// The robot behind a contact: its contact Jacobian and torque terms (seed eq. 11, 18).
@@ -251,11 +285,7 @@ impl Grasp {
     /// Checks every number: finite positions, orthonormal right-handed rotations, μ > 0,
     /// γ ≥ 0, f_min ≥ 0, k ≥ 3, finite Jacobians, τ_max > 0.
     pub fn validate(&self) -> Result<(), Error> {
-        let bad = |joint: usize, message: &'static str| Error::InvalidParameter {
-            joint,
-            name: crate::model::name("contact"),
-            message,
-        };
+        let bad = |contact: usize, message: &'static str| Error::InvalidContact { contact, message };
         if self.robots.len() != self.contacts.len() {
             return Err(Error::Dimension {
                 what: "robots (one entry per contact)",
@@ -264,21 +294,11 @@ impl Grasp {
             });
         }
         for (i, c) in self.contacts.iter().enumerate() {
-            if c.position
-                .iter()
-                .chain(c.rotation.iter())
-                .any(|x| !x.is_finite())
-            {
-                return Err(bad(i, "position and rotation must be finite"));
+            if c.position.iter().any(|x| !x.is_finite()) {
+                return Err(bad(i, "position must be finite"));
             }
-            let r = &c.rotation;
-            if (r.transpose() * r - Matrix3::identity()).abs().max() > 1e-9 || r.determinant() < 0.0
-            {
-                return Err(bad(
-                    i,
-                    "rotation must be a proper rotation matrix (orthonormal, det +1)",
-                ));
-            }
+            crate::spatial::check_rotation(&c.rotation, "contact rotation")
+                .map_err(|_| bad(i, "rotation must be a proper rotation matrix (orthonormal, det +1, finite)"))?;
             if c.model.is_frictional() && !(c.mu > 0.0 && c.mu.is_finite()) {
                 return Err(bad(
                     i,
@@ -318,11 +338,15 @@ impl Grasp {
             }
         }
         if !(self.f_min >= 0.0 && self.f_min.is_finite()) {
-            return Err(bad(0, "f_min must be non-negative and finite"));
+            return Err(Error::InvalidGrasp {
+                message: "f_min must be non-negative and finite",
+            });
         }
         if let FrictionModel::Pyramid { facets } = self.friction {
             if !(3..=64).contains(&facets) {
-                return Err(bad(0, "a friction pyramid needs 3 to 64 facets"));
+                return Err(Error::InvalidGrasp {
+                    message: "a friction pyramid needs 3 to 64 facets",
+                });
             }
         }
         Ok(())

@@ -1,16 +1,18 @@
-//! Inverse kinematics: the closed form of the paper arm (all branches, nearest to a seed) and a
-//! general damped-least-squares (Levenberg–Marquardt) solver with joint limits.
+//! Inverse kinematics of the tool frame: the solver contract [`InverseKinematics`], its
+//! settings and outcome types, and the general damped-least-squares (Levenberg–Marquardt)
+//! solver with joint limits ([`DampedLeastSquares`], [`ik_dls`]). Closed forms for particular
+//! geometries implement the same trait beside their robot (the paper arm's:
+//! [`crate::paper_arm::PaperArmIk`]); [`crate::ik_method`] picks one for a model.
 //!
 //! An unreachable target is an [`IkError::Unreachable`] carrying the residual of the best
 //! configuration found — never a silently wrong answer.
 use arrayvec::ArrayVec;
-use nalgebra::{Matrix6, Vector3, Vector6};
+use nalgebra::{Matrix6, Vector6};
 
 use crate::error::{check_finite, check_vector, Error};
 use crate::kinematics::{fk_unchecked, jacobian};
 use crate::math;
-use crate::model::{ClosedFormIk, Data, JointKind, Model, MAX_DOF};
-use crate::paper_arm::PaperArmGeometry;
+use crate::model::{Data, JointKind, Model, MAX_DOF};
 use crate::spatial::{log_rotation, Pose};
 
 /// Tolerances and iteration limits.
@@ -69,47 +71,50 @@ pub enum IkError {
 }
 
 /// World-aligned 6-D pose error `[p_target − p; log(R_target Rᵀ)]`.
-fn pose_error(target: &Pose, current: &Pose) -> Vector6<f64> {
+pub(crate) fn pose_error(target: &Pose, current: &Pose) -> Vector6<f64> {
     let dp = target.translation.vector - current.translation.vector;
     let dr = log_rotation(&(target.rotation.matrix() * current.rotation.matrix().transpose()));
     Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z)
 }
 
-fn residuals(e: &Vector6<f64>) -> (f64, f64) {
+pub(crate) fn residuals(e: &Vector6<f64>) -> (f64, f64) {
     (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm())
 }
 
-fn check_target(target: &Pose) -> Result<(), Error> {
+pub(crate) fn check_target(target: &Pose) -> Result<(), Error> {
     check_finite("target", target.translation.vector.as_slice())?;
-    check_finite("target", target.rotation.matrix().as_slice())?;
-    let r = target.rotation.matrix();
-    let ortho = (r.transpose() * r - nalgebra::Matrix3::identity())
-        .abs()
-        .max();
-    if ortho > 1e-6 || r.determinant() < 0.0 {
-        return Err(Error::InvalidParameter {
-            joint: 0,
-            name: crate::model::name("target"),
-            message: "target rotation is not a rotation matrix",
-        });
-    }
+    crate::spatial::check_rotation(target.rotation.matrix(), "target rotation")?;
     Ok(())
 }
 
-/// Inverse kinematics of the tool frame: the model's closed form when it has one (then polished
-/// by the numerical solver), otherwise [`ik_dls`] from `seed`.
-pub fn ik(
-    model: &Model,
-    data: &mut Data,
-    target: &Pose,
-    seed: &[f64],
-    settings: &IkSettings,
-) -> Result<IkSolution, IkError> {
-    match &model.closed_form_ik {
-        Some(ClosedFormIk::PaperArm(geometry)) => {
-            paper_arm_ik(model, data, geometry, target, seed, settings)
-        }
-        None => ik_dls(model, data, target, seed, settings),
+/// An inverse-kinematics solver for the tool frame of a model.
+pub trait InverseKinematics {
+    /// A configuration of `model` whose tool frame is `target` (world frame), preferring the
+    /// one nearest to `seed`; `data` is the model's workspace.
+    fn solve(
+        &self,
+        model: &Model,
+        data: &mut Data,
+        target: &Pose,
+        seed: &[f64],
+        settings: &IkSettings,
+    ) -> Result<IkSolution, IkError>;
+}
+
+/// The general solver, [`ik_dls`]: any model, locally from the seed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct DampedLeastSquares;
+
+impl InverseKinematics for DampedLeastSquares {
+    fn solve(
+        &self,
+        model: &Model,
+        data: &mut Data,
+        target: &Pose,
+        seed: &[f64],
+        settings: &IkSettings,
+    ) -> Result<IkSolution, IkError> {
+        ik_dls(model, data, target, seed, settings)
     }
 }
 
@@ -202,20 +207,20 @@ pub fn ik_dls(
     })
 }
 
-fn clamp_to_limits(model: &Model, q: &mut [f64]) {
+pub(crate) fn clamp_to_limits(model: &Model, q: &mut [f64]) {
     for (x, j) in q.iter_mut().zip(model.joints()) {
         *x = x.clamp(j.limits.lower, j.limits.upper);
     }
 }
 
-fn within_limits(model: &Model, q: &[f64]) -> bool {
+pub(crate) fn within_limits(model: &Model, q: &[f64]) -> bool {
     q.iter()
         .zip(model.joints())
         .all(|(x, j)| *x >= j.limits.lower - 1e-12 && *x <= j.limits.upper + 1e-12)
 }
 
 /// Moves revolute angles by multiples of 2π towards the seed, when the limits allow.
-fn nearest_turn(model: &Model, q: &mut [f64], seed: &[f64]) {
+pub(crate) fn nearest_turn(model: &Model, q: &mut [f64], seed: &[f64]) {
     for i in 0..q.len() {
         if model.joints()[i].kind != JointKind::Revolute {
             continue;
@@ -226,119 +231,6 @@ fn nearest_turn(model: &Model, q: &mut [f64], seed: &[f64]) {
         let shifted = q[i] + k * two_pi;
         if shifted >= limits.lower && shifted <= limits.upper {
             q[i] = shifted;
-        }
-    }
-}
-
-/// All closed-form solutions of the paper arm for a tool target (up to 4 = 2 arm × 2 wrist
-/// branches), before limits are applied.
-pub fn paper_arm_ik_branches(
-    model: &Model,
-    data: &mut Data,
-    geometry: &PaperArmGeometry,
-    target: &Pose,
-    seed: &[f64],
-) -> ArrayVec<[f64; 6], 4> {
-    let mut out = ArrayVec::new();
-    let local = geometry.world_from_base.inverse() * target;
-    let r06 = local.rotation.matrix();
-    let wrist = local.translation.vector - r06.column(2) * geometry.tool_length;
-    let u = wrist - Vector3::new(0.0, 0.0, geometry.shoulder_height);
-    let rho = math::sqrt(u.x * u.x + u.y * u.y);
-    let reach = u.norm();
-    let q3 = reach - geometry.boom_offset - geometry.forearm;
-    let q1a = if rho > 1e-12 {
-        math::atan2(u.y, u.x)
-    } else {
-        seed[0]
-    };
-    let arms = [
-        (q1a, math::atan2(u.z, rho)),
-        (
-            math::wrap_angle(q1a + core::f64::consts::PI),
-            math::atan2(u.z, -rho),
-        ),
-    ];
-    for (q1, q2) in arms {
-        let mut q = [q1, q2, q3, 0.0, 0.0, 0.0];
-        fk_unchecked(model, data, &q);
-        // Orientation of frame 3 in the base frame.
-        let r03 = geometry.world_from_base.rotation.matrix().transpose()
-            * data.world_from_joint[2].rotation.matrix();
-        let r36 = r03.transpose() * r06;
-        // R₃₆ = Rz(θ₄)·Ry(θ₅)·Rz(θ₆) (ZYZ Euler angles of the spherical wrist).
-        let s5 = math::sqrt(r36[(0, 2)] * r36[(0, 2)] + r36[(1, 2)] * r36[(1, 2)]);
-        if s5 < 1e-9 {
-            // Wrist singular: θ₄ + θ₆ (or θ₄ − θ₆) is determined; keep θ₄ at the seed.
-            let q5 = if r36[(2, 2)] > 0.0 {
-                0.0
-            } else {
-                core::f64::consts::PI
-            };
-            let q4 = seed[3];
-            let phi = math::atan2(r36[(1, 0)], r36[(0, 0)]);
-            let q6 = if q5 == 0.0 { phi - q4 } else { q4 - phi };
-            q[3] = q4;
-            q[4] = q5;
-            q[5] = math::wrap_angle(q6);
-            let _ = out.try_push(q);
-            continue;
-        }
-        for sign in [1.0, -1.0] {
-            q[4] = math::atan2(sign * s5, r36[(2, 2)]);
-            q[3] = math::atan2(sign * r36[(1, 2)], sign * r36[(0, 2)]);
-            q[5] = math::atan2(sign * r36[(2, 1)], -sign * r36[(2, 0)]);
-            let _ = out.try_push(q);
-        }
-    }
-    out
-}
-
-fn paper_arm_ik(
-    model: &Model,
-    data: &mut Data,
-    geometry: &PaperArmGeometry,
-    target: &Pose,
-    seed: &[f64],
-    settings: &IkSettings,
-) -> Result<IkSolution, IkError> {
-    check_vector("seed", seed, model.nq())?;
-    check_target(target)?;
-    let mut best: Option<(f64, [f64; 6])> = None;
-    let mut closest: Option<(f64, [f64; 6])> = None;
-    for mut q in paper_arm_ik_branches(model, data, geometry, target, seed) {
-        nearest_turn(model, &mut q, seed);
-        let mut clamped = q;
-        clamp_to_limits(model, &mut clamped);
-        fk_unchecked(model, data, &clamped);
-        let (ep, eo) = residuals(&pose_error(target, &data.world_from_tool));
-        if closest.is_none_or(|(c, _)| ep + eo < c) {
-            closest = Some((ep + eo, clamped));
-        }
-        if !within_limits(model, &q) {
-            continue;
-        }
-        let distance: f64 = q.iter().zip(seed).map(|(a, b)| (a - b) * (a - b)).sum();
-        if best.is_none_or(|(d, _)| distance < d) {
-            best = Some((distance, q));
-        }
-    }
-    match best {
-        Some((_, q)) => {
-            // Polish to full precision (the closed form is exact up to rounding).
-            let mut solution = ik_dls(model, data, target, &q, settings)?;
-            solution.iterations = 0;
-            Ok(solution)
-        }
-        None => {
-            let (_, q) = closest.unwrap_or((0.0, [0.0; 6]));
-            fk_unchecked(model, data, &q);
-            let (ep, eo) = residuals(&pose_error(target, &data.world_from_tool));
-            Err(IkError::Unreachable {
-                position_residual: ep,
-                orientation_residual: eo,
-                best: q.iter().copied().collect(),
-            })
         }
     }
 }

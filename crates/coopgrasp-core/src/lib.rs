@@ -24,6 +24,9 @@
 //! - `alloc`: nalgebra's heap-allocated types (not needed by the algorithms).
 //! - `libm`: floating-point functions when there is no `std` (e.g. `thumbv7em-none-eabihf`).
 //! - `urdf`: [`urdf::from_urdf`] (needs `std`).
+//! - `clarabel`: the Clarabel interior-point reference method (needs `std`).
+//! - `serde`: `Serialize`/`Deserialize` for the typed options ([`Method`], [`FrictionKind`],
+//!   [`ContactKind`]); no_std-compatible.
 #![no_std]
 #![deny(missing_docs)]
 
@@ -36,20 +39,20 @@ extern crate alloc;
 #[cfg(not(any(feature = "std", feature = "libm")))]
 compile_error!("coopgrasp-core needs either the `std` or the `libm` feature for float math");
 
-#[cfg(feature = "clarabel")]
-mod clarabel_solver;
 pub mod dynamics;
 pub mod error;
 pub mod force;
 pub mod grasp;
 pub mod ik;
+pub mod ik_method;
 pub mod kinematics;
+pub mod linalg;
 pub mod math;
 pub mod mdh;
 pub mod model;
 pub mod object;
+pub mod options;
 pub mod paper_arm;
-pub mod paper_method;
 pub mod qp;
 pub mod rpy;
 pub mod spatial;
@@ -61,16 +64,20 @@ pub use dynamics::{
     rnea, rnea_with_tool_wrench,
 };
 pub use error::Error;
-pub use force::{Distribution, ForceSolver, Method, NotApplicable, Settings, Status};
+pub use force::{
+    Distribution, ForceSolver, NotApplicable, Settings, SettingsBuilder, SolverFailure, Status,
+};
 pub use grasp::{
     ConstraintId, Contact, ContactModel, FrictionModel, Grasp, RobotTerms, MAX_CONTACTS,
 };
-pub use ik::{ik, ik_dls, IkError, IkSettings, IkSolution};
+pub use ik::{ik_dls, DampedLeastSquares, IkError, IkSettings, IkSolution, InverseKinematics};
+pub use ik_method::{ik, IkMethod};
 pub use kinematics::{
     analytic_jacobian_rpy, forward_kinematics, jacobian, jacobian_drift, point_jacobian,
 };
 pub use mdh::{MdhBuilder, MdhJoint};
 pub use model::{Data, Joint, JointKind, JointLimits, Model, MAX_DOF};
 pub use object::{object_wrench, RigidObject};
-pub use paper_arm::{paper_arm, paper_arm_at};
+pub use options::{ContactKind, FrictionKind, Method, UnknownName};
+pub use paper_arm::{paper_arm, paper_arm_at, PaperArmIk};
 pub use spatial::{Force, Inertia, Motion, Pose};

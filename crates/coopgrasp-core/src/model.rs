@@ -13,7 +13,6 @@
 use arrayvec::{ArrayString, ArrayVec};
 use nalgebra::{SMatrix, Vector3};
 
-use crate::paper_arm::PaperArmGeometry;
 use crate::spatial::{Force, Inertia, Motion, Pose};
 
 /// The most movable joints a model can have. Fixed-capacity storage keeps `Data` free of heap
@@ -89,13 +88,6 @@ pub struct Joint {
     pub limits: JointLimits,
 }
 
-/// A closed-form inverse kinematics that a model's geometry admits.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum ClosedFormIk {
-    /// The seed paper's arm (revolute–revolute–prismatic + spherical wrist).
-    PaperArm(PaperArmGeometry),
-}
-
 /// An immutable robot model; see the module documentation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Model {
@@ -110,8 +102,6 @@ pub struct Model {
     pub gravity: Vector3<f64>,
     /// `world_from_base` that the builder folded into the first placement (for reference).
     pub base: Pose,
-    /// Closed-form IK, when the geometry has one.
-    pub closed_form_ik: Option<ClosedFormIk>,
 }
 
 impl Model {
@@ -144,7 +134,6 @@ impl Model {
             tool_name: crate::model::name(tool_name),
             gravity: Self::DEFAULT_GRAVITY,
             base: Pose::identity(),
-            closed_form_ik: None,
         })
     }
 
@@ -184,9 +173,6 @@ impl Model {
             }
         }
         self.base = world_from_base * self.base;
-        if let Some(ClosedFormIk::PaperArm(g)) = &mut self.closed_form_ik {
-            g.world_from_base = world_from_base * g.world_from_base;
-        }
         self
     }
 

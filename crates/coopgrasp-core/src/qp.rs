@@ -13,6 +13,7 @@
 //! report *which* constraints conflict when the problem is infeasible — none of the Rust QP
 //! crates (clarabel, osqp) does all three, and the interior-point ones are ~20× slower on these
 //! sizes (docs/benchmarks.md).
+use crate::linalg;
 use crate::math;
 
 /// Most variables of a reduced problem.
@@ -111,17 +112,15 @@ impl QpWorkspace {
     /// Changes the problem size (keeps the arrays; clears the warm start if the size changes).
     pub fn resize(&mut self, n: usize, m: usize) -> Result<(), crate::Error> {
         if n > QP_MAX_VARS {
-            return Err(crate::Error::Dimension {
-                what: "QP variables (capacity)",
-                expected: QP_MAX_VARS,
-                got: n,
+            return Err(crate::Error::CapacityExceeded {
+                what: "QP variables",
+                limit: QP_MAX_VARS,
             });
         }
         if m > QP_MAX_CONSTRAINTS {
-            return Err(crate::Error::Dimension {
-                what: "QP constraints (capacity)",
-                expected: QP_MAX_CONSTRAINTS,
-                got: m,
+            return Err(crate::Error::CapacityExceeded {
+                what: "QP constraints",
+                limit: QP_MAX_CONSTRAINTS,
             });
         }
         // A changed number of variables invalidates the previous active set; appended
@@ -173,23 +172,8 @@ impl QpWorkspace {
         for i in 0..n {
             trace_h += self.h[i][i];
         }
-        for k in 0..n {
-            let mut dkk = self.h[k][k];
-            for p in 0..k {
-                dkk -= self.h[k][p] * self.h[k][p];
-            }
-            if !(dkk > 1e-14 * (1.0 + trace_h)) {
-                return QpStatus::NotConvex;
-            }
-            let lkk = math::sqrt(dkk);
-            self.h[k][k] = lkk;
-            for i in (k + 1)..n {
-                let mut s = self.h[i][k];
-                for p in 0..k {
-                    s -= self.h[i][p] * self.h[k][p];
-                }
-                self.h[i][k] = s / lkk;
-            }
+        if linalg::cholesky_in_place(&mut self.h, n, 1e-14 * (1.0 + trace_h)).is_err() {
+            return QpStatus::NotConvex;
         }
         // J = L⁻ᵀ (upper triangular): solve Lᵀ J = I column by column.
         for col in 0..n {

@@ -21,6 +21,47 @@ pub fn pose(rotation: Matrix3<f64>, translation: Vector3<f64>) -> Pose {
     )
 }
 
+/// How far `RᵀR` may be from the identity (max-abs entry) for `R` to count as a rotation:
+/// accepts matrices rounded to about seven significant digits (float32 data, printed poses);
+/// anything further from SO(3) is refused rather than silently re-orthonormalised.
+pub const ROTATION_TOLERANCE: f64 = 1e-6;
+
+/// Checks that `r` is a proper rotation: finite, orthonormal within [`ROTATION_TOLERANCE`],
+/// det +1. The one check every input rotation (contact frames, IK targets, poses from the
+/// bindings) goes through; `what` names the argument in the error.
+pub fn check_rotation(r: &Matrix3<f64>, what: &'static str) -> Result<(), crate::Error> {
+    let defect = if r.iter().any(|x| !x.is_finite()) {
+        Some(crate::error::RotationDefect::NonFinite)
+    } else {
+        let deviation = (r.transpose() * r - Matrix3::identity()).abs().max();
+        let determinant = r.determinant();
+        if deviation > ROTATION_TOLERANCE {
+            Some(crate::error::RotationDefect::NotOrthonormal {
+                deviation,
+                tolerance: ROTATION_TOLERANCE,
+            })
+        } else if determinant < 0.0 {
+            Some(crate::error::RotationDefect::Reflection { determinant })
+        } else {
+            None
+        }
+    };
+    match defect {
+        None => Ok(()),
+        Some(defect) => Err(crate::Error::NotARotation { what, defect }),
+    }
+}
+
+/// Checks that a 4×4 homogeneous pose has the bottom row `[0, 0, 0, 1]` exactly and a proper
+/// rotation block (see [`check_rotation`]).
+pub fn check_homogeneous(h: &nalgebra::Matrix4<f64>, what: &'static str) -> Result<(), crate::Error> {
+    let row = [h[(3, 0)], h[(3, 1)], h[(3, 2)], h[(3, 3)]];
+    if row != [0.0, 0.0, 0.0, 1.0] {
+        return Err(crate::Error::NotAHomogeneousPose { what, row });
+    }
+    check_rotation(&h.fixed_view::<3, 3>(0, 0).into_owned(), what)
+}
+
 /// A spatial motion vector (twist or spatial acceleration), `[linear; angular]`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Motion {

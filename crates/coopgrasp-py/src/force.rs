@@ -145,42 +145,22 @@ pub(crate) fn build_problem(
             format!("positions: at most {MAX_CONTACTS} contacts, got {n}"),
         ));
     }
-    let contact_model = match model {
-        "point" => ContactModel::Point,
-        "soft" | "soft_finger" => ContactModel::SoftFinger { torsion },
-        "rigid" => ContactModel::Rigid,
-        other => {
-            return Err(raise(
-                py,
-                "ModelError",
-                format!(
-                "model: unknown contact model {other:?}; expected \"point\", \"soft\" or \"rigid\""
-            ),
-            ))
-        }
+    // The names are the core's (`ContactKind`, `Method`, `FrictionKind`); an unknown one lists
+    // the valid ones.
+    let unknown = |what: &str, got: &str, e: core_::UnknownName| {
+        raise(py, "ModelError", format!("{what}: {e}, got {got:?}"))
     };
-    let method_enum = match method {
-        "active_set" => Method::ActiveSet,
-        "exact_cone" => Method::ExactCone,
-        "paper" => Method::Paper,
-        "min_norm" => Method::MinNorm,
-        "clarabel" => Method::Clarabel,
-        other => return Err(raise(py, "ModelError", format!("method: unknown method {other:?}; expected \"active_set\", \"exact_cone\", \"paper\", \"min_norm\" or \"clarabel\""))),
+    let contact_kind: core_::ContactKind =
+        model.parse().map_err(|e| unknown("model", model, e))?;
+    let contact_model = ContactModel::from_kind(contact_kind, torsion);
+    let method_enum: Method = method.parse().map_err(|e| unknown("method", method, e))?;
+    let friction_kind = match friction {
+        Some(name) => name
+            .parse::<core_::FrictionKind>()
+            .map_err(|e| unknown("friction", name, e))?,
+        None => method_enum.default_friction(),
     };
-    let friction_model = match friction.unwrap_or(match method_enum {
-        Method::ExactCone | Method::Clarabel | Method::Paper => "cone",
-        _ => "pyramid",
-    }) {
-        "cone" => FrictionModel::Cone,
-        "pyramid" => FrictionModel::Pyramid { facets },
-        other => {
-            return Err(raise(
-                py,
-                "ModelError",
-                format!("friction: expected \"cone\" or \"pyramid\", got {other:?}"),
-            ))
-        }
-    };
+    let friction_model = FrictionModel::from_kind(friction_kind, facets);
     let mus = mu.as_array();
     let mu_of = |j: usize| -> PyResult<f64> {
         match mus.ndim() {
@@ -405,7 +385,7 @@ pub fn distribute(
     let w = wrench6(py, &wrench.as_array().to_vec())?;
     SOLVER.with(|s| {
         let mut s = s.borrow_mut();
-        s.settings.warm_start = false;
+        s.set_warm_start(false);
         let d = s
             .solve(&problem.grasp, &w, problem.method)
             .map_err(|e| raise(py, "ModelError", e.to_string()))?;
@@ -473,7 +453,7 @@ pub fn distribute_batch<'py>(
     let (statuses, forces, objectives) = py.detach(|| {
         SOLVER.with(|s| {
             let mut s = s.borrow_mut();
-            s.settings.warm_start = true;
+            s.set_warm_start(true);
             s.reset();
             let mut statuses = Vec::with_capacity(list.len());
             let mut forces = Array3::<f64>::zeros((list.len(), n, 3));

@@ -92,13 +92,7 @@ fn pose_from_array(
         ));
     }
     let r = Matrix3::from_fn(|i, j| a[[i, j]]);
-    if (r.transpose() * r - Matrix3::identity()).abs().max() > 1e-6 || r.determinant() < 0.0 {
-        return Err(raise(
-            py,
-            "ModelError",
-            format!("{what}: the upper-left 3×3 block is not a rotation matrix"),
-        ));
-    }
+    core_::spatial::check_rotation(&r, what).map_err(|e| raise(py, "ModelError", e.to_string()))?;
     Ok(core_::Pose::from_parts(
         Translation3::new(a[[0, 3]], a[[1, 3]], a[[2, 3]]),
         Rotation3::from_matrix_unchecked(r),

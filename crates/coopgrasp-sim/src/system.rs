@@ -401,7 +401,7 @@ impl System {
             .solver
             .solve(&self.grasp, &w_obj, self.method)
             .unwrap_or_else(|_| {
-                core_::Distribution::empty_with(
+                core_::Distribution::unsolved(
                     n,
                     core_::Status::NotApplicable(core_::NotApplicable::SingularReduction),
                 )
@@ -415,7 +415,7 @@ impl System {
             torques: self.arms.iter().map(|a| vec![0.0; a.model.nq()]).collect(),
             planned: vec![Vector6::zeros(); self.arms.len()],
             wrench: Vector6::zeros(),
-            distribution: core_::Distribution::default_for(self.arms.len()),
+            distribution: core_::Distribution::unsolved(self.arms.len(), core_::Status::MaxIterations),
             solve_time: 0.0,
             desired: self.scenario.trajectory.at(0.0),
             saturated: 0,

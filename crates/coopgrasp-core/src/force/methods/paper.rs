@@ -1,4 +1,4 @@
-//! The seed paper's force-distribution method (§3.2–4), implemented as published where it is
+//! `Method::Paper`: the seed paper's force-distribution method (§3.2–4), implemented as published where it is
 //! valid:
 //!
 //! 1. global ratio `k_xz = F_X / F_Z` and `f_x,j = k_xz f_z,j` for every contact (eq. 14);
@@ -15,40 +15,38 @@
 //! Premises (F_Z > 0, |k_xz| < μ, point contacts with normals along the object z axis, a
 //! non-empty interval) are checked and a failed one is reported as `NotApplicable`; forces
 //! breaking a constraint are never returned.
-use nalgebra::Vector6;
-
-use crate::force::{
-    most_violated, reduce_equalities, Distribution, ForceSolver, NotApplicable, Status,
-};
-use crate::grasp::{ContactModel, Grasp, MAX_CONTACTS, MAX_UNKNOWNS};
+use super::{ForceMethod, Problem, Workspace};
+use crate::error::Error;
+use crate::force::problem::{Distribution, NotApplicable, SolverFailure, Status};
+use crate::force::verify::most_violated;
+use crate::grasp::{ContactModel, MAX_CONTACTS, MAX_UNKNOWNS};
+use crate::linalg;
 use crate::math;
-use crate::qp::{QpStatus, QpWorkspace};
+use crate::qp::{QpStatus, QpWorkspace, QP_MAX_CONSTRAINTS};
 
-fn not_applicable(grasp: &Grasp, r: NotApplicable) -> Distribution {
-    Distribution {
-        status: Status::NotApplicable(r),
-        n_contacts: grasp.contacts.len(),
-        contact_forces: [[0.0; 6]; MAX_CONTACTS],
-        forces: [Vector6::zeros(); MAX_CONTACTS],
-        torques: [[0.0; crate::MAX_DOF]; MAX_CONTACTS],
-        objective: 0.0,
-        residual: 0.0,
-        friction_utilisation: [0.0; MAX_CONTACTS],
-        torque_utilisation: [[0.0; crate::MAX_DOF]; MAX_CONTACTS],
-        internal_force: 0.0,
-        iterations: 0,
+/// The paper's method.
+pub(crate) struct Paper;
+
+impl ForceMethod for Paper {
+    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace) -> Result<Distribution, Error> {
+        let n = p.grasp.contacts.len();
+        match solve(p, &mut ws.g)? {
+            Ok(iterations) => Ok(ws.distribution(p, Status::Optimal, iterations, false)),
+            Err(r) => Ok(Distribution::unsolved(n, r)),
+        }
     }
 }
 
-pub(crate) fn solve(
-    solver: &mut ForceSolver,
-    grasp: &Grasp,
-    wrench: &Vector6<f64>,
-) -> Distribution {
+/// Fills `g_out` and returns the iterations, or the status of a method that does not apply.
+fn solve(
+    problem: &Problem<'_>,
+    g_out: &mut [f64; MAX_UNKNOWNS],
+) -> Result<Result<usize, Status>, Error> {
+    let (grasp, wrench) = (problem.grasp, problem.wrench);
+    let not_applicable = |r: NotApplicable| Ok(Err(Status::NotApplicable(r)));
     let n = grasp.contacts.len();
     if n < 2 {
         return not_applicable(
-            grasp,
             NotApplicable::ContactCount {
                 expected: 3,
                 got: n,
@@ -57,22 +55,21 @@ pub(crate) fn solve(
     }
     for (j, c) in grasp.contacts.iter().enumerate() {
         if c.model != ContactModel::Point {
-            return not_applicable(grasp, NotApplicable::ContactModel { contact: j });
+            return not_applicable(NotApplicable::ContactModel { contact: j });
         }
         if (c.rotation.column(2) - nalgebra::Vector3::z()).norm() > 1e-9 {
-            return not_applicable(grasp, NotApplicable::NormalNotVertical { contact: j });
+            return not_applicable(NotApplicable::NormalNotVertical { contact: j });
         }
     }
     let (fx, fy, fz) = (wrench[0], wrench[1], wrench[2]);
     if !(fz > 0.0) {
-        return not_applicable(grasp, NotApplicable::NonPositiveVerticalForce { fz });
+        return not_applicable(NotApplicable::NonPositiveVerticalForce { fz });
     }
     let k = fx / fz;
     let mut mu_star = [0.0; MAX_CONTACTS];
     for (j, c) in grasp.contacts.iter().enumerate() {
         if math::abs(k) >= c.mu {
             return not_applicable(
-                grasp,
                 NotApplicable::RatioExceedsFriction { ratio: k, mu: c.mu },
             );
         }
@@ -98,7 +95,14 @@ pub(crate) fn solve(
     let mut z = [[0.0; MAX_UNKNOWNS]; MAX_UNKNOWNS];
     let mut u0 = [0.0; MAX_UNKNOWNS];
     let mut pinv = [[0.0; 6]; MAX_UNKNOWNS];
-    let nz = reduce_equalities(&mut et, m, 5, &rhs, &mut z, &mut u0, &mut pinv);
+    let nz = match linalg::null_space_qr(&mut et, m, 5, &rhs, &mut z, &mut u0, &mut pinv) {
+        Ok(e) => e.nullity,
+        Err(f) => {
+            return Ok(Err(Status::SolverFailed {
+                reason: SolverFailure::ReductionNotPositiveDefinite { index: f.index },
+            }))
+        }
+    };
     let to_g = |u: &[f64], g: &mut [f64; MAX_UNKNOWNS]| {
         for (j, c) in grasp.contacts.iter().enumerate() {
             let f = nalgebra::Vector3::new(k * u[2 * j + 1], u[2 * j], u[2 * j + 1]);
@@ -108,16 +112,16 @@ pub(crate) fn solve(
     };
     let mut g = [0.0; MAX_UNKNOWNS];
     to_g(&u0, &mut g);
-    let scale = 1.0 + wrench.norm();
+    let (scale, tolerance) = (problem.scale, problem.settings.tolerance());
     let missing = wrench - grasp.wrench_of(&g[..3 * n]);
-    if missing.norm() > 1e-9 * scale {
+    if missing.norm() > tolerance * scale {
         // The substitution f_x = k f_z removed the freedom this wrench needs (or the grasp
         // cannot produce it at all).
-        return not_applicable(grasp, NotApplicable::SingularReduction);
+        return not_applicable(NotApplicable::SingularReduction);
     }
     // Constraints on u, "c·u ≤ d" (eq. 21/28): |f_y| ≤ μ* f_z, f_z ≥ f_min, torque limits.
     // Each as (contact, coefficients on (f_y, f_z), bound).
-    let mut rows: arrayvec::ArrayVec<(usize, [f64; 2], f64), { crate::qp::QP_MAX_CONSTRAINTS }> =
+    let mut rows: arrayvec::ArrayVec<(usize, [f64; 2], f64), QP_MAX_CONSTRAINTS> =
         arrayvec::ArrayVec::new();
     for j in 0..n {
         rows.push((j, [1.0, -mu_star[j]], 0.0));
@@ -146,7 +150,10 @@ pub(crate) fn solve(
                         .try_push((j, [-cy, -cz], robot.tau_max[joint] + hat))
                         .is_err()
                 {
-                    return not_applicable(grasp, NotApplicable::SingularReduction);
+                    return Err(Error::CapacityExceeded {
+                        what: "paper method constraints",
+                        limit: QP_MAX_CONSTRAINTS,
+                    });
                 }
             }
         }
@@ -195,14 +202,12 @@ pub(crate) fn solve(
             let cn = c[0] * nvec[2 * j] + c[1] * nvec[2 * j + 1];
             let rest = d - (c[0] * u0[2 * j] + c[1] * u0[2 * j + 1]);
             if math::abs(cn) < 1e-14 {
-                if rest < -1e-9 * scale {
-                    return not_applicable(
-                        grasp,
-                        NotApplicable::EmptyInterval {
-                            lower: 0.0,
-                            upper: -1.0,
-                        },
-                    );
+                if rest < -tolerance * scale {
+                    // Violated whatever x is: the constraint's own interval is the empty set.
+                    return not_applicable(NotApplicable::EmptyInterval {
+                        lower: f64::INFINITY,
+                        upper: f64::NEG_INFINITY,
+                    });
                 }
             } else if cn > 0.0 {
                 b2 = b2.min(rest / cn);
@@ -212,7 +217,6 @@ pub(crate) fn solve(
         }
         if b1 > b2 {
             return not_applicable(
-                grasp,
                 NotApplicable::EmptyInterval {
                     lower: b1,
                     upper: b2,
@@ -228,7 +232,6 @@ pub(crate) fn solve(
         };
         if !x.is_finite() {
             return not_applicable(
-                grasp,
                 NotApplicable::EmptyInterval {
                     lower: b1,
                     upper: b2,
@@ -241,9 +244,7 @@ pub(crate) fn solve(
         iterations = 1;
     } else if nz > 1 {
         // More design variables than the paper's one: the same reduced QP, by the active set.
-        let Ok(mut qp) = QpWorkspace::new(nz, rows.len()) else {
-            return not_applicable(grasp, NotApplicable::SingularReduction);
-        };
+        let mut qp = QpWorkspace::new(nz, rows.len())?;
         for r in 0..nz {
             for c in 0..nz {
                 let mut s = 0.0;
@@ -276,14 +277,11 @@ pub(crate) fn solve(
         }
         match qp.solve(false) {
             QpStatus::Optimal => {}
-            _ => {
-                return not_applicable(
-                    grasp,
-                    NotApplicable::EmptyInterval {
-                        lower: f64::NAN,
-                        upper: f64::NAN,
-                    },
-                )
+            QpStatus::Infeasible => return not_applicable(NotApplicable::ReducedInfeasible),
+            status => {
+                return Ok(Err(Status::SolverFailed {
+                    reason: SolverFailure::PaperReducedQp(status),
+                }))
             }
         }
         for i in 0..m {
@@ -293,15 +291,14 @@ pub(crate) fn solve(
     }
     to_g(&u, &mut g);
     // Never return forces that break a constraint of the grasp as given.
-    if let Some((constraint, violation)) = most_violated(grasp, &g[..3 * n], scale) {
+    if let Some((constraint, violation)) = most_violated(grasp, &g[..3 * n], tolerance, scale) {
         return not_applicable(
-            grasp,
             NotApplicable::ConstraintViolated {
                 constraint,
                 violation,
             },
         );
     }
-    solver.set_solution(&g[..3 * n]);
-    solver.finish(grasp, wrench, Status::Optimal, iterations)
+    g_out[..3 * n].copy_from_slice(&g[..3 * n]);
+    Ok(Ok(iterations))
 }

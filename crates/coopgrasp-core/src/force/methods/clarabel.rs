@@ -1,22 +1,28 @@
-//! Clarabel (interior point, exact second-order cones) as a reference solver for the force
-//! distribution (feature `clarabel`, needs std). Same problem, same result type as the
-//! active-set methods; used to cross-check them and as `Method::Clarabel`.
+//! `Method::Clarabel`: Clarabel (interior point, exact second-order cones) as a reference solver
+//! for the force distribution (feature `clarabel`, needs std). Same problem, same result type as
+//! the active-set methods; used to cross-check them. Allocates (Clarabel's sparse matrices).
 use std::vec::Vec;
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
-use nalgebra::Vector6;
+use super::{ForceMethod, Problem, Workspace};
+use crate::error::Error;
+use crate::force::problem::{Distribution, SolverFailure, Status};
+use crate::grasp::{ConstraintId, FrictionModel};
 
-use crate::force::{Distribution, ForceSolver, Status};
-use crate::grasp::{ConstraintId, FrictionModel, Grasp};
+/// Clarabel's interior-point method.
+pub(crate) struct Clarabel;
 
-pub(crate) fn solve(
-    solver: &mut ForceSolver,
-    grasp: &Grasp,
-    wrench: &Vector6<f64>,
-) -> Distribution {
+impl ForceMethod for Clarabel {
+    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace) -> Result<Distribution, Error> {
+        Ok(solve(p, ws))
+    }
+}
+
+fn solve(problem: &Problem<'_>, ws: &mut Workspace) -> Distribution {
+    let (grasp, wrench) = (problem.grasp, problem.wrench);
     let m = grasp.unknowns();
     let n = grasp.contacts.len();
     // P (upper triangle) and q.
@@ -29,7 +35,7 @@ pub(crate) fn solve(
             .map(|k| qb[(k, k)])
             .sum::<f64>();
     }
-    let reg = solver.settings.regularization * (1.0 + trace / m as f64);
+    let reg = problem.settings.regularization() * (1.0 + trace / m as f64);
     for j in 0..n {
         let (qb, pb) = grasp.objective_block(j);
         let off = grasp.offset(j);
@@ -121,9 +127,11 @@ pub(crate) fn solve(
     let mut ipm = match DefaultSolver::new(&p, &q, &a, &b, &cones, settings) {
         Ok(s) => s,
         Err(_) => {
-            return Distribution::empty(
-                grasp.contacts.len(),
-                Status::NotApplicable(crate::force::NotApplicable::SingularReduction),
+            return Distribution::unsolved(
+                n,
+                Status::SolverFailed {
+                    reason: SolverFailure::ClarabelSetup,
+                },
             )
         }
     };
@@ -131,10 +139,8 @@ pub(crate) fn solve(
     let sol = &ipm.solution;
     match sol.status {
         SolverStatus::Solved | SolverStatus::AlmostSolved => {
-            solver.set_solution(&sol.x);
-            let mut d = solver.finish(grasp, wrench, Status::Optimal, sol.iterations as usize);
-            d.iterations = sol.iterations as usize;
-            d
+            ws.g[..m].copy_from_slice(&sol.x[..m]);
+            ws.distribution(problem, Status::Optimal, sol.iterations as usize, false)
         }
         SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
             // The certificate z: constraints with a non-zero multiplier conflict.
@@ -155,15 +161,33 @@ pub(crate) fn solve(
                     let _ = conflict.try_push(ConstraintId::FrictionCone { contact: j });
                 }
             }
-            Distribution::empty(grasp.contacts.len(), Status::Infeasible { conflict })
+            Distribution::unsolved(n, Status::Infeasible { conflict })
         }
-        SolverStatus::MaxIterations => {
-            Distribution::empty(grasp.contacts.len(), Status::MaxIterations)
-        }
-        _ => Distribution::empty(
-            grasp.contacts.len(),
-            Status::NotApplicable(crate::force::NotApplicable::SingularReduction),
+        SolverStatus::MaxIterations => Distribution::unsolved(n, Status::MaxIterations),
+        other => Distribution::unsolved(
+            n,
+            Status::SolverFailed {
+                reason: SolverFailure::Clarabel(clarabel_status_name(other)),
+            },
         ),
+    }
+}
+
+/// Clarabel's name of a status (its variant name).
+fn clarabel_status_name(status: SolverStatus) -> &'static str {
+    match status {
+        SolverStatus::Unsolved => "Unsolved",
+        SolverStatus::Solved => "Solved",
+        SolverStatus::PrimalInfeasible => "PrimalInfeasible",
+        SolverStatus::DualInfeasible => "DualInfeasible",
+        SolverStatus::AlmostSolved => "AlmostSolved",
+        SolverStatus::AlmostPrimalInfeasible => "AlmostPrimalInfeasible",
+        SolverStatus::AlmostDualInfeasible => "AlmostDualInfeasible",
+        SolverStatus::MaxIterations => "MaxIterations",
+        SolverStatus::MaxTime => "MaxTime",
+        SolverStatus::NumericalError => "NumericalError",
+        SolverStatus::InsufficientProgress => "InsufficientProgress",
+        SolverStatus::CallbackTerminated => "CallbackTerminated",
     }
 }
 

@@ -2,7 +2,7 @@
 //! MDH convention of seed eq. 1 against an independent 4×4 product.
 mod common;
 use common::{robots, Rng};
-use coopgrasp::core::{self as cg, Data, IkSettings};
+use coopgrasp_core::{self as cg, Data, IkSettings};
 use nalgebra::{Matrix4, Vector3, Vector6};
 
 fn twist_fd(model: &cg::Model, data: &mut Data, q: &[f64], v: &[f64], h: f64) -> Vector6<f64> {
@@ -135,7 +135,7 @@ fn ik_round_trips() {
             let q = rng.configuration(&model);
             let target = cg::forward_kinematics(&model, &mut data, &q).unwrap();
             // Seed near the answer for the numerical solver; anywhere for the closed form.
-            let seed: Vec<f64> = if model.closed_form_ik.is_some() {
+            let seed: Vec<f64> = if cg::IkMethod::for_model(&model).is_closed_form() {
                 rng.configuration(&model)
             } else {
                 q.iter().map(|x| x + rng.uniform(-0.3, 0.3)).collect()
@@ -173,10 +173,9 @@ fn paper_arm_closed_form_returns_every_branch_and_the_nearest() {
     let mut data = Data::new(&model);
     let q = [0.4, 0.3, 0.5, 0.6, 0.9, -0.7];
     let target = cg::forward_kinematics(&model, &mut data, &q).unwrap();
-    let Some(cg::model::ClosedFormIk::PaperArm(g)) = model.closed_form_ik else {
-        panic!()
-    };
-    let branches = cg::ik::paper_arm_ik_branches(&model, &mut data, &g, &target, &q);
+    let closed_form = cg::PaperArmIk::for_model(&model).expect("the paper arm is recognised");
+    assert_eq!(closed_form, cg::PaperArmIk::at(cg::Pose::identity()));
+    let branches = closed_form.branches(&model, &mut data, &target, &q);
     assert_eq!(branches.len(), 4);
     for b in &branches {
         let t = cg::forward_kinematics(&model, &mut data, b).unwrap();
@@ -189,6 +188,34 @@ fn paper_arm_closed_form_returns_every_branch_and_the_nearest() {
     assert!((sol.q[4] + 0.9).abs() < 1e-9, "{:?}", sol.q);
     let sol = cg::ik(&model, &mut data, &target, &q, &IkSettings::default()).unwrap();
     assert!(common::max_abs_diff(&sol.q, &q) < 1e-9);
+}
+
+#[test]
+fn the_closed_form_is_chosen_for_the_paper_arm_only() {
+    use cg::InverseKinematics;
+    let base = cg::Pose::from_parts(
+        nalgebra::Translation3::new(0.3, -0.2, 0.1),
+        nalgebra::Rotation3::from_euler_angles(0.0, 0.0, 0.7),
+    );
+    // Built at the base, or moved there afterwards: the same closed form.
+    for model in [cg::paper_arm_at(base), cg::paper_arm().with_base(base)] {
+        let ik = cg::PaperArmIk::for_model(&model).expect("recognised");
+        assert!((ik.geometry.world_from_base.to_homogeneous() - base.to_homogeneous()).abs().max() < 1e-15);
+        let mut data = Data::new(&model);
+        let q = [0.4, 0.3, 0.5, 0.6, 0.9, -0.7];
+        let target = cg::forward_kinematics(&model, &mut data, &q).unwrap();
+        let seed = [0.0; 6];
+        let sol = ik.solve(&model, &mut data, &target, &seed, &IkSettings::default()).unwrap();
+        assert_eq!(sol.iterations, 0, "closed form");
+        assert_eq!(
+            cg::ik(&model, &mut data, &target, &seed, &IkSettings::default()).unwrap(),
+            sol
+        );
+    }
+    for (name, model) in robots().into_iter().filter(|(n, _)| *n != "paper_arm") {
+        assert!(cg::PaperArmIk::for_model(&model).is_none(), "{name}");
+        assert_eq!(cg::IkMethod::for_model(&model), cg::IkMethod::DampedLeastSquares);
+    }
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! A·G = W, and its objective is compared with the exact optimum (docs/force-distribution.md).
 mod common;
 use common::Rng;
-use coopgrasp::core::{
+use coopgrasp_core::{
     self as cg, Contact, ContactModel, ForceSolver, FrictionModel, Grasp, Method, NotApplicable,
     Status,
 };
@@ -52,16 +52,16 @@ fn paper_method_is_feasible_and_close_to_the_exact_optimum() {
             match paper.status {
                 Status::Optimal => {
                     assert!(exact.status.is_optimal(), "paper feasible ⇒ exact feasible");
-                    // Eq. 10 (exact cone), eq. 12 and A·G = W, checked from the returned forces.
-                    let mut total = Vector6::zeros();
-                    for (j, c) in grasp.contacts.iter().enumerate() {
-                        let f = paper.forces[j].fixed_rows::<3>(0).into_owned();
-                        assert!(f.z >= -1e-9, "eq. 12");
-                        assert!((f.x * f.x + f.y * f.y).sqrt() <= mu * f.z + 1e-9, "eq. 10");
-                        let m = c.position.cross(&f);
-                        total += Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z);
+                    // Eq. 10 (exact cone), eq. 12 (f_min = 0) and A·G = W, checked from the
+                    // returned forces.
+                    assert_eq!(grasp.f_min, 0.0);
+                    common::assert_normal_forces(&grasp, &paper, 1e-9);
+                    common::assert_within_cones(&grasp, &paper, 1e-9);
+                    common::assert_forces_balance(&grasp, &paper, &w, 1e-9 * (1.0 + w.norm()));
+                    // Point contacts: no moments.
+                    for j in 0..grasp.contacts.len() {
+                        assert_eq!(paper.forces[j].fixed_rows::<3>(3).norm(), 0.0);
                     }
-                    assert!((total - w).norm() < 1e-9 * (1.0 + w.norm()), "A·G = W");
                     // The paper's feasible set is inside the cones: it cannot beat the optimum.
                     assert!(
                         paper.objective >= exact.objective * (1.0 - 1e-7),

@@ -2,7 +2,7 @@
 //! checker, plus the paper's method on the paper's setting.
 mod common;
 use common::Rng;
-use coopgrasp::core::{
+use coopgrasp_core::{
     self as cg, Contact, ContactModel, ForceSolver, FrictionModel, Grasp, Method, RobotTerms,
 };
 use nalgebra::{Matrix3, Vector3, Vector6};
@@ -114,42 +114,28 @@ fn random_case(
 fn check(case: &Case, d: &cg::Distribution, tol: f64, mu_scale_pyramid: bool) {
     let g = &case.grasp;
     let scale = 1.0 + case.wrench.norm();
-    let mut total = Vector6::zeros();
+    common::assert_normal_forces(g, d, tol * scale);
+    if g.friction == FrictionModel::Cone {
+        common::assert_within_cones(g, d, tol * scale);
+    }
     for (j, c) in g.contacts.iter().enumerate() {
         let f = d.forces[j].fixed_rows::<3>(0).into_owned();
         let m = d.forces[j].fixed_rows::<3>(3).into_owned();
-        let moment = c.position.cross(&f) + m;
-        total += Vector6::new(f.x, f.y, f.z, moment.x, moment.y, moment.z);
         let local = c.rotation.transpose() * f;
         let local_m = c.rotation.transpose() * m;
         match c.model {
             ContactModel::Rigid => {}
             ContactModel::Point | ContactModel::SoftFinger { .. } => {
-                assert!(
-                    local.z >= g.f_min - tol * scale,
-                    "contact {j}: normal force {} < f_min",
-                    local.z
-                );
-                match g.friction {
-                    FrictionModel::Cone => {
-                        let ft = (local.x * local.x + local.y * local.y).sqrt();
-                        assert!(
-                            ft <= c.mu * local.z + tol * scale,
-                            "contact {j}: cone {ft} > {}",
-                            c.mu * local.z
-                        );
-                    }
-                    FrictionModel::Pyramid { facets } => {
-                        let mu_eff = if mu_scale_pyramid {
-                            c.mu * (std::f64::consts::PI / facets as f64).cos()
-                        } else {
-                            c.mu
-                        };
-                        for i in 0..facets {
-                            let a = std::f64::consts::TAU * i as f64 / facets as f64;
-                            let v = local.x * a.cos() + local.y * a.sin() - mu_eff * local.z;
-                            assert!(v <= tol * scale, "contact {j} facet {i}: {v}");
-                        }
+                if let FrictionModel::Pyramid { facets } = g.friction {
+                    let mu_eff = if mu_scale_pyramid {
+                        c.mu * (std::f64::consts::PI / facets as f64).cos()
+                    } else {
+                        c.mu
+                    };
+                    for i in 0..facets {
+                        let a = std::f64::consts::TAU * i as f64 / facets as f64;
+                        let v = local.x * a.cos() + local.y * a.sin() - mu_eff * local.z;
+                        assert!(v <= tol * scale, "contact {j} facet {i}: {v}");
                     }
                 }
                 if let ContactModel::SoftFinger { torsion } = c.model {
@@ -180,19 +166,14 @@ fn check(case: &Case, d: &cg::Distribution, tol: f64, mu_scale_pyramid: bool) {
             }
         }
     }
-    assert!(
-        (total - case.wrench).norm() < tol * scale,
-        "equilibrium: {} vs {}",
-        total,
-        case.wrench
-    );
+    common::assert_forces_balance(g, d, &case.wrench, tol * scale);
 }
 
 #[test]
 fn active_set_and_exact_cone_agree_with_clarabel_on_random_grasps() {
     let mut rng = Rng::new(2026);
     let mut solver = Box::new(ForceSolver::new());
-    solver.settings.warm_start = false;
+    solver.set_warm_start(false);
     let mut stats = [0usize; 4]; // optimal, infeasible, degenerate, total
     let models = [
         ContactModel::Point,
@@ -434,7 +415,7 @@ fn cached_reduction_gives_the_fresh_answer() {
         })
         .collect();
     let mut reused = Box::new(ForceSolver::new());
-    reused.settings.warm_start = false;
+    reused.set_warm_start(false);
     for round in 0..3 {
         for (i, case) in cases.iter().enumerate() {
             let method = [Method::ActiveSet, Method::Paper, Method::MinNorm][(round + i) % 3];
@@ -443,7 +424,7 @@ fn cached_reduction_gives_the_fresh_answer() {
                 let w = case.wrench * scale;
                 let got = reused.solve(&case.grasp, &w, method).unwrap();
                 let mut fresh = Box::new(ForceSolver::new());
-                fresh.settings.warm_start = false;
+                fresh.set_warm_start(false);
                 let want = fresh.solve(&case.grasp, &w, method).unwrap();
                 assert_eq!(
                     got.status.name(),

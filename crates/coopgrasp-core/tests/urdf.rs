@@ -1,6 +1,6 @@
 //! URDF loading: the chain, the reduced model, and every error case with its message.
 mod common;
-use coopgrasp::core::{
+use coopgrasp_core::{
     self as cg,
     urdf::{from_urdf, from_urdf_str, UrdfError},
     Data,

@@ -1,7 +1,7 @@
 //! Dynamics cross-checks: algorithms against each other and against finite differences.
 mod common;
 use common::{max_abs_diff, robots, Rng};
-use coopgrasp::core::{self as cg, Data};
+use coopgrasp_core::{self as cg, Data};
 use nalgebra::{DMatrix, Vector6};
 
 #[test]

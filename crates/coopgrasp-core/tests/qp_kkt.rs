@@ -1,6 +1,6 @@
 //! Property tests: the active-set QP's result satisfies the KKT conditions, and warm starts give
 //! the same answer as cold starts.
-use coopgrasp::core::qp::{QpStatus, QpWorkspace};
+use coopgrasp_core::qp::{QpStatus, QpWorkspace};
 use proptest::prelude::*;
 
 fn problem() -> impl Strategy<Value = (usize, usize, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)> {

@@ -1,0 +1,107 @@
+//! `Method::ExactCone`: the exact friction cones by cutting planes on the active-set QP. Tangent
+//! planes `u·f_t ≤ μ f_z` (an outer approximation), starting with 8 per contact, plus one cut at
+//! the violating direction per violated cone per round, warm started from the previous round's
+//! active set, until every cone holds to 1e-10 relative.
+use super::active_set::{reduce_rows, resume_qp, solve_reduced};
+use super::{ForceMethod, Problem, Workspace};
+use crate::error::Error;
+use crate::force::problem::{Distribution, Status};
+use crate::force::verify::tangential;
+use crate::grasp::{ConstraintId, LocalConstraint};
+use crate::math;
+
+/// Initial tangent planes per cone.
+const INITIAL_CUTS: usize = 8;
+/// Most refinement rounds.
+const MAX_ROUNDS: usize = 60;
+/// Relative cone tolerance (to `1 + |W|`) at which the refinement stops.
+const CONE_TOLERANCE: f64 = 1e-10;
+
+/// The tangent plane `(ux, uy)·f_t ≤ μ f_z` of contact `contact`.
+fn cut(contact: usize, mu: f64, ux: f64, uy: f64, facet: usize) -> LocalConstraint {
+    LocalConstraint {
+        id: ConstraintId::Friction { contact, facet },
+        contact,
+        coeffs: [ux, uy, -mu, 0.0, 0.0, 0.0],
+        bound: 0.0,
+    }
+}
+
+/// The cutting-plane method.
+pub(crate) struct ExactCone;
+
+impl ForceMethod for ExactCone {
+    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace) -> Result<Distribution, Error> {
+        let grasp = p.grasp;
+        if let Err(d) = ws.reduce(p) {
+            return Ok(d);
+        }
+        ws.reduced_qp.load_constraints(p)?;
+        // Drop any pyramid facets: the cone replaces them.
+        ws.reduced_qp
+            .constraints
+            .retain(|c| !matches!(c.id, ConstraintId::Friction { .. }));
+        for (j, c) in grasp.contacts.iter().enumerate() {
+            if !c.model.is_frictional() {
+                continue;
+            }
+            for i in 0..INITIAL_CUTS {
+                let (s, co) = math::sin_cos(
+                    2.0 * core::f64::consts::PI * i as f64 / INITIAL_CUTS as f64,
+                );
+                ws.reduced_qp.push_constraint(cut(j, c.mu, co, s, i))?;
+            }
+        }
+        let mut total_iterations = 0;
+        let mut reduced = 0;
+        for round in 0..MAX_ROUNDS {
+            // Round 0 reduces the whole problem; later rounds only reduce the new cuts and warm
+            // start from the previous active set (H, Z and the other rows are unchanged).
+            let warm = p.settings.warm_start() || round > 0;
+            let d = if round == 0 || ws.reduction.nz == 0 {
+                solve_reduced(p, ws, warm)
+            } else {
+                reduce_rows(p, ws, reduced);
+                resume_qp(p, ws)
+            };
+            reduced = ws.reduced_qp.constraints.len();
+            let mut d = d?;
+            total_iterations += d.iterations;
+            if !d.status.is_optimal() {
+                d.iterations = total_iterations;
+                if let Status::Infeasible { conflict } = &mut d.status {
+                    // Report the cone, not the internal tangent plane.
+                    for c in conflict.iter_mut() {
+                        if let ConstraintId::Friction { contact, .. } = *c {
+                            *c = ConstraintId::FrictionCone { contact };
+                        }
+                    }
+                }
+                return Ok(d);
+            }
+            let mut violated = false;
+            for (j, c) in grasp.contacts.iter().enumerate() {
+                if !c.model.is_frictional() {
+                    continue;
+                }
+                let off = grasp.offset(j);
+                let (fx, fy, fz) = (ws.g[off], ws.g[off + 1], ws.g[off + 2]);
+                let ft = tangential(&ws.g, off);
+                if ft > c.mu * fz + CONE_TOLERANCE * p.scale {
+                    violated = true;
+                    let facet = ws.reduced_qp.constraints.len();
+                    ws.reduced_qp
+                        .push_constraint(cut(j, c.mu, fx / ft, fy / ft, facet))?;
+                }
+            }
+            if !violated {
+                d.iterations = total_iterations;
+                return Ok(d);
+            }
+        }
+        Ok(Distribution::unsolved(
+            grasp.contacts.len(),
+            Status::MaxIterations,
+        ))
+    }
+}

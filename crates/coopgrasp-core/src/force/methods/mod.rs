@@ -1,0 +1,89 @@
+//! The force-distribution methods behind one internal contract, [`ForceMethod`]: each gets the
+//! validated [`Problem`] and the shared [`Workspace`] (the null-space [`Reduction`], the reduced
+//! QP and the unknowns G) and returns the [`Distribution`]. Methods never call back into
+//! [`super::ForceSolver`], which only validates the input and dispatches.
+use nalgebra::Vector6;
+
+use super::problem::{Distribution, Settings, SolverFailure, Status};
+use super::reduction::{Reduction, ReductionError};
+use crate::error::Error;
+use crate::grasp::{Grasp, MAX_UNKNOWNS};
+
+pub(crate) mod active_set;
+#[cfg(feature = "clarabel")]
+pub(crate) mod clarabel;
+pub(crate) mod exact_cone;
+pub(crate) mod min_norm;
+pub(crate) mod paper;
+
+/// A validated problem: the grasp (already checked), a finite wrench, the settings.
+pub(crate) struct Problem<'a> {
+    pub(crate) grasp: &'a Grasp,
+    pub(crate) wrench: &'a Vector6<f64>,
+    pub(crate) settings: &'a Settings,
+    /// `1 + |W|`, the scale of relative tolerances.
+    pub(crate) scale: f64,
+}
+
+/// The state the methods share between calls (warm starts, the cached reduction).
+#[derive(Clone)]
+pub(crate) struct Workspace {
+    pub(crate) reduction: Reduction,
+    pub(crate) reduced_qp: active_set::ReducedQp,
+    /// The unknowns G of the last solution.
+    pub(crate) g: [f64; MAX_UNKNOWNS],
+}
+
+impl Workspace {
+    pub(crate) fn new() -> Self {
+        Workspace {
+            reduction: Reduction::new(),
+            reduced_qp: active_set::ReducedQp::new(),
+            g: [0.0; MAX_UNKNOWNS],
+        }
+    }
+
+    /// Reduces the equilibrium; an inconsistent wrench or a failed factorisation is the
+    /// distribution to return instead.
+    pub(crate) fn reduce(&mut self, p: &Problem<'_>) -> Result<(), Distribution> {
+        let n = p.grasp.contacts.len();
+        self.reduction
+            .reduce(p.grasp, p.wrench, p.settings.tolerance(), p.scale)
+            .map_err(|e| match e {
+                ReductionError::Unproducible(unproducible) => {
+                    Distribution::unsolved(n, Status::DegenerateGrasp { unproducible })
+                }
+                ReductionError::Factorisation(f) => Distribution::unsolved(
+                    n,
+                    Status::SolverFailed {
+                        reason: SolverFailure::ReductionNotPositiveDefinite { index: f.index },
+                    },
+                ),
+            })
+    }
+
+    /// The distribution of the current G (`internal` chooses whether its null-space part is
+    /// measured: only for methods that work in the reduction's null space).
+    pub(crate) fn distribution(
+        &self,
+        p: &Problem<'_>,
+        status: Status,
+        iterations: usize,
+        internal: bool,
+    ) -> Distribution {
+        let m = p.grasp.unknowns();
+        let g = &self.g[..m];
+        let internal_force = if internal {
+            self.reduction.internal_force(g)
+        } else {
+            0.0
+        };
+        super::result::distribution(p.grasp, p.wrench, g, status, iterations, internal_force)
+    }
+}
+
+/// One force-distribution method.
+pub(crate) trait ForceMethod {
+    /// Solves `p` using (and updating) the shared workspace.
+    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace) -> Result<Distribution, Error>;
+}

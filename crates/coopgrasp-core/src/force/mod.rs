@@ -1,0 +1,127 @@
+//! Force distribution (seed §3–4): the contact forces that give the object its wrench,
+//! respecting friction, unilateral contact and joint-torque limits, at minimum cost.
+//!
+//! ```text
+//! minimise  pᵀG + ½ GᵀQG                (seed eq. 18)
+//! subject to A·G = W                     (eq. 9)
+//!            friction, f_z ≥ f_min, |m_z| ≤ γ f_z, −τ_max ≤ JᵀG ≤ τ_max   (eqs. 10–13, 11, 12)
+//! ```
+//!
+//! Methods ([`Method`], each in its own module of `methods/` behind one internal trait): the
+//! dual active-set QP on the null-space-reduced problem (the paper's
+//! Gauss reduction, eqs. 22–26, generalised to any rank and dimension), the paper's own
+//! closed-form method, the minimum-norm reference, and (feature `clarabel`) the exact cone.
+//!
+//! Equality elimination: a column-pivoted Householder QR of Aᵀ gives rank r, an orthonormal
+//! null-space basis Z (m × (m − r)) and the minimum-norm particular solution G₀; then
+//! G = G₀ + Z x. A rank-deficient but consistent A (two point contacts: rank 5) simply leaves a
+//! larger null space; an inconsistent wrench is a *degenerate grasp* with the wrench component
+//! that cannot be produced.
+//!
+//! Modules: [`problem`] (settings, status, result type), `reduction` (the shared null-space
+//! reduction), `verify` (independent constraint check of a result), `result` (filling a
+//! [`Distribution`]) and `methods` (one module per method). [`ForceSolver`] validates the input
+//! and dispatches; it owns the workspaces the methods share (warm starts, the cached reduction).
+//!
+//! Regularisation: the weighted-torque Q = Bᵀ J diag(w) Jᵀ B is singular when a force direction
+//! produces no torque (J rank deficient); [`Settings::regularization`] · (1 + tr Q / m) is added to
+//! its diagonal (default 1e-9), which changes the optimum by a relative O(1e-9).
+use nalgebra::Vector6;
+
+use crate::error::Error;
+use crate::grasp::Grasp;
+
+mod methods;
+pub mod problem;
+mod reduction;
+mod result;
+mod verify;
+
+pub use crate::options::Method;
+pub use problem::{
+    Distribution, NotApplicable, Settings, SettingsBuilder, SolverFailure, Status,
+};
+pub use verify::most_violated;
+
+use methods::{ForceMethod, Problem, Workspace};
+
+/// The reusable solver: settings and the workspaces of the reduction and the QP. Large
+/// (≈ 400 kB): box it.
+#[derive(Clone)]
+pub struct ForceSolver {
+    settings: Settings,
+    workspace: Workspace,
+}
+
+impl ForceSolver {
+    /// A solver with default settings.
+    pub fn new() -> Self {
+        Self::with_settings(Settings::default())
+    }
+
+    /// A solver with `settings` (validated when they were built).
+    pub fn with_settings(settings: Settings) -> Self {
+        ForceSolver {
+            settings,
+            workspace: Workspace::new(),
+        }
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    /// Replaces the settings.
+    pub fn set_settings(&mut self, settings: Settings) {
+        self.settings = settings;
+    }
+
+    /// Whether to warm start (see [`Settings::warm_start`]).
+    pub fn set_warm_start(&mut self, warm_start: bool) {
+        self.settings = self.settings.with_warm_start(warm_start);
+    }
+
+    /// Forgets the warm-start active set.
+    pub fn reset(&mut self) {
+        self.workspace.reduced_qp.clear_warm_start();
+    }
+
+    /// Distributes `wrench = [F; M]` (common frame, moment about the centre of mass) over the
+    /// grasp with `method`. Bad input is an `Err`; an impossible request is a `Status`.
+    pub fn solve(
+        &mut self,
+        grasp: &Grasp,
+        wrench: &Vector6<f64>,
+        method: Method,
+    ) -> Result<Distribution, Error> {
+        grasp.validate()?;
+        crate::error::check_finite("wrench", wrench.as_slice())?;
+        let problem = Problem {
+            grasp,
+            wrench,
+            settings: &self.settings,
+            scale: verify::wrench_scale(wrench),
+        };
+        let ws = &mut self.workspace;
+        match method {
+            Method::ActiveSet => methods::active_set::ActiveSet.solve(&problem, ws),
+            Method::ExactCone => methods::exact_cone::ExactCone.solve(&problem, ws),
+            Method::MinNorm => methods::min_norm::MinNorm.solve(&problem, ws),
+            Method::Paper => methods::paper::Paper.solve(&problem, ws),
+            #[cfg(feature = "clarabel")]
+            Method::Clarabel => methods::clarabel::Clarabel.solve(&problem, ws),
+            #[cfg(not(feature = "clarabel"))]
+            Method::Clarabel => Err(Error::FeatureDisabled {
+                what: "the clarabel method",
+                feature: "clarabel",
+            }),
+        }
+    }
+}
+
+impl Default for ForceSolver {
+    fn default() -> Self {
+        Self::new()
+    }
+}

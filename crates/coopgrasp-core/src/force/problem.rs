@@ -1,0 +1,338 @@
+//! What a force distribution is asked and what it answers: the validated [`Settings`], the
+//! outcome [`Status`] (with why a method does not apply, [`NotApplicable`], and why a solver
+//! failed, [`SolverFailure`]) and the result [`Distribution`].
+use arrayvec::ArrayVec;
+use nalgebra::Vector6;
+
+use crate::error::Error;
+use crate::grasp::{ConstraintId, MAX_CONTACTS};
+use crate::math;
+use crate::model::MAX_DOF;
+
+/// Solver settings, validated when built ([`Settings::builder`]); every field is read.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    warm_start: bool,
+    regularization: f64,
+    tolerance: f64,
+}
+
+impl Settings {
+    /// A builder starting from the defaults.
+    pub fn builder() -> SettingsBuilder {
+        SettingsBuilder(Settings::default())
+    }
+    /// Whether to start each QP from the previous call's active set.
+    pub fn warm_start(&self) -> bool {
+        self.warm_start
+    }
+    /// Relative diagonal regularisation of Q: `regularization · (1 + tr Q / m)` is added to its
+    /// diagonal (default 1e-9).
+    pub fn regularization(&self) -> f64 {
+        self.regularization
+    }
+    /// Feasibility tolerance, relative to the wrench scale `1 + |W|` (default 1e-9): a wrench
+    /// that the contacts miss by more is a degenerate grasp, and a constraint violated by more
+    /// in the verification of a result is reported.
+    pub fn tolerance(&self) -> f64 {
+        self.tolerance
+    }
+    /// A copy with another warm-start choice (a flag needs no validation).
+    pub fn with_warm_start(mut self, warm_start: bool) -> Self {
+        self.warm_start = warm_start;
+        self
+    }
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            warm_start: true,
+            regularization: 1e-9,
+            tolerance: 1e-9,
+        }
+    }
+}
+
+/// Builds [`Settings`]; [`SettingsBuilder::build`] rejects invalid values naming the field.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SettingsBuilder(Settings);
+
+impl SettingsBuilder {
+    /// See [`Settings::warm_start`].
+    pub fn warm_start(mut self, warm_start: bool) -> Self {
+        self.0.warm_start = warm_start;
+        self
+    }
+    /// See [`Settings::regularization`]; finite and ≥ 0.
+    pub fn regularization(mut self, regularization: f64) -> Self {
+        self.0.regularization = regularization;
+        self
+    }
+    /// See [`Settings::tolerance`]; finite and > 0.
+    pub fn tolerance(mut self, tolerance: f64) -> Self {
+        self.0.tolerance = tolerance;
+        self
+    }
+    /// The settings, or the first invalid field.
+    pub fn build(self) -> Result<Settings, Error> {
+        let s = self.0;
+        if !(s.regularization.is_finite() && s.regularization >= 0.0) {
+            return Err(Error::InvalidSetting {
+                field: "regularization",
+                value: s.regularization,
+                message: "must be finite and non-negative",
+            });
+        }
+        if !(s.tolerance.is_finite() && s.tolerance > 0.0) {
+            return Err(Error::InvalidSetting {
+                field: "tolerance",
+                value: s.tolerance,
+                message: "must be finite and positive",
+            });
+        }
+        Ok(s)
+    }
+}
+
+/// Why a method does not apply to a problem: its premise fails (not a solver failure).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum NotApplicable {
+    /// The paper's method needs exactly this many point contacts.
+    ContactCount {
+        /// Needed.
+        expected: usize,
+        /// Given.
+        got: usize,
+    },
+    /// The paper's method needs point contacts.
+    ContactModel {
+        /// The contact.
+        contact: usize,
+    },
+    /// The paper's method assumes contact normals along the common z axis.
+    NormalNotVertical {
+        /// The contact.
+        contact: usize,
+    },
+    /// F_Z ≤ 0: the global ratio k_xz = F_X/F_Z is undefined or reverses the normals.
+    NonPositiveVerticalForce {
+        /// F_Z.
+        fz: f64,
+    },
+    /// |k_xz| ≥ μ: no y-friction budget is left, μ* = √(μ² − k_xz²) is not real.
+    RatioExceedsFriction {
+        /// k_xz.
+        ratio: f64,
+        /// μ.
+        mu: f64,
+    },
+    /// The interval [b₁, b₂] of the single design variable is empty ([+∞, −∞] when a constraint
+    /// that does not involve the design variable is violated whatever its value).
+    EmptyInterval {
+        /// b₁.
+        lower: f64,
+        /// b₂.
+        upper: f64,
+    },
+    /// The paper's substitution f_x = k_xz f_z leaves equalities (eqs. 16–17) that this
+    /// wrench cannot satisfy for this contact geometry.
+    SingularReduction,
+    /// The paper's reduced problem (more than one design variable) has no solution.
+    ReducedInfeasible,
+    /// The minimum-norm forces break this constraint.
+    ConstraintViolated {
+        /// The most violated constraint.
+        constraint: ConstraintId,
+        /// By how much (in the constraint's units).
+        violation: f64,
+    },
+    /// The exact cone needs the `clarabel` feature or the `exact_cone` method.
+    ConeNeedsConicSolver,
+}
+
+impl core::fmt::Display for NotApplicable {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            NotApplicable::ContactCount { expected, got } => write!(f, "the paper's method needs {expected} point contacts, got {got}"),
+            NotApplicable::ContactModel { contact } => write!(f, "the paper's method needs point contacts; contact {} is not", contact + 1),
+            NotApplicable::NormalNotVertical { contact } => {
+                write!(f, "the paper's method needs contact normals along the object z axis; contact {}'s is not", contact + 1)
+            }
+            NotApplicable::NonPositiveVerticalForce { fz } => write!(f, "F_Z = {fz:.6} N <= 0: the global ratio k_xz = F_X/F_Z (eq. 14) is not usable"),
+            NotApplicable::RatioExceedsFriction { ratio, mu } => write!(f, "|k_xz| = {:.6} >= mu = {mu}: mu* = sqrt(mu^2 - k_xz^2) (eq. 15) is not real", math::abs(ratio)),
+            NotApplicable::EmptyInterval { lower, upper } => write!(f, "the design variable's interval [b1, b2] = [{lower:.6}, {upper:.6}] is empty (eq. 29)"),
+            NotApplicable::SingularReduction => write!(f, "the reduced equality system (eqs. 16-17) is singular for this contact geometry"),
+            NotApplicable::ReducedInfeasible => write!(f, "the paper's reduced problem (eqs. 16-28) has no feasible design variables"),
+            NotApplicable::ConstraintViolated { constraint, violation } => write!(f, "the minimum-norm forces violate {constraint} by {violation:.3e}"),
+            NotApplicable::ConeNeedsConicSolver => write!(f, "the exact friction cone needs the exact_cone or clarabel method"),
+        }
+    }
+}
+
+/// Why a solver failed on a problem it applies to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SolverFailure {
+    /// The reduced Hessian of the active-set QP is not positive definite (Q singular beyond the
+    /// regularisation).
+    HessianNotPositiveDefinite,
+    /// The normal equations of the null-space reduction broke down (pivot `index`).
+    ReductionNotPositiveDefinite {
+        /// The pivot's index.
+        index: usize,
+    },
+    /// The paper's reduced QP ended with this status (other than optimal or infeasible).
+    PaperReducedQp(crate::qp::QpStatus),
+    /// Clarabel refused to set the problem up.
+    ClarabelSetup,
+    /// Clarabel ended with a status other than solved, infeasible or the iteration limit
+    /// (its `Debug` name, e.g. "NumericalError", "InsufficientProgress").
+    Clarabel(&'static str),
+}
+
+impl core::fmt::Display for SolverFailure {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            SolverFailure::HessianNotPositiveDefinite => write!(f, "the reduced Hessian is not positive definite"),
+            SolverFailure::ReductionNotPositiveDefinite { index } => write!(f, "the null-space reduction's normal equations are not positive definite (pivot {index})"),
+            SolverFailure::PaperReducedQp(s) => write!(f, "the paper method's reduced QP ended with {s:?}"),
+            SolverFailure::ClarabelSetup => write!(f, "Clarabel rejected the problem data"),
+            SolverFailure::Clarabel(status) => write!(f, "Clarabel ended with status {status}"),
+        }
+    }
+}
+
+/// The outcome.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Status {
+    /// Optimal forces that satisfy every constraint.
+    Optimal,
+    /// No force distribution exists; these constraints conflict (with the equilibrium).
+    Infeasible {
+        /// The conflicting constraints (a certificate: no forces satisfy all of them and A·G = W).
+        conflict: ArrayVec<ConstraintId, 16>,
+    },
+    /// The contacts cannot produce the wrench at all, whatever the forces.
+    DegenerateGrasp {
+        /// The part of W outside the range of A (what cannot be produced), [F; M].
+        unproducible: Vector6<f64>,
+    },
+    /// The method does not apply.
+    NotApplicable(NotApplicable),
+    /// The iteration limit was reached.
+    MaxIterations,
+    /// The solver failed on a problem the method applies to.
+    SolverFailed {
+        /// What failed.
+        reason: SolverFailure,
+    },
+}
+
+impl Status {
+    /// Optimal?
+    pub fn is_optimal(&self) -> bool {
+        matches!(self, Status::Optimal)
+    }
+    /// Infeasible or degenerate: no forces can do it.
+    pub fn is_infeasible(&self) -> bool {
+        matches!(
+            self,
+            Status::Infeasible { .. } | Status::DegenerateGrasp { .. }
+        )
+    }
+    /// Short name: "optimal", "infeasible", "degenerate", "not_applicable", "max_iterations",
+    /// "solver_failed".
+    pub fn name(&self) -> &'static str {
+        match self {
+            Status::Optimal => "optimal",
+            Status::Infeasible { .. } => "infeasible",
+            Status::DegenerateGrasp { .. } => "degenerate",
+            Status::NotApplicable(_) => "not_applicable",
+            Status::MaxIterations => "max_iterations",
+            Status::SolverFailed { .. } => "solver_failed",
+        }
+    }
+}
+
+impl core::fmt::Display for Status {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Status::Optimal => write!(f, "optimal"),
+            Status::Infeasible { conflict } => {
+                write!(
+                    f,
+                    "infeasible: no force distribution satisfies the equilibrium together with "
+                )?;
+                for (i, c) in conflict.iter().enumerate() {
+                    if i > 0 {
+                        write!(f, ", ")?;
+                    }
+                    write!(f, "{c}")?;
+                }
+                Ok(())
+            }
+            Status::DegenerateGrasp { unproducible } => {
+                let (fv, mv) = (
+                    unproducible.fixed_rows::<3>(0),
+                    unproducible.fixed_rows::<3>(3),
+                );
+                write!(
+                    f,
+                    "degenerate grasp: the contacts cannot produce the wrench component F = [{:.4e}, {:.4e}, {:.4e}] N, M = [{:.4e}, {:.4e}, {:.4e}] N·m",
+                    fv[0], fv[1], fv[2], mv[0], mv[1], mv[2]
+                )
+            }
+            Status::NotApplicable(r) => write!(f, "not applicable: {r}"),
+            Status::MaxIterations => write!(f, "iteration limit reached"),
+            Status::SolverFailed { reason } => write!(f, "solver failed: {reason}"),
+        }
+    }
+}
+
+/// Forces, torques and diagnostics of one distribution.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Distribution {
+    /// Outcome.
+    pub status: Status,
+    /// Number of contacts.
+    pub n_contacts: usize,
+    /// Unknowns per contact in its contact frame (first `dim` entries: f, then m).
+    pub contact_forces: [[f64; 6]; MAX_CONTACTS],
+    /// `[f; m]` per contact in the common frame (moment about the contact point).
+    pub forces: [Vector6<f64>; MAX_CONTACTS],
+    /// `Jᵀ f` per robot (zero when the contact has no robot terms).
+    pub torques: [[f64; MAX_DOF]; MAX_CONTACTS],
+    /// `pᵀG + ½GᵀQG`.
+    pub objective: f64,
+    /// `|A·G − W|`.
+    pub residual: f64,
+    /// `|f_t| / (μ f_n)` per frictional contact (0 for rigid grasps).
+    pub friction_utilisation: [f64; MAX_CONTACTS],
+    /// `|τ| / τ_max` per robot joint.
+    pub torque_utilisation: [[f64; MAX_DOF]; MAX_CONTACTS],
+    /// Norm of the internal (null-space, wrench-free) part of G; 0 for the methods that do not
+    /// work in the grasp's null space (`paper`, `clarabel`).
+    pub internal_force: f64,
+    /// Solver iterations.
+    pub iterations: usize,
+}
+
+impl Distribution {
+    /// Zero forces for `n` contacts with `status`: an outcome decided without forces, or a
+    /// buffer to fill later (e.g. `Distribution::unsolved(n, Status::MaxIterations)`).
+    pub fn unsolved(n: usize, status: Status) -> Self {
+        Distribution {
+            status,
+            n_contacts: n,
+            contact_forces: [[0.0; 6]; MAX_CONTACTS],
+            forces: [Vector6::zeros(); MAX_CONTACTS],
+            torques: [[0.0; MAX_DOF]; MAX_CONTACTS],
+            objective: 0.0,
+            residual: 0.0,
+            friction_utilisation: [0.0; MAX_CONTACTS],
+            torque_utilisation: [[0.0; MAX_DOF]; MAX_CONTACTS],
+            internal_force: 0.0,
+            iterations: 0,
+        }
+    }
+}

@@ -1,0 +1,73 @@
+//! Fills a [`Distribution`] from the unknowns G of a solved problem: contact-frame and
+//! common-frame forces, robot torques, utilisations, objective and residual.
+use nalgebra::Vector6;
+
+use super::problem::{Distribution, Status};
+use super::verify::tangential;
+use crate::grasp::Grasp;
+use crate::math;
+
+/// The distribution of `g` (the grasp's unknowns) with `status`; infeasible and degenerate
+/// outcomes carry no forces. `internal_force` is the norm of g's null-space part.
+pub(crate) fn distribution(
+    grasp: &Grasp,
+    wrench: &Vector6<f64>,
+    g: &[f64],
+    status: Status,
+    iterations: usize,
+    internal_force: f64,
+) -> Distribution {
+    let n = grasp.contacts.len();
+    let mut d = Distribution::unsolved(n, status);
+    d.iterations = iterations;
+    if d.status.is_infeasible() {
+        return d;
+    }
+    let mut objective = 0.0;
+    for j in 0..n {
+        let off = grasp.offset(j);
+        let dim = grasp.contacts[j].model.dim();
+        let c = &grasp.contacts[j];
+        d.contact_forces[j][..dim].copy_from_slice(&g[off..off + dim]);
+        let b = grasp.contact_wrench_map(j);
+        let mut w = Vector6::zeros();
+        for k in 0..dim {
+            w += b.column(k) * g[off + k];
+        }
+        d.forces[j] = w;
+        if c.model.is_frictional() {
+            let ft = tangential(g, off);
+            let fn_ = g[off + 2];
+            d.friction_utilisation[j] = if fn_ > 0.0 {
+                ft / (c.mu * fn_)
+            } else if ft > 0.0 {
+                f64::INFINITY
+            } else {
+                0.0
+            };
+        }
+        if let (Some(robot), Some(map)) = (&grasp.robots[j], grasp.torque_map(j)) {
+            for joint in 0..robot.nq {
+                let tau: f64 = (0..dim).map(|k| map[(joint, k)] * g[off + k]).sum();
+                d.torques[j][joint] = tau;
+                let total = if robot.limit_total_torque {
+                    tau + robot.tau_hat[joint]
+                } else {
+                    tau
+                };
+                d.torque_utilisation[j][joint] = math::abs(total) / robot.tau_max[joint];
+            }
+        }
+        let (q, p) = grasp.objective_block(j);
+        for a in 0..dim {
+            objective += p[a] * g[off + a];
+            for bb in 0..dim {
+                objective += 0.5 * g[off + a] * q[(a, bb)] * g[off + bb];
+            }
+        }
+    }
+    d.objective = objective;
+    d.residual = (grasp.wrench_of(g) - wrench).norm();
+    d.internal_force = internal_force;
+    d
+}

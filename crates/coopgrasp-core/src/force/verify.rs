@@ -1,0 +1,52 @@
+//! Independent verification of a result: re-evaluates every linear constraint of the grasp (and
+//! the exact cone with `FrictionModel::Cone`) at the forces a method returns, so that forces
+//! breaking a constraint are never reported as a solution.
+use crate::grasp::{ConstraintId, FrictionModel, Grasp};
+use crate::math;
+
+/// The scale that relative tolerances multiply: `1 + |W|`.
+#[inline]
+pub(crate) fn wrench_scale(wrench: &nalgebra::Vector6<f64>) -> f64 {
+    1.0 + wrench.norm()
+}
+
+/// The most violated linear constraint (and the cone with `FrictionModel::Cone`) at `g`, beyond
+/// `tolerance · scale`, with its violation (in the constraint's units).
+pub fn most_violated(
+    grasp: &Grasp,
+    g: &[f64],
+    tolerance: f64,
+    scale: f64,
+) -> Option<(ConstraintId, f64)> {
+    let mut worst: Option<(ConstraintId, f64)> = None;
+    let tol = tolerance * scale;
+    let mut consider = |id: ConstraintId, v: f64| {
+        if v > tol && worst.is_none_or(|(_, w)| v > w) {
+            worst = Some((id, v));
+        }
+    };
+    grasp.for_each_linear_constraint(|c| {
+        let off = grasp.offset(c.contact);
+        let dim = grasp.contacts[c.contact].model.dim();
+        let lhs: f64 = (0..dim).map(|k| c.coeffs[k] * g[off + k]).sum();
+        consider(c.id, lhs - c.bound);
+    });
+    if grasp.friction == FrictionModel::Cone {
+        for (j, c) in grasp.contacts.iter().enumerate() {
+            if c.model.is_frictional() {
+                let off = grasp.offset(j);
+                consider(
+                    ConstraintId::FrictionCone { contact: j },
+                    tangential(g, off) - c.mu * g[off + 2],
+                );
+            }
+        }
+    }
+    worst
+}
+
+/// |(g[off], g[off + 1])|: the tangential force of a frictional contact.
+#[inline]
+pub(crate) fn tangential(g: &[f64], off: usize) -> f64 {
+    math::sqrt(g[off] * g[off] + g[off + 1] * g[off + 1])
+}

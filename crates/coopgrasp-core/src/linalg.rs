@@ -1,0 +1,257 @@
+//! Small fixed-capacity dense linear algebra, the one home of the factorisations the algorithms
+//! share: the Cholesky factorisation (forward dynamics' mass matrix, the QP's Hessian, the
+//! normal equations of the null-space reduction) and the column-pivoted Householder QR that
+//! eliminates linear equalities ([`null_space_qr`]).
+//!
+//! The matrices live in fixed-capacity storage (a leading `n × n` block of a larger array), so
+//! nothing here allocates. [`Square`] abstracts over the two layouts in use: row-major
+//! `[[f64; C]; R]` arrays and nalgebra's column-major `SMatrix`.
+use nalgebra::SMatrix;
+
+use crate::math;
+
+/// Element access to the leading block of a fixed-capacity square matrix.
+pub trait Square {
+    /// Entry (i, j).
+    fn at(&self, i: usize, j: usize) -> f64;
+    /// Sets entry (i, j).
+    fn set(&mut self, i: usize, j: usize, value: f64);
+}
+
+impl<const R: usize, const C: usize> Square for [[f64; C]; R] {
+    #[inline(always)]
+    fn at(&self, i: usize, j: usize) -> f64 {
+        self[i][j]
+    }
+    #[inline(always)]
+    fn set(&mut self, i: usize, j: usize, value: f64) {
+        self[i][j] = value;
+    }
+}
+
+impl<const N: usize> Square for SMatrix<f64, N, N> {
+    #[inline(always)]
+    fn at(&self, i: usize, j: usize) -> f64 {
+        self[(i, j)]
+    }
+    #[inline(always)]
+    fn set(&mut self, i: usize, j: usize, value: f64) {
+        self[(i, j)] = value;
+    }
+}
+
+/// The factorisation broke down: pivot `index` (the diagonal entry before its square root) was
+/// not above the threshold given to [`cholesky_in_place`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NotPositiveDefinite {
+    /// The row/column where it broke down.
+    pub index: usize,
+    /// The pivot found there.
+    pub pivot: f64,
+}
+
+impl NotPositiveDefinite {
+    /// As a crate error naming the matrix.
+    pub fn into_error(self, what: &'static str) -> crate::Error {
+        crate::Error::NotPositiveDefinite {
+            what,
+            index: self.index,
+            pivot: self.pivot,
+        }
+    }
+}
+
+/// Cholesky `A = L Lᵀ` of the leading `n × n` block, in place: reads the lower triangle of `a`,
+/// leaves `L` there (the strict upper triangle is not touched). Fails when a pivot is not
+/// greater than `min_pivot` (0 for "positive definite"; a positive value also refuses nearly
+/// singular matrices). A NaN pivot fails too.
+#[inline]
+pub fn cholesky_in_place<M: Square>(
+    a: &mut M,
+    n: usize,
+    min_pivot: f64,
+) -> Result<(), NotPositiveDefinite> {
+    for k in 0..n {
+        let mut d = a.at(k, k);
+        for p in 0..k {
+            d -= a.at(k, p) * a.at(k, p);
+        }
+        if !(d > min_pivot) {
+            return Err(NotPositiveDefinite { index: k, pivot: d });
+        }
+        let l = math::sqrt(d);
+        a.set(k, k, l);
+        for i in (k + 1)..n {
+            let mut s = a.at(i, k);
+            for p in 0..k {
+                s -= a.at(i, p) * a.at(k, p);
+            }
+            a.set(i, k, s / l);
+        }
+    }
+    Ok(())
+}
+
+/// Solves `L Lᵀ x = b` in place (`x` holds `b` on entry), with `L` from [`cholesky_in_place`].
+#[inline]
+pub fn cholesky_solve_in_place<M: Square>(l: &M, n: usize, x: &mut [f64]) {
+    for i in 0..n {
+        let mut s = x[i];
+        for k in 0..i {
+            s -= l.at(i, k) * x[k];
+        }
+        x[i] = s / l.at(i, i);
+    }
+    for i in (0..n).rev() {
+        let mut s = x[i];
+        for k in (i + 1)..n {
+            s -= l.at(k, i) * x[k];
+        }
+        x[i] = s / l.at(i, i);
+    }
+}
+
+/// Most rows of the matrices [`null_space_qr`] works on (the force distribution's unknowns).
+pub const QR_MAX_ROWS: usize = crate::grasp::MAX_UNKNOWNS;
+
+/// The result of eliminating `E g = rhs` by [`null_space_qr`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Elimination {
+    /// rank(E).
+    pub rank: usize,
+    /// Dimension of the null space, m − rank.
+    pub nullity: usize,
+}
+
+/// Eliminates `k ≤ 6` linear equations `E g = rhs` on `m` unknowns, given `Eᵀ` in `et`
+/// (m × k, destroyed): fills an orthonormal null-space basis `z` (m × nullity), the
+/// minimum-norm least-squares solution `g0` and the pseudo-inverse `pinv` = E⁺ (m × k, so that
+/// later right-hand sides cost one product). Column-pivoted Householder QR of Eᵀ; the rank is
+/// where the pivot falls below 1e-10 of the first. The normal equations of the range part are
+/// positive definite by that rank decision; a breakdown of their Cholesky is an `Err`.
+pub fn null_space_qr(
+    et: &mut [[f64; 6]; QR_MAX_ROWS],
+    m: usize,
+    k_eq: usize,
+    rhs: &[f64; 6],
+    z: &mut [[f64; QR_MAX_ROWS]; QR_MAX_ROWS],
+    g0: &mut [f64; QR_MAX_ROWS],
+    pinv: &mut [[f64; 6]; QR_MAX_ROWS],
+) -> Result<Elimination, NotPositiveDefinite> {
+    let mut perm = [0usize, 1, 2, 3, 4, 5];
+    let mut vs = [[0.0; QR_MAX_ROWS]; 6];
+    let mut betas = [0.0; 6];
+    let mut rank = 0;
+    let mut r00 = 0.0;
+    for k in 0..m.min(k_eq) {
+        let mut best = k;
+        let mut best_norm = -1.0;
+        for c in k..k_eq {
+            let nrm: f64 = (k..m).map(|i| et[i][c] * et[i][c]).sum();
+            if nrm > best_norm {
+                best_norm = nrm;
+                best = c;
+            }
+        }
+        if best != k {
+            perm.swap(k, best);
+            for row in et.iter_mut().take(m) {
+                row.swap(k, best);
+            }
+        }
+        let norm = math::sqrt(best_norm.max(0.0));
+        if k == 0 {
+            r00 = norm;
+        }
+        if norm <= 1e-10 * r00 || norm == 0.0 {
+            break;
+        }
+        rank += 1;
+        let alpha = if et[k][k] > 0.0 { -norm } else { norm };
+        let v = &mut vs[k];
+        for i in 0..m {
+            v[i] = if i < k { 0.0 } else { et[i][k] };
+        }
+        v[k] -= alpha;
+        let vnorm2: f64 = (k..m).map(|i| v[i] * v[i]).sum();
+        betas[k] = if vnorm2 > 0.0 { 2.0 / vnorm2 } else { 0.0 };
+        // w = vᵀ E (rows k..m), E −= β v wᵀ: loops ordered so the inner one runs over
+        // independent columns (vectorised, no floating-point dependency chain).
+        let mut w = [0.0; 6];
+        for i in k..m {
+            for c in k..k_eq {
+                w[c] += v[i] * et[i][c];
+            }
+        }
+        for i in k..m {
+            let s = betas[k] * v[i];
+            for c in k..k_eq {
+                et[i][c] -= s * w[c];
+            }
+        }
+    }
+    // Q = H₀ H₁ … H_{r−1}: accumulate backwards on the identity, Q ← H_k Q.
+    let q = &mut *z; // reuse z as the m × m work matrix, then shift the null-space columns left
+    for (i, row) in q.iter_mut().enumerate().take(m) {
+        row[..m].fill(0.0);
+        row[i] = 1.0;
+    }
+    for k in (0..rank).rev() {
+        let v = &vs[k];
+        let mut w = [0.0; QR_MAX_ROWS];
+        let w = &mut w[..m];
+        for i in k..m {
+            let vi = v[i];
+            for (wc, &e) in w.iter_mut().zip(&q[i][..m]) {
+                *wc += vi * e;
+            }
+        }
+        for i in k..m {
+            let s = betas[k] * v[i];
+            for (e, &wc) in q[i][..m].iter_mut().zip(w.iter()) {
+                *e -= s * wc;
+            }
+        }
+    }
+    // First `rank` columns span range(Eᵀ); the rest, null(E).
+    let mut q1 = [[0.0; 6]; QR_MAX_ROWS];
+    for i in 0..m {
+        for c in 0..rank {
+            q1[i][c] = q[i][c];
+        }
+        q[i].copy_within(rank..m, 0);
+    }
+    // Least squares (R₁R₁ᵀ) y = R₁ Πᵀ rhs, G₀ = Q₁ y.
+    let mut wp = [0.0; 6];
+    for (k, &p) in perm.iter().enumerate().take(k_eq) {
+        wp[k] = rhs[p];
+    }
+    let mut normal = [[0.0; 6]; 6];
+    let mut y = [0.0; 6];
+    for a in 0..rank {
+        for bb in 0..rank {
+            normal[a][bb] = (a.max(bb)..k_eq).map(|c| et[a][c] * et[bb][c]).sum();
+        }
+        y[a] = (a..k_eq).map(|c| et[a][c] * wp[c]).sum();
+    }
+    cholesky_in_place(&mut normal, rank, 0.0)?;
+    cholesky_solve_in_place(&normal, rank, &mut y);
+    for i in 0..m {
+        g0[i] = (0..rank).map(|k| q1[i][k] * y[k]).sum();
+    }
+    // The pseudo-inverse E⁺ = Q₁ (R₁R₁ᵀ)⁻¹ R₁ Πᵀ, column by column.
+    for (c, &p) in perm.iter().enumerate().take(k_eq) {
+        let mut yc = [0.0; 6];
+        for a in 0..rank {
+            yc[a] = et[a][c];
+        }
+        cholesky_solve_in_place(&normal, rank, &mut yc);
+        for i in 0..m {
+            pinv[i][p] = (0..rank).map(|k| q1[i][k] * yc[k]).sum();
+        }
+    }
+    Ok(Elimination {
+        rank,
+        nullity: m - rank,
+    })
+}

@@ -1,0 +1,79 @@
+//! Proves the hot paths allocate nothing after `Data::new`: a counting global allocator.
+mod common;
+use coopgrasp_core::{self as cg, Data};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::Ordering;
+
+struct Counting;
+
+thread_local! {
+    // Per thread: the test harness runs tests in parallel threads.
+    static ALLOCATIONS_HERE: Cell<usize> = const { Cell::new(0) };
+}
+
+/// Allocations made by the calling thread so far.
+struct Allocations;
+impl Allocations {
+    fn load(&self, _: Ordering) -> usize {
+        ALLOCATIONS_HERE.with(|c| c.get())
+    }
+}
+static ALLOCATIONS: Allocations = Allocations;
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS_HERE.with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn hot_paths_do_not_allocate() {
+    for (name, model) in common::robots() {
+        let n = model.nq();
+        let mut data = Data::new(&model);
+        // A configuration inside the limits.
+        let mut q = [0.0; cg::MAX_DOF];
+        for (x, j) in q.iter_mut().zip(model.joints()) {
+            *x = 0.5 * (j.limits.lower.max(-3.0) + j.limits.upper.min(3.0)) + 0.1;
+        }
+        let v = [0.2; cg::MAX_DOF];
+        let a = [-0.1; cg::MAX_DOF];
+        let w = nalgebra::Vector6::new(1.0, 2.0, 3.0, 0.1, 0.2, 0.3);
+        let target = cg::forward_kinematics(&model, &mut data, &q[..n]).unwrap();
+        let mut seed = q;
+        for x in seed.iter_mut() {
+            *x += 0.05;
+        }
+        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        for _ in 0..10 {
+            cg::forward_kinematics(&model, &mut data, &q[..n]).unwrap();
+            cg::jacobian(&model, &mut data, &q[..n]).unwrap();
+            cg::jacobian_drift(&model, &mut data, &q[..n], &v[..n]).unwrap();
+            cg::rnea(&model, &mut data, &q[..n], &v[..n], &a[..n]).unwrap();
+            cg::rnea_with_tool_wrench(&model, &mut data, &q[..n], &v[..n], &a[..n], &w).unwrap();
+            cg::crba(&model, &mut data, &q[..n]).unwrap();
+            cg::nonlinear_effects(&model, &mut data, &q[..n], &v[..n]).unwrap();
+            cg::gravity_torques(&model, &mut data, &q[..n]).unwrap();
+            cg::forward_dynamics(&model, &mut data, &q[..n], &v[..n], &a[..n]).unwrap();
+            let sol = cg::ik(
+                &model,
+                &mut data,
+                &target,
+                &seed[..n],
+                &cg::IkSettings::default(),
+            )
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert!(cg::IkMethod::for_model(&model).is_closed_form() || sol.iterations > 0);
+        }
+        let after = ALLOCATIONS.load(Ordering::SeqCst);
+        assert_eq!(after - before, 0, "{name}: {} allocations", after - before);
+    }
+}
