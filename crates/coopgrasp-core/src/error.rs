@@ -1,7 +1,7 @@
 //! Errors for bad input to the core algorithms and builders.
 //!
-//! A wrong dimension or a non-finite number is an [`Error`]; a physically impossible request
-//! (an unreachable pose) is reported by the algorithm's own outcome type, see [`crate::ik`].
+//! A wrong dimension or a non-finite number is an [`enum@Error`]; a physically impossible request
+//! (an unreachable pose) is reported by the algorithm's own outcome type, see [`mod@crate::ik`].
 use thiserror::Error;
 
 /// Bad input: wrong dimensions, non-finite numbers, an ill-formed model description.

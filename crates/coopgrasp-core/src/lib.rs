@@ -19,11 +19,23 @@
 //! pass is a plain loop. Nothing in the algorithms allocates: `Data` holds fixed-capacity arrays
 //! sized by [`MAX_DOF`], which is also what makes the crate usable without an allocator.
 //!
+//! ## Where things live
+//! - Robots: [`model`] (the immutable [`Model`], [`Data`]), the builders [`mdh`] and `urdf`,
+//!   the paper arm [`mod@paper_arm`] (model and its closed-form IK, [`PaperArmIk`]).
+//! - Algorithms: [`kinematics`], [`dynamics`], [`mod@ik`] (the [`InverseKinematics`] contract
+//!   and damped least squares), [`ik_method`] (which solver a model gets, [`ik()`]).
+//! - Grasp and forces: [`grasp`] (contacts, the grasp matrix, the constraints), [`object`],
+//!   [`force`] (the force distribution: [`ForceSolver`] and one module per method), [`qp`]
+//!   (the dual active-set QP).
+//! - Shared foundations: [`spatial`] (spatial algebra, the one rotation check), [`linalg`]
+//!   (the one Cholesky, the null-space QR), [`math`] (float functions with and without std),
+//!   [`options`] (the named options [`Method`], [`FrictionKind`], [`ContactKind`]), [`error`].
+//!
 //! ## Features
 //! - `std` (default): implies `alloc`; enables `std::error::Error` on the error types.
 //! - `alloc`: nalgebra's heap-allocated types (not needed by the algorithms).
 //! - `libm`: floating-point functions when there is no `std` (e.g. `thumbv7em-none-eabihf`).
-//! - `urdf`: [`urdf::from_urdf`] (needs `std`).
+//! - `urdf`: `urdf::from_urdf` (needs `std`).
 //! - `clarabel`: the Clarabel interior-point reference method (needs `std`).
 //! - `serde`: `Serialize`/`Deserialize` for the typed options ([`Method`], [`FrictionKind`],
 //!   [`ContactKind`]); no_std-compatible.

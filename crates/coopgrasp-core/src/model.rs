@@ -2,7 +2,7 @@
 //!
 //! A model is a chain of movable joints (revolute or prismatic). Fixed joints of a description
 //! are folded into the neighbouring placements by the builders ([`crate::mdh`],
-//! [`crate::urdf`]), so every joint of a `Model` has exactly one degree of freedom and
+//! `crate::urdf`), so every joint of a `Model` has exactly one degree of freedom and
 //! `nq == nv == number of joints`.
 //!
 //! Every joint moves about (or along) the **z axis of its own frame**: the builders rotate the
