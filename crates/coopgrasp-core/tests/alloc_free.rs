@@ -77,3 +77,53 @@ fn hot_paths_do_not_allocate() {
         assert_eq!(after - before, 0, "{name}: {} allocations", after - before);
     }
 }
+
+#[test]
+fn force_distribution_does_not_allocate() {
+    use nalgebra::{Matrix3, Vector3, Vector6};
+    // Three supports under the object (the paper's setting), with robots behind the contacts.
+    let contacts: Vec<cg::Contact> = [
+        Vector3::new(0.3, 0.0, -0.1),
+        Vector3::new(-0.15, 0.26, -0.1),
+        Vector3::new(-0.15, -0.26, -0.1),
+    ]
+    .iter()
+    .map(|&position| cg::Contact {
+        position,
+        rotation: Matrix3::identity(),
+        model: cg::ContactModel::Point,
+        mu: 0.5,
+    })
+    .collect();
+    let mut grasp = cg::Grasp::new(&contacts).unwrap();
+    for j in 0..3 {
+        let mut r = cg::RobotTerms::new(6).unwrap();
+        for c in 0..6 {
+            r.jacobian[(c, c)] = 1.0;
+        }
+        grasp.robots[j] = Some(r);
+    }
+    let mut solver = Box::new(cg::ForceSolver::new());
+    let w = Vector6::new(0.5, -0.3, 20.0, 0.1, -0.2, 0.05);
+    let methods = [
+        (cg::Method::ActiveSet, cg::FrictionModel::Pyramid { facets: 4 }),
+        (cg::Method::MinNorm, cg::FrictionModel::Pyramid { facets: 4 }),
+        (cg::Method::ExactCone, cg::FrictionModel::Cone),
+        (cg::Method::Paper, cg::FrictionModel::Cone),
+    ];
+    for (method, friction) in methods {
+        grasp.friction = friction;
+        solver.solve(&grasp, &w, method).unwrap(); // caches the reduction
+        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        for k in 0..10 {
+            let d = solver.solve(&grasp, &(w * (1.0 + 0.01 * k as f64)), method).unwrap();
+            assert!(
+                d.status.is_optimal() || method == cg::Method::MinNorm,
+                "{method}: {}",
+                d.status
+            );
+        }
+        let after = ALLOCATIONS.load(Ordering::SeqCst);
+        assert_eq!(after - before, 0, "{method}: {} allocations", after - before);
+    }
+}
