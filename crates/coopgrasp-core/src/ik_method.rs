@@ -25,29 +25,17 @@ impl IkMethod {
         }
     }
 
+    /// The solver.
+    pub fn solver(&self) -> &dyn InverseKinematics {
+        match self {
+            IkMethod::DampedLeastSquares => &DampedLeastSquares,
+            IkMethod::PaperArm(closed_form) => closed_form,
+        }
+    }
+
     /// Whether this is a closed form (which reports 0 iterations).
     pub fn is_closed_form(&self) -> bool {
         matches!(self, IkMethod::PaperArm(_))
-    }
-}
-
-impl InverseKinematics for IkMethod {
-    fn solve(
-        &self,
-        model: &Model,
-        data: &mut Data,
-        target: &Pose,
-        seed: &[f64],
-        settings: &IkSettings,
-    ) -> Result<IkSolution, IkError> {
-        match self {
-            IkMethod::DampedLeastSquares => {
-                DampedLeastSquares.solve(model, data, target, seed, settings)
-            }
-            IkMethod::PaperArm(closed_form) => {
-                closed_form.solve(model, data, target, seed, settings)
-            }
-        }
     }
 }
 
@@ -61,5 +49,7 @@ pub fn ik(
     seed: &[f64],
     settings: &IkSettings,
 ) -> Result<IkSolution, IkError> {
-    IkMethod::for_model(model).solve(model, data, target, seed, settings)
+    IkMethod::for_model(model)
+        .solver()
+        .solve(model, data, target, seed, settings)
 }
