@@ -16,7 +16,7 @@ use crate::raise;
 /// The result of one force distribution.
 #[pyclass(module = "coopgrasp._native", name = "Distribution", frozen)]
 pub struct PyDistribution {
-    /// "optimal", "infeasible", "degenerate", "not_applicable", "max_iterations".
+    /// "optimal", "infeasible", "degenerate", "not_applicable", "max_iterations", "solver_failed".
     #[pyo3(get)]
     status: String,
     /// Human-readable reason ("" when optimal).
