@@ -6,6 +6,8 @@
 //! offending value.
 use std::path::{Path, PathBuf};
 
+pub use coopgrasp_core::ContactKind;
+use coopgrasp_core::Method;
 use serde::{Deserialize, Deserializer, Serialize};
 
 /// The paper's Section 7, closest feasible three-robot version (the embedded default).
@@ -86,6 +88,134 @@ pub struct Scenario {
     /// Settings of the Rapier plant (used when `simulation.plant = "rapier"`).
     #[serde(default)]
     pub rapier: RapierSettings,
+    /// The plant's truth where it differs from what the controller believes (the controller
+    /// never reads this table).
+    #[serde(default)]
+    pub plant: PlantTruth,
+    /// What the controller measures, and how late and noisy.
+    #[serde(default)]
+    pub sensing: Sensing,
+}
+
+/// `[sensing]`: what the controller is allowed to see. Every key is optional; the defaults are
+/// exact, immediate measurements of the whole state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sensing {
+    /// Latency of every measurement (s); rounded to whole control steps.
+    #[serde(default = "zero_nn")]
+    pub delay: NonNegative,
+    /// Standard deviation of the joint position noise (rad or m).
+    #[serde(default = "zero_nn")]
+    pub position_noise: NonNegative,
+    /// Standard deviation of the joint velocity noise (rad/s or m/s).
+    #[serde(default = "zero_nn")]
+    pub velocity_noise: NonNegative,
+    /// Rate of the object pose measurement (Hz, as from motion capture); absent: every step,
+    /// with the object's twist measured too. With a rate, the controller estimates the twist
+    /// from the poses.
+    #[serde(default)]
+    pub object_rate: Option<Positive>,
+    /// Standard deviation of the object position noise (m).
+    #[serde(default = "zero_nn")]
+    pub object_position_noise: NonNegative,
+    /// Standard deviation of the object orientation noise (rad, a random rotation vector).
+    #[serde(default = "zero_nn")]
+    pub object_orientation_noise: NonNegative,
+    /// Standard deviation of the noise on measured contact wrenches (N and N·m), as from wrist
+    /// force/torque sensors.
+    #[serde(default = "zero_nn")]
+    pub wrench_noise: NonNegative,
+    /// Seed of every noise source (sensing and the plant's torque noise): the same seed gives
+    /// byte-identical runs.
+    #[serde(default)]
+    pub seed: u64,
+}
+
+impl Default for Sensing {
+    fn default() -> Self {
+        Sensing {
+            delay: zero_nn(),
+            position_noise: zero_nn(),
+            velocity_noise: zero_nn(),
+            object_rate: None,
+            object_position_noise: zero_nn(),
+            object_orientation_noise: zero_nn(),
+            wrench_noise: zero_nn(),
+            seed: 0,
+        }
+    }
+}
+
+/// `[plant]`: how the simulated world differs from the controller's model. Every key is
+/// optional; the defaults are the nominal values (the plant is the controller's model).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantTruth {
+    /// True object mass = scale × `object.mass`.
+    #[serde(default = "one")]
+    pub object_mass_scale: Positive,
+    /// True object inertia = scale × `object.inertia`.
+    #[serde(default = "one")]
+    pub object_inertia_scale: Positive,
+    /// True centre of mass in the object frame, relative to where the controller puts it (m).
+    #[serde(default = "zeros3")]
+    pub object_com_offset: [Finite; 3],
+    /// True μ of every contact = scale × the contact's μ.
+    #[serde(default = "one")]
+    pub mu_scale: Positive,
+    /// True mass and inertia of every arm link = scale × the model's.
+    #[serde(default = "one")]
+    pub link_mass_scale: Positive,
+    /// Viscous friction of every joint (N·m·s/rad, or N·s/m for a prismatic joint).
+    #[serde(default = "zero_nn")]
+    pub joint_viscous: NonNegative,
+    /// Coulomb friction of every joint (N·m, or N).
+    #[serde(default = "zero_nn")]
+    pub joint_coulomb: NonNegative,
+    /// The plant saturates every applied joint torque at this limit (N·m or N): one number
+    /// for every robot, or one per robot. Absent: no plant-side limit.
+    #[serde(default)]
+    pub effort_limit: Option<EffortLimit>,
+    /// Standard deviation of white noise added to every applied joint torque (N·m or N).
+    #[serde(default = "zero_nn")]
+    pub torque_noise: NonNegative,
+}
+
+impl Default for PlantTruth {
+    fn default() -> Self {
+        PlantTruth {
+            object_mass_scale: one(),
+            object_inertia_scale: one(),
+            object_com_offset: zeros3(),
+            mu_scale: one(),
+            link_mass_scale: one(),
+            joint_viscous: zero_nn(),
+            joint_coulomb: zero_nn(),
+            effort_limit: None,
+            torque_noise: zero_nn(),
+        }
+    }
+}
+
+/// A plant-side torque limit: one for all robots, or one per robot.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum EffortLimit {
+    /// The same limit for every robot.
+    All(Positive),
+    /// One limit per robot, in `[[robots]]` order.
+    PerRobot(Vec<Positive>),
+}
+
+impl EffortLimit {
+    /// The limit of robot `j`.
+    pub fn of(&self, j: usize) -> f64 {
+        match self {
+            EffortLimit::All(x) => x.0,
+            EffortLimit::PerRobot(v) => v[j].0,
+        }
+    }
 }
 
 /// `[rapier]`: the Rapier plant's contact and integration settings.
@@ -144,25 +274,16 @@ pub struct Logging {
     /// MCAP log rate (Hz).
     #[serde(default = "hundred")]
     pub rate: Positive,
-    /// Write `run.mcap`.
-    #[serde(default = "yes")]
-    pub mcap: bool,
 }
 
 impl Default for Logging {
     fn default() -> Self {
-        Logging {
-            rate: hundred(),
-            mcap: true,
-        }
+        Logging { rate: hundred() }
     }
 }
 
 fn hundred() -> Positive {
     Positive(100.0)
-}
-fn yes() -> bool {
-    true
 }
 
 /// `[simulation]`
@@ -185,7 +306,7 @@ pub struct Simulation {
 }
 
 /// Which plant.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum PlantKind {
     /// Arms + object as one closed kinematic chain on the core's dynamics.
@@ -203,6 +324,22 @@ impl std::str::FromStr for PlantKind {
             "rapier" => Ok(PlantKind::Rapier),
             other => Err(format!("expected \"model\" or \"rapier\", got {other:?}")),
         }
+    }
+}
+
+impl PlantKind {
+    /// The scenario file's spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlantKind::Model => "model",
+            PlantKind::Rapier => "rapier",
+        }
+    }
+}
+
+impl std::fmt::Display for PlantKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 
@@ -324,6 +461,22 @@ pub struct Controller {
     /// "so3" (default) or "rpy" (the paper's RPY difference).
     #[serde(default)]
     pub orientation_error: OrientationError,
+    /// Integral gain k_i (1/s³) on the object pose error (off when absent; `robust` sets
+    /// k_i = k_p·ω_n / 3 with ω_n = √k_p).
+    #[serde(default)]
+    pub ki: Option<Positive>,
+    /// Plan the contact forces with this fraction of every contact's μ (1: the full cone;
+    /// `robust` sets 0.8).
+    #[serde(default)]
+    pub friction_margin: Option<Positive>,
+    /// Estimate the object's mass online (recursive least squares with forgetting, from the
+    /// measured contact forces and the commanded acceleration) and use it in eq. 31.
+    #[serde(default)]
+    pub estimate_mass: Option<bool>,
+    /// Turn on the recommended combination (docs/control.md): integral action, a friction
+    /// margin and mass estimation, each unless set explicitly.
+    #[serde(default)]
+    pub robust: bool,
 }
 
 fn one() -> Positive {
@@ -331,6 +484,25 @@ fn one() -> Positive {
 }
 
 impl Controller {
+    /// The integral gain in force: the explicit `ki`, or `robust`'s k_p·√k_p / 3, or none.
+    pub fn integral_gain(&self) -> Option<f64> {
+        let (kp, _) = self.gains();
+        self.ki
+            .map(|k| k.0)
+            .or((self.robust).then(|| kp * kp.sqrt() / 3.0))
+    }
+
+    /// The fraction of μ the force distribution plans with.
+    pub fn friction_margin(&self) -> f64 {
+        self.friction_margin
+            .map_or(if self.robust { 0.8 } else { 1.0 }, |m| m.0)
+    }
+
+    /// Whether the object's mass is estimated online.
+    pub fn estimates_mass(&self) -> bool {
+        self.estimate_mass.unwrap_or(self.robust)
+    }
+
     /// (k_p, k_v): ω_n², 2ξω_n, or the explicit gains.
     pub fn gains(&self) -> (f64, f64) {
         match (self.omega_n, self.kp, self.kv) {
@@ -356,8 +528,9 @@ pub enum OrientationError {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ForceDistribution {
-    /// "active_set", "exact_cone", "paper", "min_norm", "clarabel".
-    pub method: String,
+    /// "active_set", "exact_cone", "paper", "min_norm", "clarabel" (core's `Method` names).
+    #[serde(deserialize_with = "method_by_name")]
+    pub method: Method,
     /// Pyramid facets (active set, paper's k = 4).
     #[serde(default = "four")]
     pub facets: usize,
@@ -458,16 +631,15 @@ pub struct ContactSpec {
     pub torsion: NonNegative,
 }
 
-/// Contact models.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ContactKind {
-    /// Point contact with friction.
-    Point,
-    /// Soft finger.
-    Soft,
-    /// Rigid grasp.
-    Rigid,
+/// A force-distribution method by its name, with the scenario's message for an unknown one.
+fn method_by_name<'de, D: Deserializer<'de>>(d: D) -> Result<Method, D::Error> {
+    let name = String::deserialize(d)?;
+    name.parse().map_err(|_| {
+        serde::de::Error::custom(format!(
+            "unknown force-distribution method {name:?}; expected one of {}",
+            Method::NAMES.join(", ")
+        ))
+    })
 }
 
 fn position_of(text: &str, offset: usize) -> (usize, usize) {
@@ -559,14 +731,6 @@ impl Scenario {
                 format!("at most {} robots", coopgrasp_core::MAX_CONTACTS),
             ));
         }
-        if !["active_set", "exact_cone", "paper", "min_norm", "clarabel"]
-            .contains(&scenario.force_distribution.method.as_str())
-        {
-            return Err(err(
-                "method",
-                format!("unknown force-distribution method {:?}; expected one of active_set, exact_cone, paper, min_norm, clarabel", scenario.force_distribution.method),
-            ));
-        }
         if !(3..=64).contains(&scenario.force_distribution.facets) {
             return Err(err(
                 "facets",
@@ -583,6 +747,15 @@ impl Scenario {
             return Err(err(
                 "[controller]",
                 "give either omega_n (and xi) or both kp and kv".into(),
+            ));
+        }
+        if scenario.controller.friction_margin.is_some_and(|m| m.0 > 1.0) {
+            return Err(err(
+                "friction_margin",
+                format!(
+                    "controller.friction_margin must be in (0, 1], got {}",
+                    scenario.controller.friction_margin.map_or(0.0, |m| m.0)
+                ),
             ));
         }
         let w = &scenario.trajectory.waypoints;
@@ -602,6 +775,18 @@ impl Scenario {
                 {
                     return Err(err("mdh", format!("robot '{}': mdh row {}: sigma must be 0 (revolute), 1 (prismatic) or 2 (fixed)", r.name, bad + 1)));
                 }
+            }
+        }
+        if let Some(EffortLimit::PerRobot(v)) = &scenario.plant.effort_limit {
+            if v.len() != scenario.robots.len() {
+                return Err(err(
+                    "effort_limit",
+                    format!(
+                        "plant.effort_limit: expected one number or {} (one per robot), got {}",
+                        scenario.robots.len(),
+                        v.len()
+                    ),
+                ));
             }
         }
         if scenario.simulation.dt.0 > scenario.simulation.duration.0 {

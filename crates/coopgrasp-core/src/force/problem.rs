@@ -188,6 +188,10 @@ pub enum SolverFailure {
     /// Clarabel ended with a status other than solved, infeasible or the iteration limit
     /// (its `Debug` name, e.g. "NumericalError", "InsufficientProgress").
     Clarabel(&'static str),
+    /// The solver was called with input it rejects ([`ForceSolver::solve`](crate::ForceSolver)
+    /// returned an error: e.g. a non-finite wrench or Jacobian from a diverged state); the
+    /// caller keeps the error itself.
+    RejectedInput,
 }
 
 impl core::fmt::Display for SolverFailure {
@@ -198,6 +202,7 @@ impl core::fmt::Display for SolverFailure {
             SolverFailure::PaperReducedQp(s) => write!(f, "the paper method's reduced QP ended with {s:?}"),
             SolverFailure::ClarabelSetup => write!(f, "Clarabel rejected the problem data"),
             SolverFailure::Clarabel(status) => write!(f, "Clarabel ended with status {status}"),
+            SolverFailure::RejectedInput => write!(f, "the solver rejected its input"),
         }
     }
 }

@@ -1,4 +1,5 @@
-//! Proves the hot paths allocate nothing after `Data::new`: a counting global allocator.
+//! Proves the controller tick and the plant seam allocate nothing after set-up: a counting
+//! global allocator.
 mod common;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -35,22 +36,28 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn controller_tick_does_not_allocate() {
-    use coopgrasp::sim::{scenario::Scenario, system::System};
+    use coopgrasp_sim::plant::{Actuation, ModelPlant, Plant};
     for name in ["paper_three_supports.toml", "paper_two_robots.toml"] {
-        let scenario = Scenario::load(common::data_path("../../scenarios").join(name)).unwrap();
-        let mut system = System::new(&scenario).unwrap();
-        let mut state = system.initial_state().unwrap();
-        let mut cmd = system.new_command();
-        system.control_into(&state, &mut cmd); // the first tick sizes the mid-step buffer
+        let scenario = common::scenario(name);
+        let (description, mut controller, mut state) = common::set_up(&scenario);
         let dt = scenario.simulation.dt.0;
+        let mut plant = ModelPlant::new(
+            &description,
+            scenario.simulation.constraint_stabilisation.0,
+            Actuation::ideal(&description.arms.iter().map(|a| a.model.nq()).collect::<Vec<_>>()),
+            &state,
+        ).unwrap();
+        controller.tick(&state); // the first tick sizes the mid-step buffer
         let mut counted = 0;
         for _ in 0..20 {
             let before = ALLOCATIONS.load(Ordering::SeqCst);
-            system.control_into(&state, &mut cmd);
+            controller.tick(&state);
             counted += ALLOCATIONS.load(Ordering::SeqCst) - before;
-            // The plant step (not the controller) may allocate; it is not counted.
-            state = system.step_model_plant(&state, &cmd.torques, dt).0;
+            // The model plant's step (heap algebra) is not counted here.
+            plant.step(&controller.command().torques, dt).unwrap();
+            state.copy_from(plant.state());
         }
+        let cmd = controller.command();
         assert_eq!(counted, 0, "{name}: {counted} allocations in 20 ticks");
         assert!(
             cmd.distribution.status.is_optimal(),
