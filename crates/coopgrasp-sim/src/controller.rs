@@ -63,6 +63,10 @@ pub struct Command {
     pub saturated: usize,
     /// Why the force solver rejected this tick's problem (its status is then `solver_failed`).
     pub solve_error: Option<core_::Error>,
+    /// The distribution was not optimal and the last feasible forces were held instead.
+    pub held: bool,
+    /// The friction margin made the problem infeasible and the full cones were used instead.
+    pub margin_relaxed: bool,
 }
 
 /// The task-space controller; see the module documentation.
@@ -85,6 +89,11 @@ pub struct Controller {
     last_qdd: Vec<SVector<f64, MAX_DOF>>,
     /// Object acceleration and angular acceleration commanded in the last tick.
     last_object_acc: (Vector3<f64>, Vector3<f64>),
+    /// The last optimal contact forces, object frame (held on a tick without one).
+    last_feasible: Vec<Vector6<f64>>,
+    /// The grasp with the full friction cones, when the friction margin is below 1: used on a
+    /// tick where the margin leaves no feasible distribution.
+    full_cones: Option<Grasp>,
     /// The state estimated from the last measurement (allocated on the first one).
     estimate: Option<State>,
     /// How far ahead of the state it is given the controller must act (s): the measurement's
@@ -192,6 +201,13 @@ impl Controller {
             }
             grasp.robots[j] = Some(terms);
         }
+        let full_cones = (scenario.controller.friction_margin() < 1.0).then(|| {
+            let mut full = grasp.clone();
+            for (c, a) in full.contacts.iter_mut().zip(&description.arms) {
+                c.mu = a.mu;
+            }
+            full
+        });
         let (kp, kv) = scenario.controller.gains();
         let arms: Vec<ControllerArm> = description
             .arms
@@ -213,6 +229,8 @@ impl Controller {
             desired: scenario.trajectory.at(0.0),
             saturated: 0,
             solve_error: None,
+            held: false,
+            margin_relaxed: false,
         };
         Ok(Controller {
             arms,
@@ -230,6 +248,8 @@ impl Controller {
             mid: None,
             last_qdd: vec![SVector::zeros(); n],
             last_object_acc: (Vector3::zeros(), Vector3::zeros()),
+            last_feasible: vec![Vector6::zeros(); n],
+            full_cones,
             estimate: None,
             lead: 0.0,
             ki: scenario.controller.integral_gain(),
@@ -397,8 +417,37 @@ impl Controller {
             }
         }
         let start = Instant::now();
+        let mut d = self.solve(&w_obj, false);
+        self.command.margin_relaxed = false;
+        if !d.status.is_optimal() && self.full_cones.is_some() {
+            // The margin is given up on this tick (counted), not the plan.
+            let Some(full) = self.full_cones.as_mut() else {
+                unreachable!("checked above")
+            };
+            for (dst, src) in full.robots.iter_mut().zip(&self.grasp.robots) {
+                if let (Some(dst), Some(src)) = (dst.as_mut(), src.as_ref()) {
+                    dst.jacobian = src.jacobian;
+                }
+            }
+            let relaxed = self.solve(&w_obj, true);
+            if relaxed.status.is_optimal() {
+                d = relaxed;
+                self.command.margin_relaxed = true;
+            }
+        }
+        self.command.wrench = w;
+        self.command.distribution = d;
+        self.command.solve_time = start.elapsed().as_secs_f64();
+    }
+
+    /// One force solve on the grasp (with the friction margin) or on the full cones.
+    fn solve(&mut self, w_obj: &Vector6<f64>, full_cones: bool) -> core_::Distribution {
         let n = self.arms.len();
-        let d = match self.solver.solve(&self.grasp, &w_obj, self.method) {
+        let grasp = match (&self.full_cones, full_cones) {
+            (Some(full), true) => full,
+            _ => &self.grasp,
+        };
+        match self.solver.solve(grasp, w_obj, self.method) {
             Ok(d) => {
                 self.command.solve_error = None;
                 d
@@ -413,10 +462,7 @@ impl Controller {
                     },
                 )
             }
-        };
-        self.command.wrench = w;
-        self.command.distribution = d;
-        self.command.solve_time = start.elapsed().as_secs_f64();
+        }
     }
 
     /// One controller tick (allocation-free after the first): object wrench from the object
@@ -593,17 +639,19 @@ impl Controller {
         self.last_object_acc = (a_cmd, omega_dot_cmd);
         self.distribute(state, &a_cmd, &omega_dot_cmd);
         let ok = self.command.distribution.status.is_optimal();
+        // A tick without an optimal distribution keeps the last feasible forces (object frame)
+        // rather than dropping the arms' share of the load; the tick keeps its status and reason.
+        self.command.held = !ok;
         self.command.saturated = 0;
         for j in 0..self.arms.len() {
-            let f_obj = self.command.distribution.forces[j];
-            let f = if ok {
-                six(
-                    state.rotation * f_obj.fixed_rows::<3>(0),
-                    state.rotation * f_obj.fixed_rows::<3>(3),
-                )
-            } else {
-                Vector6::zeros()
-            };
+            if ok {
+                self.last_feasible[j] = self.command.distribution.forces[j];
+            }
+            let f_obj = self.last_feasible[j];
+            let f = six(
+                state.rotation * f_obj.fixed_rows::<3>(0),
+                state.rotation * f_obj.fixed_rows::<3>(3),
+            );
             self.command.planned[j] = f;
             let (pose_d, twist_d, acc_ff) = self.tool_target(j, &desired);
             let arm = &mut self.arms[j];
