@@ -19,11 +19,26 @@
 //! pass is a plain loop. Nothing in the algorithms allocates: `Data` holds fixed-capacity arrays
 //! sized by [`MAX_DOF`], which is also what makes the crate usable without an allocator.
 //!
+//! ## Where things live
+//! - Robots: [`model`] (the immutable [`Model`], [`Data`]), the builders [`mdh`] and `urdf`,
+//!   the paper arm [`mod@paper_arm`] (model and its closed-form IK, [`PaperArmIk`]).
+//! - Algorithms: [`kinematics`], [`dynamics`], [`mod@ik`] (the [`InverseKinematics`] contract
+//!   and damped least squares), [`ik_method`] (which solver a model gets, [`ik()`]).
+//! - Grasp and forces: [`grasp`] (contacts, the grasp matrix, the constraints), [`object`],
+//!   [`force`] (the force distribution: [`ForceSolver`] and one module per method), [`qp`]
+//!   (the dual active-set QP).
+//! - Shared foundations: [`spatial`] (spatial algebra, the one rotation check), [`linalg`]
+//!   (the one Cholesky, the null-space QR), [`math`] (float functions with and without std),
+//!   [`options`] (the named options [`Method`], [`FrictionKind`], [`ContactKind`]), [`error`].
+//!
 //! ## Features
 //! - `std` (default): implies `alloc`; enables `std::error::Error` on the error types.
 //! - `alloc`: nalgebra's heap-allocated types (not needed by the algorithms).
 //! - `libm`: floating-point functions when there is no `std` (e.g. `thumbv7em-none-eabihf`).
-//! - `urdf`: [`urdf::from_urdf`] (needs `std`).
+//! - `urdf`: `urdf::from_urdf` (needs `std`).
+//! - `clarabel`: the Clarabel interior-point reference method (needs `std`).
+//! - `serde`: `Serialize`/`Deserialize` for the typed options ([`Method`], [`FrictionKind`],
+//!   [`ContactKind`]); no_std-compatible.
 #![no_std]
 #![deny(missing_docs)]
 
@@ -36,20 +51,20 @@ extern crate alloc;
 #[cfg(not(any(feature = "std", feature = "libm")))]
 compile_error!("coopgrasp-core needs either the `std` or the `libm` feature for float math");
 
-#[cfg(feature = "clarabel")]
-mod clarabel_solver;
 pub mod dynamics;
 pub mod error;
 pub mod force;
 pub mod grasp;
 pub mod ik;
+pub mod ik_method;
 pub mod kinematics;
+pub mod linalg;
 pub mod math;
 pub mod mdh;
 pub mod model;
 pub mod object;
+pub mod options;
 pub mod paper_arm;
-pub mod paper_method;
 pub mod qp;
 pub mod rpy;
 pub mod spatial;
@@ -61,16 +76,20 @@ pub use dynamics::{
     rnea, rnea_with_tool_wrench,
 };
 pub use error::Error;
-pub use force::{Distribution, ForceSolver, Method, NotApplicable, Settings, Status};
+pub use force::{
+    Distribution, ForceSolver, NotApplicable, Settings, SettingsBuilder, SolverFailure, Status,
+};
 pub use grasp::{
     ConstraintId, Contact, ContactModel, FrictionModel, Grasp, RobotTerms, MAX_CONTACTS,
 };
-pub use ik::{ik, ik_dls, IkError, IkSettings, IkSolution};
+pub use ik::{ik_dls, DampedLeastSquares, IkError, IkSettings, IkSolution, InverseKinematics};
+pub use ik_method::{ik, IkMethod};
 pub use kinematics::{
     analytic_jacobian_rpy, forward_kinematics, jacobian, jacobian_drift, point_jacobian,
 };
 pub use mdh::{MdhBuilder, MdhJoint};
 pub use model::{Data, Joint, JointKind, JointLimits, Model, MAX_DOF};
 pub use object::{object_wrench, RigidObject};
-pub use paper_arm::{paper_arm, paper_arm_at};
+pub use options::{ContactKind, FrictionKind, Method, UnknownName};
+pub use paper_arm::{paper_arm, paper_arm_at, PaperArmIk};
 pub use spatial::{Force, Inertia, Motion, Pose};

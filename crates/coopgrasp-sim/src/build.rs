@@ -9,7 +9,7 @@ use arrayvec::ArrayVec;
 use coopgrasp_core::{self as core_, rpy, ContactModel, Joint, Model, Pose, RigidObject};
 use nalgebra::{Matrix3, Rotation3, Translation3, Vector3};
 
-use crate::scenario::{self, ContactKind, RobotModel, Scenario};
+use crate::scenario::{self, RobotModel, Scenario};
 
 /// Why a scenario's robots, grasp or object cannot be built (bad input: the scenario is at fault).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -76,13 +76,7 @@ pub fn pose_from(xyz: &[scenario::Finite; 3], ypr: &[scenario::Finite; 3]) -> Po
 
 /// The core contact model of a scenario contact.
 pub fn contact_model(spec: &scenario::ContactSpec) -> ContactModel {
-    match spec.model {
-        ContactKind::Point => ContactModel::Point,
-        ContactKind::Soft => ContactModel::SoftFinger {
-            torsion: spec.torsion.0,
-        },
-        ContactKind::Rigid => ContactModel::Rigid,
-    }
+    ContactModel::from_kind(spec.model, spec.torsion.0)
 }
 
 /// Builds the description of `scenario` (loads URDFs, builds MDH tables).

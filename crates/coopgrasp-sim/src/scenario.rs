@@ -6,6 +6,8 @@
 //! offending value.
 use std::path::{Path, PathBuf};
 
+pub use coopgrasp_core::ContactKind;
+use coopgrasp_core::Method;
 use serde::{Deserialize, Deserializer, Serialize};
 
 /// The paper's Section 7, closest feasible three-robot version (the embedded default).
@@ -526,8 +528,9 @@ pub enum OrientationError {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ForceDistribution {
-    /// "active_set", "exact_cone", "paper", "min_norm", "clarabel".
-    pub method: String,
+    /// "active_set", "exact_cone", "paper", "min_norm", "clarabel" (core's `Method` names).
+    #[serde(deserialize_with = "method_by_name")]
+    pub method: Method,
     /// Pyramid facets (active set, paper's k = 4).
     #[serde(default = "four")]
     pub facets: usize,
@@ -628,16 +631,15 @@ pub struct ContactSpec {
     pub torsion: NonNegative,
 }
 
-/// Contact models.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ContactKind {
-    /// Point contact with friction.
-    Point,
-    /// Soft finger.
-    Soft,
-    /// Rigid grasp.
-    Rigid,
+/// A force-distribution method by its name, with the scenario's message for an unknown one.
+fn method_by_name<'de, D: Deserializer<'de>>(d: D) -> Result<Method, D::Error> {
+    let name = String::deserialize(d)?;
+    name.parse().map_err(|_| {
+        serde::de::Error::custom(format!(
+            "unknown force-distribution method {name:?}; expected one of {}",
+            Method::NAMES.join(", ")
+        ))
+    })
 }
 
 fn position_of(text: &str, offset: usize) -> (usize, usize) {
@@ -727,14 +729,6 @@ impl Scenario {
             return Err(err(
                 "robots",
                 format!("at most {} robots", coopgrasp_core::MAX_CONTACTS),
-            ));
-        }
-        if !["active_set", "exact_cone", "paper", "min_norm", "clarabel"]
-            .contains(&scenario.force_distribution.method.as_str())
-        {
-            return Err(err(
-                "method",
-                format!("unknown force-distribution method {:?}; expected one of active_set, exact_cone, paper, min_norm, clarabel", scenario.force_distribution.method),
             ));
         }
         if !(3..=64).contains(&scenario.force_distribution.facets) {
