@@ -39,6 +39,8 @@ pub struct Unreachable {
 /// One arm as the controller knows it.
 struct ControllerArm {
     name: String,
+    /// Bound on |Jᵀf| per joint (N·m; eq. 11).
+    tau_max: f64,
     model: Model,
     data: Data,
     object_from_tool: Pose,
@@ -67,6 +69,11 @@ pub struct Command {
     pub held: bool,
     /// The friction margin made the problem infeasible and the full cones were used instead.
     pub margin_relaxed: bool,
+    /// A 6-joint arm's Jacobian could not be inverted accurately (near a singularity): its
+    /// computed torque used the damped pseudo-inverse.
+    pub ill_conditioned: bool,
+    /// The largest planned contact-torque use |Jᵀf| / τ_max over the arms' joints.
+    pub torque_use: f64,
 }
 
 /// The task-space controller; see the module documentation.
@@ -89,6 +96,8 @@ pub struct Controller {
     last_qdd: Vec<SVector<f64, MAX_DOF>>,
     /// Object acceleration and angular acceleration commanded in the last tick.
     last_object_acc: (Vector3<f64>, Vector3<f64>),
+    /// The object wrench of the last tick, object frame.
+    last_object_wrench: Vector6<f64>,
     /// The last optimal contact forces, object frame (held on a tick without one).
     last_feasible: Vec<Vector6<f64>>,
     /// The grasp with the full friction cones, when the friction margin is below 1: used on a
@@ -102,6 +111,8 @@ pub struct Controller {
     /// Integral gain and the integrals of the object's position and orientation errors.
     ki: Option<f64>,
     integral: (Vector3<f64>, Vector3<f64>),
+    /// The integrals of every arm's tool pose error.
+    arm_integral: Vec<Vector6<f64>>,
     /// The object's mass as the scenario gives it, and its online estimate (when on).
     nominal_mass: f64,
     mass_estimator: Option<MassEstimator>,
@@ -212,8 +223,10 @@ impl Controller {
         let arms: Vec<ControllerArm> = description
             .arms
             .iter()
-            .map(|a| ControllerArm {
+            .zip(&scenario.robots)
+            .map(|(a, spec)| ControllerArm {
                 name: a.name.clone(),
+                tau_max: spec.tau_max.0,
                 data: Data::new(&a.model),
                 model: a.model.clone(),
                 object_from_tool: a.object_from_tool,
@@ -231,6 +244,8 @@ impl Controller {
             solve_error: None,
             held: false,
             margin_relaxed: false,
+            ill_conditioned: false,
+            torque_use: 0.0,
         };
         Ok(Controller {
             arms,
@@ -249,11 +264,13 @@ impl Controller {
             last_qdd: vec![SVector::zeros(); n],
             last_object_acc: (Vector3::zeros(), Vector3::zeros()),
             last_feasible: vec![Vector6::zeros(); n],
+            last_object_wrench: Vector6::zeros(),
             full_cones,
             estimate: None,
             lead: 0.0,
             ki: scenario.controller.integral_gain(),
             integral: (Vector3::zeros(), Vector3::zeros()),
+            arm_integral: vec![Vector6::zeros(); n],
             nominal_mass: description.object.mass,
             mass_estimator: scenario.controller.estimates_mass().then(|| {
                 let lag = (scenario.sensing.delay.0 / scenario.simulation.dt.0).round() as usize;
@@ -390,6 +407,7 @@ impl Controller {
             r.transpose() * w.fixed_rows::<3>(0),
             r.transpose() * w.fixed_rows::<3>(3),
         );
+        self.last_object_wrench = w_obj;
         // The torque rows of the force problem: each arm's Jacobian in object axes.
         for (j, arm) in self.arms.iter_mut().enumerate() {
             let n = arm.model.nq();
@@ -438,6 +456,40 @@ impl Controller {
         self.command.wrench = w;
         self.command.distribution = d;
         self.command.solve_time = start.elapsed().as_secs_f64();
+    }
+
+    /// How much the last tick's force problem tolerates, found by bisection on the force problem
+    /// with the arms where they are: the smallest factor on every contact's μ (the μ the
+    /// controller believes, without its margin) that still leaves a feasible distribution, and
+    /// the largest factor on the object's mass and inertia (the wrench scales with them) that
+    /// does. `None` for μ when no contact has friction; a factor is capped at 1000.
+    pub fn margins(&mut self) -> Margins {
+        const CAP: f64 = 1000.0;
+        let base = self.full_cones.as_ref().unwrap_or(&self.grasp).clone();
+        let w = self.last_object_wrench;
+        let method = self.method;
+        let solver = &mut self.solver;
+        let mut feasible = |grasp: &Grasp, wrench: &Vector6<f64>| {
+            solver
+                .solve(grasp, wrench, method)
+                .is_ok_and(|d| d.status.is_optimal())
+        };
+        let frictional = base.contacts.iter().any(|c| c.model.is_frictional());
+        let mu_scale = frictional.then(|| {
+            let mut grasp = base.clone();
+            let mut with_mu = |scale: f64| {
+                for (c, b) in grasp.contacts.iter_mut().zip(&base.contacts) {
+                    c.mu = b.mu * scale;
+                }
+                feasible(&grasp, &w)
+            };
+            bisect(&mut with_mu, 1e-6, CAP, true)
+        });
+        let mass_scale = bisect(&mut |scale: f64| feasible(&base, &(w * scale)), 1e-6, CAP, false);
+        Margins {
+            mu_scale,
+            mass_scale,
+        }
     }
 
     /// One force solve on the grasp (with the friction margin) or on the full cones.
@@ -627,9 +679,10 @@ impl Controller {
         let mut omega_dot_cmd =
             desired.omega_dot + (desired.omega - state.omega) * kv + e_r * kp;
         if let Some(ki) = self.ki {
-            // Integral action, with the integral bounded so that k_i·∫e stays within 2 m/s²
-            // (and 2 rad/s²): no wind-up while the force distribution is infeasible.
-            let limit = 2.0 / ki;
+            // Integral action, with the integral bounded so that k_i·∫e stays within g
+            // (10 m/s², and 10 rad/s²): it can carry up to twice the believed mass, and does not
+            // wind up without bound while the force distribution is infeasible.
+            let limit = 10.0 / ki;
             let clamp = |v: Vector3<f64>| v.map(|x| x.clamp(-limit, limit));
             self.integral.0 = clamp(self.integral.0 + e_p * dt);
             self.integral.1 = clamp(self.integral.1 + e_r * dt);
@@ -643,6 +696,8 @@ impl Controller {
         // rather than dropping the arms' share of the load; the tick keeps its status and reason.
         self.command.held = !ok;
         self.command.saturated = 0;
+        self.command.ill_conditioned = false;
+        self.command.torque_use = 0.0;
         for j in 0..self.arms.len() {
             if ok {
                 self.last_feasible[j] = self.command.distribution.forces[j];
@@ -674,8 +729,25 @@ impl Controller {
                 xdd[3 + k] = acc_ff[3 + k] + kv * (twist_d[3 + k] - twist[3 + k]) + kp * er[k]
                     - drift[3 + k];
             }
-            let qdd = task_to_joint(&jac, n, &xdd);
+            if let Some(ki) = self.ki {
+                // The arms' task loops need the integral too: the load an arm's PD does not
+                // carry is what holds the object off its target (docs/control.md §3).
+                let limit = 10.0 / ki;
+                let integral = &mut self.arm_integral[j];
+                for k in 0..3 {
+                    integral[k] = (integral[k] + ep[k] * dt).clamp(-limit, limit);
+                    integral[3 + k] = (integral[3 + k] + er[k] * dt).clamp(-limit, limit);
+                }
+                xdd += *integral * ki;
+            }
+            let (qdd, ill_conditioned) = task_to_joint_checked(&jac, n, &xdd);
+            self.command.ill_conditioned |= ill_conditioned;
             self.last_qdd[j] = qdd;
+            // The planned contact-torque use |Jᵀf| / τ_max (eq. 11's bound).
+            let jtf = jac.transpose() * f;
+            for k in 0..n {
+                self.command.torque_use = self.command.torque_use.max(jtf[k].abs() / arm.tau_max);
+            }
             let tau = core_::rnea_with_tool_wrench(
                 &arm.model,
                 &mut arm.data,
@@ -696,6 +768,53 @@ impl Controller {
         self.command.desired = desired;
         self.mid = Some(mid);
         &self.command
+    }
+}
+
+/// What a force problem tolerates (see [`Controller::margins`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Margins {
+    /// The smallest factor on μ that keeps the problem feasible: `Some(f64::INFINITY)` when
+    /// even 1000× does not; `None` without frictional contacts.
+    pub mu_scale: Option<f64>,
+    /// The largest factor on the object's mass (and inertia) that keeps it feasible: 0 when
+    /// even the smallest load is infeasible, 1000 at the cap.
+    pub mass_scale: f64,
+}
+
+/// The boundary of a monotone feasibility predicate on [lo, hi] to 0.1 % (relative):
+/// `increasing` — feasible above the boundary (returns the smallest feasible value, ∞ when
+/// none); otherwise feasible below it (returns the largest feasible value, 0 when none).
+fn bisect(feasible: &mut impl FnMut(f64) -> bool, lo: f64, hi: f64, increasing: bool) -> f64 {
+    let (mut a, mut b) = (lo, hi);
+    if increasing {
+        if !feasible(b) {
+            return f64::INFINITY;
+        }
+        if feasible(a) {
+            return a;
+        }
+    } else {
+        if feasible(b) {
+            return b;
+        }
+        if !feasible(a) {
+            return 0.0;
+        }
+    }
+    // Geometric bisection: the boundary may be anywhere over six decades.
+    while b / a > 1.001 {
+        let m = (a * b).sqrt();
+        if feasible(m) == increasing {
+            b = m;
+        } else {
+            a = m;
+        }
+    }
+    if increasing {
+        b
+    } else {
+        a
     }
 }
 
@@ -729,6 +848,16 @@ pub fn task_to_joint(
     n: usize,
     x: &Vector6<f64>,
 ) -> SVector<f64, MAX_DOF> {
+    task_to_joint_checked(j, n, x).0
+}
+
+/// [`task_to_joint`], and whether a square J was too ill-conditioned to invert (the damped
+/// pseudo-inverse was used instead: near a singularity).
+pub fn task_to_joint_checked(
+    j: &SMatrix<f64, 6, MAX_DOF>,
+    n: usize,
+    x: &Vector6<f64>,
+) -> (SVector<f64, MAX_DOF>, bool) {
     if n == 6 {
         let square: Matrix6<f64> = j.fixed_columns::<6>(0).into_owned();
         if let Some(y) = square.lu().solve(x) {
@@ -736,16 +865,18 @@ pub fn task_to_joint(
             {
                 let mut out = SVector::<f64, MAX_DOF>::zeros();
                 out.fixed_rows_mut::<6>(0).copy_from(&y);
-                return out;
+                return (out, false);
             }
         }
     }
+    // JJᵀ + λ²I is positive definite for any finite J; a failure means non-finite input,
+    // which gives non-finite torques the plant rejects.
     let jjt: Matrix6<f64> = j * j.transpose() + Matrix6::identity() * 1e-8;
     let y = jjt
         .cholesky()
         .map(|c| c.solve(x))
-        .unwrap_or_else(Vector6::zeros);
-    j.transpose() * y
+        .unwrap_or_else(|| Vector6::repeat(f64::NAN));
+    (j.transpose() * y, n == 6)
 }
 
 /// A configuration in the middle of the limits (IK seed).

@@ -53,6 +53,16 @@ pub struct Sample {
     pub objective: f64,
     /// Solve time (s).
     pub solve_time: f64,
+    /// The distribution was not optimal: the last feasible forces were held.
+    pub held: bool,
+    /// The friction margin was given up on this tick (it left no feasible distribution).
+    pub margin_relaxed: bool,
+    /// An arm's Jacobian was too ill-conditioned to invert (damped pseudo-inverse used).
+    pub ill_conditioned: bool,
+    /// The largest planned |Jᵀf| / τ_max.
+    pub torque_use: f64,
+    /// Joint torques the plant clipped at its own effort limits in this step.
+    pub plant_saturated: usize,
 }
 
 impl Sample {
@@ -79,6 +89,11 @@ impl Sample {
             iterations: command.distribution.iterations,
             objective: command.distribution.objective,
             solve_time: command.solve_time,
+            held: command.held,
+            margin_relaxed: command.margin_relaxed,
+            ill_conditioned: command.ill_conditioned,
+            torque_use: command.torque_use,
+            plant_saturated: step.saturated,
         }
     }
 
@@ -139,6 +154,21 @@ pub struct Summary {
     /// When the object was dropped (its position error passed `rapier.drop_distance`); the
     /// run stops there.
     pub dropped_at: Option<f64>,
+    /// Ticks whose distribution was not optimal and held the last feasible forces (= the
+    /// non-optimal ticks; each keeps its status and reason in the log).
+    pub held_ticks: usize,
+    /// Ticks on which the friction margin was given up (full cones used).
+    pub margin_relaxed_ticks: usize,
+    /// Ticks on which a 6-joint arm's Jacobian was too ill-conditioned to invert.
+    pub ill_conditioned_ticks: usize,
+    /// Largest planned contact-torque use max |Jᵀf| / τ_max (eq. 11; 1 = at the bound). The
+    /// joints carry more: `max_joint_torque` is the whole computed torque.
+    pub max_planned_torque_use: f64,
+    /// Joint torques the plant clipped at its own effort limits (`[plant] effort_limit`);
+    /// `None` where the plant has none.
+    pub plant_saturated_torques: Option<usize>,
+    /// The controller's final estimate of the object's mass (kg), when it estimates it.
+    pub estimated_mass: Option<f64>,
 }
 
 /// Collects the samples of a run and computes its summary.
@@ -151,6 +181,8 @@ pub struct Recorder {
     saturated: usize,
     /// Record solve times as 0 (byte-identical logs of reruns).
     pub zero_wall_clock: bool,
+    /// Whether the plant has effort limits of its own.
+    pub plant_limits: bool,
 }
 
 impl Recorder {
@@ -164,6 +196,7 @@ impl Recorder {
             samples: Vec::with_capacity(capacity),
             saturated: 0,
             zero_wall_clock: false,
+            plant_limits: false,
         }
     }
 
@@ -294,13 +327,21 @@ fn summarise(rec: &Recorder, duration: f64, wall: f64, dropped_at: Option<f64>) 
         max_slip,
         contact_losses,
         dropped_at,
+        held_ticks: samples.iter().filter(|s| s.held).count(),
+        margin_relaxed_ticks: samples.iter().filter(|s| s.margin_relaxed).count(),
+        ill_conditioned_ticks: samples.iter().filter(|s| s.ill_conditioned).count(),
+        max_planned_torque_use: samples.iter().map(|s| s.torque_use).fold(0.0, f64::max),
+        plant_saturated_torques: rec
+            .plant_limits
+            .then(|| samples.iter().map(|s| s.plant_saturated).sum()),
+        estimated_mass: None,
     }
 }
 
 /// The summary as a table.
 pub fn summary_table(s: &Summary) -> String {
     let mut out = String::new();
-    let rows: [(&str, String); 17] = [
+    let rows: [(&str, String); 21] = [
         ("plant", s.plant.clone()),
         ("scenario", s.scenario.clone()),
         (
@@ -341,6 +382,27 @@ pub fn summary_table(s: &Summary) -> String {
         (
             "saturated joint torques",
             format!("{}", s.saturated_torques),
+        ),
+        (
+            "joint torques clipped by the plant",
+            s.plant_saturated_torques
+                .map_or("none (no plant limits)".to_string(), |n| n.to_string()),
+        ),
+        (
+            "max planned |Jᵀf| / τ_max",
+            format!("{:.3}", s.max_planned_torque_use),
+        ),
+        (
+            "held / margin-relaxed / ill-conditioned ticks",
+            format!(
+                "{} / {} / {}",
+                s.held_ticks, s.margin_relaxed_ticks, s.ill_conditioned_ticks
+            ),
+        ),
+        (
+            "estimated object mass",
+            s.estimated_mass
+                .map_or("not estimated".to_string(), |m| format!("{m:.4} kg")),
         ),
         (
             "solver time p50 / p99",

@@ -130,6 +130,7 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
     let mut recorder = Recorder::new(&scenario.name, plant.kind(), frictional, steps + 1);
     // Wall-clock quantities are recorded as 0 so that logs are byte-identical.
     recorder.zero_wall_clock = options.reproducible;
+    recorder.plant_limits = scenario.plant.effort_limit.is_some();
     let mut log = match &options.mcap {
         Some(path) => Some(McapLog::create(path, scenario, &description)?),
         None => None,
@@ -191,6 +192,9 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
     bar.finish_and_clear();
     let wall = wall.elapsed().as_secs_f64();
     let (mut summary, samples) = recorder.finish(duration, wall, dropped_at);
+    if scenario.controller.estimates_mass() {
+        summary.estimated_mass = Some(controller.object_mass());
+    }
     if options.reproducible {
         // The summary is stored in the MCAP file: keep it byte-identical too.
         summary.real_time_factor = 0.0;
@@ -219,6 +223,13 @@ pub struct CheckReport {
     /// time and robot (a warning: near a singularity J⁻¹ in the computed torque is
     /// ill-conditioned).
     pub min_singular_value: Option<(f64, f64, String)>,
+    /// The smallest factor on every contact's μ for which every checked instant has a force
+    /// distribution, with the instant that needs it (`None` without frictional contacts;
+    /// infinite when no μ suffices).
+    pub required_mu_scale: Option<(f64, f64)>,
+    /// The largest factor on the object's mass (and inertia) for which every checked instant
+    /// has a force distribution, with the instant that limits it.
+    pub max_mass_scale: Option<(f64, f64)>,
 }
 
 impl CheckReport {
@@ -229,7 +240,8 @@ impl CheckReport {
 }
 
 /// Walks the whole trajectory (100 Hz): IK for every robot, then the force distribution at the
-/// desired motion, without simulating.
+/// desired motion, without simulating; and at every instant the margins of the force problem
+/// ([`Controller::margins`]: the μ it needs, the mass it tolerates).
 pub fn check(scenario: &Scenario) -> Result<CheckReport, RunError> {
     let description = describe(scenario)?;
     let mut controller = Controller::new(&description, scenario)?;
@@ -268,20 +280,30 @@ pub fn check(scenario: &Scenario) -> Result<CheckReport, RunError> {
             }
         }
         seeds = Some(q.clone());
-        if report.first_infeasible.is_none() {
-            let state = State {
-                t,
-                q,
-                v,
-                position: m.position,
-                rotation: m.rotation,
-                velocity: m.velocity,
-                omega: m.omega,
-            };
-            let cmd = controller.tick(&state);
-            if !cmd.distribution.status.is_optimal() {
-                report.first_infeasible = Some((t, cmd.distribution.status.to_string()));
+        let state = State {
+            t,
+            q,
+            v,
+            position: m.position,
+            rotation: m.rotation,
+            velocity: m.velocity,
+            omega: m.omega,
+        };
+        let cmd = controller.tick(&state);
+        if !cmd.distribution.status.is_optimal() && report.first_infeasible.is_none() {
+            report.first_infeasible = Some((t, cmd.distribution.status.to_string()));
+        }
+        let margins = controller.margins();
+        if let Some(mu) = margins.mu_scale {
+            if report.required_mu_scale.is_none_or(|(m, _)| mu > m) {
+                report.required_mu_scale = Some((mu, t));
             }
+        }
+        if report
+            .max_mass_scale
+            .is_none_or(|(m, _)| margins.mass_scale < m)
+        {
+            report.max_mass_scale = Some((margins.mass_scale, t));
         }
     }
     Ok(report)

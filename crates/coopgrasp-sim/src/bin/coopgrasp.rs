@@ -172,6 +172,26 @@ fn main() -> ExitCode {
                     if let Some((t, why)) = &report.first_infeasible {
                         println!("first infeasible force distribution at t = {t:.2} s: {why}");
                     }
+                    if let Some((scale, t)) = report.required_mu_scale {
+                        let mus: Vec<String> = s
+                            .robots
+                            .iter()
+                            .filter(|r| r.contact.model != coopgrasp_sim::scenario::ContactKind::Rigid)
+                            .map(|r| format!("{:.4}", r.contact.mu.0 * scale))
+                            .collect();
+                        println!(
+                            "friction needed: {:.3}× the contacts' μ (μ ≥ {}; hardest at t = {t:.2} s)",
+                            scale,
+                            mus.join(", ")
+                        );
+                    }
+                    if let Some((scale, t)) = report.max_mass_scale {
+                        println!(
+                            "mass tolerated: {:.3}× the object's mass and inertia ({:+.1} %; tightest at t = {t:.2} s)",
+                            scale,
+                            (scale - 1.0) * 100.0
+                        );
+                    }
                     if report.ok() {
                         println!("ok: every robot reaches its grasp and a force distribution exists along the whole trajectory");
                         ExitCode::SUCCESS

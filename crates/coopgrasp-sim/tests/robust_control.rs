@@ -1,0 +1,155 @@
+//! The controller when the world differs from its model: the steady-state error a mass error
+//! leaves (predicted from the gains and the closed-chain dynamics, docs/control.md §2) and
+//! removed by integral action; reproducible noise; `check`'s margins against runs.
+mod common;
+use coopgrasp_core::{crba, jacobian, Data};
+use coopgrasp_sim::run::{check, run, run_with, RunOptions};
+use coopgrasp_sim::scenario::{Finite, NonNegative, PlantKind, Positive, Scenario};
+use nalgebra::{DMatrix, Matrix3};
+
+/// The three-support scenario holding the object still at its start pose.
+fn hold(s: &mut Scenario) {
+    let t = &mut s.trajectory;
+    let angles = [&mut t.yaw, &mut t.pitch, &mut t.roll].into_iter().flatten();
+    for c in [&mut t.x, &mut t.y, &mut t.z].into_iter().chain(angles) {
+        c.b = Finite(0.0);
+        c.c = Finite(0.0);
+    }
+}
+
+/// docs/control.md §2: under a static hold with a true mass m = m̂ + Δm, each arm's computed
+/// torque leaves its tool accelerating by Λⱼ⁻¹Δfⱼ (Δfⱼ planned − actual force, Λⱼ⁻¹ = JⱼMⱼ⁻¹Jⱼᵀ
+/// the arm's inverse task-space inertia); at rest k_p·e = −Cⱼ·Δfⱼ with Cⱼ its linear block,
+/// and Σⱼ Δfⱼ = m̂·k_p·e + Δm·g, so the object settles at
+/// e = −(m̂·I + Σⱼ Cⱼ⁻¹)⁻¹·Δm·g / k_p (e = desired − actual). Measured on the model plant:
+/// 0.446 mm of sag for +50 % against 0.437 mm predicted (2.0 %: the prediction leaves out the
+/// object's small tilt). With integral action (object and arm loops) at +10 % — +50 % needs
+/// more than the arms' τ_max allows (`check`: 1.15× at most) — the error goes to 4.4e-9 m.
+#[test]
+fn mass_error_leaves_the_predicted_offset_and_integral_action_removes_it() {
+    let mut s = common::scenario("paper_three_supports.toml");
+    hold(&mut s);
+    s.plant.object_mass_scale = Positive(1.5);
+    let (description, _, state) = common::set_up(&s);
+    let (kp, _) = s.controller.gains();
+    let m_hat = description.object.mass;
+    let dm = 0.5 * m_hat;
+    // Σ Cⱼ⁻¹ at the hold configuration.
+    let mut stiffness = Matrix3::zeros();
+    for (j, arm) in description.arms.iter().enumerate() {
+        let n = arm.model.nq();
+        let mut data = Data::new(&arm.model);
+        crba(&arm.model, &mut data, &state.q[j]).unwrap();
+        jacobian(&arm.model, &mut data, &state.q[j]).unwrap();
+        let m = DMatrix::from_fn(n, n, |r, c| data.mass_matrix[(r, c)]);
+        let jl = DMatrix::from_fn(3, n, |r, c| data.jacobian[(r, c)]);
+        let c = &jl * m.try_inverse().unwrap() * jl.transpose();
+        let c = Matrix3::from_fn(|r, k| c[(r, k)]);
+        stiffness += c.try_inverse().unwrap();
+    }
+    let g = description.gravity;
+    let predicted = -(Matrix3::identity() * m_hat + stiffness).try_inverse().unwrap() * g * dm / kp;
+    let r = run(&s, Some(5.0)).unwrap();
+    let last = r.samples.last().unwrap();
+    // e = desired − actual, as the controller's PD sees it.
+    let measured = last.position_desired - last.position;
+    eprintln!("mass +50 %: predicted offset {predicted:?}, measured {measured:?}");
+    assert!(predicted.norm() > 1e-4, "the effect must be visible");
+    assert!(
+        (measured - predicted).norm() < 0.03 * predicted.norm(),
+        "{measured:?} vs {predicted:?}"
+    );
+    // Integral action removes it.
+    s.plant.object_mass_scale = Positive(1.1);
+    s.controller.ki = Some(Positive(kp * kp.sqrt() / 3.0));
+    let r = run(&s, Some(5.0)).unwrap();
+    let last = r.samples.last().unwrap();
+    let e = (last.position - last.position_desired).norm();
+    eprintln!("with integral action: {e:.2e} m");
+    assert!(e < 1e-8, "{e}");
+}
+
+/// Same seed, same run, byte for byte (MCAP); another seed, another run.
+#[test]
+fn noise_follows_the_seed() {
+    let mut s = common::scenario("paper_three_supports.toml");
+    s.sensing.position_noise = NonNegative(1e-4);
+    s.sensing.velocity_noise = NonNegative(1e-3);
+    s.sensing.object_rate = Some(Positive(250.0));
+    s.sensing.object_position_noise = NonNegative(1e-4);
+    s.plant.torque_noise = NonNegative(0.05);
+    let dir = tempfile::tempdir().unwrap();
+    let log = |s: &Scenario, name: &str| -> Vec<u8> {
+        let path = dir.path().join(name);
+        run_with(
+            s,
+            &RunOptions {
+                duration: Some(0.5),
+                mcap: Some(path.clone()),
+                reproducible: true,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        std::fs::read(path).unwrap()
+    };
+    let (a, b) = (log(&s, "a.mcap"), log(&s, "b.mcap"));
+    assert!(a == b, "same seed, different logs");
+    s.sensing.seed = 1;
+    assert!(log(&s, "c.mcap") != a, "another seed, the same log");
+}
+
+/// `check`'s μ margin against the Rapier plant: at 1.2× the μ it reports the object is carried,
+/// at 0.5× it slips.
+#[test]
+fn check_mu_margin_agrees_with_rapier() {
+    let s = common::on_rapier("paper_three_supports.toml");
+    let report = check(&s).unwrap();
+    let (scale, t) = report.required_mu_scale.unwrap();
+    eprintln!("check: needs {scale:.4}× μ (at t = {t:.2} s); mass scale {:?}", report.max_mass_scale);
+    assert!(scale > 0.05 && scale < 1.0, "{scale}");
+    let (mass, _) = report.max_mass_scale.unwrap();
+    assert!(mass > 1.0, "the nominal plan is feasible: {mass}");
+    for (factor, slips) in [(1.2, false), (0.5, true)] {
+        let mut s = s.clone();
+        s.plant.mu_scale = Positive(scale * factor);
+        let r = run(&s, Some(6.0)).unwrap().summary;
+        eprintln!(
+            "μ × {:.4}: slip {:.2e} m, dropped {:?}",
+            scale * factor,
+            r.max_slip,
+            r.dropped_at
+        );
+        assert_eq!(r.would_slip, slips, "{factor}× the reported μ: {r:?}");
+    }
+    assert_eq!(s.simulation.plant, PlantKind::Rapier);
+}
+
+/// The new tables reject unknown keys, naming them.
+#[test]
+fn plant_and_sensing_tables_name_unknown_keys() {
+    let text = coopgrasp_sim::scenario::DEFAULT_SCENARIO;
+    for (table, key) in [("plant", "object_mass_scal"), ("sensing", "dely")] {
+        let e = Scenario::from_toml_str(
+            &format!("{text}\n[{table}]\n{key} = 1.0\n"),
+            std::path::Path::new("t.toml"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains(key), "{e}");
+    }
+    let ok = Scenario::from_toml_str(
+        &format!("{text}\n[plant]\nobject_mass_scale = 1.3\neffort_limit = [100, 200, 300]\n[sensing]\ndelay = 0.002\nseed = 4\n"),
+        std::path::Path::new("t.toml"),
+    )
+    .unwrap();
+    assert_eq!(ok.plant.object_mass_scale, Positive(1.3));
+    let e = Scenario::from_toml_str(
+        &format!("{text}\n[plant]\neffort_limit = [100, 200]\n"),
+        std::path::Path::new("t.toml"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("expected one number or 3"), "{e}");
+}
+
