@@ -36,8 +36,8 @@ fn main() {
     };
     let duration: f64 = args.get(2).and_then(|d| d.parse().ok()).unwrap_or(10.0);
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
-    println!("| scenario | case | controller | RMS position (m) | RMS orientation (rad) | max slip (m) | dropped | non-optimal ticks |");
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("| scenario | case | controller | RMS position (m) | RMS orientation (rad) | max slip (m) | dropped | held / margin-relaxed ticks | estimated mass (kg) |");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for name in ["paper_two_robots", "paper_three_supports"] {
         for case in 0..=3 {
             for robust in [false, true] {
@@ -49,15 +49,17 @@ fn main() {
                     Ok(r) => {
                         let m = &r.summary;
                         format!(
-                            "{:.2e} | {:.2e} | {:.2e} | {} | {}",
+                            "{:.2e} | {:.2e} | {:.2e} | {} | {} / {} | {}",
                             m.rms_position_error,
                             m.rms_orientation_error,
                             m.max_slip,
                             m.dropped_at.map_or("no".into(), |t| format!("at {t:.2} s")),
-                            m.non_optimal_steps
+                            m.held_ticks,
+                            m.margin_relaxed_ticks,
+                            m.estimated_mass.map_or("—".into(), |x| format!("{x:.3}"))
                         )
                     }
-                    Err(e) => format!("error: {e} | | | |"),
+                    Err(e) => format!("error: {e} | | | | |"),
                 };
                 let label = if case == 0 { "nominal".to_string() } else { format!("U{case}") };
                 let ctl = if robust { "robust" } else { "paper" };

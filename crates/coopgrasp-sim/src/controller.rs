@@ -103,6 +103,8 @@ pub struct Controller {
     /// The grasp with the full friction cones, when the friction margin is below 1: used on a
     /// tick where the margin leaves no feasible distribution.
     full_cones: Option<Grasp>,
+    /// Ticks from measurements so far.
+    ticks: usize,
     /// The state estimated from the last measurement (allocated on the first one).
     estimate: Option<State>,
     /// How far ahead of the state it is given the controller must act (s): the measurement's
@@ -111,8 +113,6 @@ pub struct Controller {
     /// Integral gain and the integrals of the object's position and orientation errors.
     ki: Option<f64>,
     integral: (Vector3<f64>, Vector3<f64>),
-    /// The integrals of every arm's tool pose error.
-    arm_integral: Vec<Vector6<f64>>,
     /// The object's mass as the scenario gives it, and its online estimate (when on).
     nominal_mass: f64,
     mass_estimator: Option<MassEstimator>,
@@ -267,10 +267,10 @@ impl Controller {
             last_object_wrench: Vector6::zeros(),
             full_cones,
             estimate: None,
+            ticks: 0,
             lead: 0.0,
             ki: scenario.controller.integral_gain(),
             integral: (Vector3::zeros(), Vector3::zeros()),
-            arm_integral: vec![Vector6::zeros(); n],
             nominal_mass: description.object.mass,
             mass_estimator: scenario.controller.estimates_mass().then(|| {
                 let lag = (scenario.sensing.delay.0 / scenario.simulation.dt.0).round() as usize;
@@ -540,7 +540,11 @@ impl Controller {
             omega: Vector3::zeros(),
         });
         self.estimate_into(m, &mut estimate);
-        if let Some(est) = &mut self.mass_estimator {
+        // The wrench measured now answers the last tick's command; a tick that held its forces
+        // (or the start, before any command) did not command what the regressor says.
+        let answered = self.ticks > 0 && !self.command.held;
+        self.ticks += 1;
+        if let Some(est) = self.mass_estimator.as_mut().filter(|_| answered) {
             let total: Vector3<f64> = m
                 .wrenches
                 .iter()
@@ -730,15 +734,17 @@ impl Controller {
                     - drift[3 + k];
             }
             if let Some(ki) = self.ki {
-                // The arms' task loops need the integral too: the load an arm's PD does not
-                // carry is what holds the object off its target (docs/control.md §3).
-                let limit = 10.0 / ki;
-                let integral = &mut self.arm_integral[j];
+                // The arms' task loops carry the object's integral too, moved to the contact as
+                // a rigid-body correction: the load an arm's PD does not carry, or the sinking of
+                // a compliant contact, is what holds the object off its target; correcting only
+                // W would wind up against the arms' own loops (docs/control.md §3).
+                let r = state.rotation * arm.object_from_tool.translation.vector;
+                let (ip, ir) = self.integral;
+                let lin = ip + ir.cross(&r);
                 for k in 0..3 {
-                    integral[k] = (integral[k] + ep[k] * dt).clamp(-limit, limit);
-                    integral[3 + k] = (integral[3 + k] + er[k] * dt).clamp(-limit, limit);
+                    xdd[k] += ki * lin[k];
+                    xdd[3 + k] += ki * ir[k];
                 }
-                xdd += *integral * ki;
             }
             let (qdd, ill_conditioned) = task_to_joint_checked(&jac, n, &xdd);
             self.command.ill_conditioned |= ill_conditioned;

@@ -473,8 +473,8 @@ pub struct Controller {
     /// measured contact forces and the commanded acceleration) and use it in eq. 31.
     #[serde(default)]
     pub estimate_mass: Option<bool>,
-    /// Turn on the recommended combination (docs/control.md): integral action, a friction
-    /// margin and mass estimation, each unless set explicitly.
+    /// Turn on the recommended combination (docs/control.md): integral action and a friction
+    /// margin, each unless set explicitly.
     #[serde(default)]
     pub robust: bool,
 }
@@ -498,9 +498,10 @@ impl Controller {
             .map_or(if self.robust { 0.8 } else { 1.0 }, |m| m.0)
     }
 
-    /// Whether the object's mass is estimated online.
+    /// Whether the object's mass is estimated online (off unless asked for: `robust` does not
+    /// turn it on, see docs/control.md §4 for its bias on compliant contacts).
     pub fn estimates_mass(&self) -> bool {
-        self.estimate_mass.unwrap_or(self.robust)
+        self.estimate_mass.unwrap_or(false)
     }
 
     /// (k_p, k_v): ω_n², 2ξω_n, or the explicit gains.
