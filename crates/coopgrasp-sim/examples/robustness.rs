@@ -3,30 +3,7 @@
 //!
 //! `cargo run --release -p coopgrasp-sim --example robustness -- [rapier|model] [duration]`
 use coopgrasp_sim::run::run;
-use coopgrasp_sim::scenario::{Finite, NonNegative, PlantKind, Positive, Scenario};
-
-/// U1: object mass ×1.3, centre of mass 1 cm off, μ ×0.7; U2: U1 + 2 ms delay, joint noise
-/// 1e-4 rad / 1e-3 rad/s, object pose at 250 Hz with 0.1 mm / 1 mrad noise; U3: U2 + joint
-/// viscous 0.5 and Coulomb 0.5 N·m.
-pub fn uncertainty(s: &mut Scenario, case: usize) {
-    if case >= 1 {
-        s.plant.object_mass_scale = Positive(1.3);
-        s.plant.object_com_offset = [Finite(0.01), Finite(0.0), Finite(0.0)];
-        s.plant.mu_scale = Positive(0.7);
-    }
-    if case >= 2 {
-        s.sensing.delay = NonNegative(0.002);
-        s.sensing.position_noise = NonNegative(1e-4);
-        s.sensing.velocity_noise = NonNegative(1e-3);
-        s.sensing.object_rate = Some(Positive(250.0));
-        s.sensing.object_position_noise = NonNegative(1e-4);
-        s.sensing.object_orientation_noise = NonNegative(1e-3);
-    }
-    if case >= 3 {
-        s.plant.joint_viscous = NonNegative(0.5);
-        s.plant.joint_coulomb = NonNegative(0.5);
-    }
-}
+use coopgrasp_sim::scenario::{PlantKind, Scenario};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -43,7 +20,7 @@ fn main() {
             for robust in [false, true] {
                 let mut s = Scenario::load(root.join(format!("{name}.toml"))).unwrap();
                 s.simulation.plant = plant;
-                uncertainty(&mut s, case);
+                s.apply_uncertainty(case);
                 s.controller.robust = robust;
                 let row = match run(&s, Some(duration)) {
                     Ok(r) => {

@@ -654,6 +654,30 @@ fn position_of(text: &str, offset: usize) -> (usize, usize) {
 }
 
 impl Scenario {
+    /// Applies the uncertainty case `case` of docs/robustness.md on top of this scenario
+    /// (0: none). U1: object mass ×1.3, centre of mass 1 cm off along x, μ ×0.7. U2: U1 +
+    /// 2 ms delay, joint noise 1e-4 rad / 1e-3 rad/s, object pose at 250 Hz with 0.1 mm /
+    /// 1 mrad noise. U3: U2 + joint viscous friction 0.5 N·m·s/rad and Coulomb 0.5 N·m.
+    pub fn apply_uncertainty(&mut self, case: usize) {
+        if case >= 1 {
+            self.plant.object_mass_scale = Positive(1.3);
+            self.plant.object_com_offset = [Finite(0.01), Finite(0.0), Finite(0.0)];
+            self.plant.mu_scale = Positive(0.7);
+        }
+        if case >= 2 {
+            self.sensing.delay = NonNegative(0.002);
+            self.sensing.position_noise = NonNegative(1e-4);
+            self.sensing.velocity_noise = NonNegative(1e-3);
+            self.sensing.object_rate = Some(Positive(250.0));
+            self.sensing.object_position_noise = NonNegative(1e-4);
+            self.sensing.object_orientation_noise = NonNegative(1e-3);
+        }
+        if case >= 3 {
+            self.plant.joint_viscous = NonNegative(0.5);
+            self.plant.joint_coulomb = NonNegative(0.5);
+        }
+    }
+
     /// Reads and validates a scenario file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
         let path = path.as_ref();

@@ -153,3 +153,36 @@ fn plant_and_sensing_tables_name_unknown_keys() {
     assert!(e.contains("expected one number or 3"), "{e}");
 }
 
+
+/// The acceptance cases of docs/robustness.md on Rapier (10 s, errors after 1 s) with
+/// `robust = true`: RMS ≤ 1 mm and ≤ 0.01 rad, no drop, in U1–U3 for the two rigid grasps and in
+/// U1 for the three supports, where the slip also stays under 1 mm (measured 0.36 mm; in U2 it
+/// is 1.2 mm and in U3 16 mm — not met, see docs/robustness.md). The paper's controller in U1 is
+/// worse by two orders of magnitude (the comparison can fail).
+#[test]
+fn robust_controller_holds_up_on_rapier() {
+    let cases = [
+        ("paper_two_robots.toml", 1),
+        ("paper_two_robots.toml", 2),
+        ("paper_two_robots.toml", 3),
+        ("paper_three_supports.toml", 1),
+    ];
+    for (name, case) in cases {
+        let mut s = common::on_rapier(name);
+        s.apply_uncertainty(case);
+        let paper = run(&s, None).unwrap().summary;
+        s.controller.robust = true;
+        let r = run(&s, None).unwrap().summary;
+        eprintln!(
+            "{name} U{case}: robust {:.2e} m / {:.2e} rad / slip {:.2e} m; paper {:.2e} m",
+            r.rms_position_error, r.rms_orientation_error, r.max_slip, paper.rms_position_error
+        );
+        assert!(r.rms_position_error <= 1e-3, "{name} U{case}: {r:?}");
+        assert!(r.rms_orientation_error <= 0.01, "{name} U{case}: {r:?}");
+        assert_eq!(r.dropped_at, None, "{name} U{case}");
+        assert!(r.max_slip <= 1e-3, "{name} U{case}: {r:?}");
+        if case == 1 {
+            assert!(r.rms_position_error * 10.0 < paper.rms_position_error, "{name}");
+        }
+    }
+}
