@@ -526,10 +526,11 @@ impl Controller {
         self.tick_ahead(state)
     }
 
-    /// One tick from a measurement: the state is estimated from it (see
-    /// [`Controller::estimate`]) and the torques are computed for the time the measurement is
+    /// One tick from a measurement: the state is estimated from it (see `estimate_into`) and
+    /// the torques are computed for the time the measurement is
     /// received (the state predicted over the latency).
     pub fn tick_measured(&mut self, m: &Measurement) -> &Command {
+        // The first measurement sizes the estimate (an allocation, once).
         let mut estimate = self.estimate.take().unwrap_or_else(|| State {
             t: m.t,
             q: m.q.clone(),
@@ -564,20 +565,6 @@ impl Controller {
     /// moved by the estimated twist over one step; the twist as measured, otherwise from the
     /// arms' tool twists (least squares over the contacts: v_tool = v + ω × r for every
     /// contact, ω_tool = ω for rigid grasps).
-    pub fn estimate(&mut self, m: &Measurement) -> State {
-        let mut s = self.estimate.clone().unwrap_or_else(|| State {
-            t: m.t,
-            q: m.q.clone(),
-            v: m.v.clone(),
-            position: m.object_position,
-            rotation: m.object_rotation,
-            velocity: Vector3::zeros(),
-            omega: Vector3::zeros(),
-        });
-        self.estimate_into(m, &mut s);
-        s
-    }
-
     fn estimate_into(&mut self, m: &Measurement, s: &mut State) {
         let t = m.t - m.delay;
         let h = t - s.t;
