@@ -91,8 +91,10 @@ fn pose_from_array(
             format!("{what}: contains non-finite entries"),
         ));
     }
+    // The bottom row [0 0 0 1] and the rotation block: the core's one check of input poses.
+    let h = nalgebra::Matrix4::from_fn(|i, j| a[[i, j]]);
+    core_::spatial::check_homogeneous(&h, what).map_err(|e| model_error(py, e))?;
     let r = Matrix3::from_fn(|i, j| a[[i, j]]);
-    core_::spatial::check_rotation(&r, what).map_err(|e| raise(py, "ModelError", e.to_string()))?;
     Ok(core_::Pose::from_parts(
         Translation3::new(a[[0, 3]], a[[1, 3]], a[[2, 3]]),
         Rotation3::from_matrix_unchecked(r),

@@ -9,7 +9,8 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-use coopgrasp_core::{rpy, spatial::log_rotation};
+use coopgrasp_core::rpy;
+use coopgrasp_core::spatial::{self, log_rotation};
 use coopgrasp_sim::build::{describe, describe_plant, BuildError, SystemDescription};
 use coopgrasp_sim::controller::{Command, Controller, Unreachable};
 use coopgrasp_sim::output::LogError;
@@ -347,7 +348,7 @@ pub fn _run<'py>(
         duration,
         mcap,
         log_rate: None,
-        reproducible: false,
+        reproducible,
         progress,
         collect: false,
         cancel: Some(cancel.clone()),
