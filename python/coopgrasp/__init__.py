@@ -34,7 +34,7 @@ from ._errors import (
 from ._native import Controller, Distribution, Model, Plant, Scenario, distribute, distribute_batch
 from ._native import _read_mcap, _run
 from ._series import Run
-from ._types import CheckReport, Command, Contacts, Finding, PlantStep, RunSummary, SingularValue, State
+from ._types import CheckReport, Command, Contacts, Finding, Margin, PlantStep, RunSummary, SingularValue, State
 
 
 def run(
@@ -44,18 +44,21 @@ def run(
     duration: Optional[float] = None,
     mcap: "Optional[str | os.PathLike[str]]" = None,
     progress: bool = False,
+    reproducible: bool = False,
 ) -> Run:
     """Simulates ``scenario`` (a :class:`Scenario` or a path to its TOML file) on ``plant``
     ("model" or "rapier"; default: the scenario's) and returns the :class:`Run`, sampled at the
     scenario's log rate (the samples the MCAP log holds). ``mcap`` also writes the log there.
-    Releases the GIL; Ctrl-C stops it with ``KeyboardInterrupt``.
+    Releases the GIL; Ctrl-C stops it with ``KeyboardInterrupt``. ``reproducible`` records
+    solve times as 0 (and the real-time factor as 0), so that reruns are identical sample for
+    sample: with the scenario's ``[sensing] seed`` the noise is the same too.
 
     Raises :class:`ScenarioError` / :class:`ModelError` / :class:`DimensionError` (bad input),
     :class:`UnreachableError` (a robot cannot reach its grasp), :class:`SimulationError` (the
     simulation diverged), :class:`LogError` (the log cannot be written), :class:`InternalError`."""
     if not isinstance(scenario, Scenario):
         scenario = Scenario.load(scenario)
-    return _run(scenario, plant, duration, None if mcap is None else os.fspath(mcap), progress)
+    return _run(scenario, plant, duration, None if mcap is None else os.fspath(mcap), progress, reproducible)
 
 
 def read_mcap(path: "str | os.PathLike[str]") -> Run:
@@ -80,6 +83,7 @@ __all__ = [
     "CheckReport",
     "Finding",
     "SingularValue",
+    "Margin",
     "Run",
     "RunSummary",
     "run",

@@ -44,7 +44,10 @@ class Command:
         optimal, else why; planned (R, 6) the planned contact forces [f; m] on the object
         (world); wrench (6,) the object wrench W (world, about the centre of mass);
         torques: one (nq,) array per robot; solve_time (s); saturated: joint torques clipped
-        at their effort limits in this tick.
+        at their effort limits in this tick; held: the distribution was not optimal and the
+        last feasible forces were held; margin_relaxed: the friction margin was given up (full
+        cones); ill_conditioned: a 6-joint arm's Jacobian was too ill-conditioned to invert
+        (damped pseudo-inverse used); torque_use: the largest planned |Jᵀf| / τ_max.
     """
 
     status: str
@@ -54,6 +57,10 @@ class Command:
     torques: List[_F64]
     solve_time: float
     saturated: int
+    held: bool
+    margin_relaxed: bool
+    ill_conditioned: bool
+    torque_use: float
 
 
 @dataclass(eq=False)
@@ -104,6 +111,15 @@ class SingularValue(NamedTuple):
     robot: str
 
 
+class Margin(NamedTuple):
+    """A factor on the scenario's physics the plan tolerates or needs, and the time along the
+    trajectory that sets it (:attr:`CheckReport.required_mu_scale`,
+    :attr:`CheckReport.max_mass_scale`)."""
+
+    scale: float
+    t: float
+
+
 @dataclass(frozen=True)
 class CheckReport:
     """What :meth:`Scenario.check` found along the trajectory (100 Hz, no simulation).
@@ -111,7 +127,12 @@ class CheckReport:
     Attributes:
         ok: the whole trajectory is reachable and feasible; samples: times checked;
         first_unreachable, first_infeasible: the first failure (t, reason) or None;
-        min_singular_value: (σ, t, robot) of the worst-conditioned Jacobian, or None.
+        min_singular_value: (σ, t, robot) of the worst-conditioned Jacobian, or None;
+        required_mu_scale: (scale, t) the smallest factor on every contact's μ for which every
+        checked instant has a force distribution, and the instant that needs it (None without
+        frictional contacts; scale +inf when no μ suffices); max_mass_scale: (scale, t) the
+        largest factor on the object's mass and inertia the plan tolerates, and the instant
+        that limits it.
     """
 
     ok: bool
@@ -119,6 +140,8 @@ class CheckReport:
     first_unreachable: Optional[Finding]
     first_infeasible: Optional[Finding]
     min_singular_value: Optional[SingularValue]
+    required_mu_scale: Optional[Margin]
+    max_mass_scale: Optional[Margin]
 
 
 @dataclass(frozen=True)
@@ -127,7 +150,13 @@ class RunSummary:
 
     Errors are judged after the first second (or over the whole run when shorter). Times of
     the solver in µs. ``real_time_factor`` is 0 for reproducible runs; ``dropped_at`` is the
-    time the object was dropped (None when it was not).
+    time the object was dropped (None when it was not). ``held_ticks``: ticks without an
+    optimal distribution that held the last feasible forces; ``margin_relaxed_ticks``: ticks
+    that gave up the friction margin; ``ill_conditioned_ticks``: ticks on which a 6-joint arm's
+    Jacobian was too ill-conditioned to invert; ``max_planned_torque_use``: the largest planned
+    max |Jᵀf| / τ_max (1 = at the bound); ``plant_saturated_torques``: torques the plant clipped
+    at its own effort limits (None where it has none); ``estimated_mass``: the controller's
+    final estimate of the object's mass in kg (None when it does not estimate it).
     """
 
     scenario: str
@@ -152,6 +181,12 @@ class RunSummary:
     max_slip: float
     contact_losses: int
     dropped_at: Optional[float]
+    held_ticks: int
+    margin_relaxed_ticks: int
+    ill_conditioned_ticks: int
+    max_planned_torque_use: float
+    plant_saturated_torques: Optional[int]
+    estimated_mass: Optional[float]
 
     @classmethod
     def _from_json(cls, d: "dict[str, Union[str, int, float, bool, None]]") -> "RunSummary":
@@ -164,4 +199,4 @@ class RunSummary:
         return cls(**values)  # type: ignore[arg-type]
 
 
-__all__ = ["State", "Command", "Contacts", "PlantStep", "Finding", "SingularValue", "CheckReport", "RunSummary"]
+__all__ = ["State", "Command", "Contacts", "PlantStep", "Finding", "SingularValue", "Margin", "CheckReport", "RunSummary"]

@@ -255,6 +255,14 @@ impl PyScenario {
                     .call1((*sigma, *t, robot.as_str()))?,
             )?,
         }
+        let margin = |x: &Option<(f64, f64)>| -> PyResult<Bound<'py, PyAny>> {
+            match x {
+                None => Ok(py.None().into_bound(py)),
+                Some((scale, t)) => types.getattr("Margin")?.call1((*scale, *t)),
+            }
+        };
+        d.set_item("required_mu_scale", margin(&report.required_mu_scale)?)?;
+        d.set_item("max_mass_scale", margin(&report.max_mass_scale)?)?;
         make(py, "CheckReport", &d)
     }
 
@@ -320,7 +328,7 @@ fn interruptible<T: Send>(
 /// Runs a scenario and returns its `coopgrasp.Run`, built from the loop's samples at the log
 /// rate (the samples the MCAP log writes).
 #[pyfunction]
-#[pyo3(signature = (scenario, plant=None, duration=None, mcap=None, progress=false))]
+#[pyo3(signature = (scenario, plant=None, duration=None, mcap=None, progress=false, reproducible=false))]
 pub fn _run<'py>(
     py: Python<'py>,
     scenario: &PyScenario,
@@ -328,6 +336,7 @@ pub fn _run<'py>(
     duration: Option<f64>,
     mcap: Option<std::path::PathBuf>,
     progress: bool,
+    reproducible: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
     let mut s = scenario.inner.clone();
     s.simulation.plant = plant_kind(py, plant, &s)?;
@@ -836,18 +845,8 @@ fn read_state(py: Python<'_>, obj: &Bound<'_, PyAny>, nq: &[usize]) -> PyResult<
         ));
     }
     let rotation = Matrix3::from_fn(|i, k| r[i][k]);
-    if (rotation.transpose() * rotation - Matrix3::identity())
-        .abs()
-        .max()
-        > 1e-6
-        || rotation.determinant() < 0.0
-    {
-        return Err(raise(
-            py,
-            "ModelError",
-            "state.rotation is not a rotation matrix".into(),
-        ));
-    }
+    spatial::check_rotation(&rotation, "state.rotation")
+        .map_err(|e| raise(py, "ModelError", e.to_string()))?;
     Ok(State {
         t,
         q,
@@ -933,6 +932,10 @@ fn command_to_py<'py>(py: Python<'py>, c: &Command) -> PyResult<Bound<'py, PyAny
     d.set_item("torques", arrays(py, &c.torques)?)?;
     d.set_item("solve_time", c.solve_time)?;
     d.set_item("saturated", c.saturated)?;
+    d.set_item("held", c.held)?;
+    d.set_item("margin_relaxed", c.margin_relaxed)?;
+    d.set_item("ill_conditioned", c.ill_conditioned)?;
+    d.set_item("torque_use", c.torque_use)?;
     make(py, "Command", &d)
 }
 
