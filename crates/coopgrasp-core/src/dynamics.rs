@@ -23,6 +23,17 @@ fn s_dot_force(kind: JointKind, f: &Force) -> f64 {
 /// Forward pass of RNEA: velocities, accelerations (with gravity as a base acceleration) and
 /// body forces. `a = None` means q̈ = 0.
 #[inline(always)]
+/// Checks the state `q`, `v` (and the accelerations `a`, where given) against the model's `n`,
+/// in that order.
+fn check_state(q: &[f64], v: &[f64], a: Option<&[f64]>, n: usize) -> Result<(), Error> {
+    check_vector("q", q, n)?;
+    check_vector("v", v, n)?;
+    if let Some(a) = a {
+        check_vector("a", a, n)?;
+    }
+    Ok(())
+}
+
 fn rnea_forward(
     model: &Model,
     data: &mut Data,
@@ -81,9 +92,7 @@ pub fn rnea<'d>(
     a: &[f64],
 ) -> Result<&'d [f64], Error> {
     let n = model.nq();
-    check_vector("q", q, n)?;
-    check_vector("v", v, n)?;
-    check_vector("a", a, n)?;
+    check_state(q, v, Some(a), n)?;
     rnea_forward(model, data, q, v, Some(a), true);
     rnea_backward(model, data);
     Ok(&data.tau[..n])
@@ -100,9 +109,7 @@ pub fn rnea_with_tool_wrench<'d>(
     tool_wrench: &Vector6<f64>,
 ) -> Result<&'d [f64], Error> {
     let n = model.nq();
-    check_vector("q", q, n)?;
-    check_vector("v", v, n)?;
-    check_vector("a", a, n)?;
+    check_state(q, v, Some(a), n)?;
     check_vector("tool_wrench", tool_wrench.as_slice(), 6)?;
     rnea_forward(model, data, q, v, Some(a), true);
     if n > 0 {
@@ -129,8 +136,7 @@ pub fn nonlinear_effects<'d>(
     v: &[f64],
 ) -> Result<&'d [f64], Error> {
     let n = model.nq();
-    check_vector("q", q, n)?;
-    check_vector("v", v, n)?;
+    check_state(q, v, None, n)?;
     rnea_forward(model, data, q, v, None, true);
     rnea_backward(model, data);
     data.nle[..n].copy_from_slice(&data.tau[..n]);
@@ -256,8 +262,7 @@ pub fn forward_dynamics<'d>(
 /// Kinetic energy `½ q̇ᵀ M q̇` (from body velocities).
 pub fn kinetic_energy(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) -> Result<f64, Error> {
     let n = model.nq();
-    check_vector("q", q, n)?;
-    check_vector("v", v, n)?;
+    check_state(q, v, None, n)?;
     rnea_forward(model, data, q, v, None, false);
     let mut e = 0.0;
     for i in 0..n {

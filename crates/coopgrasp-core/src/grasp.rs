@@ -297,8 +297,12 @@ impl Grasp {
             if c.position.iter().any(|x| !x.is_finite()) {
                 return Err(bad(i, "position must be finite"));
             }
-            crate::spatial::check_rotation(&c.rotation, "contact rotation")
-                .map_err(|_| bad(i, "rotation must be a proper rotation matrix (orthonormal, det +1, finite)"))?;
+            crate::spatial::check_rotation(&c.rotation, "contact rotation").map_err(|_| {
+                bad(
+                    i,
+                    "rotation must be a proper rotation matrix (orthonormal, det +1, finite)",
+                )
+            })?;
             if c.model.is_frictional() && !(c.mu > 0.0 && c.mu.is_finite()) {
                 return Err(bad(
                     i,
@@ -410,32 +414,25 @@ impl Grasp {
         let r = &c.rotation;
         let mut map = SMatrix::<f64, MAX_DOF, 6>::zeros();
         for k in 0..robot.nq {
-            let lin = Vector3::new(
-                robot.jacobian[(0, k)],
-                robot.jacobian[(1, k)],
-                robot.jacobian[(2, k)],
-            );
-            let f = r.tr_mul(&lin);
+            // Rows `row..row + 3` of the Jacobian's column k.
+            let rows3 = |row: usize| {
+                Vector3::new(
+                    robot.jacobian[(row, k)],
+                    robot.jacobian[(row + 1, k)],
+                    robot.jacobian[(row + 2, k)],
+                )
+            };
+            let f = r.tr_mul(&rows3(0));
             map[(k, 0)] = f.x;
             map[(k, 1)] = f.y;
             map[(k, 2)] = f.z;
             match c.model {
                 ContactModel::Point => {}
                 ContactModel::SoftFinger { .. } => {
-                    let ang = Vector3::new(
-                        robot.jacobian[(3, k)],
-                        robot.jacobian[(4, k)],
-                        robot.jacobian[(5, k)],
-                    );
-                    map[(k, 3)] = r.column(2).dot(&ang);
+                    map[(k, 3)] = r.column(2).dot(&rows3(3));
                 }
                 ContactModel::Rigid => {
-                    let ang = Vector3::new(
-                        robot.jacobian[(3, k)],
-                        robot.jacobian[(4, k)],
-                        robot.jacobian[(5, k)],
-                    );
-                    let m = r.tr_mul(&ang);
+                    let m = r.tr_mul(&rows3(3));
                     map[(k, 3)] = m.x;
                     map[(k, 4)] = m.y;
                     map[(k, 5)] = m.z;

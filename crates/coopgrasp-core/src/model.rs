@@ -187,6 +187,16 @@ impl Model {
     }
 }
 
+/// A `6 × nq` view of a Jacobian in the workspace ([`Data::jacobian`], [`Data::analytic_jacobian`]).
+pub type JacobianView<'a> = nalgebra::MatrixView<
+    'a,
+    f64,
+    nalgebra::Const<6>,
+    nalgebra::Dyn,
+    nalgebra::U1,
+    nalgebra::Const<6>,
+>;
+
 /// Preallocated workspace for the algorithms on one [`Model`].
 ///
 /// Results live here after a call: e.g. [`crate::rnea`] leaves the torques in `tau`. Only the
@@ -279,30 +289,12 @@ impl Data {
     }
 
     /// The `6 × nq` geometric Jacobian of the last Jacobian call.
-    pub fn jacobian(
-        &self,
-    ) -> nalgebra::MatrixView<
-        '_,
-        f64,
-        nalgebra::Const<6>,
-        nalgebra::Dyn,
-        nalgebra::U1,
-        nalgebra::Const<6>,
-    > {
+    pub fn jacobian(&self) -> JacobianView<'_> {
         self.jacobian.columns(0, self.nq)
     }
 
     /// The `6 × nq` analytic Jacobian of the last analytic-Jacobian call.
-    pub fn analytic_jacobian(
-        &self,
-    ) -> nalgebra::MatrixView<
-        '_,
-        f64,
-        nalgebra::Const<6>,
-        nalgebra::Dyn,
-        nalgebra::U1,
-        nalgebra::Const<6>,
-    > {
+    pub fn analytic_jacobian(&self) -> JacobianView<'_> {
         self.analytic_jacobian.columns(0, self.nq)
     }
 }

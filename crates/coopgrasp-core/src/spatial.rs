@@ -80,6 +80,21 @@ pub struct Force {
     pub angular: Vector3<f64>,
 }
 
+/// The halves `[top; bottom]` of a spatial 6-vector.
+#[inline]
+fn split6(v: &Vector6<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    (
+        v.fixed_rows::<3>(0).into_owned(),
+        v.fixed_rows::<3>(3).into_owned(),
+    )
+}
+
+/// The spatial 6-vector `[top; bottom]`.
+#[inline]
+fn stack6(top: &Vector3<f64>, bottom: &Vector3<f64>) -> Vector6<f64> {
+    Vector6::new(top.x, top.y, top.z, bottom.x, bottom.y, bottom.z)
+}
+
 impl Motion {
     /// The zero motion.
     pub const ZERO: Motion = Motion {
@@ -90,23 +105,14 @@ impl Motion {
     /// From a 6-vector `[linear; angular]`.
     #[inline]
     pub fn from_vector(v: &Vector6<f64>) -> Self {
-        Motion {
-            linear: v.fixed_rows::<3>(0).into_owned(),
-            angular: v.fixed_rows::<3>(3).into_owned(),
-        }
+        let (linear, angular) = split6(v);
+        Motion { linear, angular }
     }
 
     /// As a 6-vector `[linear; angular]`.
     #[inline]
     pub fn to_vector(&self) -> Vector6<f64> {
-        Vector6::new(
-            self.linear.x,
-            self.linear.y,
-            self.linear.z,
-            self.angular.x,
-            self.angular.y,
-            self.angular.z,
-        )
+        stack6(&self.linear, &self.angular)
     }
 
     /// Motion cross product `self × m` (Featherstone's `crm(self) m`).
@@ -155,23 +161,14 @@ impl Force {
     /// From a 6-vector `[force; moment]`.
     #[inline]
     pub fn from_vector(v: &Vector6<f64>) -> Self {
-        Force {
-            linear: v.fixed_rows::<3>(0).into_owned(),
-            angular: v.fixed_rows::<3>(3).into_owned(),
-        }
+        let (linear, angular) = split6(v);
+        Force { linear, angular }
     }
 
     /// As a 6-vector `[force; moment]`.
     #[inline]
     pub fn to_vector(&self) -> Vector6<f64> {
-        Vector6::new(
-            self.linear.x,
-            self.linear.y,
-            self.linear.z,
-            self.angular.x,
-            self.angular.y,
-            self.angular.z,
-        )
+        stack6(&self.linear, &self.angular)
     }
 }
 
