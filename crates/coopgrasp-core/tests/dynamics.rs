@@ -1,161 +1,128 @@
 //! Dynamics cross-checks: algorithms against each other and against finite differences.
 mod common;
-use common::{max_abs_diff, robots, Rng};
+#[path = "support/rk4.rs"]
+mod rk4;
+use common::{for_random_configurations, max_abs_diff, robots, Rng};
+use rk4::rk4_step;
 use coopgrasp_core::{self as cg, Data};
 use nalgebra::{DMatrix, Vector6};
 
 #[test]
 fn crba_columns_equal_rnea_differences() {
-    let mut rng = Rng::new(1);
-    for (name, model) in robots() {
+    for_random_configurations(1, 100, |name, model, data, _, q| {
         let n = model.nq();
-        let mut data = Data::new(&model);
-        for _ in 0..100 {
-            let q = rng.configuration(&model);
-            let zero = vec![0.0; n];
-            cg::crba(&model, &mut data, &q).unwrap();
-            let m = data.mass_matrix().into_owned();
-            let g = cg::rnea(&model, &mut data, &q, &zero, &zero)
-                .unwrap()
-                .to_vec();
-            for i in 0..n {
-                let mut e = zero.clone();
-                e[i] = 1.0;
-                let tau = cg::rnea(&model, &mut data, &q, &zero, &e).unwrap();
-                for r in 0..n {
-                    let col = tau[r] - g[r];
-                    assert!(
-                        (m[(r, i)] - col).abs() < 1e-10,
-                        "{name}: M[{r},{i}]={} vs {col}",
-                        m[(r, i)]
-                    );
-                }
+        let zero = vec![0.0; n];
+        cg::crba(model, data, &q).unwrap();
+        let m = data.mass_matrix().into_owned();
+        let g = cg::rnea(model, data, &q, &zero, &zero).unwrap().to_vec();
+        for i in 0..n {
+            let mut e = zero.clone();
+            e[i] = 1.0;
+            let tau = cg::rnea(model, data, &q, &zero, &e).unwrap();
+            for r in 0..n {
+                let col = tau[r] - g[r];
+                assert!(
+                    (m[(r, i)] - col).abs() < 1e-10,
+                    "{name}: M[{r},{i}]={} vs {col}",
+                    m[(r, i)]
+                );
             }
         }
-    }
+    });
 }
 
 #[test]
 fn mass_matrix_is_symmetric_positive_definite() {
-    let mut rng = Rng::new(2);
-    for (name, model) in robots() {
-        let mut data = Data::new(&model);
-        for _ in 0..100 {
-            let q = rng.configuration(&model);
-            cg::crba(&model, &mut data, &q).unwrap();
-            let m = DMatrix::from_fn(model.nq(), model.nq(), |r, c| data.mass_matrix[(r, c)]);
-            assert!(
-                (&m - m.transpose()).abs().max() < 1e-14,
-                "{name}: M not symmetric"
-            );
-            let eig = m.clone().symmetric_eigenvalues();
-            assert!(eig.min() > 0.0, "{name}: M not positive definite: {eig}");
-            // And the quadratic form is twice the kinetic energy.
-            let v = rng.vector(model.nq(), -2.0, 2.0);
-            let vv = nalgebra::DVector::from_vec(v.clone());
-            let ke = cg::kinetic_energy(&model, &mut data, &q, &v).unwrap();
-            assert!(
-                (0.5 * vv.dot(&(&m * &vv)) - ke).abs() < 1e-10 * (1.0 + ke),
-                "{name}: ½vᵀMv ≠ KE"
-            );
-        }
-    }
+    for_random_configurations(2, 100, |name, model, data, rng, q| {
+        cg::crba(model, data, &q).unwrap();
+        let m = DMatrix::from_fn(model.nq(), model.nq(), |r, c| data.mass_matrix[(r, c)]);
+        assert!(
+            (&m - m.transpose()).abs().max() < 1e-14,
+            "{name}: M not symmetric"
+        );
+        let eig = m.clone().symmetric_eigenvalues();
+        assert!(eig.min() > 0.0, "{name}: M not positive definite: {eig}");
+        // And the quadratic form is twice the kinetic energy.
+        let v = rng.vector(model.nq(), -2.0, 2.0);
+        let vv = nalgebra::DVector::from_vec(v.clone());
+        let ke = cg::kinetic_energy(model, data, &q, &v).unwrap();
+        assert!(
+            (0.5 * vv.dot(&(&m * &vv)) - ke).abs() < 1e-10 * (1.0 + ke),
+            "{name}: ½vᵀMv ≠ KE"
+        );
+    });
 }
 
 #[test]
 fn nonlinear_effects_and_gravity_are_rnea_special_cases() {
-    let mut rng = Rng::new(3);
-    for (name, model) in robots() {
+    for_random_configurations(3, 50, |name, model, data, rng, q| {
         let n = model.nq();
-        let mut data = Data::new(&model);
-        for _ in 0..50 {
-            let q = rng.configuration(&model);
-            let v = rng.vector(n, -2.0, 2.0);
-            let zero = vec![0.0; n];
-            let h = cg::rnea(&model, &mut data, &q, &v, &zero).unwrap().to_vec();
-            let nle = cg::nonlinear_effects(&model, &mut data, &q, &v)
-                .unwrap()
-                .to_vec();
-            assert!(max_abs_diff(&h, &nle) < 1e-12, "{name}");
-            let g = cg::rnea(&model, &mut data, &q, &zero, &zero)
-                .unwrap()
-                .to_vec();
-            let gt = cg::gravity_torques(&model, &mut data, &q).unwrap().to_vec();
-            assert!(max_abs_diff(&g, &gt) < 1e-12, "{name}");
-        }
-    }
+        let v = rng.vector(n, -2.0, 2.0);
+        let zero = vec![0.0; n];
+        let h = cg::rnea(model, data, &q, &v, &zero).unwrap().to_vec();
+        let nle = cg::nonlinear_effects(model, data, &q, &v).unwrap().to_vec();
+        assert!(max_abs_diff(&h, &nle) < 1e-12, "{name}");
+        let g = cg::rnea(model, data, &q, &zero, &zero).unwrap().to_vec();
+        let gt = cg::gravity_torques(model, data, &q).unwrap().to_vec();
+        assert!(max_abs_diff(&g, &gt) < 1e-12, "{name}");
+    });
 }
 
 #[test]
 fn gravity_torques_are_the_gradient_of_potential_energy() {
-    let mut rng = Rng::new(4);
-    for (name, model) in robots() {
-        let mut data = Data::new(&model);
-        for _ in 0..30 {
-            let q = rng.configuration(&model);
-            let g = cg::gravity_torques(&model, &mut data, &q).unwrap().to_vec();
-            for i in 0..model.nq() {
-                let h = 1e-6;
-                let (mut qp, mut qm) = (q.clone(), q.clone());
-                qp[i] += h;
-                qm[i] -= h;
-                let d = (cg::potential_energy(&model, &mut data, &qp).unwrap()
-                    - cg::potential_energy(&model, &mut data, &qm).unwrap())
-                    / (2.0 * h);
-                assert!(
-                    (d - g[i]).abs() < 1e-6 * (1.0 + g[i].abs()),
-                    "{name}: ∂U/∂q{i}={d} vs g={}",
-                    g[i]
-                );
-            }
+    for_random_configurations(4, 30, |name, model, data, _, q| {
+        let g = cg::gravity_torques(model, data, &q).unwrap().to_vec();
+        for i in 0..model.nq() {
+            let h = 1e-6;
+            let (mut qp, mut qm) = (q.clone(), q.clone());
+            qp[i] += h;
+            qm[i] -= h;
+            let d = (cg::potential_energy(model, data, &qp).unwrap()
+                - cg::potential_energy(model, data, &qm).unwrap())
+                / (2.0 * h);
+            assert!(
+                (d - g[i]).abs() < 1e-6 * (1.0 + g[i].abs()),
+                "{name}: ∂U/∂q{i}={d} vs g={}",
+                g[i]
+            );
         }
-    }
+    });
 }
 
 #[test]
 fn tool_wrench_adds_jacobian_transpose_times_wrench() {
-    let mut rng = Rng::new(5);
-    for (name, model) in robots() {
+    for_random_configurations(5, 50, |name, model, data, rng, q| {
         let n = model.nq();
-        let mut data = Data::new(&model);
-        for _ in 0..50 {
-            let q = rng.configuration(&model);
-            let v = rng.vector(n, -1.0, 1.0);
-            let a = rng.vector(n, -1.0, 1.0);
-            let w = Vector6::from_vec(rng.vector(6, -10.0, 10.0));
-            let plain = cg::rnea(&model, &mut data, &q, &v, &a).unwrap().to_vec();
-            let with = cg::rnea_with_tool_wrench(&model, &mut data, &q, &v, &a, &w)
-                .unwrap()
-                .to_vec();
-            cg::jacobian(&model, &mut data, &q).unwrap();
-            let jtw = data.jacobian().transpose() * w;
-            for i in 0..n {
-                assert!(
-                    (with[i] - plain[i] - jtw[i]).abs() < 1e-10,
-                    "{name}: joint {i}"
-                );
-            }
+        let v = rng.vector(n, -1.0, 1.0);
+        let a = rng.vector(n, -1.0, 1.0);
+        let w = Vector6::from_vec(rng.vector(6, -10.0, 10.0));
+        let plain = cg::rnea(model, data, &q, &v, &a).unwrap().to_vec();
+        let with = cg::rnea_with_tool_wrench(model, data, &q, &v, &a, &w)
+            .unwrap()
+            .to_vec();
+        cg::jacobian(model, data, &q).unwrap();
+        let jtw = data.jacobian().transpose() * w;
+        for i in 0..n {
+            assert!(
+                (with[i] - plain[i] - jtw[i]).abs() < 1e-10,
+                "{name}: joint {i}"
+            );
         }
-    }
+    });
 }
 
 #[test]
 fn forward_dynamics_inverts_rnea() {
-    let mut rng = Rng::new(6);
-    for (name, model) in robots() {
+    for_random_configurations(6, 50, |name, model, data, rng, q| {
         let n = model.nq();
-        let mut data = Data::new(&model);
-        for _ in 0..50 {
-            let q = rng.configuration(&model);
-            let v = rng.vector(n, -2.0, 2.0);
-            let a = rng.vector(n, -2.0, 2.0);
-            let tau = cg::rnea(&model, &mut data, &q, &v, &a).unwrap().to_vec();
-            let a2 = cg::forward_dynamics(&model, &mut data, &q, &v, &tau)
-                .unwrap()
-                .to_vec();
-            assert!(max_abs_diff(&a, &a2) < 1e-8, "{name}: {a:?} vs {a2:?}");
-        }
-    }
+        let v = rng.vector(n, -2.0, 2.0);
+        let a = rng.vector(n, -2.0, 2.0);
+        let tau = cg::rnea(model, data, &q, &v, &a).unwrap().to_vec();
+        let a2 = cg::forward_dynamics(model, data, &q, &v, &tau)
+            .unwrap()
+            .to_vec();
+        assert!(max_abs_diff(&a, &a2) < 1e-8, "{name}: {a:?} vs {a2:?}");
+    });
 }
 
 /// Without gravity and torques, forward dynamics conserves kinetic energy (RK4, small step).
@@ -177,20 +144,7 @@ fn forward_dynamics_conserves_energy_without_gravity() {
                 .to_vec()
         };
         for _ in 0..500 {
-            let axpy = |x: &[f64], k: &[f64], s: f64| {
-                x.iter().zip(k).map(|(a, b)| a + s * b).collect::<Vec<_>>()
-            };
-            let a1 = f(&q, &v, &mut data);
-            let (q2, v2) = (axpy(&q, &v, dt / 2.0), axpy(&v, &a1, dt / 2.0));
-            let a2 = f(&q2, &v2, &mut data);
-            let (q3, v3) = (axpy(&q, &v2, dt / 2.0), axpy(&v, &a2, dt / 2.0));
-            let a3 = f(&q3, &v3, &mut data);
-            let (q4, v4) = (axpy(&q, &v3, dt), axpy(&v, &a3, dt));
-            let a4 = f(&q4, &v4, &mut data);
-            for i in 0..n {
-                q[i] += dt / 6.0 * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]);
-                v[i] += dt / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]);
-            }
+            rk4_step(&mut q, &mut v, dt, |q, v| f(q, v, &mut data));
         }
         let e1 = cg::kinetic_energy(&model, &mut data, &q, &v).unwrap();
         assert!(

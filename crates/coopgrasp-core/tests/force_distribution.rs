@@ -1,7 +1,7 @@
 //! Force distribution against Clarabel on ≥ 1000 random grasps, with an independent constraint
 //! checker, plus the paper's method on the paper's setting.
 mod common;
-use common::Rng;
+use common::{vertical_force, Rng};
 use coopgrasp_core::{
     self as cg, Contact, ContactModel, ForceSolver, FrictionModel, Grasp, Method, RobotTerms,
 };
@@ -244,26 +244,31 @@ fn active_set_and_exact_cone_agree_with_clarabel_on_random_grasps() {
     assert!(stats[0] > 300 && stats[1] + stats[2] > 100, "{stats:?}");
 }
 
-#[test]
-fn two_point_contacts_are_rank_deficient_but_solvable() {
-    // Squeeze an object between two point contacts on ±x: A has rank 5 (no moment about x).
-    let contacts = [
+/// Two point contacts squeezing an object along ±x (normals inwards), friction `mu`.
+fn squeeze_contacts(mu: f64) -> [Contact; 2] {
+    [
         Contact {
             position: Vector3::new(0.1, 0.0, 0.0),
             rotation: Matrix3::from_columns(&[Vector3::z(), Vector3::y(), -Vector3::x()]),
             model: ContactModel::Point,
-            mu: 0.5,
+            mu,
         },
         Contact {
             position: Vector3::new(-0.1, 0.0, 0.0),
             rotation: Matrix3::from_columns(&[Vector3::y(), Vector3::z(), Vector3::x()]),
             model: ContactModel::Point,
-            mu: 0.5,
+            mu,
         },
-    ];
+    ]
+}
+
+#[test]
+fn two_point_contacts_are_rank_deficient_but_solvable() {
+    // Squeeze an object between two point contacts on ±x: A has rank 5 (no moment about x).
+    let contacts = squeeze_contacts(0.5);
     let grasp = Grasp::new(&contacts).unwrap();
     let mut solver = Box::new(ForceSolver::new());
-    let w = Vector6::new(0.0, 0.0, 9.81, 0.0, 0.0, 0.0);
+    let w = vertical_force(9.81);
     let d = solver.solve(&grasp, &w, Method::ActiveSet).unwrap();
     assert!(d.status.is_optimal(), "{}", d.status);
     check(
@@ -329,20 +334,7 @@ fn infeasible_reasons_name_the_constraints() {
         d.status
     );
     // A torque limit too low for the wrench.
-    let contacts = [
-        Contact {
-            position: Vector3::new(0.1, 0.0, 0.0),
-            rotation: Matrix3::from_columns(&[Vector3::z(), Vector3::y(), -Vector3::x()]),
-            model: ContactModel::Point,
-            mu: 0.8,
-        },
-        Contact {
-            position: Vector3::new(-0.1, 0.0, 0.0),
-            rotation: Matrix3::from_columns(&[Vector3::y(), Vector3::z(), Vector3::x()]),
-            model: ContactModel::Point,
-            mu: 0.8,
-        },
-    ];
+    let contacts = squeeze_contacts(0.8);
     let mut grasp = Grasp::new(&contacts).unwrap();
     let mut robot = RobotTerms::new(1).unwrap();
     robot.jacobian[(2, 0)] = 1.0; // the joint lifts the contact point along z
@@ -350,20 +342,12 @@ fn infeasible_reasons_name_the_constraints() {
     // Moment balance splits the weight equally, so robot 1's limit alone is a certificate.
     grasp.robots[0] = Some(robot);
     let d = solver
-        .solve(
-            &grasp,
-            &Vector6::new(0.0, 0.0, 9.81, 0.0, 0.0, 0.0),
-            Method::ActiveSet,
-        )
+        .solve(&grasp, &vertical_force(9.81), Method::ActiveSet)
         .unwrap();
     assert_eq!(d.status.to_string(), "infeasible: no force distribution satisfies the equilibrium together with robot 1 joint 1 upper torque");
     // Clarabel agrees on the verdict.
     assert!(solver
-        .solve(
-            &grasp,
-            &Vector6::new(0.0, 0.0, 9.81, 0.0, 0.0, 0.0),
-            Method::Clarabel
-        )
+        .solve(&grasp, &vertical_force(9.81), Method::Clarabel)
         .unwrap()
         .status
         .is_infeasible());

@@ -1,14 +1,13 @@
 //! Kinematics cross-checks: Jacobians against finite differences of FK, IK round trips, and the
 //! MDH convention of seed eq. 1 against an independent 4×4 product.
 mod common;
-use common::{robots, Rng};
+use common::{axpy, for_random_configurations, robots, Rng};
 use coopgrasp_core::{self as cg, Data, IkSettings};
 use nalgebra::{Matrix4, Vector3, Vector6};
 
 fn twist_fd(model: &cg::Model, data: &mut Data, q: &[f64], v: &[f64], h: f64) -> Vector6<f64> {
-    let step = |s: f64| q.iter().zip(v).map(|(a, b)| a + s * b).collect::<Vec<_>>();
-    let tp = cg::forward_kinematics(model, data, &step(h)).unwrap();
-    let tm = cg::forward_kinematics(model, data, &step(-h)).unwrap();
+    let tp = cg::forward_kinematics(model, data, &axpy(q, v, h)).unwrap();
+    let tm = cg::forward_kinematics(model, data, &axpy(q, v, -h)).unwrap();
     let dp = (tp.translation.vector - tm.translation.vector) / (2.0 * h);
     let dr = cg::spatial::log_rotation(&(tp.rotation.matrix() * tm.rotation.matrix().transpose()))
         / (2.0 * h);
@@ -17,46 +16,35 @@ fn twist_fd(model: &cg::Model, data: &mut Data, q: &[f64], v: &[f64], h: f64) ->
 
 #[test]
 fn jacobian_times_velocity_is_the_derivative_of_fk() {
-    let mut rng = Rng::new(11);
-    for (name, model) in robots() {
-        let mut data = Data::new(&model);
-        for _ in 0..100 {
-            let q = rng.configuration(&model);
-            let v = rng.vector(model.nq(), -1.0, 1.0);
-            cg::jacobian(&model, &mut data, &q).unwrap();
-            let jv = data.jacobian() * nalgebra::DVector::from_vec(v.clone());
-            let fd = twist_fd(&model, &mut data, &q, &v, 1e-6);
-            assert!(
-                (Vector6::from_iterator(jv.iter().copied()) - fd).norm() < 1e-7,
-                "{name}: Jv={jv} fd={fd}"
-            );
-        }
-    }
+    for_random_configurations(11, 100, |name, model, data, rng, q| {
+        let v = rng.vector(model.nq(), -1.0, 1.0);
+        cg::jacobian(model, data, &q).unwrap();
+        let jv = data.jacobian() * nalgebra::DVector::from_vec(v.clone());
+        let fd = twist_fd(model, data, &q, &v, 1e-6);
+        assert!(
+            (Vector6::from_iterator(jv.iter().copied()) - fd).norm() < 1e-7,
+            "{name}: Jv={jv} fd={fd}"
+        );
+    });
 }
 
 #[test]
 fn jacobian_drift_is_the_derivative_of_jacobian_times_velocity() {
-    let mut rng = Rng::new(12);
-    for (name, model) in robots() {
-        let mut data = Data::new(&model);
-        for _ in 0..100 {
-            let q = rng.configuration(&model);
-            let v = rng.vector(model.nq(), -1.0, 1.0);
-            let drift = cg::jacobian_drift(&model, &mut data, &q, &v).unwrap();
-            let h = 1e-6;
-            let jv_at = |s: f64, data: &mut Data| {
-                let qs: Vec<f64> = q.iter().zip(&v).map(|(a, b)| a + s * b).collect();
-                cg::jacobian(&model, data, &qs).unwrap();
-                data.jacobian() * nalgebra::DVector::from_vec(v.clone())
-            };
-            let fd = (jv_at(h, &mut data) - jv_at(-h, &mut data)) / (2.0 * h);
-            let fd = Vector6::from_iterator(fd.iter().copied());
-            assert!(
-                (drift - fd).norm() < 1e-6 * (1.0 + fd.norm()),
-                "{name}: drift={drift} fd={fd}"
-            );
-        }
-    }
+    for_random_configurations(12, 100, |name, model, data, rng, q| {
+        let v = rng.vector(model.nq(), -1.0, 1.0);
+        let drift = cg::jacobian_drift(model, data, &q, &v).unwrap();
+        let h = 1e-6;
+        let jv_at = |s: f64, data: &mut Data| {
+            cg::jacobian(model, data, &axpy(&q, &v, s)).unwrap();
+            data.jacobian() * nalgebra::DVector::from_vec(v.clone())
+        };
+        let fd = (jv_at(h, data) - jv_at(-h, data)) / (2.0 * h);
+        let fd = Vector6::from_iterator(fd.iter().copied());
+        assert!(
+            (drift - fd).norm() < 1e-6 * (1.0 + fd.norm()),
+            "{name}: drift={drift} fd={fd}"
+        );
+    });
 }
 
 #[test]
@@ -77,8 +65,7 @@ fn analytic_jacobian_is_the_derivative_of_position_and_rpy() {
             let ja = data.analytic_jacobian().into_owned();
             let v = rng.vector(model.nq(), -1.0, 1.0);
             let xa = |s: f64, data: &mut Data| {
-                let qs: Vec<f64> = q.iter().zip(&v).map(|(a, b)| a + s * b).collect();
-                let t = cg::forward_kinematics(&model, data, &qs).unwrap();
+                let t = cg::forward_kinematics(&model, data, &axpy(&q, &v, s)).unwrap();
                 let r = cg::rpy::rpy_from_rotation(t.rotation.matrix());
                 Vector6::new(
                     t.translation.x,
@@ -251,56 +238,25 @@ fn unreachable_targets_are_errors_with_the_residual() {
 #[test]
 fn mdh_follows_khalil_kleinfinger_order() {
     use cg::mdh::{MdhBuilder, MdhJoint, Sigma};
-    let rz = |a: f64| {
-        Matrix4::new(
-            a.cos(),
-            -a.sin(),
-            0.0,
-            0.0,
-            a.sin(),
-            a.cos(),
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            1.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            1.0,
-        )
+    // The elementary homogeneous transforms: a rotation by `a` in the plane of axes i → j, a
+    // translation by `t` along axis i.
+    let rotation = |a: f64, i: usize, j: usize| {
+        let mut m = Matrix4::identity();
+        m[(i, i)] = a.cos();
+        m[(i, j)] = -a.sin();
+        m[(j, i)] = a.sin();
+        m[(j, j)] = a.cos();
+        m
     };
-    let rx = |a: f64| {
-        Matrix4::new(
-            1.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            a.cos(),
-            -a.sin(),
-            0.0,
-            0.0,
-            a.sin(),
-            a.cos(),
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            1.0,
-        )
+    let translation = |t: f64, i: usize| {
+        let mut m = Matrix4::identity();
+        m[(i, 3)] = t;
+        m
     };
-    let tz = |t: f64| {
-        Matrix4::new(
-            1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, t, 0.0, 0.0, 0.0, 1.0,
-        )
-    };
-    let tx = |t: f64| {
-        Matrix4::new(
-            1.0, 0.0, 0.0, t, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
-        )
-    };
+    let rz = |a: f64| rotation(a, 0, 1);
+    let rx = |a: f64| rotation(a, 1, 2);
+    let tz = |t: f64| translation(t, 2);
+    let tx = |t: f64| translation(t, 0);
     let rows = [
         (Sigma::Revolute, 0.3, 0.2, 0.5, 0.1, 0.7, 0.4),
         (Sigma::Prismatic, -0.2, 0.1, -1.1, 0.3, 0.2, 0.25),

@@ -1,12 +1,23 @@
 //! The seed's own method on its three-contact setting: its forces satisfy eqs. 10, 12 and
 //! A·G = W, and its objective is compared with the exact optimum (docs/force-distribution.md).
 mod common;
-use common::Rng;
+use common::{vertical_force, Rng};
 use coopgrasp_core::{
     self as cg, Contact, ContactModel, ForceSolver, FrictionModel, Grasp, Method, NotApplicable,
     Status,
 };
 use nalgebra::{Matrix3, Vector3, Vector6};
+
+/// Asserts that `status` is the paper method's refusal `reason`.
+macro_rules! assert_not_applicable {
+    ($status:expr, $reason:pat) => {
+        assert!(
+            matches!($status, Status::NotApplicable($reason)),
+            "{}",
+            $status
+        )
+    };
+}
 
 fn paper_grasp(mu: f64) -> Grasp {
     // Three supports under the object (normals +z), as the seed's hexapod-inspired setting.
@@ -97,20 +108,9 @@ fn paper_method_reports_its_failed_premises() {
     let mut solver = Box::new(ForceSolver::new());
     let grasp = paper_grasp(0.05);
     let down = solver
-        .solve(
-            &grasp,
-            &Vector6::new(0.0, 0.0, -5.0, 0.0, 0.0, 0.0),
-            Method::Paper,
-        )
+        .solve(&grasp, &vertical_force(-5.0), Method::Paper)
         .unwrap();
-    assert!(
-        matches!(
-            down.status,
-            Status::NotApplicable(NotApplicable::NonPositiveVerticalForce { .. })
-        ),
-        "{}",
-        down.status
-    );
+    assert_not_applicable!(down.status, NotApplicable::NonPositiveVerticalForce { .. });
     assert!(
         down.status.to_string().contains("F_Z = -5.000000 N <= 0"),
         "{}",
@@ -127,37 +127,15 @@ fn paper_method_reports_its_failed_premises() {
     let mut tilted = paper_grasp(0.5);
     tilted.contacts[1].rotation = cg::rpy::rotation_from_rpy(Vector3::new(0.0, 0.3, 0.0));
     let d = solver
-        .solve(
-            &tilted,
-            &Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.0),
-            Method::Paper,
-        )
+        .solve(&tilted, &vertical_force(10.0), Method::Paper)
         .unwrap();
-    assert!(
-        matches!(
-            d.status,
-            Status::NotApplicable(NotApplicable::NormalNotVertical { contact: 1 })
-        ),
-        "{}",
-        d.status
-    );
+    assert_not_applicable!(d.status, NotApplicable::NormalNotVertical { contact: 1 });
     let mut soft = paper_grasp(0.5);
     soft.contacts[0].model = ContactModel::SoftFinger { torsion: 0.01 };
     let d = solver
-        .solve(
-            &soft,
-            &Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.0),
-            Method::Paper,
-        )
+        .solve(&soft, &vertical_force(10.0), Method::Paper)
         .unwrap();
-    assert!(
-        matches!(
-            d.status,
-            Status::NotApplicable(NotApplicable::ContactModel { contact: 0 })
-        ),
-        "{}",
-        d.status
-    );
+    assert_not_applicable!(d.status, NotApplicable::ContactModel { contact: 0 });
     // A moment the supports cannot hold without tipping: the interval [b1, b2] is empty.
     let tip = solver
         .solve(
@@ -166,14 +144,7 @@ fn paper_method_reports_its_failed_premises() {
             Method::Paper,
         )
         .unwrap();
-    assert!(
-        matches!(
-            tip.status,
-            Status::NotApplicable(NotApplicable::EmptyInterval { .. })
-        ),
-        "{}",
-        tip.status
-    );
+    assert_not_applicable!(tip.status, NotApplicable::EmptyInterval { .. });
     assert!(solver
         .solve(
             &grasp,

@@ -1,7 +1,7 @@
 //! Shared helpers of the core's integration tests: the test robots, a small deterministic PRNG
 //! and the invariants every force distribution must satisfy.
 #![allow(dead_code)]
-use coopgrasp_core::{self as cg, Model};
+use coopgrasp_core::{self as cg, Data, Model};
 
 pub fn data_path(name: &str) -> std::path::PathBuf {
     // The robot descriptions live at the workspace root (shared with the Python tests).
@@ -53,6 +53,34 @@ impl Rng {
             })
             .collect()
     }
+}
+
+/// Runs `check(name, model, data, rng, q)` on `samples` random configurations `q` of every test
+/// robot, all drawn from one `Rng::new(seed)` (each sample's configuration first, then whatever
+/// `check` draws).
+pub fn for_random_configurations(
+    seed: u64,
+    samples: usize,
+    mut check: impl FnMut(&str, &Model, &mut Data, &mut Rng, Vec<f64>),
+) {
+    let mut rng = Rng::new(seed);
+    for (name, model) in robots() {
+        let mut data = Data::new(&model);
+        for _ in 0..samples {
+            let q = rng.configuration(&model);
+            check(name, &model, &mut data, &mut rng, q);
+        }
+    }
+}
+
+/// `x + s k`, element-wise.
+pub fn axpy(x: &[f64], k: &[f64], s: f64) -> Vec<f64> {
+    x.iter().zip(k).map(|(a, b)| a + s * b).collect()
+}
+
+/// The wrench of a pure vertical force `F_z = fz` (no moment).
+pub fn vertical_force(fz: f64) -> nalgebra::Vector6<f64> {
+    nalgebra::Vector6::new(0.0, 0.0, fz, 0.0, 0.0, 0.0)
 }
 
 pub fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
