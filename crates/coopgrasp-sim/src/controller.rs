@@ -105,6 +105,9 @@ pub struct Controller {
     full_cones: Option<Grasp>,
     /// Ticks from measurements so far.
     ticks: usize,
+    /// The contact-force loop's gain and integrals (world frame, per arm).
+    force_gain: Option<f64>,
+    force_integral: Vec<Vector3<f64>>,
     /// The state estimated from the last measurement (allocated on the first one).
     estimate: Option<State>,
     /// How far ahead of the state it is given the controller must act (s): the measurement's
@@ -268,6 +271,8 @@ impl Controller {
             full_cones,
             estimate: None,
             ticks: 0,
+            force_gain: scenario.controller.force_feedback_gain(),
+            force_integral: vec![Vector3::zeros(); n],
             lead: 0.0,
             ki: scenario.controller.integral_gain(),
             integral: (Vector3::zeros(), Vector3::zeros()),
@@ -554,6 +559,20 @@ impl Controller {
             est.update(&total, &self.gravity, &self.last_object_acc.0);
             self.object.mass = est.mass;
         }
+        if let Some(kf) = self.force_gain.filter(|_| answered) {
+            // ∫(planned − measured) over the forces the last command planned, bounded so the
+            // correction stays within 20 N per axis.
+            let limit = 20.0 / kf;
+            for ((integral, planned), measured) in self
+                .force_integral
+                .iter_mut()
+                .zip(&self.command.planned)
+                .zip(&m.wrenches)
+            {
+                let e = planned.fixed_rows::<3>(0) - measured.fixed_rows::<3>(0);
+                *integral = (*integral + e * self.dt).map(|x| x.clamp(-limit, limit));
+            }
+        }
         self.lead = m.delay;
         self.tick_ahead(&estimate);
         self.estimate = Some(estimate);
@@ -741,13 +760,21 @@ impl Controller {
             for k in 0..n {
                 self.command.torque_use = self.command.torque_use.max(jtf[k].abs() / arm.tau_max);
             }
+            // The contact-force loop's correction rides on the planned force.
+            let mut applied = f;
+            if let Some(kf) = self.force_gain {
+                let c = self.force_integral[j] * kf;
+                for k in 0..3 {
+                    applied[k] += c[k];
+                }
+            }
             let tau = core_::rnea_with_tool_wrench(
                 &arm.model,
                 &mut arm.data,
                 q,
                 v,
                 &qdd.as_slice()[..n],
-                &f,
+                &applied,
             )
             .expect("dimensions checked");
             for (k, (out, &t)) in self.command.torques[j].iter_mut().zip(tau).enumerate() {

@@ -473,8 +473,13 @@ pub struct Controller {
     /// measured contact forces and the commanded acceleration) and use it in eq. 31.
     #[serde(default)]
     pub estimate_mass: Option<bool>,
-    /// Turn on the recommended combination (docs/control.md): integral action and a friction
-    /// margin, each unless set explicitly.
+    /// Gain k_f (1/s) of a contact-force loop: every arm adds k_f ∫(f_planned − f_measured) to
+    /// the force its computed torque applies, from the measured contact wrenches (off when
+    /// absent).
+    #[serde(default)]
+    pub force_feedback: Option<Positive>,
+    /// Turn on the recommended combination (docs/control.md): integral action, a friction
+    /// margin and the contact-force loop, each unless set explicitly.
     #[serde(default)]
     pub robust: bool,
 }
@@ -496,6 +501,13 @@ impl Controller {
     pub fn friction_margin(&self) -> f64 {
         self.friction_margin
             .map_or(if self.robust { 0.8 } else { 1.0 }, |m| m.0)
+    }
+
+    /// The contact-force loop's gain: the explicit `force_feedback`, or `robust`'s 150 /s.
+    pub fn force_feedback_gain(&self) -> Option<f64> {
+        self.force_feedback
+            .map(|k| k.0)
+            .or(self.robust.then_some(150.0))
     }
 
     /// Whether the object's mass is estimated online (off unless asked for: `robust` does not

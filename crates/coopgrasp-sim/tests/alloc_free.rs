@@ -1,38 +1,10 @@
 //! Proves the controller tick and the plant seam allocate nothing after set-up: a counting
 //! global allocator.
 mod common;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+#[path = "../../coopgrasp-core/tests/support/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::ALLOCATIONS;
 use std::sync::atomic::Ordering;
-
-struct Counting;
-
-thread_local! {
-    // Per thread: the test harness runs tests in parallel threads.
-    static ALLOCATIONS_HERE: Cell<usize> = const { Cell::new(0) };
-}
-
-/// Allocations made by the calling thread so far.
-struct Allocations;
-impl Allocations {
-    fn load(&self, _: Ordering) -> usize {
-        ALLOCATIONS_HERE.with(|c| c.get())
-    }
-}
-static ALLOCATIONS: Allocations = Allocations;
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS_HERE.with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 #[test]
 fn controller_tick_does_not_allocate() {

@@ -7,7 +7,7 @@
 //! consistency check, while the free swing (its RK4 at 1 ms against RK4 at 0.1 ms) and the
 //! object balance (its constraint forces against its own integration) still can fail.
 mod common;
-use coopgrasp_core::{crba, gravity_torques, Data};
+use coopgrasp_core::{crba, Data};
 use coopgrasp_sim::plant::{build, build_arms_only};
 use coopgrasp_sim::scenario::PlantKind;
 
@@ -19,24 +19,10 @@ const KINDS: [PlantKind; 2] = [PlantKind::Model, PlantKind::Rapier];
 #[test]
 fn static_hold_under_gravity_torques() {
     let s = common::scenario("paper_three_supports.toml");
-    let (system, _, mut state) = common::set_up(&s);
-    for q in state.q.iter_mut() {
-        for (k, x) in q.iter_mut().enumerate() {
-            *x += 0.4 + 0.1 * k as f64;
-        }
-    }
-    state.v.iter_mut().flatten().for_each(|x| *x = 0.0);
+    let (system, _, state) = common::set_up(&s);
+    let state = common::loaded_pose(&state);
     let dt = s.simulation.dt.0;
-    let torques: Vec<Vec<f64>> = system
-        .arms
-        .iter()
-        .zip(&state.q)
-        .map(|(a, q)| {
-            gravity_torques(&a.model, &mut Data::new(&a.model), q)
-                .unwrap()
-                .to_vec()
-        })
-        .collect();
+    let torques = common::gravity(&system, &state);
     for kind in KINDS {
         let mut plant = build_arms_only(kind, &system, &s, &state).unwrap();
         let after = plant.step(&torques, dt).unwrap().state.clone();
@@ -74,14 +60,8 @@ fn free_swing_matches_forward_dynamics() {
     let reference = common::free_swing_reference(&system, &state, 1.0, 1e-4);
     let travel = common::max_joint_difference(&reference, &state.q);
     assert!(travel > 1.0, "the arms must actually swing: {travel}");
-    let dt = s.simulation.dt.0;
     for (kind, bound) in [(PlantKind::Model, 1e-10), (PlantKind::Rapier, 1e-3)] {
-        let mut plant = build_arms_only(kind, &system, &s, &state).unwrap();
-        let zero: Vec<Vec<f64>> = state.q.iter().map(|q| vec![0.0; q.len()]).collect();
-        for _ in 0..(1.0 / dt).round() as usize {
-            plant.step(&zero, dt).unwrap();
-        }
-        let err = common::max_joint_difference(&reference, &plant.state().q);
+        let err = common::free_swing_error(kind, &system, &s, &state, &reference);
         eprintln!("{kind}: free swing |q − q_core| = {err:.2e} rad after {travel:.2} rad");
         assert!(err < bound, "{kind}: {err}");
     }

@@ -2,7 +2,7 @@
 //! independent computation of what the key must do (the core's dynamics of the true arms,
 //! Newton's law on the true object, a reference integration with the friction law).
 mod common;
-use coopgrasp_core::{crba, gravity_torques, Data};
+use coopgrasp_core::{crba, Data};
 use coopgrasp_sim::build::{describe_plant, SystemDescription};
 use coopgrasp_sim::plant::{build, build_arms_only};
 use coopgrasp_sim::scenario::{EffortLimit, Finite, NonNegative, PlantKind, Positive, Scenario};
@@ -11,29 +11,14 @@ use nalgebra::Vector3;
 
 const KINDS: [PlantKind; 2] = [PlantKind::Model, PlantKind::Rapier];
 
-/// A pose that loads every joint, at rest.
-fn loaded_pose(state: &State) -> State {
-    let mut s = state.clone();
-    for q in s.q.iter_mut() {
-        for (k, x) in q.iter_mut().enumerate() {
-            *x += 0.4 + 0.1 * k as f64;
-        }
-    }
-    s.v.iter_mut().flatten().for_each(|x| *x = 0.0);
-    s
-}
-
-fn gravity(system: &SystemDescription, state: &State) -> Vec<Vec<f64>> {
-    system
-        .arms
-        .iter()
-        .zip(&state.q)
-        .map(|(a, q)| {
-            gravity_torques(&a.model, &mut Data::new(&a.model), q)
-                .unwrap()
-                .to_vec()
-        })
-        .collect()
+/// The three-support scenario and its nominal arms, at rest in [`common::loaded_pose`], with the
+/// nominal gravity torques there.
+fn loaded_at_rest() -> (Scenario, SystemDescription, State, Vec<Vec<f64>>) {
+    let s = common::scenario("paper_three_supports.toml");
+    let (nominal, _, state) = common::set_up(&s);
+    let state = common::loaded_pose(&state);
+    let torques = common::gravity(&nominal, &state);
+    (s, nominal, state, torques)
 }
 
 /// Largest |v − v_ref| after one step from rest under `torques`, relative to the largest
@@ -60,10 +45,7 @@ fn one_step_velocity_error(
 /// semi-implicit).
 #[test]
 fn link_mass_scale_makes_the_arms_heavier() {
-    let mut s = common::scenario("paper_three_supports.toml");
-    let (nominal, _, state) = common::set_up(&s);
-    let state = loaded_pose(&state);
-    let torques = gravity(&nominal, &state);
+    let (mut s, _, state, torques) = loaded_at_rest();
     s.plant.link_mass_scale = Positive(1.2);
     let truth = describe_plant(&s).unwrap();
     let dt = s.simulation.dt.0;
@@ -82,10 +64,7 @@ fn link_mass_scale_makes_the_arms_heavier() {
 /// Rapier 2.2e-6.
 #[test]
 fn effort_limit_clips_the_applied_torques() {
-    let mut s = common::scenario("paper_three_supports.toml");
-    let (nominal, _, state) = common::set_up(&s);
-    let state = loaded_pose(&state);
-    let torques = gravity(&nominal, &state);
+    let (mut s, nominal, state, torques) = loaded_at_rest();
     let limit = 0.5 * torques.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
     let clipped: Vec<Vec<f64>> = torques
         .iter()
@@ -115,10 +94,7 @@ fn effort_limit_clips_the_applied_torques() {
 /// within 5 % of σ over 9 000 samples (its standard error is 0.75 %; measured 0.302 for 0.3).
 #[test]
 fn torque_noise_has_its_sigma_and_follows_the_seed() {
-    let mut s = common::scenario("paper_three_supports.toml");
-    let (nominal, _, state) = common::set_up(&s);
-    let state = loaded_pose(&state);
-    let torques = gravity(&nominal, &state);
+    let (mut s, _, state, torques) = loaded_at_rest();
     let sigma = 0.3;
     s.plant.torque_noise = NonNegative(sigma);
     let dt = s.simulation.dt.0;
@@ -161,7 +137,6 @@ fn torque_noise_has_its_sigma_and_follows_the_seed() {
 fn joint_friction_slows_the_free_swing_as_the_law_says() {
     let base = common::scenario("paper_three_supports.toml");
     let (nominal, _, state) = common::set_up(&base);
-    let dt = base.simulation.dt.0;
     let free = common::free_swing_reference(&nominal, &state, 1.0, 1e-4);
     for (b, c, bounds) in [(0.5, 0.0, [1e-10, 1.5e-3]), (0.0, 2.0, [5e-6, 1.5e-2])] {
         let mut s = base.clone();
@@ -174,12 +149,7 @@ fn joint_friction_slows_the_free_swing_as_the_law_says() {
         assert!(slowed > 1e-2, "friction must change the swing: {slowed}");
         for (kind, bound) in KINDS.into_iter().zip(bounds) {
             let truth = describe_plant(&s).unwrap();
-            let mut plant = build_arms_only(kind, &truth, &s, &state).unwrap();
-            let zero: Vec<Vec<f64>> = state.q.iter().map(|q| vec![0.0; q.len()]).collect();
-            for _ in 0..(1.0 / dt).round() as usize {
-                plant.step(&zero, dt).unwrap();
-            }
-            let err = common::max_joint_difference(&reference, &plant.state().q);
+            let err = common::free_swing_error(kind, &truth, &s, &state, &reference);
             eprintln!("{kind}: b = {b}, c = {c}: |q − q_ref| = {err:.2e} rad (friction changed the swing by {slowed:.2e})");
             assert!(err < bound, "{kind}: {err}");
         }

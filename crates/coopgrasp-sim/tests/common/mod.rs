@@ -1,10 +1,14 @@
 //! Shared helpers of the sim crate's tests: scenarios from `scenarios/`, the controller and
 //! plant set-ups, and the invariants several tests check.
 #![allow(dead_code)]
+#[path = "../../../coopgrasp-core/tests/support/rk4.rs"]
+mod rk4;
+use coopgrasp_core::{gravity_torques, Data};
 use coopgrasp_sim::build::{describe, SystemDescription};
 use coopgrasp_sim::controller::Controller;
 use coopgrasp_sim::scenario::{PlantKind, Scenario};
 use coopgrasp_sim::state::State;
+use rk4::rk4_step;
 
 /// The repository root (scenarios, test data).
 pub fn repo_path(rel: &str) -> std::path::PathBuf {
@@ -91,7 +95,6 @@ pub fn reference_motion(
         .enumerate()
         .map(|(j, arm)| {
             let model = &arm.model;
-            let n = model.nq();
             let mut data = coopgrasp_core::Data::new(model);
             let mut f = |q: &[f64], v: &[f64]| -> Vec<f64> {
                 let tau: Vec<f64> = v
@@ -103,27 +106,59 @@ pub fn reference_motion(
                     .unwrap()
                     .to_vec()
             };
-            let add = |x: &[f64], d: &[f64], s: f64| -> Vec<f64> {
-                x.iter().zip(d).map(|(a, b)| a + s * b).collect()
-            };
             let (mut q, mut v) = (state.q[j].clone(), state.v[j].clone());
             for _ in 0..steps {
-                let a1 = f(&q, &v);
-                let (q2, v2) = (add(&q, &v, h / 2.0), add(&v, &a1, h / 2.0));
-                let a2 = f(&q2, &v2);
-                let (q3, v3) = (add(&q, &v2, h / 2.0), add(&v, &a2, h / 2.0));
-                let a3 = f(&q3, &v3);
-                let (q4, v4) = (add(&q, &v3, h), add(&v, &a3, h));
-                let a4 = f(&q4, &v4);
-                for k in 0..n {
-                    q[k] += h / 6.0 * (v[k] + 2.0 * v2[k] + 2.0 * v3[k] + v4[k]);
-                    v[k] += h / 6.0 * (a1[k] + 2.0 * a2[k] + 2.0 * a3[k] + a4[k]);
-                }
+                rk4_step(&mut q, &mut v, h, &mut f);
             }
             (q, v)
         })
         .collect();
     motions.into_iter().unzip()
+}
+
+/// Largest |q − `reference`| over the arms' joints after a plant of `kind` (arms only, built
+/// from `system` and `s`) swings for 1 s from `state` under zero torque, in steps of the
+/// scenario's dt.
+pub fn free_swing_error(
+    kind: PlantKind,
+    system: &SystemDescription,
+    s: &Scenario,
+    state: &State,
+    reference: &[Vec<f64>],
+) -> f64 {
+    let dt = s.simulation.dt.0;
+    let mut plant = coopgrasp_sim::plant::build_arms_only(kind, system, s, state).unwrap();
+    let zero: Vec<Vec<f64>> = state.q.iter().map(|q| vec![0.0; q.len()]).collect();
+    for _ in 0..(1.0 / dt).round() as usize {
+        plant.step(&zero, dt).unwrap();
+    }
+    max_joint_difference(reference, &plant.state().q)
+}
+
+/// A pose that loads every joint, at rest.
+pub fn loaded_pose(state: &State) -> State {
+    let mut s = state.clone();
+    for q in s.q.iter_mut() {
+        for (k, x) in q.iter_mut().enumerate() {
+            *x += 0.4 + 0.1 * k as f64;
+        }
+    }
+    s.v.iter_mut().flatten().for_each(|x| *x = 0.0);
+    s
+}
+
+/// The gravity torques of every arm at `state`.
+pub fn gravity(system: &SystemDescription, state: &State) -> Vec<Vec<f64>> {
+    system
+        .arms
+        .iter()
+        .zip(&state.q)
+        .map(|(a, q)| {
+            gravity_torques(&a.model, &mut Data::new(&a.model), q)
+                .unwrap()
+                .to_vec()
+        })
+        .collect()
 }
 
 /// Largest |a − b| over every arm's joints.
