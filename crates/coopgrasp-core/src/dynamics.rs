@@ -82,6 +82,39 @@ fn rnea_backward(model: &Model, data: &mut Data) {
     }
 }
 
+/// The checked RNEA behind [`rnea`], [`rnea_with_tool_wrench`] and [`nonlinear_effects`]:
+/// checks `q`, `v`, `a` (q̈ = 0 if `None`) and the tool wrench, then leaves the torques in
+/// `data.tau`; returns `nq`.
+fn inverse_dynamics(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    v: &[f64],
+    a: Option<&[f64]>,
+    tool_wrench: Option<&Vector6<f64>>,
+) -> Result<usize, Error> {
+    let n = model.nq();
+    check_state(q, v, a, n)?;
+    if let Some(tool_wrench) = tool_wrench {
+        check_vector("tool_wrench", tool_wrench.as_slice(), 6)?;
+    }
+    rnea_forward(model, data, q, v, a, true);
+    if let Some(tool_wrench) = tool_wrench.filter(|_| n > 0) {
+        // Express the wrench in the last joint's frame, moment about its origin.
+        let frame = &data.world_from_joint[n - 1];
+        let r = frame.rotation.matrix();
+        let f_world = tool_wrench.fixed_rows::<3>(0).into_owned();
+        let arm = data.world_from_tool.translation.vector - frame.translation.vector;
+        let m_world = tool_wrench.fixed_rows::<3>(3).into_owned() + arm.cross(&f_world);
+        data.force[n - 1] += Force {
+            linear: r.tr_mul(&f_world),
+            angular: r.tr_mul(&m_world),
+        };
+    }
+    rnea_backward(model, data);
+    Ok(n)
+}
+
 /// Inverse dynamics `τ = M(q)q̈ + C(q,q̇)q̇ + g(q)`; the torques are left in `data.tau` and
 /// returned as a slice.
 pub fn rnea<'d>(
@@ -91,10 +124,7 @@ pub fn rnea<'d>(
     v: &[f64],
     a: &[f64],
 ) -> Result<&'d [f64], Error> {
-    let n = model.nq();
-    check_state(q, v, Some(a), n)?;
-    rnea_forward(model, data, q, v, Some(a), true);
-    rnea_backward(model, data);
+    let n = inverse_dynamics(model, data, q, v, Some(a), None)?;
     Ok(&data.tau[..n])
 }
 
@@ -108,23 +138,7 @@ pub fn rnea_with_tool_wrench<'d>(
     a: &[f64],
     tool_wrench: &Vector6<f64>,
 ) -> Result<&'d [f64], Error> {
-    let n = model.nq();
-    check_state(q, v, Some(a), n)?;
-    check_vector("tool_wrench", tool_wrench.as_slice(), 6)?;
-    rnea_forward(model, data, q, v, Some(a), true);
-    if n > 0 {
-        // Express the wrench in the last joint's frame, moment about its origin.
-        let frame = &data.world_from_joint[n - 1];
-        let r = frame.rotation.matrix();
-        let f_world = tool_wrench.fixed_rows::<3>(0).into_owned();
-        let arm = data.world_from_tool.translation.vector - frame.translation.vector;
-        let m_world = tool_wrench.fixed_rows::<3>(3).into_owned() + arm.cross(&f_world);
-        data.force[n - 1] += Force {
-            linear: r.tr_mul(&f_world),
-            angular: r.tr_mul(&m_world),
-        };
-    }
-    rnea_backward(model, data);
+    let n = inverse_dynamics(model, data, q, v, Some(a), Some(tool_wrench))?;
     Ok(&data.tau[..n])
 }
 
@@ -135,10 +149,7 @@ pub fn nonlinear_effects<'d>(
     q: &[f64],
     v: &[f64],
 ) -> Result<&'d [f64], Error> {
-    let n = model.nq();
-    check_state(q, v, None, n)?;
-    rnea_forward(model, data, q, v, None, true);
-    rnea_backward(model, data);
+    let n = inverse_dynamics(model, data, q, v, None, None)?;
     data.nle[..n].copy_from_slice(&data.tau[..n]);
     Ok(&data.nle[..n])
 }

@@ -80,41 +80,50 @@ pub struct Force {
     pub angular: Vector3<f64>,
 }
 
-/// The halves `[top; bottom]` of a spatial 6-vector.
-#[inline]
-fn split6(v: &Vector6<f64>) -> (Vector3<f64>, Vector3<f64>) {
-    (
-        v.fixed_rows::<3>(0).into_owned(),
-        v.fixed_rows::<3>(3).into_owned(),
-    )
-}
+/// The parts [`Motion`] and [`Force`] share: the zero, the 6-vector `[linear; angular]` both
+/// ways (`layout` names the halves in the docs) and the sum.
+macro_rules! spatial_vector {
+    ($t:ident, $what:literal, $layout:literal) => {
+        impl $t {
+            #[doc = concat!("The zero ", $what, ".")]
+            pub const ZERO: $t = $t {
+                linear: Vector3::new(0.0, 0.0, 0.0),
+                angular: Vector3::new(0.0, 0.0, 0.0),
+            };
 
-/// The spatial 6-vector `[top; bottom]`.
-#[inline]
-fn stack6(top: &Vector3<f64>, bottom: &Vector3<f64>) -> Vector6<f64> {
-    Vector6::new(top.x, top.y, top.z, bottom.x, bottom.y, bottom.z)
+            #[doc = concat!("From a 6-vector `", $layout, "`.")]
+            #[inline]
+            pub fn from_vector(v: &Vector6<f64>) -> Self {
+                $t {
+                    linear: v.fixed_rows::<3>(0).into_owned(),
+                    angular: v.fixed_rows::<3>(3).into_owned(),
+                }
+            }
+
+            #[doc = concat!("As a 6-vector `", $layout, "`.")]
+            #[inline]
+            pub fn to_vector(&self) -> Vector6<f64> {
+                let (l, a) = (&self.linear, &self.angular);
+                Vector6::new(l.x, l.y, l.z, a.x, a.y, a.z)
+            }
+        }
+
+        impl core::ops::Add for $t {
+            type Output = $t;
+            #[inline]
+            fn add(self, o: $t) -> $t {
+                $t {
+                    linear: self.linear + o.linear,
+                    angular: self.angular + o.angular,
+                }
+            }
+        }
+    };
 }
+spatial_vector!(Motion, "motion", "[linear; angular]");
+spatial_vector!(Force, "force", "[force; moment]");
 
 impl Motion {
-    /// The zero motion.
-    pub const ZERO: Motion = Motion {
-        linear: Vector3::new(0.0, 0.0, 0.0),
-        angular: Vector3::new(0.0, 0.0, 0.0),
-    };
-
-    /// From a 6-vector `[linear; angular]`.
-    #[inline]
-    pub fn from_vector(v: &Vector6<f64>) -> Self {
-        let (linear, angular) = split6(v);
-        Motion { linear, angular }
-    }
-
-    /// As a 6-vector `[linear; angular]`.
-    #[inline]
-    pub fn to_vector(&self) -> Vector6<f64> {
-        stack6(&self.linear, &self.angular)
-    }
-
     /// Motion cross product `self × m` (Featherstone's `crm(self) m`).
     #[inline]
     pub fn cross(&self, m: &Motion) -> Motion {
@@ -137,49 +146,6 @@ impl Motion {
     #[inline]
     pub fn dot(&self, f: &Force) -> f64 {
         self.linear.dot(&f.linear) + self.angular.dot(&f.angular)
-    }
-}
-
-impl core::ops::Add for Motion {
-    type Output = Motion;
-    #[inline]
-    fn add(self, o: Motion) -> Motion {
-        Motion {
-            linear: self.linear + o.linear,
-            angular: self.angular + o.angular,
-        }
-    }
-}
-
-impl Force {
-    /// The zero force.
-    pub const ZERO: Force = Force {
-        linear: Vector3::new(0.0, 0.0, 0.0),
-        angular: Vector3::new(0.0, 0.0, 0.0),
-    };
-
-    /// From a 6-vector `[force; moment]`.
-    #[inline]
-    pub fn from_vector(v: &Vector6<f64>) -> Self {
-        let (linear, angular) = split6(v);
-        Force { linear, angular }
-    }
-
-    /// As a 6-vector `[force; moment]`.
-    #[inline]
-    pub fn to_vector(&self) -> Vector6<f64> {
-        stack6(&self.linear, &self.angular)
-    }
-}
-
-impl core::ops::Add for Force {
-    type Output = Force;
-    #[inline]
-    fn add(self, o: Force) -> Force {
-        Force {
-            linear: self.linear + o.linear,
-            angular: self.angular + o.angular,
-        }
     }
 }
 
