@@ -3,9 +3,9 @@ mod common;
 #[path = "support/rk4.rs"]
 mod rk4;
 use common::{for_random_configurations, max_abs_diff, robots, Rng};
-use rk4::rk4_step;
 use coopgrasp_core::{self as cg, Data};
 use nalgebra::{DMatrix, Vector6};
+use rk4::rk4_step;
 
 #[test]
 fn crba_columns_equal_rnea_differences() {

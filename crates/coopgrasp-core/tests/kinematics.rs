@@ -14,6 +14,23 @@ fn twist_fd(model: &cg::Model, data: &mut Data, q: &[f64], v: &[f64], h: f64) ->
     Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z)
 }
 
+/// `(x(h) − x(−h)) / 2h` at h = 1e-6: the derivative of `x(s)` at s = 0.
+fn central_difference(
+    data: &mut Data,
+    mut x: impl FnMut(f64, &mut Data) -> Vector6<f64>,
+) -> Vector6<f64> {
+    let h = 1e-6;
+    (x(h, data) - x(-h, data)) / (2.0 * h)
+}
+
+/// `value` (named `what`) equals the finite difference `fd` to 1e-6 relative.
+fn assert_matches_difference(name: &str, what: &str, value: &Vector6<f64>, fd: &Vector6<f64>) {
+    assert!(
+        (value - fd).norm() < 1e-6 * (1.0 + fd.norm()),
+        "{name}: {what}={value} fd={fd}"
+    );
+}
+
 #[test]
 fn jacobian_times_velocity_is_the_derivative_of_fk() {
     for_random_configurations(11, 100, |name, model, data, rng, q| {
@@ -33,17 +50,12 @@ fn jacobian_drift_is_the_derivative_of_jacobian_times_velocity() {
     for_random_configurations(12, 100, |name, model, data, rng, q| {
         let v = rng.vector(model.nq(), -1.0, 1.0);
         let drift = cg::jacobian_drift(model, data, &q, &v).unwrap();
-        let h = 1e-6;
-        let jv_at = |s: f64, data: &mut Data| {
+        let fd = central_difference(data, |s, data| {
             cg::jacobian(model, data, &axpy(&q, &v, s)).unwrap();
-            data.jacobian() * nalgebra::DVector::from_vec(v.clone())
-        };
-        let fd = (jv_at(h, data) - jv_at(-h, data)) / (2.0 * h);
-        let fd = Vector6::from_iterator(fd.iter().copied());
-        assert!(
-            (drift - fd).norm() < 1e-6 * (1.0 + fd.norm()),
-            "{name}: drift={drift} fd={fd}"
-        );
+            let jv = data.jacobian() * nalgebra::DVector::from_vec(v.clone());
+            Vector6::from_iterator(jv.iter().copied())
+        });
+        assert_matches_difference(name, "drift", &drift, &fd);
     });
 }
 
@@ -64,7 +76,7 @@ fn analytic_jacobian_is_the_derivative_of_position_and_rpy() {
             cg::analytic_jacobian_rpy(&model, &mut data, &q, 1e-6).unwrap();
             let ja = data.analytic_jacobian().into_owned();
             let v = rng.vector(model.nq(), -1.0, 1.0);
-            let xa = |s: f64, data: &mut Data| {
+            let fd = central_difference(&mut data, |s, data| {
                 let t = cg::forward_kinematics(&model, data, &axpy(&q, &v, s)).unwrap();
                 let r = cg::rpy::rpy_from_rotation(t.rotation.matrix());
                 Vector6::new(
@@ -75,15 +87,10 @@ fn analytic_jacobian_is_the_derivative_of_position_and_rpy() {
                     r[1],
                     r[2],
                 )
-            };
-            let h = 1e-6;
-            let fd = (xa(h, &mut data) - xa(-h, &mut data)) / (2.0 * h);
+            });
             let jv = &ja * nalgebra::DVector::from_vec(v.clone());
             let jv = Vector6::from_iterator(jv.iter().copied());
-            assert!(
-                (jv - fd).norm() < 1e-6 * (1.0 + fd.norm()),
-                "{name}: Ja v={jv} fd={fd}"
-            );
+            assert_matches_difference(name, "Ja v", &jv, &fd);
         }
     }
 }

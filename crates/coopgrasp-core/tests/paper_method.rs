@@ -103,48 +103,43 @@ fn paper_method_is_feasible_and_close_to_the_exact_optimum() {
     }
 }
 
+/// The paper method's verdict on `wrench` for `grasp`.
+fn paper_status(solver: &mut ForceSolver, grasp: &Grasp, wrench: &Vector6<f64>) -> Status {
+    solver.solve(grasp, wrench, Method::Paper).unwrap().status
+}
+
 #[test]
 fn paper_method_reports_its_failed_premises() {
     let mut solver = Box::new(ForceSolver::new());
     let grasp = paper_grasp(0.05);
-    let down = solver
-        .solve(&grasp, &vertical_force(-5.0), Method::Paper)
-        .unwrap();
-    assert_not_applicable!(down.status, NotApplicable::NonPositiveVerticalForce { .. });
+    let down = paper_status(&mut solver, &grasp, &vertical_force(-5.0));
+    assert_not_applicable!(down, NotApplicable::NonPositiveVerticalForce { .. });
     assert!(
-        down.status.to_string().contains("F_Z = -5.000000 N <= 0"),
+        down.to_string().contains("F_Z = -5.000000 N <= 0"),
         "{}",
-        down.status
+        down
     );
-    let sideways = solver
-        .solve(
-            &grasp,
-            &Vector6::new(1.0, 0.0, 10.0, 0.0, 0.0, 0.0),
-            Method::Paper,
-        )
-        .unwrap();
-    assert_eq!(sideways.status.to_string(), "not applicable: |k_xz| = 0.100000 >= mu = 0.05: mu* = sqrt(mu^2 - k_xz^2) (eq. 15) is not real");
+    let sideways = paper_status(
+        &mut solver,
+        &grasp,
+        &Vector6::new(1.0, 0.0, 10.0, 0.0, 0.0, 0.0),
+    );
+    assert_eq!(sideways.to_string(), "not applicable: |k_xz| = 0.100000 >= mu = 0.05: mu* = sqrt(mu^2 - k_xz^2) (eq. 15) is not real");
     let mut tilted = paper_grasp(0.5);
     tilted.contacts[1].rotation = cg::rpy::rotation_from_rpy(Vector3::new(0.0, 0.3, 0.0));
-    let d = solver
-        .solve(&tilted, &vertical_force(10.0), Method::Paper)
-        .unwrap();
-    assert_not_applicable!(d.status, NotApplicable::NormalNotVertical { contact: 1 });
+    let d = paper_status(&mut solver, &tilted, &vertical_force(10.0));
+    assert_not_applicable!(d, NotApplicable::NormalNotVertical { contact: 1 });
     let mut soft = paper_grasp(0.5);
     soft.contacts[0].model = ContactModel::SoftFinger { torsion: 0.01 };
-    let d = solver
-        .solve(&soft, &vertical_force(10.0), Method::Paper)
-        .unwrap();
-    assert_not_applicable!(d.status, NotApplicable::ContactModel { contact: 0 });
+    let d = paper_status(&mut solver, &soft, &vertical_force(10.0));
+    assert_not_applicable!(d, NotApplicable::ContactModel { contact: 0 });
     // A moment the supports cannot hold without tipping: the interval [b1, b2] is empty.
-    let tip = solver
-        .solve(
-            &grasp,
-            &Vector6::new(0.0, 0.0, 10.0, 0.0, 20.0, 0.0),
-            Method::Paper,
-        )
-        .unwrap();
-    assert_not_applicable!(tip.status, NotApplicable::EmptyInterval { .. });
+    let tip = paper_status(
+        &mut solver,
+        &grasp,
+        &Vector6::new(0.0, 0.0, 10.0, 0.0, 20.0, 0.0),
+    );
+    assert_not_applicable!(tip, NotApplicable::EmptyInterval { .. });
     assert!(solver
         .solve(
             &grasp,
