@@ -1,8 +1,11 @@
 // Run: cargo run --release --manifest-path scripts/rapier-precision/Cargo.toml
 //! f32 vs f64 Rapier on the paper arm: free swing vs the core's forward dynamics, static hold vs
 //! RNEA, and step time.
+#[path = "../../../crates/coopgrasp-core/tests/support/rk4.rs"]
+mod rk4;
 use coopgrasp_core::{self as core_, Data, JointKind, Model, Pose};
 use nalgebra::{Matrix3, Vector3};
+use rk4::rk4_step;
 
 macro_rules! experiment {
     ($m:ident, $krate:ident, $real:ty) => {
@@ -91,19 +94,8 @@ fn reference(model: &Model, q0: &[f64]) -> Vec<f64> {
     let mut f = |q: &[f64], v: &[f64]| core_::forward_dynamics(model, &mut d, q, v, &tau).unwrap().to_vec();
     let (mut q, mut v) = (q0.to_vec(), vec![0.0; n]);
     let h = 1e-4;
-    let add = |x: &[f64], dx: &[f64], s: f64| -> Vec<f64> { x.iter().zip(dx).map(|(a, b)| a + s * b).collect() };
     for _ in 0..10_000 {
-        let a1 = f(&q, &v);
-        let (q2, v2) = (add(&q, &v, h / 2.0), add(&v, &a1, h / 2.0));
-        let a2 = f(&q2, &v2);
-        let (q3, v3) = (add(&q, &v2, h / 2.0), add(&v, &a2, h / 2.0));
-        let a3 = f(&q3, &v3);
-        let (q4, v4) = (add(&q, &v3, h), add(&v, &a3, h));
-        let a4 = f(&q4, &v4);
-        for k in 0..n {
-            q[k] += h / 6.0 * (v[k] + 2.0 * v2[k] + 2.0 * v3[k] + v4[k]);
-            v[k] += h / 6.0 * (a1[k] + 2.0 * a2[k] + 2.0 * a3[k] + a4[k]);
-        }
+        rk4_step(&mut q, &mut v, h, &mut f);
     }
     q
 }
