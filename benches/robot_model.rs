@@ -44,6 +44,22 @@ fn state(model: &Model) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     (q, v, a)
 }
 
+/// Benchmarks `map(model, data, q, v, x)` (inverse or forward dynamics: a state and a third
+/// vector in, the first output read back) under the id `dynamics/<what>/<robot>`.
+fn bench_dynamics(
+    c: &mut Criterion,
+    what: &str,
+    robot: &str,
+    model: &Model,
+    data: &mut Data,
+    (q, v, x): (&[f64], &[f64], &[f64]),
+    map: impl for<'d> Fn(&Model, &'d mut Data, &[f64], &[f64], &[f64]) -> Result<&'d [f64], cg::Error>,
+) {
+    c.bench_function(&format!("dynamics/{what}/{robot}"), |b| {
+        b.iter(|| map(model, data, black_box(q), black_box(v), black_box(x)).unwrap()[0])
+    });
+}
+
 fn bench(c: &mut Criterion) {
     for (name, model) in robots() {
         let mut data = Data::new(&model);
@@ -63,36 +79,22 @@ fn bench(c: &mut Criterion) {
                 data.jacobian[(0, 0)]
             })
         });
-        c.bench_function(&format!("dynamics/rnea/{name}"), |b| {
-            b.iter(|| {
-                cg::rnea(
-                    &model,
-                    &mut data,
-                    black_box(&q),
-                    black_box(&v),
-                    black_box(&a),
-                )
-                .unwrap()[0]
-            })
-        });
+        bench_dynamics(c, "rnea", name, &model, &mut data, (&q, &v, &a), cg::rnea);
         c.bench_function(&format!("dynamics/crba/{name}"), |b| {
             b.iter(|| {
                 cg::crba(&model, &mut data, black_box(&q)).unwrap();
                 data.mass_matrix[(0, 0)]
             })
         });
-        c.bench_function(&format!("dynamics/forward/{name}"), |b| {
-            b.iter(|| {
-                cg::forward_dynamics(
-                    &model,
-                    &mut data,
-                    black_box(&q),
-                    black_box(&v),
-                    black_box(&a),
-                )
-                .unwrap()[0]
-            })
-        });
+        bench_dynamics(
+            c,
+            "forward",
+            name,
+            &model,
+            &mut data,
+            (&q, &v, &a),
+            cg::forward_dynamics,
+        );
     }
 }
 
