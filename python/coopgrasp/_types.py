@@ -70,7 +70,8 @@ class Contacts:
     Attributes:
         force (R, 6) the force [f; m] on the object at the contact point (world);
         normal_force (R,) N (negative: the contact pulls); tangential_force (R,) N;
-        friction_utilisation (R,) |f_t| / (μ f_n) (0 on a rigid grasp, +inf when pulling);
+        friction_utilisation (R,) |f_t| / (μ f_n) (0 on a rigid grasp, 1.8e308 — the largest
+        float — when the contact pulls);
         in_contact (R,) bool; slip_speed (R,) m/s; slip_distance (R,) m accumulated since the
         start; losses (R,) steps on which the contact was lost.
     """
@@ -156,7 +157,9 @@ class RunSummary:
     Jacobian was too ill-conditioned to invert; ``max_planned_torque_use``: the largest planned
     max |Jᵀf| / τ_max (1 = at the bound); ``plant_saturated_torques``: torques the plant clipped
     at its own effort limits (None where it has none); ``estimated_mass``: the controller's
-    final estimate of the object's mass in kg (None when it does not estimate it).
+    final estimate of the object's mass in kg (None when it does not estimate it);
+    ``pulling_steps``: steps on which a frictional contact pulled (its utilisation is then
+    reported as the largest float, 1.8e308).
     """
 
     scenario: str
@@ -187,6 +190,7 @@ class RunSummary:
     max_planned_torque_use: float
     plant_saturated_torques: Optional[int]
     estimated_mass: Optional[float]
+    pulling_steps: int
 
     @classmethod
     def _from_json(cls, d: "dict[str, Union[str, int, float, bool, None]]") -> "RunSummary":

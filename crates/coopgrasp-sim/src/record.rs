@@ -169,6 +169,9 @@ pub struct Summary {
     pub plant_saturated_torques: Option<usize>,
     /// The controller's final estimate of the object's mass (kg), when it estimates it.
     pub estimated_mass: Option<f64>,
+    /// Steps on which a frictional contact pulled (f_n ≤ 0; utilisation reported as
+    /// `plant::PULLING`).
+    pub pulling_steps: usize,
 }
 
 /// Collects the samples of a run and computes its summary.
@@ -335,13 +338,21 @@ fn summarise(rec: &Recorder, duration: f64, wall: f64, dropped_at: Option<f64>) 
             .plant_limits
             .then(|| samples.iter().map(|s| s.plant_saturated).sum()),
         estimated_mass: None,
+        pulling_steps: samples
+            .iter()
+            .filter(|s| {
+                frictional_index
+                    .iter()
+                    .any(|&j| s.contacts[j].friction_utilisation == crate::plant::PULLING)
+            })
+            .count(),
     }
 }
 
 /// The summary as a table.
 pub fn summary_table(s: &Summary) -> String {
     let mut out = String::new();
-    let rows: [(&str, String); 21] = [
+    let rows: [(&str, String); 22] = [
         ("plant", s.plant.clone()),
         ("scenario", s.scenario.clone()),
         (
@@ -414,6 +425,10 @@ pub fn summary_table(s: &Summary) -> String {
             format!("{}", s.non_optimal_steps),
         ),
         ("grasp would slip / slipped", format!("{}", s.would_slip)),
+        (
+            "steps with a pulling contact",
+            format!("{}", s.pulling_steps),
+        ),
         (
             "max slip distance per contact",
             format!("{:.3e} m", s.max_slip),

@@ -186,3 +186,30 @@ fn robust_controller_holds_up_on_rapier() {
         }
     }
 }
+
+/// A trajectory that accelerates the object down faster than gravity makes the supports pull on
+/// the model plant (its grasp is bilateral): the run finishes, with its MCAP log, and reports
+/// the pulling contacts and the held ticks instead of aborting on a non-finite utilisation.
+#[test]
+fn pulling_contacts_are_events_not_aborted_runs() {
+    let mut s = common::scenario("paper_three_supports.toml");
+    s.trajectory.z.omega = Finite(20.0); // 0.05 m × (20 rad/s)² = 20 m/s² > g
+    let dir = tempfile::tempdir().unwrap();
+    let r = run_with(
+        &s,
+        &RunOptions {
+            duration: Some(1.0),
+            mcap: Some(dir.path().join("run.mcap")),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let m = &r.summary;
+    eprintln!(
+        "pulling steps {}, held {}, min normal force {:.2} N",
+        m.pulling_steps, m.held_ticks, m.min_normal_force
+    );
+    assert!(m.pulling_steps > 0 && m.held_ticks > 0, "{m:?}");
+    assert!(m.min_normal_force < 0.0 && m.would_slip);
+    assert_eq!(m.steps, 1000, "the run goes on to its end");
+}

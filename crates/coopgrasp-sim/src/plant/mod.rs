@@ -34,7 +34,7 @@ pub struct ContactMeasurement {
     pub normal_force: f64,
     /// Magnitude of the friction force (N).
     pub tangential_force: f64,
-    /// |f_t| / (μ f_n) (0 for a rigid grasp; +∞ for a frictional contact that pulls).
+    /// |f_t| / (μ f_n) (0 for a rigid grasp; [`PULLING`] for a frictional contact that pulls).
     pub friction_utilisation: f64,
     /// Whether the tip touches the object (a rigid grasp always does).
     pub in_contact: bool,
@@ -45,6 +45,12 @@ pub struct ContactMeasurement {
     /// Steps on which this contact was lost (after having been made).
     pub losses: usize,
 }
+
+/// The friction utilisation reported for a frictional contact that pulls (f_n ≤ 0), where
+/// |f_t| / (μ f_n) is undefined: the largest finite number, so that logs, CSV and Python keep
+/// finite numbers and a pulling contact is an event in the record (`Summary::pulling_steps`),
+/// never an aborted run.
+pub const PULLING: f64 = f64::MAX;
 
 /// The result of one plant step.
 #[derive(Debug, Clone, PartialEq)]

@@ -12,7 +12,7 @@ use coopgrasp_core::{self as core_, spatial::log_rotation, Data, Model, Pose, Ri
 use nalgebra::{DMatrix, DVector, Rotation3, Vector3, Vector6};
 
 use super::actuation::Actuation;
-use super::{ContactMeasurement, Plant, PlantError, PlantStep};
+use super::{ContactMeasurement, Plant, PlantError, PlantStep, PULLING};
 use crate::build::SystemDescription;
 use crate::scenario::PlantKind;
 use crate::state::State;
@@ -322,7 +322,7 @@ impl ModelPlant {
             } else if local.z > 0.0 {
                 ft / (arm.mu * local.z)
             } else {
-                f64::INFINITY
+                PULLING
             };
         }
     }
