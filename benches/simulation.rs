@@ -7,7 +7,7 @@
 //! Every plant is driven through the `Plant` trait, as the run loop drives it.
 use coopgrasp::sim::build::describe;
 use coopgrasp::sim::controller::Controller;
-use coopgrasp::sim::plant::{Actuation, ModelPlant, Plant, RapierPlant};
+use coopgrasp::sim::plant::{Actuation, ModelPlant, Plant, RapierPlant, Scene};
 use coopgrasp::sim::scenario::Scenario;
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
@@ -28,7 +28,14 @@ fn bench(c: &mut Criterion) {
         let ideal = || Actuation::ideal(&joints);
         let dt = scenario.simulation.dt.0;
         let stabilisation = scenario.simulation.constraint_stabilisation.0;
-        let mut model = ModelPlant::new(&description, stabilisation, ideal(), &state).unwrap();
+        let mut model = ModelPlant::new(
+            &description,
+            stabilisation,
+            ideal(),
+            &state,
+            Scene::WithObject,
+        )
+        .unwrap();
         let mut s = state.clone();
         c.bench_function(&format!("sim/model_plant/{name}"), |b| {
             b.iter(|| {
@@ -41,7 +48,19 @@ fn bench(c: &mut Criterion) {
                 s.t
             })
         });
-        let mut rapier = RapierPlant::new(&description, &scenario.rapier, dt, ideal(), &state).unwrap();
+        // A fresh Rapier scene at the initial state (the benchmarks restart it now and then).
+        let new_rapier = || {
+            RapierPlant::new(
+                &description,
+                &scenario.rapier,
+                dt,
+                ideal(),
+                &state,
+                Scene::WithObject,
+            )
+            .unwrap()
+        };
+        let mut rapier = new_rapier();
         let mut s = state.clone();
         c.bench_function(&format!("sim/rapier_plant/{name}"), |b| {
             b.iter(|| {
@@ -50,8 +69,7 @@ fn bench(c: &mut Criterion) {
                 s.copy_from(rapier.state());
                 if s.t > 5.0 {
                     s = state.clone();
-                    rapier =
-                        RapierPlant::new(&description, &scenario.rapier, dt, ideal(), &state).unwrap();
+                    rapier = new_rapier();
                 }
                 s.t
             })
@@ -59,15 +77,14 @@ fn bench(c: &mut Criterion) {
         // Torques of the first tick, held: the arms carry the object for a while; restart
         // every 200 steps so the scene stays the same.
         let torques = controller.tick(&state).torques.clone();
-        let mut rapier = RapierPlant::new(&description, &scenario.rapier, dt, ideal(), &state).unwrap();
+        let mut rapier = new_rapier();
         let mut k = 0;
         c.bench_function(&format!("sim/rapier_step/{name}"), |b| {
             b.iter(|| {
                 rapier.step(&torques, dt).unwrap();
                 k += 1;
                 if k % 200 == 0 {
-                    rapier =
-                        RapierPlant::new(&description, &scenario.rapier, dt, ideal(), &state).unwrap();
+                    rapier = new_rapier();
                 }
                 rapier.state().t
             })

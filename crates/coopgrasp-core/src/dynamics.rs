@@ -7,8 +7,8 @@
 use nalgebra::Vector6;
 
 use crate::error::{check_vector, Error};
-use crate::linalg;
 use crate::kinematics::{fk_unchecked, joint_motion};
+use crate::linalg;
 use crate::model::{Data, JointKind, Model};
 use crate::spatial::{act_force, act_inv_motion, Force, Inertia, Motion};
 

@@ -148,10 +148,7 @@ impl core::fmt::Display for RotationDefect {
             RotationDefect::NotOrthonormal {
                 deviation,
                 tolerance,
-            } => write!(
-                f,
-                "max |R^T R - I| = {deviation:.3e} exceeds {tolerance:e}"
-            ),
+            } => write!(f, "max |R^T R - I| = {deviation:.3e} exceeds {tolerance:e}"),
             RotationDefect::Reflection { determinant } => {
                 write!(f, "det = {determinant:.6} (a reflection)")
             }

@@ -15,8 +15,8 @@ use arrayvec::ArrayVec;
 use nalgebra::{Matrix3, SMatrix, Vector3, Vector6};
 
 use crate::error::Error;
-use crate::options::{ContactKind, FrictionKind};
 use crate::model::MAX_DOF;
+use crate::options::{ContactKind, FrictionKind};
 
 /// Most contacts in one grasp.
 pub const MAX_CONTACTS: usize = 8;
@@ -285,7 +285,8 @@ impl Grasp {
     /// Checks every number: finite positions, orthonormal right-handed rotations, μ > 0,
     /// γ ≥ 0, f_min ≥ 0, k ≥ 3, finite Jacobians, τ_max > 0.
     pub fn validate(&self) -> Result<(), Error> {
-        let bad = |contact: usize, message: &'static str| Error::InvalidContact { contact, message };
+        let bad =
+            |contact: usize, message: &'static str| Error::InvalidContact { contact, message };
         if self.robots.len() != self.contacts.len() {
             return Err(Error::Dimension {
                 what: "robots (one entry per contact)",

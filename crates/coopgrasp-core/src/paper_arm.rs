@@ -22,6 +22,7 @@ use core::f64::consts::{FRAC_PI_2, PI};
 use arrayvec::ArrayVec;
 use nalgebra::{Matrix3, Translation3, Vector3};
 
+use crate::error::check_vector;
 use crate::ik::{
     check_target, clamp_to_limits, ik_dls, nearest_turn, pose_error, residuals, within_limits,
     IkError, IkSettings, IkSolution, InverseKinematics,
@@ -31,7 +32,6 @@ use crate::math;
 use crate::mdh::{MdhBuilder, MdhJoint, Sigma};
 use crate::model::{Data, JointLimits, Model};
 use crate::spatial::Pose;
-use crate::error::check_vector;
 
 /// Link lengths of Table 3 (m).
 pub const LENGTHS: [f64; 6] = [1.0, 0.75, 0.50, 0.25, 0.10, 0.1];
@@ -180,13 +180,9 @@ impl PaperArmIk {
             (a.to_homogeneous() - b.to_homogeneous()).abs().max() <= RECOGNITION_TOLERANCE
         };
         let same = model.nq() == reference.nq()
-            && model
-                .joints()
-                .iter()
-                .zip(reference.joints())
-                .all(|(a, b)| {
-                    a.kind == b.kind && a.parent == b.parent && close(&a.placement, &b.placement)
-                })
+            && model.joints().iter().zip(reference.joints()).all(|(a, b)| {
+                a.kind == b.kind && a.parent == b.parent && close(&a.placement, &b.placement)
+            })
             && close(&model.tool, &reference.tool);
         same.then(|| PaperArmIk::at(model.base))
     }

@@ -54,7 +54,10 @@ pub fn check_rotation(r: &Matrix3<f64>, what: &'static str) -> Result<(), crate:
 
 /// Checks that a 4×4 homogeneous pose has the bottom row `[0, 0, 0, 1]` exactly and a proper
 /// rotation block (see [`check_rotation`]).
-pub fn check_homogeneous(h: &nalgebra::Matrix4<f64>, what: &'static str) -> Result<(), crate::Error> {
+pub fn check_homogeneous(
+    h: &nalgebra::Matrix4<f64>,
+    what: &'static str,
+) -> Result<(), crate::Error> {
     let row = [h[(3, 0)], h[(3, 1)], h[(3, 2)], h[(3, 3)]];
     if row != [0.0, 0.0, 0.0, 1.0] {
         return Err(crate::Error::NotAHomogeneousPose { what, row });

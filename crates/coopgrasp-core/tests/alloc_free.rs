@@ -78,8 +78,14 @@ fn force_distribution_does_not_allocate() {
     let mut solver = Box::new(cg::ForceSolver::new());
     let w = Vector6::new(0.5, -0.3, 20.0, 0.1, -0.2, 0.05);
     let methods = [
-        (cg::Method::ActiveSet, cg::FrictionModel::Pyramid { facets: 4 }),
-        (cg::Method::MinNorm, cg::FrictionModel::Pyramid { facets: 4 }),
+        (
+            cg::Method::ActiveSet,
+            cg::FrictionModel::Pyramid { facets: 4 },
+        ),
+        (
+            cg::Method::MinNorm,
+            cg::FrictionModel::Pyramid { facets: 4 },
+        ),
         (cg::Method::ExactCone, cg::FrictionModel::Cone),
         (cg::Method::Paper, cg::FrictionModel::Cone),
     ];
@@ -88,7 +94,9 @@ fn force_distribution_does_not_allocate() {
         solver.solve(&grasp, &w, method).unwrap(); // caches the reduction
         let before = ALLOCATIONS.load(Ordering::SeqCst);
         for k in 0..10 {
-            let d = solver.solve(&grasp, &(w * (1.0 + 0.01 * k as f64)), method).unwrap();
+            let d = solver
+                .solve(&grasp, &(w * (1.0 + 0.01 * k as f64)), method)
+                .unwrap();
             assert!(
                 d.status.is_optimal() || method == cg::Method::MinNorm,
                 "{method}: {}",
@@ -96,6 +104,11 @@ fn force_distribution_does_not_allocate() {
             );
         }
         let after = ALLOCATIONS.load(Ordering::SeqCst);
-        assert_eq!(after - before, 0, "{method}: {} allocations", after - before);
+        assert_eq!(
+            after - before,
+            0,
+            "{method}: {} allocations",
+            after - before
+        );
     }
 }

@@ -194,12 +194,19 @@ fn the_closed_form_is_chosen_for_the_paper_arm_only() {
     // Built at the base, or moved there afterwards: the same closed form.
     for model in [cg::paper_arm_at(base), cg::paper_arm().with_base(base)] {
         let ik = cg::PaperArmIk::for_model(&model).expect("recognised");
-        assert!((ik.geometry.world_from_base.to_homogeneous() - base.to_homogeneous()).abs().max() < 1e-15);
+        assert!(
+            (ik.geometry.world_from_base.to_homogeneous() - base.to_homogeneous())
+                .abs()
+                .max()
+                < 1e-15
+        );
         let mut data = Data::new(&model);
         let q = [0.4, 0.3, 0.5, 0.6, 0.9, -0.7];
         let target = cg::forward_kinematics(&model, &mut data, &q).unwrap();
         let seed = [0.0; 6];
-        let sol = ik.solve(&model, &mut data, &target, &seed, &IkSettings::default()).unwrap();
+        let sol = ik
+            .solve(&model, &mut data, &target, &seed, &IkSettings::default())
+            .unwrap();
         assert_eq!(sol.iterations, 0, "closed form");
         assert_eq!(
             cg::ik(&model, &mut data, &target, &seed, &IkSettings::default()).unwrap(),
@@ -208,7 +215,10 @@ fn the_closed_form_is_chosen_for_the_paper_arm_only() {
     }
     for (name, model) in robots().into_iter().filter(|(n, _)| *n != "paper_arm") {
         assert!(cg::PaperArmIk::for_model(&model).is_none(), "{name}");
-        assert_eq!(cg::IkMethod::for_model(&model), cg::IkMethod::DampedLeastSquares);
+        assert_eq!(
+            cg::IkMethod::for_model(&model),
+            cg::IkMethod::DampedLeastSquares
+        );
     }
 }
 

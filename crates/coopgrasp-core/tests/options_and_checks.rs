@@ -72,7 +72,10 @@ fn settings_are_validated_naming_the_field() {
         .unwrap();
     assert!(!s.warm_start() && s.regularization() == 0.0 && s.tolerance() == 1e-6);
     for (builder, field) in [
-        (Settings::builder().regularization(f64::NAN), "regularization"),
+        (
+            Settings::builder().regularization(f64::NAN),
+            "regularization",
+        ),
         (Settings::builder().regularization(-1e-9), "regularization"),
         (Settings::builder().tolerance(0.0), "tolerance"),
         (Settings::builder().tolerance(f64::INFINITY), "tolerance"),
@@ -80,7 +83,10 @@ fn settings_are_validated_naming_the_field() {
         match builder.build() {
             Err(e @ Error::InvalidSetting { field: f, .. }) => {
                 assert_eq!(f, field);
-                assert!(e.to_string().starts_with(&format!("setting {field} = ")), "{e}");
+                assert!(
+                    e.to_string().starts_with(&format!("setting {field} = ")),
+                    "{e}"
+                );
             }
             other => panic!("{field}: {other:?}"),
         }
@@ -101,7 +107,11 @@ fn the_tolerance_setting_decides_what_is_producible() {
     let w = Vector6::new(0.0, 0.0, 1.0, 1e-6, 0.0, 0.0);
     let mut strict = ForceSolver::new();
     let d = strict.solve(&grasp, &w, Method::ActiveSet).unwrap();
-    assert!(matches!(d.status, Status::DegenerateGrasp { .. }), "{}", d.status);
+    assert!(
+        matches!(d.status, Status::DegenerateGrasp { .. }),
+        "{}",
+        d.status
+    );
     let loose = Settings::builder().tolerance(1e-3).build().unwrap();
     let mut loose = ForceSolver::with_settings(loose);
     let d = loose.solve(&grasp, &w, Method::ActiveSet).unwrap();
@@ -131,7 +141,10 @@ fn rotations_are_checked_once_with_a_typed_defect() {
     let check = |r: Matrix3<f64>| cg::spatial::check_rotation(&r, "r");
     assert!(check(Matrix3::identity()).is_ok());
     let slightly_off = Matrix3::identity() * (1.0 + 1e-8);
-    assert!(check(slightly_off).is_ok(), "within the documented tolerance");
+    assert!(
+        check(slightly_off).is_ok(),
+        "within the documented tolerance"
+    );
     let defect = |r| match check(r) {
         Err(Error::NotARotation { what: "r", defect }) => defect,
         other => panic!("{other:?}"),
@@ -161,8 +174,19 @@ fn rotations_are_checked_once_with_a_typed_defect() {
     let model = cg::paper_arm();
     let mut data = cg::Data::new(&model);
     let bad = cg::spatial::pose(Matrix3::identity() * 2.0, Vector3::zeros());
-    let e = cg::ik(&model, &mut data, &bad, &[0.0; 6], &cg::IkSettings::default()).unwrap_err();
-    assert!(e.to_string().contains("target rotation is not a rotation matrix"), "{e}");
+    let e = cg::ik(
+        &model,
+        &mut data,
+        &bad,
+        &[0.0; 6],
+        &cg::IkSettings::default(),
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("target rotation is not a rotation matrix"),
+        "{e}"
+    );
 }
 
 #[test]

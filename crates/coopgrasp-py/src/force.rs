@@ -150,8 +150,7 @@ pub(crate) fn build_problem(
     let unknown = |what: &str, got: &str, e: core_::UnknownName| {
         raise(py, "ModelError", format!("{what}: {e}, got {got:?}"))
     };
-    let contact_kind: core_::ContactKind =
-        model.parse().map_err(|e| unknown("model", model, e))?;
+    let contact_kind: core_::ContactKind = model.parse().map_err(|e| unknown("model", model, e))?;
     let contact_model = ContactModel::from_kind(contact_kind, torsion);
     let method_enum: Method = method.parse().map_err(|e| unknown("method", method, e))?;
     let friction_kind = match friction {

@@ -1033,7 +1033,8 @@ impl PyPlant {
         let (_, _, initial) = build_controller(py, s)?;
         // The world as it is (the scenario's `[plant]` truth), as `coopgrasp.run` simulates it.
         let truth = describe_plant(s).map_err(|e| build_error(py, &e))?;
-        let plant = plant::build(kind, &truth, s, &initial).map_err(|e| plant_error(py, &e))?;
+        let plant = plant::build(kind, &truth, s, &initial, plant::Scene::WithObject)
+            .map_err(|e| plant_error(py, &e))?;
         let description = truth;
         Ok(PyPlant {
             plant,

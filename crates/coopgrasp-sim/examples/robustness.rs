@@ -38,7 +38,11 @@ fn main() {
                     }
                     Err(e) => format!("error: {e} | | | | |"),
                 };
-                let label = if case == 0 { "nominal".to_string() } else { format!("U{case}") };
+                let label = if case == 0 {
+                    "nominal".to_string()
+                } else {
+                    format!("U{case}")
+                };
                 let ctl = if robust { "robust" } else { "paper" };
                 println!("| {name} | {label} | {ctl} | {row} |");
             }

@@ -19,8 +19,8 @@ use coopgrasp_core::{
 use nalgebra::{Matrix6, Rotation3, SMatrix, SVector, Translation3, Vector3, Vector6};
 
 use crate::build::{BuildError, SystemDescription};
-use crate::sensing::Measurement;
 use crate::scenario::{self, OrientationError, Scenario, Trajectory};
+use crate::sensing::Measurement;
 use crate::state::State;
 use crate::trajectory::ObjectMotion;
 
@@ -490,7 +490,12 @@ impl Controller {
             };
             bisect(&mut with_mu, 1e-6, CAP, true)
         });
-        let mass_scale = bisect(&mut |scale: f64| feasible(&base, &(w * scale)), 1e-6, CAP, false);
+        let mass_scale = bisect(
+            &mut |scale: f64| feasible(&base, &(w * scale)),
+            1e-6,
+            CAP,
+            false,
+        );
         Margins {
             mu_scale,
             mass_scale,
@@ -658,7 +663,10 @@ impl Controller {
             .cholesky()
             .map(|c| c.solve(&rhs))
             .unwrap_or_else(Vector6::zeros);
-        (x.fixed_rows::<3>(0).into_owned(), x.fixed_rows::<3>(3).into_owned())
+        (
+            x.fixed_rows::<3>(0).into_owned(),
+            x.fixed_rows::<3>(3).into_owned(),
+        )
     }
 
     fn tick_ahead(&mut self, state: &State) -> &Command {
@@ -686,8 +694,7 @@ impl Controller {
             }
         };
         let mut a_cmd = desired.acceleration + (desired.velocity - state.velocity) * kv + e_p * kp;
-        let mut omega_dot_cmd =
-            desired.omega_dot + (desired.omega - state.omega) * kv + e_r * kp;
+        let mut omega_dot_cmd = desired.omega_dot + (desired.omega - state.omega) * kv + e_r * kp;
         if let Some(ki) = self.ki {
             // Integral action, with the integral bounded so that k_i·∫e stays within g
             // (10 m/s², and 10 rad/s²): it can carry up to twice the believed mass, and does not

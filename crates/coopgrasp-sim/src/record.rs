@@ -227,7 +227,12 @@ impl Recorder {
 
     /// The summary of a run of `duration` (s) that took `wall` seconds and dropped the object
     /// at `dropped_at`; and the samples.
-    pub fn finish(self, duration: f64, wall: f64, dropped_at: Option<f64>) -> (Summary, Vec<Sample>) {
+    pub fn finish(
+        self,
+        duration: f64,
+        wall: f64,
+        dropped_at: Option<f64>,
+    ) -> (Summary, Vec<Sample>) {
         let summary = summarise(&self, duration, wall, dropped_at);
         (summary, self.samples)
     }

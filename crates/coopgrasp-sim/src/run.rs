@@ -116,7 +116,13 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
     let initial = controller.initial_state()?;
     // The plant is the world as it is ([plant] truth), the controller the world as it believes.
     let truth = describe_plant(scenario)?;
-    let mut plant = plant::build(scenario.simulation.plant, &truth, scenario, &initial)?;
+    let mut plant = plant::build(
+        scenario.simulation.plant,
+        &truth,
+        scenario,
+        &initial,
+        plant::Scene::WithObject,
+    )?;
     let drop_distance = scenario.rapier.drop_distance.0;
     let mut dropped_at = None;
     let dt = scenario.simulation.dt.0;

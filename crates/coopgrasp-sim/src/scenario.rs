@@ -786,7 +786,11 @@ impl Scenario {
                 "give either omega_n (and xi) or both kp and kv".into(),
             ));
         }
-        if scenario.controller.friction_margin.is_some_and(|m| m.0 > 1.0) {
+        if scenario
+            .controller
+            .friction_margin
+            .is_some_and(|m| m.0 > 1.0)
+        {
             return Err(err(
                 "friction_margin",
                 format!(

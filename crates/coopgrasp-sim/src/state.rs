@@ -25,7 +25,12 @@ impl State {
     /// Whether every number of the state is finite.
     pub fn is_finite(&self) -> bool {
         self.t.is_finite()
-            && self.q.iter().chain(&self.v).flatten().all(|x| x.is_finite())
+            && self
+                .q
+                .iter()
+                .chain(&self.v)
+                .flatten()
+                .all(|x| x.is_finite())
             && self.position.iter().all(|x| x.is_finite())
             && self.rotation.iter().all(|x| x.is_finite())
             && self.velocity.iter().all(|x| x.is_finite())

@@ -8,7 +8,7 @@ use std::sync::atomic::Ordering;
 
 #[test]
 fn controller_tick_does_not_allocate() {
-    use coopgrasp_sim::plant::{Actuation, ModelPlant, Plant};
+    use coopgrasp_sim::plant::{Actuation, ModelPlant, Plant, Scene};
     for name in ["paper_three_supports.toml", "paper_two_robots.toml"] {
         let scenario = common::scenario(name);
         let (description, mut controller, mut state) = common::set_up(&scenario);
@@ -16,9 +16,17 @@ fn controller_tick_does_not_allocate() {
         let mut plant = ModelPlant::new(
             &description,
             scenario.simulation.constraint_stabilisation.0,
-            Actuation::ideal(&description.arms.iter().map(|a| a.model.nq()).collect::<Vec<_>>()),
+            Actuation::ideal(
+                &description
+                    .arms
+                    .iter()
+                    .map(|a| a.model.nq())
+                    .collect::<Vec<_>>(),
+            ),
             &state,
-        ).unwrap();
+            Scene::WithObject,
+        )
+        .unwrap();
         controller.tick(&state); // the first tick sizes the mid-step buffer
         let mut counted = 0;
         for _ in 0..20 {

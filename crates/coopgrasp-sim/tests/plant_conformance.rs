@@ -8,7 +8,7 @@
 //! object balance (its constraint forces against its own integration) still can fail.
 mod common;
 use coopgrasp_core::{crba, Data};
-use coopgrasp_sim::plant::{build, build_arms_only};
+use coopgrasp_sim::plant::{build, Scene};
 use coopgrasp_sim::scenario::PlantKind;
 
 const KINDS: [PlantKind; 2] = [PlantKind::Model, PlantKind::Rapier];
@@ -24,7 +24,7 @@ fn static_hold_under_gravity_torques() {
     let dt = s.simulation.dt.0;
     let torques = common::gravity(&system, &state);
     for kind in KINDS {
-        let mut plant = build_arms_only(kind, &system, &s, &state).unwrap();
+        let mut plant = build(kind, &system, &s, &state, Scene::ArmsOnly).unwrap();
         let after = plant.step(&torques, dt).unwrap().state.clone();
         let mut worst = 0.0f64;
         for (j, arm) in system.arms.iter().enumerate() {
@@ -43,7 +43,7 @@ fn static_hold_under_gravity_torques() {
         eprintln!("{kind}: static hold residual {worst:.2e} of the gravity torque");
         assert!(worst < 1e-14, "{kind}: {worst}");
         // Without the torques the arms fall (the check can fail).
-        let mut plant = build_arms_only(kind, &system, &s, &state).unwrap();
+        let mut plant = build(kind, &system, &s, &state, Scene::ArmsOnly).unwrap();
         let zero: Vec<Vec<f64>> = torques.iter().map(|t| vec![0.0; t.len()]).collect();
         let v = &plant.step(&zero, dt).unwrap().state.v;
         assert!(v.iter().flatten().any(|v| v.abs() > 1e-3), "{kind}");
@@ -77,7 +77,7 @@ fn carried_object_moves_by_the_measured_forces() {
     let dt = s.simulation.dt.0;
     for (kind, bound) in [(PlantKind::Model, 1e-7), (PlantKind::Rapier, 1e-13)] {
         let (system, mut controller, state) = common::set_up(&s);
-        let mut plant = build(kind, &system, &s, &state).unwrap();
+        let mut plant = build(kind, &system, &s, &state, Scene::WithObject).unwrap();
         let m = system.object.mass;
         let (mut worst, mut scale, mut worst_tracking) = (0.0f64, 0.0f64, 0.0f64);
         for step in 0..2000 {

@@ -4,7 +4,7 @@
 mod common;
 use coopgrasp_core::{crba, Data};
 use coopgrasp_sim::build::{describe_plant, SystemDescription};
-use coopgrasp_sim::plant::{build, build_arms_only};
+use coopgrasp_sim::plant::{build, Scene};
 use coopgrasp_sim::scenario::{EffortLimit, Finite, NonNegative, PlantKind, Positive, Scenario};
 use coopgrasp_sim::state::State;
 use nalgebra::Vector3;
@@ -32,9 +32,12 @@ fn one_step_velocity_error(
     reference: &[Vec<f64>],
 ) -> (f64, usize) {
     let truth = describe_plant(s).unwrap();
-    let mut plant = build_arms_only(kind, &truth, s, state).unwrap();
+    let mut plant = build(kind, &truth, s, state, Scene::ArmsOnly).unwrap();
     let step = plant.step(torques, s.simulation.dt.0).unwrap();
-    let scale = reference.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
+    let scale = reference
+        .iter()
+        .flatten()
+        .fold(0.0f64, |m, x| m.max(x.abs()));
     let err = common::max_joint_difference(&step.state.v, reference);
     (err / scale, step.saturated)
 }
@@ -100,7 +103,7 @@ fn torque_noise_has_its_sigma_and_follows_the_seed() {
     let dt = s.simulation.dt.0;
     let run = |s: &Scenario| -> Vec<f64> {
         let truth = describe_plant(s).unwrap();
-        let mut plant = build_arms_only(PlantKind::Model, &truth, s, &state).unwrap();
+        let mut plant = build(PlantKind::Model, &truth, s, &state, Scene::ArmsOnly).unwrap();
         let mut noise = Vec::new();
         for _ in 0..500 {
             plant.reset(&state).unwrap();
@@ -111,7 +114,11 @@ fn torque_noise_has_its_sigma_and_follows_the_seed() {
                 let mut data = Data::new(&a.model);
                 crba(&a.model, &mut data, &state.q[j]).unwrap();
                 for r in 0..n {
-                    noise.push((0..n).map(|c| data.mass_matrix[(r, c)] * v[j][c] / dt).sum());
+                    noise.push(
+                        (0..n)
+                            .map(|c| data.mass_matrix[(r, c)] * v[j][c] / dt)
+                            .sum(),
+                    );
                 }
             }
         }
@@ -119,7 +126,10 @@ fn torque_noise_has_its_sigma_and_follows_the_seed() {
     };
     let a = run(&s);
     let estimate = (a.iter().map(|x| x * x).sum::<f64>() / a.len() as f64).sqrt();
-    eprintln!("torque noise σ = {sigma}: estimated {estimate:.4} from {} samples", a.len());
+    eprintln!(
+        "torque noise σ = {sigma}: estimated {estimate:.4} from {} samples",
+        a.len()
+    );
     assert!((estimate / sigma - 1.0).abs() < 0.05, "{estimate}");
     assert_eq!(a, run(&s), "same seed, same noise");
     s.sensing.seed = 7;
@@ -170,7 +180,7 @@ fn the_true_object_moves_by_the_measured_forces() {
     for (kind, bound) in [(PlantKind::Model, 1e-6), (PlantKind::Rapier, 1e-9)] {
         let (_, mut controller, state) = common::set_up(&s);
         let truth = describe_plant(&s).unwrap();
-        let mut plant = build(kind, &truth, &s, &state).unwrap();
+        let mut plant = build(kind, &truth, &s, &state, Scene::WithObject).unwrap();
         let m = truth.object.mass;
         let com = truth.object_com;
         let com_velocity = |st: &State| st.velocity + st.omega.cross(&(st.rotation * com));
@@ -184,12 +194,15 @@ fn the_true_object_moves_by_the_measured_forces() {
                 .iter()
                 .map(|c| c.force.fixed_rows::<3>(0).into_owned())
                 .sum();
-            let newton = m * (com_velocity(&after.state) - com_velocity(&before)) / dt
-                - m * truth.gravity;
+            let newton =
+                m * (com_velocity(&after.state) - com_velocity(&before)) / dt - m * truth.gravity;
             worst = worst.max((sum - newton).norm());
             scale = scale.max(sum.norm());
         }
-        eprintln!("{kind}: true object, |Σf + mg − m a_c| ≤ {:.2e} of {scale:.2} N", worst / scale);
+        eprintln!(
+            "{kind}: true object, |Σf + mg − m a_c| ≤ {:.2e} of {scale:.2} N",
+            worst / scale
+        );
         assert!(scale > 20.0, "the true object is 30 % heavier");
         assert!(worst < bound * scale, "{kind}: {}", worst / scale);
     }
@@ -203,7 +216,9 @@ fn mu_scale_is_the_true_friction() {
     let nominal = coopgrasp_sim::run::run(&s, Some(1.5)).unwrap().summary;
     let mut slippery = s.clone();
     slippery.plant.mu_scale = Positive(0.5);
-    let scaled = coopgrasp_sim::run::run(&slippery, Some(1.5)).unwrap().summary;
+    let scaled = coopgrasp_sim::run::run(&slippery, Some(1.5))
+        .unwrap()
+        .summary;
     let ratio = scaled.max_friction_utilisation / nominal.max_friction_utilisation;
     assert!((ratio - 2.0).abs() < 1e-9, "{ratio}");
     let mut on_ice = common::on_rapier("paper_three_supports.toml");
@@ -212,6 +227,8 @@ fn mu_scale_is_the_true_friction() {
     assert!(r.would_slip && r.max_slip > 1e-3, "{r:?}");
     let mut nominal_rapier = common::on_rapier("paper_three_supports.toml");
     nominal_rapier.plant.mu_scale = Positive(1.0);
-    let r = coopgrasp_sim::run::run(&nominal_rapier, Some(4.0)).unwrap().summary;
+    let r = coopgrasp_sim::run::run(&nominal_rapier, Some(4.0))
+        .unwrap()
+        .summary;
     assert!(!r.would_slip, "{r:?}");
 }

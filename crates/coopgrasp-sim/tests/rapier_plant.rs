@@ -4,10 +4,10 @@
 mod common;
 use common::scenario;
 use coopgrasp_core::{self as core_, Data};
-use coopgrasp_sim::plant::{Actuation, RapierPlant};
-use coopgrasp_sim::scenario::Scenario;
 use coopgrasp_sim::build::SystemDescription;
 use coopgrasp_sim::plant::Plant;
+use coopgrasp_sim::plant::{Actuation, RapierPlant, Scene};
+use coopgrasp_sim::scenario::Scenario;
 use coopgrasp_sim::state::State;
 
 fn system_and_state(name: &str) -> (Scenario, SystemDescription, State) {
@@ -22,7 +22,15 @@ fn ideal(system: &SystemDescription) -> Actuation {
 }
 
 fn arms_only(s: &Scenario, system: &SystemDescription, state: &State) -> RapierPlant {
-    RapierPlant::arms_only(system, &s.rapier, s.simulation.dt.0, ideal(system), state).unwrap()
+    RapierPlant::new(
+        system,
+        &s.rapier,
+        s.simulation.dt.0,
+        ideal(system),
+        state,
+        Scene::ArmsOnly,
+    )
+    .unwrap()
 }
 
 /// Link poses built by Rapier from the joint coordinates equal the core's joint frames.
@@ -172,7 +180,15 @@ fn measured_forces_balance_the_object() {
     let s = on_rapier("paper_three_supports.toml");
     let (system, mut controller, mut state) = common::set_up(&s);
     let dt = s.simulation.dt.0;
-    let mut plant = RapierPlant::new(&system, &s.rapier, dt, ideal(&system), &state).unwrap();
+    let mut plant = RapierPlant::new(
+        &system,
+        &s.rapier,
+        dt,
+        ideal(&system),
+        &state,
+        Scene::WithObject,
+    )
+    .unwrap();
     let m = system.object.mass;
     let (mut worst_f, mut worst_m, mut scale) = (0.0f64, 0.0f64, 0.0f64);
     for step in 0..1000 {

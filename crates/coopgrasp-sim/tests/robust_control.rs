@@ -10,7 +10,9 @@ use nalgebra::{DMatrix, Matrix3};
 /// The three-support scenario holding the object still at its start pose.
 fn hold(s: &mut Scenario) {
     let t = &mut s.trajectory;
-    let angles = [&mut t.yaw, &mut t.pitch, &mut t.roll].into_iter().flatten();
+    let angles = [&mut t.yaw, &mut t.pitch, &mut t.roll]
+        .into_iter()
+        .flatten();
     for c in [&mut t.x, &mut t.y, &mut t.z].into_iter().chain(angles) {
         c.b = Finite(0.0);
         c.c = Finite(0.0);
@@ -48,7 +50,12 @@ fn mass_error_leaves_the_predicted_offset_and_integral_action_removes_it() {
         stiffness += c.try_inverse().unwrap();
     }
     let g = description.gravity;
-    let predicted = -(Matrix3::identity() * m_hat + stiffness).try_inverse().unwrap() * g * dm / kp;
+    let predicted = -(Matrix3::identity() * m_hat + stiffness)
+        .try_inverse()
+        .unwrap()
+        * g
+        * dm
+        / kp;
     let r = run(&s, Some(5.0)).unwrap();
     let last = r.samples.last().unwrap();
     // e = desired − actual, as the controller's PD sees it.
@@ -106,7 +113,10 @@ fn check_mu_margin_agrees_with_rapier() {
     let s = common::on_rapier("paper_three_supports.toml");
     let report = check(&s).unwrap();
     let (scale, t) = report.required_mu_scale.unwrap();
-    eprintln!("check: needs {scale:.4}× μ (at t = {t:.2} s); mass scale {:?}", report.max_mass_scale);
+    eprintln!(
+        "check: needs {scale:.4}× μ (at t = {t:.2} s); mass scale {:?}",
+        report.max_mass_scale
+    );
     assert!(scale > 0.05 && scale < 1.0, "{scale}");
     let (mass, _) = report.max_mass_scale.unwrap();
     assert!(mass > 1.0, "the nominal plan is feasible: {mass}");
@@ -153,7 +163,6 @@ fn plant_and_sensing_tables_name_unknown_keys() {
     assert!(e.contains("expected one number or 3"), "{e}");
 }
 
-
 /// The acceptance cases of docs/robustness.md on Rapier (10 s, errors after 1 s) with
 /// `robust = true`: RMS ≤ 1 mm and ≤ 0.01 rad, no drop, in U1–U3 for the two rigid grasps and in
 /// U1 for the three supports, where the slip also stays under 1 mm (measured 0.36 mm; in U2 it
@@ -182,7 +191,10 @@ fn robust_controller_holds_up_on_rapier() {
         assert_eq!(r.dropped_at, None, "{name} U{case}");
         assert!(r.max_slip <= 1e-3, "{name} U{case}: {r:?}");
         if case == 1 {
-            assert!(r.rms_position_error * 10.0 < paper.rms_position_error, "{name}");
+            assert!(
+                r.rms_position_error * 10.0 < paper.rms_position_error,
+                "{name}"
+            );
         }
     }
 }

@@ -38,9 +38,7 @@ mod result;
 mod verify;
 
 pub use crate::options::Method;
-pub use problem::{
-    Distribution, NotApplicable, Settings, SettingsBuilder, SolverFailure, Status,
-};
+pub use problem::{Distribution, NotApplicable, Settings, SettingsBuilder, SolverFailure, Status};
 pub use verify::most_violated;
 
 use methods::{ForceMethod, Problem, Workspace};

@@ -176,7 +176,9 @@ fn main() -> ExitCode {
                         let mus: Vec<String> = s
                             .robots
                             .iter()
-                            .filter(|r| r.contact.model != coopgrasp_sim::scenario::ContactKind::Rigid)
+                            .filter(|r| {
+                                r.contact.model != coopgrasp_sim::scenario::ContactKind::Rigid
+                            })
                             .map(|r| format!("{:.4}", r.contact.mu.0 * scale))
                             .collect();
                         println!(
@@ -211,9 +213,7 @@ fn main() -> ExitCode {
                 eprintln!("error: --time: expected a non-negative number of seconds, got {time}");
                 return ExitCode::from(2);
             }
-            let mut controller = match describe(&s)
-                .and_then(|d| Controller::new(&d, &s))
-            {
+            let mut controller = match describe(&s).and_then(|d| Controller::new(&d, &s)) {
                 Ok(x) => x,
                 Err(e) => return failure(e.into()),
             };

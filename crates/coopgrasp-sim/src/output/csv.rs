@@ -80,4 +80,3 @@ pub fn write_outputs(summary: &Summary, samples: &[Sample], dir: &Path) -> std::
     std::fs::write(dir.join("joints.csv"), joints)?;
     Ok(())
 }
-

@@ -78,4 +78,3 @@ pub fn read_log(path: &Path) -> Result<LogContents, LogError> {
     }
     Ok(out)
 }
-

@@ -172,36 +172,25 @@ fn check_shape(reference: &State, what: &str, x: &[Vec<f64>]) -> Result<(), Plan
     Ok(())
 }
 
+/// What a plant simulates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scene {
+    /// The arms holding the object (the run).
+    WithObject,
+    /// The arms alone (no object, no grasp): each arm moves under its torques and gravity
+    /// only. For checking each plant's arm dynamics against the core.
+    ArmsOnly,
+}
+
 /// Builds the plant of kind `kind` for `description` (with the scenario's plant settings),
-/// starting in `initial`.
+/// starting in `initial`, simulating `scene`.
 pub fn build(
     kind: PlantKind,
     description: &SystemDescription,
     scenario: &Scenario,
     initial: &State,
+    scene: Scene,
 ) -> Result<Box<dyn Plant>, PlantError> {
-    build_with(kind, description, scenario, initial, true)
-}
-
-/// The arms alone in a plant of kind `kind` (no object, no grasp): each arm moves under its
-/// torques and gravity only. For checking each plant's arm dynamics against the core.
-pub fn build_arms_only(
-    kind: PlantKind,
-    description: &SystemDescription,
-    scenario: &Scenario,
-    initial: &State,
-) -> Result<Box<dyn Plant>, PlantError> {
-    build_with(kind, description, scenario, initial, false)
-}
-
-fn build_with(
-    kind: PlantKind,
-    description: &SystemDescription,
-    scenario: &Scenario,
-    initial: &State,
-    with_object: bool,
-) -> Result<Box<dyn Plant>, PlantError> {
-    let dt = scenario.simulation.dt.0;
     let joints: Vec<usize> = description.arms.iter().map(|a| a.model.nq()).collect();
     // The plant's noise stream is its own, derived from the scenario's seed.
     let actuation = Actuation::new(
@@ -209,29 +198,21 @@ fn build_with(
         &joints,
         scenario.sensing.seed ^ PLANT_NOISE_STREAM,
     );
-    Ok(match (kind, with_object) {
-        (PlantKind::Model, true) => Box::new(ModelPlant::new(
+    Ok(match kind {
+        PlantKind::Model => Box::new(ModelPlant::new(
             description,
             scenario.simulation.constraint_stabilisation.0,
             actuation,
             initial,
+            scene,
         )?),
-        (PlantKind::Model, false) => {
-            Box::new(ModelPlant::arms_only(description, actuation, initial)?)
-        }
-        (PlantKind::Rapier, true) => Box::new(RapierPlant::new(
+        PlantKind::Rapier => Box::new(RapierPlant::new(
             description,
             &scenario.rapier,
-            dt,
+            scenario.simulation.dt.0,
             actuation,
             initial,
-        )?),
-        (PlantKind::Rapier, false) => Box::new(RapierPlant::arms_only(
-            description,
-            &scenario.rapier,
-            dt,
-            actuation,
-            initial,
+            scene,
         )?),
     })
 }

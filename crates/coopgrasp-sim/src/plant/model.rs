@@ -12,7 +12,7 @@ use coopgrasp_core::{self as core_, spatial::log_rotation, Data, Model, Pose, Ri
 use nalgebra::{DMatrix, DVector, Rotation3, Vector3, Vector6};
 
 use super::actuation::Actuation;
-use super::{ContactMeasurement, Plant, PlantError, PlantStep, PULLING};
+use super::{ContactMeasurement, Plant, PlantError, PlantStep, Scene, PULLING};
 use crate::build::SystemDescription;
 use crate::scenario::PlantKind;
 use crate::state::State;
@@ -65,33 +65,16 @@ struct ChainAcceleration {
 
 impl ModelPlant {
     /// The plant for `description` in state `initial`; `stabilisation` is the Baumgarte
-    /// natural frequency of the grasp constraints (rad/s).
+    /// natural frequency of the grasp constraints (rad/s). With [`Scene::ArmsOnly`] there are
+    /// no grasp constraints and the object stays where it is.
     pub fn new(
         description: &SystemDescription,
         stabilisation: f64,
         actuation: Actuation,
         initial: &State,
+        scene: Scene,
     ) -> Result<Self, PlantError> {
-        Self::build(description, stabilisation, actuation, initial, true)
-    }
-
-    /// The arms alone (no grasp constraints; the object stays where it is): for checking the
-    /// arm dynamics against the core.
-    pub fn arms_only(
-        description: &SystemDescription,
-        actuation: Actuation,
-        initial: &State,
-    ) -> Result<Self, PlantError> {
-        Self::build(description, 0.0, actuation, initial, false)
-    }
-
-    fn build(
-        description: &SystemDescription,
-        stabilisation: f64,
-        actuation: Actuation,
-        initial: &State,
-        with_object: bool,
-    ) -> Result<Self, PlantError> {
+        let with_object = scene == Scene::WithObject;
         let arms: Vec<PlantArm> = description
             .arms
             .iter()
@@ -299,7 +282,8 @@ impl ModelPlant {
         let nu = apply_minv(&wrench);
         let omega_dot: Vector3<f64> = nu.fixed_rows::<3>(3).into_owned();
         // The frame origin's acceleration from the centre of mass's.
-        let frame_acc = nu.fixed_rows::<3>(0) - omega_dot.cross(&rc) - s.omega.cross(&s.omega.cross(&rc));
+        let frame_acc =
+            nu.fixed_rows::<3>(0) - omega_dot.cross(&rc) - s.omega.cross(&s.omega.cross(&rc));
         Ok(ChainAcceleration {
             qdd,
             object_acc: frame_acc,
@@ -355,24 +339,23 @@ impl Plant for ModelPlant {
         let torques = &torques[..];
         // The orientation is integrated in the chart R = exp(φ)·R₀ of the step start, where
         // φ̇ = dexp⁻¹_φ(ω) = ω − ½ φ×ω + 1/12 φ×(φ×ω) + O(|φ|³) (world-frame ω, left chart).
-        let mut eval = |st: &State,
-                        phi: &Vector3<f64>|
-         -> Result<(Deriv, Vec<Vector6<f64>>), PlantError> {
-            let c = self.closed_chain(st, torques)?;
-            let w = st.omega;
-            let phi_dot = w - phi.cross(&w) * 0.5 + phi.cross(&phi.cross(&w)) / 12.0;
-            Ok((
-                (
-                    st.v.clone(),
-                    c.qdd.iter().map(|x| x.as_slice().to_vec()).collect(),
-                    st.velocity,
-                    phi_dot,
-                    c.object_acc,
-                    c.object_omega_dot,
-                ),
-                c.forces,
-            ))
-        };
+        let mut eval =
+            |st: &State, phi: &Vector3<f64>| -> Result<(Deriv, Vec<Vector6<f64>>), PlantError> {
+                let c = self.closed_chain(st, torques)?;
+                let w = st.omega;
+                let phi_dot = w - phi.cross(&w) * 0.5 + phi.cross(&phi.cross(&w)) / 12.0;
+                Ok((
+                    (
+                        st.v.clone(),
+                        c.qdd.iter().map(|x| x.as_slice().to_vec()).collect(),
+                        st.velocity,
+                        phi_dot,
+                        c.object_acc,
+                        c.object_omega_dot,
+                    ),
+                    c.forces,
+                ))
+            };
         let advance = |base: &State, k: &Deriv, h: f64| -> State {
             let mut out = base.clone();
             for j in 0..base.q.len() {

@@ -127,7 +127,14 @@ pub fn free_swing_error(
     reference: &[Vec<f64>],
 ) -> f64 {
     let dt = s.simulation.dt.0;
-    let mut plant = coopgrasp_sim::plant::build_arms_only(kind, system, s, state).unwrap();
+    let mut plant = coopgrasp_sim::plant::build(
+        kind,
+        system,
+        s,
+        state,
+        coopgrasp_sim::plant::Scene::ArmsOnly,
+    )
+    .unwrap();
     let zero: Vec<Vec<f64>> = state.q.iter().map(|q| vec![0.0; q.len()]).collect();
     for _ in 0..(1.0 / dt).round() as usize {
         plant.step(&zero, dt).unwrap();

@@ -3,14 +3,14 @@
 //! the active-set methods; used to cross-check them. Allocates (Clarabel's sparse matrices).
 use std::vec::Vec;
 
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
 use super::{ForceMethod, Problem, Workspace};
 use crate::error::Error;
 use crate::force::problem::{Distribution, SolverFailure, Status};
 use crate::grasp::{ConstraintId, FrictionModel};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
 
 /// Clarabel's interior-point method.
 pub(crate) struct Clarabel;

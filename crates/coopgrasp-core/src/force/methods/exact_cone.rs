@@ -46,9 +46,8 @@ impl ForceMethod for ExactCone {
                 continue;
             }
             for i in 0..INITIAL_CUTS {
-                let (s, co) = math::sin_cos(
-                    2.0 * core::f64::consts::PI * i as f64 / INITIAL_CUTS as f64,
-                );
+                let (s, co) =
+                    math::sin_cos(2.0 * core::f64::consts::PI * i as f64 / INITIAL_CUTS as f64);
                 ws.reduced_qp.push_constraint(cut(j, c.mu, co, s, i))?;
             }
         }

@@ -46,12 +46,10 @@ fn solve(
     let not_applicable = |r: NotApplicable| Ok(Err(Status::NotApplicable(r)));
     let n = grasp.contacts.len();
     if n < 2 {
-        return not_applicable(
-            NotApplicable::ContactCount {
-                expected: 3,
-                got: n,
-            },
-        );
+        return not_applicable(NotApplicable::ContactCount {
+            expected: 3,
+            got: n,
+        });
     }
     for (j, c) in grasp.contacts.iter().enumerate() {
         if c.model != ContactModel::Point {
@@ -69,9 +67,7 @@ fn solve(
     let mut mu_star = [0.0; MAX_CONTACTS];
     for (j, c) in grasp.contacts.iter().enumerate() {
         if math::abs(k) >= c.mu {
-            return not_applicable(
-                NotApplicable::RatioExceedsFriction { ratio: k, mu: c.mu },
-            );
+            return not_applicable(NotApplicable::RatioExceedsFriction { ratio: k, mu: c.mu });
         }
         mu_star[j] = math::sqrt(c.mu * c.mu - k * k);
     }
@@ -216,12 +212,10 @@ fn solve(
             }
         }
         if b1 > b2 {
-            return not_applicable(
-                NotApplicable::EmptyInterval {
-                    lower: b1,
-                    upper: b2,
-                },
-            );
+            return not_applicable(NotApplicable::EmptyInterval {
+                lower: b1,
+                upper: b2,
+            });
         }
         let x = if a0 > 1e-14 {
             (-a1 / (2.0 * a0)).clamp(b1, b2)
@@ -231,12 +225,10 @@ fn solve(
             b2
         };
         if !x.is_finite() {
-            return not_applicable(
-                NotApplicable::EmptyInterval {
-                    lower: b1,
-                    upper: b2,
-                },
-            );
+            return not_applicable(NotApplicable::EmptyInterval {
+                lower: b1,
+                upper: b2,
+            });
         }
         for i in 0..m {
             u[i] = u0[i] + nvec[i] * x;
@@ -292,12 +284,10 @@ fn solve(
     to_g(&u, &mut g);
     // Never return forces that break a constraint of the grasp as given.
     if let Some((constraint, violation)) = most_violated(grasp, &g[..3 * n], tolerance, scale) {
-        return not_applicable(
-            NotApplicable::ConstraintViolated {
-                constraint,
-                violation,
-            },
-        );
+        return not_applicable(NotApplicable::ConstraintViolated {
+            constraint,
+            violation,
+        });
     }
     g_out[..3 * n].copy_from_slice(&g[..3 * n]);
     Ok(Ok(iterations))

@@ -27,7 +27,7 @@ use nalgebra::{Matrix3, Vector3, Vector6};
 use rapier3d_f64::prelude::*;
 
 use super::actuation::Actuation;
-use super::{ContactMeasurement, Plant, PlantError, PlantStep};
+use super::{ContactMeasurement, Plant, PlantError, PlantStep, Scene};
 use crate::build::SystemDescription;
 use crate::scenario::{PlantKind, RapierSettings};
 use crate::state::State;
@@ -95,36 +95,17 @@ fn x_to_z() -> Pose {
 impl RapierPlant {
     /// Builds the Rapier scene for `system` (with the `[rapier]` settings and the control step
     /// `dt`) and puts it in `state` (joint positions and velocities, object pose and twist).
+    /// With [`Scene::ArmsOnly`] the object is a fixed body that touches nothing and no grasp
+    /// joint is made.
     pub fn new(
         system: &SystemDescription,
         settings: &RapierSettings,
         dt: f64,
         actuation: Actuation,
         state: &State,
+        scene: Scene,
     ) -> Result<Self, PlantError> {
-        Self::build(system, settings, dt, actuation, state, true)
-    }
-
-    /// The arms alone (the object is a fixed body that touches nothing and no grasp joint is
-    /// made): for checking the arm dynamics against the core.
-    pub fn arms_only(
-        system: &SystemDescription,
-        settings: &RapierSettings,
-        dt: f64,
-        actuation: Actuation,
-        state: &State,
-    ) -> Result<Self, PlantError> {
-        Self::build(system, settings, dt, actuation, state, false)
-    }
-
-    fn build(
-        system: &SystemDescription,
-        settings: &RapierSettings,
-        dt: f64,
-        actuation: Actuation,
-        state: &State,
-        with_object: bool,
-    ) -> Result<Self, PlantError> {
+        let with_object = scene == Scene::WithObject;
         if settings.substeps == 0 {
             return Err(unsupported("rapier.substeps must be at least 1"));
         }
@@ -236,7 +217,9 @@ impl RapierPlant {
                 }
                 let handle = world
                     .insert_multibody_joint(parent, body, generic)
-                    .ok_or_else(|| internal(format!("robot '{}': joint {k} not inserted", arm.name)))?;
+                    .ok_or_else(|| {
+                        internal(format!("robot '{}': joint {k} not inserted", arm.name))
+                    })?;
                 links.push(body);
                 handles.push(handle);
                 parent = body;
@@ -562,7 +545,6 @@ fn apply_torques(bodies: &mut RigidBodySet, arms: &[RapierArm], torques: &[Vec<f
         }
     }
 }
-
 
 fn joint_coordinate(joint: &MultibodyJoint, kind: JointKind) -> f64 {
     match kind {
