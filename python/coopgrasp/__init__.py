@@ -17,6 +17,7 @@ from __future__ import annotations
 import os
 from typing import Literal, Optional, Union
 
+from . import _errors
 from ._errors import (
     CoopgraspError,
     DimensionError,
@@ -88,16 +89,4 @@ __all__ = [
     "RunSummary",
     "run",
     "read_mcap",
-    "CoopgraspError",
-    "DimensionError",
-    "ModelError",
-    "UnreachableError",
-    "UrdfError",
-    "UrdfFileNotFoundError",
-    "ScenarioError",
-    "InfeasibleError",
-    "SimulationError",
-    "InternalError",
-    "LogError",
-    "LogFileNotFoundError",
-]
+] + _errors.__all__

@@ -87,18 +87,26 @@ pub(crate) fn check_target(target: &Pose) -> Result<(), Error> {
     Ok(())
 }
 
+/// What an inverse-kinematics solve is asked for: the tool frame's `target` (world frame),
+/// the configuration to start from and prefer (`seed`, one entry per joint), the settings.
+#[derive(Debug, Clone, Copy)]
+pub struct IkRequest<'a> {
+    /// The tool frame's target pose, world frame.
+    pub target: &'a Pose,
+    /// The starting (and preferred) configuration.
+    pub seed: &'a [f64],
+    /// Tolerances and limits.
+    pub settings: &'a IkSettings,
+}
+
+/// The outcome of an inverse-kinematics solve.
+pub type IkResult = Result<IkSolution, IkError>;
+
 /// An inverse-kinematics solver for the tool frame of a model.
 pub trait InverseKinematics {
-    /// A configuration of `model` whose tool frame is `target` (world frame), preferring the
-    /// one nearest to `seed`; `data` is the model's workspace.
-    fn solve(
-        &self,
-        model: &Model,
-        data: &mut Data,
-        target: &Pose,
-        seed: &[f64],
-        settings: &IkSettings,
-    ) -> Result<IkSolution, IkError>;
+    /// A configuration of `model` that puts its tool frame on `request.target`, preferring the
+    /// one nearest to `request.seed`; `data` is the model's workspace.
+    fn solve(&self, model: &Model, data: &mut Data, request: IkRequest<'_>) -> IkResult;
 }
 
 /// The general solver, [`ik_dls`]: any model, locally from the seed.
@@ -106,15 +114,8 @@ pub trait InverseKinematics {
 pub struct DampedLeastSquares;
 
 impl InverseKinematics for DampedLeastSquares {
-    fn solve(
-        &self,
-        model: &Model,
-        data: &mut Data,
-        target: &Pose,
-        seed: &[f64],
-        settings: &IkSettings,
-    ) -> Result<IkSolution, IkError> {
-        ik_dls(model, data, target, seed, settings)
+    fn solve(&self, model: &Model, data: &mut Data, r: IkRequest<'_>) -> IkResult {
+        ik_dls(model, data, r.target, r.seed, r.settings)
     }
 }
 

@@ -49,7 +49,13 @@ pub fn ik(
     seed: &[f64],
     settings: &IkSettings,
 ) -> Result<IkSolution, IkError> {
-    IkMethod::for_model(model)
-        .solver()
-        .solve(model, data, target, seed, settings)
+    IkMethod::for_model(model).solver().solve(
+        model,
+        data,
+        crate::ik::IkRequest {
+            target,
+            seed,
+            settings,
+        },
+    )
 }

@@ -82,7 +82,10 @@ pub use force::{
 pub use grasp::{
     ConstraintId, Contact, ContactModel, FrictionModel, Grasp, RobotTerms, MAX_CONTACTS,
 };
-pub use ik::{ik_dls, DampedLeastSquares, IkError, IkSettings, IkSolution, InverseKinematics};
+pub use ik::{
+    ik_dls, DampedLeastSquares, IkError, IkRequest, IkResult, IkSettings, IkSolution,
+    InverseKinematics,
+};
 pub use ik_method::{ik, IkMethod};
 pub use kinematics::{
     analytic_jacobian_rpy, forward_kinematics, jacobian, jacobian_drift, point_jacobian,

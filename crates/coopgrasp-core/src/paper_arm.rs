@@ -25,7 +25,7 @@ use nalgebra::{Matrix3, Translation3, Vector3};
 use crate::error::check_vector;
 use crate::ik::{
     check_target, clamp_to_limits, ik_dls, nearest_turn, pose_error, residuals, within_limits,
-    IkError, IkSettings, IkSolution, InverseKinematics,
+    IkError, IkRequest, IkResult, IkSettings, IkSolution, InverseKinematics,
 };
 use crate::kinematics::fk_unchecked;
 use crate::math;
@@ -201,15 +201,8 @@ impl PaperArmIk {
 }
 
 impl InverseKinematics for PaperArmIk {
-    fn solve(
-        &self,
-        model: &Model,
-        data: &mut Data,
-        target: &Pose,
-        seed: &[f64],
-        settings: &IkSettings,
-    ) -> Result<IkSolution, IkError> {
-        closed_form(model, data, &self.geometry, target, seed, settings)
+    fn solve(&self, model: &Model, data: &mut Data, r: IkRequest<'_>) -> IkResult {
+        closed_form(model, data, &self.geometry, r.target, r.seed, r.settings)
     }
 }
 

@@ -205,7 +205,15 @@ fn the_closed_form_is_chosen_for_the_paper_arm_only() {
         let target = cg::forward_kinematics(&model, &mut data, &q).unwrap();
         let seed = [0.0; 6];
         let sol = ik
-            .solve(&model, &mut data, &target, &seed, &IkSettings::default())
+            .solve(
+                &model,
+                &mut data,
+                cg::IkRequest {
+                    target: &target,
+                    seed: &seed,
+                    settings: &IkSettings::default(),
+                },
+            )
             .unwrap();
         assert_eq!(sol.iterations, 0, "closed form");
         assert_eq!(
