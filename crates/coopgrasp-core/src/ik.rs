@@ -115,19 +115,18 @@ pub struct DampedLeastSquares;
 
 impl InverseKinematics for DampedLeastSquares {
     fn solve(&self, model: &Model, data: &mut Data, r: IkRequest<'_>) -> IkResult {
-        ik_dls(model, data, r.target, r.seed, r.settings)
+        ik_dls(model, data, r)
     }
 }
 
 /// Damped least squares with adaptive (Levenberg–Marquardt) damping, clamping to the joint
 /// position limits after every step.
-pub fn ik_dls(
-    model: &Model,
-    data: &mut Data,
-    target: &Pose,
-    seed: &[f64],
-    settings: &IkSettings,
-) -> Result<IkSolution, IkError> {
+pub fn ik_dls(model: &Model, data: &mut Data, request: IkRequest<'_>) -> IkResult {
+    let IkRequest {
+        target,
+        seed,
+        settings,
+    } = request;
     let n = model.nq();
     check_vector("seed", seed, n)?;
     check_target(target)?;

@@ -300,7 +300,12 @@ fn closed_form(
     match best {
         Some((_, q)) => {
             // Polish to full precision (the closed form is exact up to rounding).
-            let mut solution = ik_dls(model, data, target, &q, settings)?;
+            let request = IkRequest {
+                target,
+                seed: &q,
+                settings,
+            };
+            let mut solution = ik_dls(model, data, request)?;
             solution.iterations = 0;
             Ok(solution)
         }

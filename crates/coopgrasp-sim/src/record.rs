@@ -356,98 +356,39 @@ fn summarise(rec: &Recorder, duration: f64, wall: f64, dropped_at: Option<f64>) 
 
 /// The summary as a table.
 pub fn summary_table(s: &Summary) -> String {
-    let mut out = String::new();
-    let rows: [(&str, String); 22] = [
-        ("plant", s.plant.clone()),
-        ("scenario", s.scenario.clone()),
-        (
-            "steps / simulated time",
-            format!("{} / {:.3} s", s.steps, s.simulated_time),
-        ),
-        (
-            "object position error RMS / max (after 1 s)",
-            format!(
-                "{:.3e} / {:.3e} m",
-                s.rms_position_error, s.max_position_error
-            ),
-        ),
-        (
-            "object orientation error RMS / max (after 1 s)",
-            format!(
-                "{:.3e} / {:.3e} rad",
-                s.rms_orientation_error, s.max_orientation_error
-            ),
-        ),
-        (
-            "max friction utilisation (actual)",
-            format!("{:.4}", s.max_friction_utilisation),
-        ),
-        (
-            "min normal force (actual)",
-            format!("{:.4} N", s.min_normal_force),
-        ),
-        (
-            "max |planned − actual| force (after 1 s)",
-            format!("{:.3e} N", s.max_planned_actual_difference),
-        ),
-        (
-            "max |Σf − F| (planned, consistency)",
-            format!("{:.3e} N", s.max_force_balance_error),
-        ),
-        ("max joint torque", format!("{:.3} N·m", s.max_joint_torque)),
-        (
-            "saturated joint torques",
-            format!("{}", s.saturated_torques),
-        ),
-        (
-            "joint torques clipped by the plant",
-            s.plant_saturated_torques
-                .map_or("none (no plant limits)".to_string(), |n| n.to_string()),
-        ),
-        (
-            "max planned |Jᵀf| / τ_max",
-            format!("{:.3}", s.max_planned_torque_use),
-        ),
-        (
-            "held / margin-relaxed / ill-conditioned ticks",
-            format!(
-                "{} / {} / {}",
-                s.held_ticks, s.margin_relaxed_ticks, s.ill_conditioned_ticks
-            ),
-        ),
-        (
-            "estimated object mass",
-            s.estimated_mass
-                .map_or("not estimated".to_string(), |m| format!("{m:.4} kg")),
-        ),
-        (
-            "solver time p50 / p99",
-            format!("{:.1} / {:.1} µs", s.solver_p50_us, s.solver_p99_us),
-        ),
-        ("real-time factor", format!("{:.1}×", s.real_time_factor)),
-        (
-            "non-optimal distributions",
-            format!("{}", s.non_optimal_steps),
-        ),
-        ("grasp would slip / slipped", format!("{}", s.would_slip)),
-        (
-            "steps with a pulling contact",
-            format!("{}", s.pulling_steps),
-        ),
-        (
-            "max slip distance per contact",
-            format!("{:.3e} m", s.max_slip),
-        ),
-        (
-            "contact losses / dropped",
-            format!(
-                "{} / {}",
-                s.contact_losses,
-                s.dropped_at
-                    .map_or("no".to_string(), |t| format!("at t = {t:.3} s"))
-            ),
-        ),
+    // One row per figure: a label and its formatted value.
+    macro_rules! row {
+        ($label:expr, $($format:tt)+) => {
+            ($label, format!($($format)+))
+        };
+    }
+    let none_or = |x: Option<String>, none: &str| x.unwrap_or_else(|| none.to_string());
+    #[rustfmt::skip]
+    let rows = [
+        row!("plant", "{}", s.plant),
+        row!("scenario", "{}", s.scenario),
+        row!("steps / simulated time", "{} / {:.3} s", s.steps, s.simulated_time),
+        row!("object position error RMS / max (after 1 s)", "{:.3e} / {:.3e} m", s.rms_position_error, s.max_position_error),
+        row!("object orientation error RMS / max (after 1 s)", "{:.3e} / {:.3e} rad", s.rms_orientation_error, s.max_orientation_error),
+        row!("max friction utilisation (actual)", "{:.4}", s.max_friction_utilisation),
+        row!("min normal force (actual)", "{:.4} N", s.min_normal_force),
+        row!("max |planned − actual| force (after 1 s)", "{:.3e} N", s.max_planned_actual_difference),
+        row!("max |Σf − F| (planned, consistency)", "{:.3e} N", s.max_force_balance_error),
+        row!("max joint torque", "{:.3} N·m", s.max_joint_torque),
+        row!("saturated joint torques", "{}", s.saturated_torques),
+        row!("joint torques clipped by the plant", "{}", none_or(s.plant_saturated_torques.map(|n| n.to_string()), "none (no plant limits)")),
+        row!("max planned |Jᵀf| / τ_max", "{:.3}", s.max_planned_torque_use),
+        row!("held / margin-relaxed / ill-conditioned ticks", "{} / {} / {}", s.held_ticks, s.margin_relaxed_ticks, s.ill_conditioned_ticks),
+        row!("estimated object mass", "{}", none_or(s.estimated_mass.map(|m| format!("{m:.4} kg")), "not estimated")),
+        row!("solver time p50 / p99", "{:.1} / {:.1} µs", s.solver_p50_us, s.solver_p99_us),
+        row!("real-time factor", "{:.1}×", s.real_time_factor),
+        row!("non-optimal distributions", "{}", s.non_optimal_steps),
+        row!("grasp would slip / slipped", "{}", s.would_slip),
+        row!("steps with a pulling contact", "{}", s.pulling_steps),
+        row!("max slip distance per contact", "{:.3e} m", s.max_slip),
+        row!("contact losses / dropped", "{} / {}", s.contact_losses, none_or(s.dropped_at.map(|t| format!("at t = {t:.3} s")), "no")),
     ];
+    let mut out = String::new();
     for (k, v) in &rows {
         let _ = writeln!(out, "{k:<48} {v}");
     }
