@@ -17,7 +17,6 @@ from __future__ import annotations
 import os
 from typing import Literal, Optional, Union
 
-from . import _errors
 from ._errors import (
     CoopgraspError,
     DimensionError,
@@ -89,4 +88,16 @@ __all__ = [
     "RunSummary",
     "run",
     "read_mcap",
-] + _errors.__all__
+    "CoopgraspError",
+    "DimensionError",
+    "ModelError",
+    "UnreachableError",
+    "UrdfError",
+    "UrdfFileNotFoundError",
+    "ScenarioError",
+    "InfeasibleError",
+    "SimulationError",
+    "InternalError",
+    "LogError",
+    "LogFileNotFoundError",
+]
