@@ -46,3 +46,40 @@ fn controller_tick_does_not_allocate() {
         );
     }
 }
+
+/// The measured path of the run loop — the sensor (delay ring, noise, a motion-capture rate)
+/// and the robust controller's tick from a measurement (estimate, integral action, force loop,
+/// mass estimate) — allocates nothing after the first tick (the model plant's step, heap
+/// algebra, is not counted).
+#[test]
+fn measured_tick_and_sensor_do_not_allocate() {
+    use coopgrasp_sim::plant::{build, Plant, Scene};
+    use coopgrasp_sim::sensing::Sensor;
+    let mut scenario = common::scenario("paper_three_supports.toml");
+    scenario.apply_uncertainty(2);
+    scenario.controller.robust = true;
+    scenario.controller.estimate_mass = Some(true);
+    let (description, mut controller, state) = common::set_up(&scenario);
+    let dt = scenario.simulation.dt.0;
+    let mut plant = build(
+        coopgrasp_sim::scenario::PlantKind::Model,
+        &description,
+        &scenario,
+        &state,
+        Scene::WithObject,
+    )
+    .unwrap();
+    let mut sensor = Sensor::new(&scenario.sensing, dt, &state);
+    sensor.measure(plant.state(), &plant.last().contacts);
+    controller.tick_measured(sensor.last()); // sizes the estimate and the mid-step buffer
+    let mut counted = 0;
+    for _ in 0..50 {
+        plant.step(&controller.command().torques, dt).unwrap();
+        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let step = plant.last();
+        sensor.measure(&step.state, &step.contacts);
+        controller.tick_measured(sensor.last());
+        counted += ALLOCATIONS.load(Ordering::SeqCst) - before;
+    }
+    assert_eq!(counted, 0, "{counted} allocations in 50 measured ticks");
+}
