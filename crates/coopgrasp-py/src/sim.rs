@@ -68,6 +68,7 @@ fn run_error(py: Python<'_>, e: &RunError) -> PyErr {
         RunError::Build(b) => build_error(py, b),
         RunError::Unreachable(u) => unreachable_error(py, u),
         RunError::Plant(p) => plant_error(py, p),
+        RunError::Options(_) => raise(py, "ScenarioError", e.to_string()),
         // A non-finite value reaching the log is a diverged simulation, not an I/O problem.
         RunError::Log(LogError::NonFinite { .. }) => raise(py, "SimulationError", e.to_string()),
         RunError::Log(_) => raise(py, "LogError", e.to_string()),

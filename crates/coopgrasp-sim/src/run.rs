@@ -37,6 +37,9 @@ pub enum RunError {
     /// The log could not be written (including a non-finite value, with where it came from).
     #[error(transparent)]
     Log(#[from] LogError),
+    /// The run's options do not fit the scenario (e.g. too many steps).
+    #[error("run options: {0}")]
+    Options(String),
     /// [`RunOptions::cancel`] was set.
     #[error("run interrupted at t = {t:.3} s")]
     Interrupted {
@@ -62,7 +65,7 @@ impl RunError {
     /// What kind of failure this is.
     pub fn kind(&self) -> FailureKind {
         match self {
-            RunError::Build(_) => FailureKind::BadInput,
+            RunError::Build(_) | RunError::Options(_) => FailureKind::BadInput,
             RunError::Unreachable(_) => FailureKind::Physical,
             RunError::Plant(PlantError::Input(_) | PlantError::Unsupported { .. }) => {
                 FailureKind::BadInput
@@ -127,6 +130,7 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
     let mut dropped_at = None;
     let dt = scenario.simulation.dt.0;
     let duration = options.duration.unwrap_or(scenario.simulation.duration.0);
+    crate::scenario::check_steps(dt, duration).map_err(RunError::Options)?;
     let steps = (duration / dt).round() as usize;
     let frictional = description
         .arms

@@ -655,6 +655,28 @@ fn method_by_name<'de, D: Deserializer<'de>>(d: D) -> Result<Method, D::Error> {
     })
 }
 
+/// The smallest time step a scenario may ask for (s).
+pub const MIN_DT: f64 = 1e-6;
+/// The most steps one run may take (a run records every step: bounded work and memory).
+pub const MAX_STEPS: f64 = 1e8;
+
+/// Checks that `dt` and `duration` give a bounded run: `dt ≥ MIN_DT` and `duration / dt ≤
+/// MAX_STEPS`, with the limit in the message.
+pub fn check_steps(dt: f64, duration: f64) -> Result<(), String> {
+    if dt < MIN_DT {
+        return Err(format!(
+            "dt = {dt} s is below the smallest supported step, {MIN_DT} s"
+        ));
+    }
+    if duration / dt > MAX_STEPS {
+        return Err(format!(
+            "duration {duration} s at dt = {dt} s is {:.3e} steps, more than the {MAX_STEPS:.0e} a run may take",
+            duration / dt
+        ));
+    }
+    Ok(())
+}
+
 fn position_of(text: &str, offset: usize) -> (usize, usize) {
     let before = &text[..offset.min(text.len())];
     let line = before.matches('\n').count() + 1;
@@ -838,6 +860,10 @@ impl Scenario {
                     scenario.simulation.dt.0, scenario.simulation.duration.0
                 ),
             ));
+        }
+        if let Err(message) = check_steps(scenario.simulation.dt.0, scenario.simulation.duration.0)
+        {
+            return Err(err("duration", message));
         }
         Ok(scenario)
     }

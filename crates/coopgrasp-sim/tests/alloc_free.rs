@@ -53,7 +53,7 @@ fn controller_tick_does_not_allocate() {
 /// algebra, is not counted).
 #[test]
 fn measured_tick_and_sensor_do_not_allocate() {
-    use coopgrasp_sim::plant::{build, Plant, Scene};
+    use coopgrasp_sim::plant::{build, Scene};
     use coopgrasp_sim::sensing::Sensor;
     let mut scenario = common::scenario("paper_three_supports.toml");
     scenario.apply_uncertainty(2);

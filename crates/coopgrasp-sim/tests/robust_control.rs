@@ -225,3 +225,36 @@ fn pulling_contacts_are_events_not_aborted_runs() {
     assert!(m.min_normal_force < 0.0 && m.would_slip);
     assert_eq!(m.steps, 1000, "the run goes on to its end");
 }
+
+/// A run's work is bounded: a time step below 1 µs or more than 1e8 steps is a scenario error
+/// naming the limit (it used to abort allocating terabytes), and so is a duration override
+/// that asks for too many steps.
+#[test]
+fn run_size_is_bounded() {
+    let text = coopgrasp_sim::scenario::DEFAULT_SCENARIO;
+    let e = Scenario::from_toml_str(
+        &text.replace("dt = 0.001", "dt = 1e-12"),
+        std::path::Path::new("t.toml"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("below the smallest supported step, 0.000001 s"),
+        "{e}"
+    );
+    let s = common::scenario("paper_three_supports.toml");
+    let e = run(&s, Some(1e9)).err().expect("too long").to_string();
+    assert!(e.contains("more than the 1e8 a run may take"), "{e}");
+    assert_eq!(
+        run_with(
+            &s,
+            &RunOptions {
+                duration: Some(1e9),
+                ..Default::default()
+            }
+        )
+        .err()
+        .map(|e| e.kind()),
+        Some(coopgrasp_sim::run::FailureKind::BadInput)
+    );
+}
