@@ -69,18 +69,3 @@ class LogError(CoopgraspError, OSError):
 class LogFileNotFoundError(LogError, FileNotFoundError):
     """The MCAP log does not exist."""
 
-
-__all__ = [
-    "CoopgraspError",
-    "ModelError",
-    "DimensionError",
-    "UrdfError",
-    "UrdfFileNotFoundError",
-    "UnreachableError",
-    "ScenarioError",
-    "InfeasibleError",
-    "SimulationError",
-    "InternalError",
-    "LogError",
-    "LogFileNotFoundError",
-]
