@@ -116,8 +116,7 @@ pub struct Controller {
     /// Integral gain and the integrals of the object's position and orientation errors.
     ki: Option<f64>,
     integral: (Vector3<f64>, Vector3<f64>),
-    /// The object's mass as the scenario gives it, and its online estimate (when on).
-    nominal_mass: f64,
+    /// The online estimate of the object's mass (when on).
     mass_estimator: Option<MassEstimator>,
 }
 
@@ -276,17 +275,11 @@ impl Controller {
             lead: 0.0,
             ki: scenario.controller.integral_gain(),
             integral: (Vector3::zeros(), Vector3::zeros()),
-            nominal_mass: description.object.mass,
             mass_estimator: scenario.controller.estimates_mass().then(|| {
                 let lag = (scenario.sensing.delay.0 / scenario.simulation.dt.0).round() as usize;
                 MassEstimator::new(description.object.mass, lag)
             }),
         })
-    }
-
-    /// Number of arms.
-    pub fn arm_count(&self) -> usize {
-        self.arms.len()
     }
 
     /// The desired object trajectory.
@@ -302,11 +295,6 @@ impl Controller {
     /// The object mass the controller uses now (its online estimate, when on; kg).
     pub fn object_mass(&self) -> f64 {
         self.object.mass
-    }
-
-    /// The object mass the scenario gives (kg).
-    pub fn nominal_object_mass(&self) -> f64 {
-        self.nominal_mass
     }
 
     /// Desired tool pose, twist and acceleration of arm `j` when the object follows `m`.

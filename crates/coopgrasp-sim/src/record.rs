@@ -96,11 +96,6 @@ impl Sample {
             plant_saturated: step.saturated,
         }
     }
-
-    /// The actual contact force `[f; m]` of contact `j` (world, on the object).
-    pub fn actual(&self, j: usize) -> Vector6<f64> {
-        self.contacts[j].force
-    }
 }
 
 /// The figures of a run.

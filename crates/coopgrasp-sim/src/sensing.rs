@@ -118,17 +118,6 @@ impl Sensor {
         }
     }
 
-    /// Whether the sensor measures exactly what the plant has, when it has it.
-    pub fn is_exact(&self) -> bool {
-        self.delay == 0.0
-            && self.position_noise.is_none()
-            && self.velocity_noise.is_none()
-            && self.object_position_noise.is_none()
-            && self.object_orientation_noise.is_none()
-            && self.wrench_noise.is_none()
-            && self.object_period.is_none()
-    }
-
     /// The last measurement.
     pub fn last(&self) -> &Measurement {
         &self.out

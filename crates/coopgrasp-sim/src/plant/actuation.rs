@@ -94,18 +94,8 @@ impl Actuation {
         &self.applied
     }
 
-    /// The torques of the last [`Actuation::apply`].
-    pub fn applied(&self) -> &[Vec<f64>] {
-        &self.applied
-    }
-
     /// Joint torques clipped at the plant's effort limits in the last step.
     pub fn saturated(&self) -> usize {
         self.saturated
-    }
-
-    /// Whether the plant has effort limits of its own (a saturation count means something).
-    pub fn has_limits(&self) -> bool {
-        self.limits.is_some()
     }
 }
