@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import List, NamedTuple, Optional, Union
+from typing import List, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -158,7 +158,9 @@ class RunSummary:
     max |Jᵀf| / τ_max (1 = at the bound); ``plant_saturated_torques``: torques the plant clipped
     at its own effort limits (None where it has none); ``estimated_mass``: the controller's
     final estimate of the object's mass in kg (None when it does not estimate it);
-    ``pulling_steps``: steps on which a frictional contact pulled (its utilisation is then
+    ``max_slip_settled``: the largest sliding distance at one contact after the first second
+    (m); ``estimated_com``: the controller's final estimate of the object's centre of mass in
+    the object frame (m; None when it does not estimate it); ``pulling_steps``: steps on which a frictional contact pulled (its utilisation is then
     reported as the largest float, 1.8e308).
     """
 
@@ -182,6 +184,7 @@ class RunSummary:
     saturated_torques: int
     plant: str
     max_slip: float
+    max_slip_settled: float
     contact_losses: int
     dropped_at: Optional[float]
     held_ticks: int
@@ -190,16 +193,20 @@ class RunSummary:
     max_planned_torque_use: float
     plant_saturated_torques: Optional[int]
     estimated_mass: Optional[float]
+    estimated_com: Optional[Tuple[float, float, float]]
     pulling_steps: int
 
     @classmethod
-    def _from_json(cls, d: "dict[str, Union[str, int, float, bool, None]]") -> "RunSummary":
+    def _from_json(cls, d: "dict[str, Union[str, int, float, bool, None, List[float]]]") -> "RunSummary":
         """From the summary's JSON object (``summary.json``, the MCAP metadata). JSON has no
         infinity: serde writes the real-time factor of a run that took no wall time (+inf) as
         null."""
         values = dict(d)
         if values.get("real_time_factor") is None:
             values["real_time_factor"] = math.inf
+        com = values.get("estimated_com")
+        if isinstance(com, list):
+            values["estimated_com"] = tuple(com)  # type: ignore[assignment]
         return cls(**values)  # type: ignore[arg-type]
 
 

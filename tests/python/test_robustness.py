@@ -102,3 +102,23 @@ def test_state_rotation_checked_by_the_core():
     state.rotation = -np.eye(3)
     with pytest.raises(cg.ModelError, match=r"state\.rotation is not a rotation matrix.*reflection"):
         c.tick(state)
+
+
+def test_centre_of_mass_estimate_and_settled_slip_from_python():
+    """`estimate_com` through `Scenario.from_dict`: the summary's estimate finds the plant's
+    1 cm offset (the Rust test checks it on both plants); the new filters' keys are accepted, and
+    0 turns `robust`'s off."""
+    d = cg.Scenario.default().to_dict()
+    d["plant"] = {"object_com_offset": [0.01, 0.0, 0.0]}
+    d["controller"]["estimate_com"] = True
+    s = cg.run(cg.Scenario.from_dict(d), duration=3.0).summary
+    assert isinstance(s.estimated_com, tuple) and len(s.estimated_com) == 3
+    assert abs(s.estimated_com[0] - 0.01) < 1e-4 and abs(s.estimated_com[1]) < 1e-4
+    assert s.max_slip_settled == 0.0  # the model plant's grasp cannot slide
+    d["controller"].update({"robust": True, "joint_filter": 0.0, "pose_filter": 0.05})
+    back = cg.Scenario.from_dict(d).to_dict()["controller"]
+    assert back["joint_filter"] == 0.0 and back["pose_filter"] == 0.05
+    d["controller"]["joint_filter"] = -1.0
+    with pytest.raises(cg.ScenarioError, match="expected a number >= 0, got -1"):
+        cg.Scenario.from_dict(d)
+    assert cg.run(cg.Scenario.default(), duration=0.1).summary.estimated_com is None

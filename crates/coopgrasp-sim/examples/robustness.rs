@@ -13,7 +13,7 @@ fn main() {
     };
     let duration: f64 = args.get(2).and_then(|d| d.parse().ok()).unwrap_or(10.0);
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
-    println!("| scenario | case | controller | RMS position (m) | RMS orientation (rad) | max slip (m) | dropped | held / margin-relaxed ticks | estimated mass (kg) |");
+    println!("| scenario | case | controller | RMS position (m) | RMS orientation (rad) | max slip, all / after 1 s (m) | dropped | held / margin-relaxed ticks | estimated mass (kg) |");
     println!("|---|---|---|---|---|---|---|---|---|");
     for name in ["paper_two_robots", "paper_three_supports"] {
         for case in 0..=3 {
@@ -26,10 +26,11 @@ fn main() {
                     Ok(r) => {
                         let m = &r.summary;
                         format!(
-                            "{:.2e} | {:.2e} | {:.2e} | {} | {} / {} | {}",
+                            "{:.2e} | {:.2e} | {:.2e} / {:.2e} | {} | {} / {} | {}",
                             m.rms_position_error,
                             m.rms_orientation_error,
                             m.max_slip,
+                            m.max_slip_settled,
                             m.dropped_at.map_or("no".into(), |t| format!("at {t:.2} s")),
                             m.held_ticks,
                             m.margin_relaxed_ticks,

@@ -53,7 +53,8 @@ pub struct Command {
     pub torques: Vec<Vec<f64>>,
     /// Planned contact forces `[f; m]` on the object, world frame, per arm.
     pub planned: Vec<Vector6<f64>>,
-    /// The object wrench W (world frame, about the centre of mass).
+    /// The object wrench W (world frame, about the object frame's origin: the centre of mass
+    /// the controller believes, unless it estimates an offset).
     pub wrench: Vector6<f64>,
     /// The force distribution.
     pub distribution: core_::Distribution,
@@ -108,6 +109,9 @@ pub struct Controller {
     /// The contact-force loop's gain and integrals (world frame, per arm).
     force_gain: Option<f64>,
     force_integral: Vec<Vector3<f64>>,
+    /// The planned contact forces of the last `delay / dt + 1` ticks (oldest first): a
+    /// measured wrench `delay` old answers the plan of that many ticks before.
+    planned_history: std::collections::VecDeque<Vec<Vector6<f64>>>,
     /// The state estimated from the last measurement (allocated on the first one).
     estimate: Option<State>,
     /// How far ahead of the state it is given the controller must act (s): the measurement's
@@ -118,6 +122,15 @@ pub struct Controller {
     integral: (Vector3<f64>, Vector3<f64>),
     /// The online estimate of the object's mass (when on).
     mass_estimator: Option<MassEstimator>,
+    /// The pose filter's time constant (s) and the time of the last object-pose sample.
+    pose_filter: Option<f64>,
+    last_pose_sample: Option<f64>,
+    /// The online estimate of the object's centre of mass (when on).
+    com_estimator: Option<ComEstimator>,
+    /// The joint observer's time constant (s), when on, and its estimates of the gap between
+    /// the realised and the commanded joint accelerations.
+    joint_filter: Option<f64>,
+    joint_disturbance: Vec<SVector<f64, MAX_DOF>>,
 }
 
 /// Recursive least squares with forgetting for the object's mass from Newton's law,
@@ -166,6 +179,90 @@ impl MassEstimator {
         self.mass += gain.dot(&(force - phi * self.mass));
         self.mass = self.mass.clamp(self.bounds.0, self.bounds.1);
         self.covariance = (p - p * p * phi.norm_squared() / denominator) / self.forgetting;
+    }
+}
+
+/// Recursive least squares with forgetting for the object's first moment of mass p = m c (c
+/// the centre of mass in the object frame, m the mass) from the moment balance about the
+/// object frame's origin, `Σⱼ (rⱼ × fⱼ + mⱼ) − (Î ω̇ + ω × Î ω) = (R p) × (a − g)`, with the
+/// measured contact wrenches and the commanded accelerations as regressors (terms of second
+/// order in c, such as the parallel-axis change of Î, are left out).
+#[derive(Debug, Clone)]
+pub struct ComEstimator {
+    /// The estimate of p = m c (kg·m, object frame).
+    first_moment: Vector3<f64>,
+    /// Its covariance-like gain, kept at most its initial size in every direction (the
+    /// component along gravity is unobservable while the object keeps its attitude; without
+    /// the bound the forgetting would wind it up).
+    covariance: nalgebra::Matrix3<f64>,
+    forgetting: f64,
+    /// Commanded (linear, angular) accelerations of the last ticks, oldest first.
+    regressors: std::collections::VecDeque<(Vector3<f64>, Vector3<f64>)>,
+    /// Bound on every component of c (m): half the object's extent along that axis.
+    bound: Vector3<f64>,
+}
+
+impl ComEstimator {
+    /// Initial covariance (per axis, (kg·m)² per (N·m)²·(m/s²)²: a gain that settles in ≈ 0.1 s).
+    const INITIAL_COVARIANCE: f64 = 1e-2;
+
+    fn new(lag: usize, half_extent: Vector3<f64>) -> Self {
+        ComEstimator {
+            first_moment: Vector3::zeros(),
+            covariance: nalgebra::Matrix3::identity() * Self::INITIAL_COVARIANCE,
+            forgetting: 0.999,
+            regressors: {
+                let mut ring = std::collections::VecDeque::with_capacity(lag + 1);
+                ring.extend(std::iter::repeat_n(
+                    (Vector3::zeros(), Vector3::zeros()),
+                    lag,
+                ));
+                ring
+            },
+            bound: half_extent,
+        }
+    }
+
+    /// One update: `moment` is the measured Σ (rⱼ × fⱼ + mⱼ) about the object frame's origin
+    /// (world), `object` the controller's object (mass and inertia), `rotation` the object's
+    /// attitude, `omega` its angular velocity, `acc` the accelerations commanded now.
+    fn update(
+        &mut self,
+        moment: &Vector3<f64>,
+        object: &RigidObject,
+        rotation: &nalgebra::Matrix3<f64>,
+        omega: &Vector3<f64>,
+        gravity: &Vector3<f64>,
+        acc: (Vector3<f64>, Vector3<f64>),
+    ) {
+        self.regressors.push_back(acc);
+        let (a, omega_dot) = self.regressors.pop_front().unwrap_or(acc);
+        let inertia = rotation * object.inertia * rotation.transpose();
+        let y = moment - inertia * omega_dot - omega.cross(&(inertia * omega));
+        // (R p) × φ = −[φ]× R p.
+        let phi = -core_::spatial::skew(&(a - gravity)) * rotation;
+        let p = self.covariance;
+        let innovation =
+            nalgebra::Matrix3::identity() * self.forgetting + phi * p * phi.transpose();
+        let Some(inverse) = innovation.try_inverse() else {
+            return;
+        };
+        let gain = p * phi.transpose() * inverse;
+        self.first_moment += gain * (y - phi * self.first_moment);
+        let mass = object.mass;
+        for k in 0..3 {
+            let limit = self.bound[k] * mass;
+            self.first_moment[k] = self.first_moment[k].clamp(-limit, limit);
+        }
+        let next = (p - gain * phi * p) / self.forgetting;
+        let mut eigen = ((next + next.transpose()) * 0.5).symmetric_eigen();
+        eigen.eigenvalues = eigen.eigenvalues.map(|l| l.min(Self::INITIAL_COVARIANCE));
+        self.covariance = eigen.recompose();
+    }
+
+    /// The estimated centre of mass (object frame, m) for an object of mass `mass`.
+    pub fn com(&self, mass: f64) -> Vector3<f64> {
+        self.first_moment / mass
     }
 }
 
@@ -272,6 +369,10 @@ impl Controller {
             ticks: 0,
             force_gain: scenario.controller.force_feedback_gain(),
             force_integral: vec![Vector3::zeros(); n],
+            planned_history: {
+                let lag = (scenario.sensing.delay.0 / scenario.simulation.dt.0).round() as usize;
+                std::iter::repeat_n(vec![Vector6::zeros(); n], lag + 1).collect()
+            },
             lead: 0.0,
             ki: scenario.controller.integral_gain(),
             integral: (Vector3::zeros(), Vector3::zeros()),
@@ -279,6 +380,14 @@ impl Controller {
                 let lag = (scenario.sensing.delay.0 / scenario.simulation.dt.0).round() as usize;
                 MassEstimator::new(description.object.mass, lag)
             }),
+            pose_filter: scenario.controller.pose_filter_time(),
+            last_pose_sample: None,
+            com_estimator: scenario.controller.estimates_com().then(|| {
+                let lag = (scenario.sensing.delay.0 / scenario.simulation.dt.0).round() as usize;
+                ComEstimator::new(lag, description.object_size * 0.5)
+            }),
+            joint_filter: scenario.controller.joint_filter_time(),
+            joint_disturbance: vec![SVector::zeros(); n],
         })
     }
 
@@ -295,6 +404,11 @@ impl Controller {
     /// The object mass the controller uses now (its online estimate, when on; kg).
     pub fn object_mass(&self) -> f64 {
         self.object.mass
+    }
+
+    /// The centre of mass the controller estimates (object frame, m), when it estimates one.
+    pub fn estimated_com(&self) -> Option<Vector3<f64>> {
+        self.com_estimator.as_ref().map(|e| e.com(self.object.mass))
     }
 
     /// Desired tool pose, twist and acceleration of arm `j` when the object follows `m`.
@@ -396,6 +510,20 @@ impl Controller {
             omega_dot_cmd,
             &self.gravity,
         );
+        let mut w = w;
+        if let Some(est) = &self.com_estimator {
+            // The centre of mass off the frame's origin (to first order in it): the origin's
+            // acceleration a moves the centre of mass by ω̇ × R c + ω × (ω × R c), and the
+            // weight and inertial force act at R c.
+            let p = r * est.first_moment;
+            let omega = state.omega;
+            let extra_force = omega_dot_cmd.cross(&p) + omega.cross(&omega.cross(&p));
+            let extra_moment = p.cross(&(a_cmd - self.gravity));
+            for k in 0..3 {
+                w[k] += extra_force[k];
+                w[3 + k] += extra_moment[k];
+            }
+        }
         let w_obj = six(
             r.transpose() * w.fixed_rows::<3>(0),
             r.transpose() * w.fixed_rows::<3>(3),
@@ -530,7 +658,8 @@ impl Controller {
     pub fn tick_measured(&mut self, m: &Measurement) -> &Command {
         // The first measurement sizes the estimate (an allocation, once).
         let mut estimate = self.estimate.take().unwrap_or_else(|| State {
-            t: m.t,
+            // The time the measurement describes: the first estimate is the measurement (h = 0).
+            t: m.t - m.delay,
             q: m.q.clone(),
             v: m.v.clone(),
             position: m.object_position,
@@ -552,14 +681,33 @@ impl Controller {
             est.update(&total, &self.gravity, &self.last_object_acc.0);
             self.object.mass = est.mass;
         }
+        if let Some(est) = self.com_estimator.as_mut().filter(|_| answered) {
+            let mut moment = Vector3::zeros();
+            for (arm, w) in self.arms.iter().zip(&m.wrenches) {
+                let r = estimate.rotation * arm.object_from_tool.translation.vector;
+                moment += r.cross(&w.fixed_rows::<3>(0)) + w.fixed_rows::<3>(3);
+            }
+            est.update(
+                &moment,
+                &self.object,
+                &estimate.rotation,
+                &estimate.omega,
+                &self.gravity,
+                self.last_object_acc,
+            );
+        }
         if let Some(kf) = self.force_gain.filter(|_| answered) {
-            // ∫(planned − measured) over the forces the last command planned, bounded so the
-            // correction stays within 20 N per axis.
+            // ∫(planned − measured), the measurement paired with the plan it answers (the
+            // latency before it), bounded so the correction stays within 20 N per axis.
             let limit = 20.0 / kf;
+            let answered_plan = self
+                .planned_history
+                .front()
+                .unwrap_or(&self.command.planned);
             for ((integral, planned), measured) in self
                 .force_integral
                 .iter_mut()
-                .zip(&self.command.planned)
+                .zip(answered_plan)
                 .zip(&m.wrenches)
             {
                 let e = planned.fixed_rows::<3>(0) - measured.fixed_rows::<3>(0);
@@ -569,6 +717,10 @@ impl Controller {
         self.lead = m.delay;
         self.tick_ahead(&estimate);
         self.estimate = Some(estimate);
+        if let Some(mut oldest) = self.planned_history.pop_front() {
+            oldest.copy_from_slice(&self.command.planned);
+            self.planned_history.push_back(oldest);
+        }
         &self.command
     }
 
@@ -581,22 +733,71 @@ impl Controller {
         let t = m.t - m.delay;
         let h = t - s.t;
         s.t = t;
-        for (a, b) in s.q.iter_mut().zip(&m.q) {
-            a.copy_from_slice(b);
-        }
-        for (a, b) in s.v.iter_mut().zip(&m.v) {
-            a.copy_from_slice(b);
+        match self.joint_filter {
+            Some(tau) => {
+                // A joint observer (per joint): the velocity by an α–β filter that also
+                // estimates the gap d between the realised and the commanded acceleration u
+                // (without it the estimate lags by (ẍ − u)·τ wherever the plant is not the
+                // model), the position moved by that velocity and pulled towards its
+                // measurement; critically damped, time constant τ. At the first measurement
+                // h = 0 and the estimate is the measurement.
+                let r = (-h / tau).exp();
+                let (alpha, beta) = (1.0 - r * r, (1.0 - r) * (1.0 - r));
+                for j in 0..s.q.len() {
+                    let u = &self.last_qdd[j];
+                    let d = &mut self.joint_disturbance[j];
+                    for k in 0..s.q[j].len() {
+                        let a = u[k] + d[k];
+                        let v = s.v[j][k] + a * h;
+                        let q = s.q[j][k] + (s.v[j][k] + 0.5 * a * h) * h;
+                        let innovation = m.v[j][k] - v;
+                        s.v[j][k] = v + alpha * innovation;
+                        if h > 0.0 {
+                            d[k] += beta * innovation / h;
+                        }
+                        s.q[j][k] = q + (m.q[j][k] - q) * (1.0 - r);
+                    }
+                }
+            }
+            None => {
+                for (a, b) in s.q.iter_mut().zip(&m.q) {
+                    a.copy_from_slice(b);
+                }
+                for (a, b) in s.v.iter_mut().zip(&m.v) {
+                    a.copy_from_slice(b);
+                }
+            }
         }
         let twist = match m.object_twist {
             Some(twist) => twist,
-            None => self.twist_from_tools(&m.q, &m.v, &s.rotation),
+            None => self.twist_from_tools(&s.q, &s.v, &s.rotation),
         };
+        let previous_sample = self.last_pose_sample;
         if m.object_pose_fresh {
-            s.position = m.object_position;
-            s.rotation = m.object_rotation;
-        } else {
-            s.position += twist.0 * h;
-            s.rotation = Rotation3::from_scaled_axis(twist.1 * h).matrix() * s.rotation;
+            self.last_pose_sample = Some(t);
+        }
+        // The filter is for a pose sampled at a rate, with the twist estimated from the arms;
+        // a pose and twist measured every step are taken as they are.
+        let filter = self.pose_filter.filter(|_| m.object_twist.is_none());
+        match (m.object_pose_fresh, filter, previous_sample) {
+            // Without the filter (or at the first sample) a sample replaces the estimate.
+            (true, None, _) | (true, _, None) => {
+                s.position = m.object_position;
+                s.rotation = m.object_rotation;
+            }
+            (fresh, filter, previous) => {
+                s.position += twist.0 * h;
+                s.rotation = Rotation3::from_scaled_axis(twist.1 * h).matrix() * s.rotation;
+                if let (true, Some(tau), Some(t0)) = (fresh, filter, previous) {
+                    // Complementary filter: the arms' motion carries the estimate at every
+                    // step (it moves with the tools, so the arm loops do not chase the
+                    // motion capture's noise), the samples take out its drift and any slip.
+                    let gain = 1.0 - (-(t - t0) / tau).exp();
+                    s.position += (m.object_position - s.position) * gain;
+                    let turn = log_rotation(&(m.object_rotation * s.rotation.transpose()));
+                    s.rotation = Rotation3::from_scaled_axis(turn * gain).matrix() * s.rotation;
+                }
+            }
         }
         s.velocity = twist.0;
         s.omega = twist.1;

@@ -144,6 +144,9 @@ pub struct Summary {
     /// Largest sliding distance accumulated at one contact (m; 0 where the plant's grasp
     /// cannot slide, as on the model plant).
     pub max_slip: f64,
+    /// Largest sliding distance at one contact accumulated after the transient (the window
+    /// the tracking errors are judged in; m).
+    pub max_slip_settled: f64,
     /// Contact losses over all contacts.
     pub contact_losses: usize,
     /// When the object was dropped (its position error passed `rapier.drop_distance`); the
@@ -164,6 +167,9 @@ pub struct Summary {
     pub plant_saturated_torques: Option<usize>,
     /// The controller's final estimate of the object's mass (kg), when it estimates it.
     pub estimated_mass: Option<f64>,
+    /// The controller's final estimate of the object's centre of mass (object frame, m), when
+    /// it estimates it.
+    pub estimated_com: Option<[f64; 3]>,
     /// Steps on which a frictional contact pulled (f_n ≤ 0; utilisation reported as
     /// `plant::PULLING`).
     pub pulling_steps: usize,
@@ -294,6 +300,15 @@ fn summarise(rec: &Recorder, duration: f64, wall: f64, dropped_at: Option<f64>) 
             .map(|c| c.slip_distance)
             .fold(0.0, f64::max)
     });
+    let max_slip_settled = match (last, settled.first()) {
+        (Some(end), Some(start)) => end
+            .contacts
+            .iter()
+            .zip(&start.contacts)
+            .map(|(e, s)| e.slip_distance - s.slip_distance)
+            .fold(0.0, f64::max),
+        _ => 0.0,
+    };
     let contact_losses = last.map_or(0, |s| s.contacts.iter().map(|c| c.losses).sum());
     let frictional = !frictional_index.is_empty();
     // Forces outside a cone (possible only where the plant does not clamp friction) or motion
@@ -328,6 +343,7 @@ fn summarise(rec: &Recorder, duration: f64, wall: f64, dropped_at: Option<f64>) 
         saturated_torques: rec.saturated,
         plant: rec.plant.name().into(),
         max_slip,
+        max_slip_settled,
         contact_losses,
         dropped_at,
         held_ticks: samples.iter().filter(|s| s.held).count(),
@@ -338,6 +354,7 @@ fn summarise(rec: &Recorder, duration: f64, wall: f64, dropped_at: Option<f64>) 
             .plant_limits
             .then(|| samples.iter().map(|s| s.plant_saturated).sum()),
         estimated_mass: None,
+        estimated_com: None,
         pulling_steps: samples
             .iter()
             .filter(|s| {
@@ -375,12 +392,13 @@ pub fn summary_table(s: &Summary) -> String {
         row!("max planned |Jᵀf| / τ_max", "{:.3}", s.max_planned_torque_use),
         row!("held / margin-relaxed / ill-conditioned ticks", "{} / {} / {}", s.held_ticks, s.margin_relaxed_ticks, s.ill_conditioned_ticks),
         row!("estimated object mass", "{}", none_or(s.estimated_mass.map(|m| format!("{m:.4} kg")), "not estimated")),
+        row!("estimated centre of mass (object frame)", "{}", none_or(s.estimated_com.map(|c| format!("[{:.4}, {:.4}, {:.4}] m", c[0], c[1], c[2])), "not estimated")),
         row!("solver time p50 / p99", "{:.1} / {:.1} µs", s.solver_p50_us, s.solver_p99_us),
         row!("real-time factor", "{:.1}×", s.real_time_factor),
         row!("non-optimal distributions", "{}", s.non_optimal_steps),
         row!("grasp would slip / slipped", "{}", s.would_slip),
         row!("steps with a pulling contact", "{}", s.pulling_steps),
-        row!("max slip distance per contact", "{:.3e} m", s.max_slip),
+        row!("max slip distance per contact (all / after 1 s)", "{:.3e} / {:.3e} m", s.max_slip, s.max_slip_settled),
         row!("contact losses / dropped", "{} / {}", s.contact_losses, none_or(s.dropped_at.map(|t| format!("at t = {t:.3} s")), "no")),
     ];
     let mut out = String::new();

@@ -205,6 +205,7 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
     if scenario.controller.estimates_mass() {
         summary.estimated_mass = Some(controller.object_mass());
     }
+    summary.estimated_com = controller.estimated_com().map(|c| [c.x, c.y, c.z]);
     if options.reproducible {
         // The summary is stored in the MCAP file: keep it byte-identical too.
         summary.real_time_factor = 0.0;

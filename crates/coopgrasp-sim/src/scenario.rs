@@ -478,11 +478,32 @@ pub struct Controller {
     /// absent).
     #[serde(default)]
     pub force_feedback: Option<Positive>,
+    /// Time constant τ (s) of a complementary filter on the object pose: between and at
+    /// motion-capture samples the pose moves with the arms' tool twists, and each sample pulls
+    /// it towards the measurement by 1 − exp(−Δt/τ) (off when absent: a sample replaces the
+    /// estimate; 0 turns off `robust`'s). Only acts with `[sensing] object_rate`.
+    #[serde(default)]
+    pub pose_filter: Option<NonNegative>,
+    /// Time constant τ (s) of a joint observer: the joint estimate moves with the commanded
+    /// joint accelerations and every measurement pulls it by 1 − exp(−Δt/τ) (off when absent:
+    /// the measurement is the estimate; 0 turns off `robust`'s).
+    #[serde(default)]
+    pub joint_filter: Option<NonNegative>,
+    /// Estimate the object's centre of mass online (recursive least squares on the moment
+    /// balance, from the measured contact wrenches) and use it in eq. 31.
+    #[serde(default)]
+    pub estimate_com: Option<bool>,
     /// Turn on the recommended combination (docs/control.md): integral action, a friction
-    /// margin and the contact-force loop, each unless set explicitly.
+    /// margin, the contact-force loop, the joint observer and the pose filter, each unless set
+    /// explicitly.
     #[serde(default)]
     pub robust: bool,
 }
+
+/// `robust`'s pose-filter time constant (s).
+const ROBUST_POSE_FILTER: f64 = 0.1;
+/// `robust`'s joint-observer time constant (s).
+const ROBUST_JOINT_FILTER: f64 = 0.02;
 
 fn one() -> Positive {
     Positive(1.0)
@@ -508,6 +529,27 @@ impl Controller {
         self.force_feedback
             .map(|k| k.0)
             .or(self.robust.then_some(150.0))
+    }
+
+    /// The pose filter's time constant: the explicit `pose_filter`, or `robust`'s 0.1 s.
+    pub fn pose_filter_time(&self) -> Option<f64> {
+        self.pose_filter
+            .map(|k| k.0)
+            .or(self.robust.then_some(ROBUST_POSE_FILTER))
+            .filter(|&tau| tau > 0.0)
+    }
+
+    /// The joint observer's time constant: the explicit `joint_filter`, or `robust`'s.
+    pub fn joint_filter_time(&self) -> Option<f64> {
+        self.joint_filter
+            .map(|k| k.0)
+            .or(self.robust.then_some(ROBUST_JOINT_FILTER))
+            .filter(|&tau| tau > 0.0)
+    }
+
+    /// Whether the object's centre of mass is estimated online (off unless asked for).
+    pub fn estimates_com(&self) -> bool {
+        self.estimate_com.unwrap_or(false)
     }
 
     /// Whether the object's mass is estimated online (off unless asked for: `robust` does not

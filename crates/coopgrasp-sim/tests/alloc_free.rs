@@ -48,8 +48,8 @@ fn controller_tick_does_not_allocate() {
 }
 
 /// The measured path of the run loop — the sensor (delay ring, noise, a motion-capture rate)
-/// and the robust controller's tick from a measurement (estimate, integral action, force loop,
-/// mass estimate) — allocates nothing after the first tick (the model plant's step, heap
+/// and the robust controller's tick from a measurement (estimate with the joint observer and the
+/// pose filter, integral action, force loop, mass and centre-of-mass estimates) — allocates nothing after the first tick (the model plant's step, heap
 /// algebra, is not counted).
 #[test]
 fn measured_tick_and_sensor_do_not_allocate() {
@@ -59,6 +59,7 @@ fn measured_tick_and_sensor_do_not_allocate() {
     scenario.apply_uncertainty(2);
     scenario.controller.robust = true;
     scenario.controller.estimate_mass = Some(true);
+    scenario.controller.estimate_com = Some(true);
     let (description, mut controller, state) = common::set_up(&scenario);
     let dt = scenario.simulation.dt.0;
     let mut plant = build(

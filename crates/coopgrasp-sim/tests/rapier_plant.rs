@@ -172,12 +172,26 @@ fn too_little_friction_is_flagged_and_slips_on_rapier() {
     }
 }
 
-/// The measured contact forces are the forces that move the object in Rapier: their sum plus
-/// gravity equals m Δv/dt at every step, and their moments about the centre of mass match
-/// the change of angular momentum.
+/// The measured contact wrenches are the ones that move the object in Rapier: their forces'
+/// sum plus gravity equals m Δv/dt at every step, and their moments about the centre of mass
+/// (with the measured grasp moments of rigid grasps) match the change of angular momentum —
+/// for point contacts (three supports) and rigid grasps (two robots; this caught the grasp
+/// moments read twice too large).
 #[test]
 fn measured_forces_balance_the_object() {
-    let s = on_rapier("paper_three_supports.toml");
+    // Measured: 5e-15 relative and 1.1e-3 N·m (three supports); 3.0e-4 relative and 1.5e-6 N·m
+    // (two robots: the fixed joints' linear impulses are not the whole story at round-off, not
+    // traced further). With the grasp moments read twice too large the balance was 2.2e-2 N·m.
+    for (name, force_tolerance, moment_tolerance) in [
+        ("paper_three_supports.toml", 1e-13, 2e-3),
+        ("paper_two_robots.toml", 5e-4, 1e-5),
+    ] {
+        balance(name, force_tolerance, moment_tolerance);
+    }
+}
+
+fn balance(name: &str, force_tolerance: f64, moment_tolerance: f64) {
+    let s = on_rapier(name);
     let (system, mut controller, mut state) = common::set_up(&s);
     let dt = s.simulation.dt.0;
     let mut plant = RapierPlant::new(
@@ -190,7 +204,7 @@ fn measured_forces_balance_the_object() {
     )
     .unwrap();
     let m = system.object.mass;
-    let (mut worst_f, mut worst_m, mut scale) = (0.0f64, 0.0f64, 0.0f64);
+    let (mut worst_f, mut worst_m, mut scale, mut moment_scale) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     for step in 0..1000 {
         let cmd = controller.tick(&state);
         let measured = plant.step(&cmd.torques, dt).unwrap().contacts.clone();
@@ -210,17 +224,25 @@ fn measured_forces_balance_the_object() {
             .enumerate()
             .map(|(j, c)| {
                 let r = next.rotation * system.arms[j].object_from_tool.translation.vector;
-                r.cross(&c.force.fixed_rows::<3>(0).into_owned())
+                r.cross(&c.force.fixed_rows::<3>(0).into_owned()) + c.force.fixed_rows::<3>(3)
             })
             .sum();
         if step > 10 {
             worst_m = worst_m.max((moment - (l(&next) - l(&state)) / dt).norm());
+            moment_scale = moment_scale.max(
+                measured
+                    .iter()
+                    .map(|c| c.force.fixed_rows::<3>(3).norm())
+                    .fold(0.0, f64::max),
+            );
         }
         state = next;
     }
-    eprintln!("force balance {worst_f:.2e} N of {scale:.2} N; moment balance {worst_m:.2e} N·m");
-    assert!(worst_f < 1e-6 * scale, "{worst_f}");
-    // Angular: the contact point moves with the tip's penetration and Rapier's gyroscopic
-    // term is semi-implicit, so this is looser.
-    assert!(worst_m < 2e-3, "{worst_m}");
+    eprintln!(
+        "{name}: force balance {worst_f:.2e} N of {scale:.2} N; moment balance {worst_m:.2e} N·m (grasp moments up to {moment_scale:.2} N·m)"
+    );
+    assert!(worst_f < force_tolerance * scale, "{name}: {worst_f}");
+    // Angular: a tip's contact point moves with its penetration and Rapier's gyroscopic term is
+    // semi-implicit, so this is looser for point contacts.
+    assert!(worst_m < moment_tolerance, "{name}: {worst_m}");
 }

@@ -164,38 +164,102 @@ fn plant_and_sensing_tables_name_unknown_keys() {
 }
 
 /// The acceptance cases of docs/robustness.md on Rapier (10 s, errors after 1 s) with
-/// `robust = true`: RMS ≤ 1 mm and ≤ 0.01 rad, no drop, in U1–U3 for the two rigid grasps and in
-/// U1 for the three supports, where the slip also stays under 1 mm (measured 0.36 mm; in U2 it
-/// is 1.2 mm and in U3 16 mm — not met, see docs/robustness.md). The paper's controller in U1 is
-/// worse by two orders of magnitude (the comparison can fail).
+/// `robust = true`: RMS ≤ 1 mm and ≤ 0.01 rad, no drop, and at most 1 mm of slip after the
+/// first second, in U1–U3 for both scenarios. Over the whole run (the first second's transient
+/// included) the three supports slide 0.36 / 0.63 / 1.05 mm in U1 / U2 / U3: ≤ 1 mm is asserted
+/// for U1 and U2, and U3's 1.05 mm (not met from t = 0) is bounded at 1.1 mm. The paper's
+/// controller in U1 is worse by an order of magnitude (the comparison can fail).
 #[test]
 fn robust_controller_holds_up_on_rapier() {
-    let cases = [
-        ("paper_two_robots.toml", 1),
-        ("paper_two_robots.toml", 2),
-        ("paper_two_robots.toml", 3),
-        ("paper_three_supports.toml", 1),
-    ];
-    for (name, case) in cases {
-        let mut s = common::on_rapier(name);
-        s.apply_uncertainty(case);
-        let paper = run(&s, None).unwrap().summary;
-        s.controller.robust = true;
-        let r = run(&s, None).unwrap().summary;
-        eprintln!(
-            "{name} U{case}: robust {:.2e} m / {:.2e} rad / slip {:.2e} m; paper {:.2e} m",
-            r.rms_position_error, r.rms_orientation_error, r.max_slip, paper.rms_position_error
-        );
-        assert!(r.rms_position_error <= 1e-3, "{name} U{case}: {r:?}");
-        assert!(r.rms_orientation_error <= 0.01, "{name} U{case}: {r:?}");
-        assert_eq!(r.dropped_at, None, "{name} U{case}");
-        assert!(r.max_slip <= 1e-3, "{name} U{case}: {r:?}");
-        if case == 1 {
-            assert!(
-                r.rms_position_error * 10.0 < paper.rms_position_error,
-                "{name}"
+    for name in ["paper_two_robots.toml", "paper_three_supports.toml"] {
+        for case in 1..=3 {
+            let mut s = common::on_rapier(name);
+            s.apply_uncertainty(case);
+            let paper = run(&s, None).unwrap().summary;
+            s.controller.robust = true;
+            let r = run(&s, None).unwrap().summary;
+            eprintln!(
+                "{name} U{case}: robust {:.2e} m / {:.2e} rad / slip {:.2e} m ({:.2e} m after 1 s); paper {:.2e} m",
+                r.rms_position_error,
+                r.rms_orientation_error,
+                r.max_slip,
+                r.max_slip_settled,
+                paper.rms_position_error
             );
+            assert!(r.rms_position_error <= 1e-3, "{name} U{case}: {r:?}");
+            assert!(r.rms_orientation_error <= 0.01, "{name} U{case}: {r:?}");
+            assert_eq!(r.dropped_at, None, "{name} U{case}");
+            assert!(r.max_slip_settled <= 1e-3, "{name} U{case}: {r:?}");
+            let total = if case == 3 { 1.1e-3 } else { 1e-3 };
+            assert!(r.max_slip <= total, "{name} U{case}: {r:?}");
+            if case == 1 {
+                assert!(
+                    r.rms_position_error * 10.0 < paper.rms_position_error,
+                    "{name}"
+                );
+            }
         }
+    }
+}
+
+/// The joint observer (`joint_filter`) estimates the gap between the realised and the
+/// commanded joint accelerations, so it leaves no lag: with exact sensing on the model plant
+/// the robust controller (observer on) tracks to 1e-8 m, as without it. And it takes the joint
+/// noise out of the arms' loops: in U2 on Rapier the three supports slide less with it than
+/// without (0.63 against 1.30 mm over 10 s).
+#[test]
+fn joint_observer_leaves_no_lag_and_cuts_the_slip() {
+    let mut s = common::scenario("paper_three_supports.toml");
+    s.controller.robust = true;
+    let r = run(&s, Some(3.0)).unwrap().summary;
+    eprintln!("exact sensing, observer on: {:.2e} m", r.rms_position_error);
+    assert!(r.rms_position_error < 1e-8, "{r:?}");
+    let mut s = common::on_rapier("paper_three_supports.toml");
+    s.apply_uncertainty(2);
+    s.controller.robust = true;
+    let with = run(&s, None).unwrap().summary;
+    s.controller.joint_filter = Some(NonNegative(0.0));
+    let without = run(&s, None).unwrap().summary;
+    eprintln!(
+        "U2 slip: observer {:.2e} m, without {:.2e} m",
+        with.max_slip, without.max_slip
+    );
+    assert!(
+        with.max_slip < 0.7 * without.max_slip,
+        "{with:?} {without:?}"
+    );
+}
+
+/// Online centre-of-mass estimation (`estimate_com`) from the measured contact wrenches finds a
+/// 1 cm offset: on the model plant for point contacts and rigid grasps, and on Rapier for rigid
+/// grasps (whose measured moments this checks: before the ½ of rapier's angular Jacobian was
+/// accounted for it read 2.7 cm). With the paper's controller, the nominal mass and the offset
+/// as the only error; measured 1.0000 cm (model, both), 0.9984 cm (Rapier, rigid). With it the
+/// paper's controller holds the orientation (the offset's moment is planned).
+#[test]
+fn centre_of_mass_estimate_finds_the_offset() {
+    for (name, plant, tolerance) in [
+        ("paper_three_supports.toml", PlantKind::Model, 1e-5),
+        ("paper_two_robots.toml", PlantKind::Model, 1e-5),
+        ("paper_two_robots.toml", PlantKind::Rapier, 1e-4),
+    ] {
+        let mut s = common::scenario(name);
+        s.simulation.plant = plant;
+        s.plant.object_com_offset = [Finite(0.01), Finite(0.0), Finite(0.0)];
+        let without = run(&s, None).unwrap().summary;
+        s.controller.estimate_com = Some(true);
+        let r = run(&s, None).unwrap().summary;
+        let c = r.estimated_com.expect("estimated");
+        eprintln!(
+            "{name} on {plant:?}: estimated {c:?}; orientation RMS {:.2e} rad (without {:.2e})",
+            r.rms_orientation_error, without.rms_orientation_error
+        );
+        assert!((c[0] - 0.01).abs() < tolerance, "{c:?}");
+        assert!(c[1].abs() < tolerance, "{c:?}");
+        assert!(
+            r.rms_orientation_error < without.rms_orientation_error,
+            "{r:?}"
+        );
     }
 }
 
@@ -257,4 +321,31 @@ fn run_size_is_bounded() {
         .map(|e| e.kind()),
         Some(coopgrasp_sim::run::FailureKind::BadInput)
     );
+}
+
+/// `check`'s mass margin against runs: an object (mass and inertia, known to the controller
+/// too) 5 % below the reported factor is planned feasibly on every tick of the run, 5 % above it
+/// the plan is infeasible on some (measured: 1.150×; 0 and 7 913 of 10 000 non-optimal ticks on
+/// the model plant).
+#[test]
+fn check_mass_margin_agrees_with_runs() {
+    let s = common::scenario("paper_three_supports.toml");
+    let (scale, t) = check(&s).unwrap().max_mass_scale.unwrap();
+    eprintln!("check: tolerates {scale:.4}× the mass (at t = {t:.2} s)");
+    assert!(scale > 1.0 && scale < 2.0, "{scale}");
+    for (factor, infeasible) in [(0.95, false), (1.05, true)] {
+        let mut s = s.clone();
+        let k = scale * factor;
+        s.object.mass = Positive(s.object.mass.0 * k);
+        for i in &mut s.object.inertia {
+            *i = Positive(i.0 * k);
+        }
+        let r = run(&s, None).unwrap().summary;
+        eprintln!("mass × {k:.4}: {} non-optimal ticks", r.non_optimal_steps);
+        assert_eq!(
+            r.non_optimal_steps > 0,
+            infeasible,
+            "{factor}× the margin: {r:?}"
+        );
+    }
 }

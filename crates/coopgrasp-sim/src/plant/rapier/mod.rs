@@ -402,7 +402,11 @@ impl RapierPlant {
                     let frame = *tool * joint.data.local_frame1;
                     let imp = joint.impulses;
                     let f = vec_from_glam(frame.rotation * Vec3::new(imp[0], imp[1], imp[2]));
-                    let tq = vec_from_glam(frame.rotation * Vec3::new(imp[3], imp[4], imp[5]));
+                    // The angular rows' Jacobian is the differential of the relative
+                    // quaternion, ½·R(frame 1) for frames that coincide (rapier's
+                    // `diff_conj1_2_tr`): the moment is half the frame-rotated impulses.
+                    let tq =
+                        vec_from_glam(frame.rotation * Vec3::new(imp[3], imp[4], imp[5])) * 0.5;
                     m.force = -Vector6::new(f.x, f.y, f.z, tq.x, tq.y, tq.z) * self.substeps / dt;
                     m.in_contact = true;
                 }
