@@ -1,6 +1,7 @@
 //! Force-distribution benchmarks: `force_distribution/<method>/<n>` for the paper's method,
 //! the active set (cold and warm along a slowly varying wrench sequence), the exact cone,
-//! Clarabel and the minimum-norm reference, on the same problems in one run.
+//! Clarabel and the minimum-norm reference, on the same problems in one run; each solves into a
+//! preallocated result (`ForceSolver::solve_into`, what the controller calls).
 //!
 //! Problems: n = 3 is the paper's setting (three supports, normals along the object z axis);
 //! n = 2, 4, 6 are squeezing grasps on the side faces. Every contact's robot has a random 6-joint
@@ -97,12 +98,14 @@ fn bench(c: &mut Criterion) {
                 d.status, d.objective, d.iterations
             );
             solver.set_warm_start(false);
+            // Into a preallocated result, as a control loop calls it.
+            let mut out = d.clone();
             c.bench_function(&format!("force_distribution/{name}/{n}"), |b| {
                 b.iter(|| {
                     solver
-                        .solve(black_box(g), black_box(&w), method)
-                        .unwrap()
-                        .objective
+                        .solve_into(black_box(g), black_box(&w), method, &mut out)
+                        .unwrap();
+                    out.objective
                 })
             });
         }
@@ -112,13 +115,21 @@ fn bench(c: &mut Criterion) {
             .collect();
         solver.set_warm_start(true);
         let mut k = 0;
+        let mut out = solver
+            .solve(&pyramid, &sequence[0], Method::ActiveSet)
+            .unwrap();
         c.bench_function(&format!("force_distribution/active_set_warm/{n}"), |b| {
             b.iter(|| {
                 k = (k + 1) % sequence.len();
                 solver
-                    .solve(black_box(&pyramid), &sequence[k], Method::ActiveSet)
-                    .unwrap()
-                    .objective
+                    .solve_into(
+                        black_box(&pyramid),
+                        &sequence[k],
+                        Method::ActiveSet,
+                        &mut out,
+                    )
+                    .unwrap();
+                out.objective
             })
         });
     }

@@ -410,10 +410,20 @@ impl Grasp {
     /// the robot's `nq` are zero). Uses the block structure of `B_j` (≈ 10× fewer flops than the
     /// dense product, measured: it dominated the solve time).
     pub fn torque_map(&self, j: usize) -> Option<SMatrix<f64, MAX_DOF, 6>> {
-        let robot = self.robots[j].as_ref()?;
+        let mut map = SMatrix::<f64, MAX_DOF, 6>::zeros();
+        self.torque_map_into(j, &mut map).then_some(map)
+    }
+
+    /// [`Grasp::torque_map`] into `map` (rows `0..nq` written, all six columns; the rows
+    /// beyond left as they are), false without robot terms: the hot paths fill a buffer
+    /// instead of moving a 768-byte matrix.
+    #[inline]
+    pub fn torque_map_into(&self, j: usize, map: &mut SMatrix<f64, MAX_DOF, 6>) -> bool {
+        let Some(robot) = self.robots[j].as_ref() else {
+            return false;
+        };
         let c = &self.contacts[j];
         let r = &c.rotation;
-        let mut map = SMatrix::<f64, MAX_DOF, 6>::zeros();
         for k in 0..robot.nq {
             // Rows `row..row + 3` of the Jacobian's column k.
             let rows3 = |row: usize| {
@@ -427,6 +437,9 @@ impl Grasp {
             map[(k, 0)] = f.x;
             map[(k, 1)] = f.y;
             map[(k, 2)] = f.z;
+            map[(k, 3)] = 0.0;
+            map[(k, 4)] = 0.0;
+            map[(k, 5)] = 0.0;
             match c.model {
                 ContactModel::Point => {}
                 ContactModel::SoftFinger { .. } => {
@@ -440,20 +453,36 @@ impl Grasp {
                 }
             }
         }
-        Some(map)
+        true
     }
 
     /// Every linear constraint (pyramid facets, unilateral, torsion, torque limits), in order.
     /// With `FrictionModel::Cone` the friction rows are left out (the cone is not linear).
     pub fn for_each_linear_constraint(&self, mut f: impl FnMut(LocalConstraint)) {
+        // The facet directions are the same for every contact: computed once per call (for up
+        // to 16 facets; the trigonometry was a twentieth of a 3-contact solve).
+        const CACHED: usize = 16;
+        let mut map = SMatrix::<f64, MAX_DOF, 6>::zeros();
+        let mut directions = [(0.0, 0.0); CACHED];
+        let mut inscribed = 1.0;
+        if let FrictionModel::Pyramid { facets } = self.friction {
+            let k = facets as f64;
+            inscribed = crate::math::cos(core::f64::consts::PI / k);
+            for (i, d) in directions.iter_mut().enumerate().take(facets) {
+                *d = crate::math::sin_cos(2.0 * core::f64::consts::PI * i as f64 / k);
+            }
+        }
         for (j, c) in self.contacts.iter().enumerate() {
             if c.model.is_frictional() {
                 if let FrictionModel::Pyramid { facets } = self.friction {
                     let k = facets as f64;
-                    let mu_eff = c.mu * crate::math::cos(core::f64::consts::PI / k);
+                    let mu_eff = c.mu * inscribed;
                     for i in 0..facets {
-                        let (s, co) =
-                            crate::math::sin_cos(2.0 * core::f64::consts::PI * i as f64 / k);
+                        let (s, co) = if i < CACHED {
+                            directions[i]
+                        } else {
+                            crate::math::sin_cos(2.0 * core::f64::consts::PI * i as f64 / k)
+                        };
                         f(LocalConstraint {
                             id: ConstraintId::Friction {
                                 contact: j,
@@ -486,7 +515,7 @@ impl Grasp {
                     }
                 }
             }
-            if let (Some(robot), Some(map)) = (&self.robots[j], self.torque_map(j)) {
+            if let (Some(robot), true) = (&self.robots[j], self.torque_map_into(j, &mut map)) {
                 for joint in 0..robot.nq {
                     let limit = robot.tau_max[joint];
                     if !limit.is_finite() {
@@ -534,15 +563,29 @@ impl Grasp {
         if self.identity_objective {
             return (SMatrix::identity(), Vector6::zeros());
         }
-        match (&self.robots[j], self.torque_map(j)) {
-            (Some(robot), Some(map)) => {
+        let mut map = SMatrix::<f64, MAX_DOF, 6>::zeros();
+        match &self.robots[j] {
+            Some(robot) if self.torque_map_into(j, &mut map) => {
+                // Only the contact's dim × dim block is non-zero (symmetric).
+                let d = self.contacts[j].model.dim();
                 let mut q = SMatrix::<f64, 6, 6>::zeros();
                 let mut p = Vector6::zeros();
                 for joint in 0..robot.nq {
                     let w = robot.weights[joint];
-                    let row = map.row(joint).transpose();
-                    q += row * row.transpose() * w;
-                    p += row * (w * robot.tau_hat[joint]);
+                    let wt = w * robot.tau_hat[joint];
+                    for a in 0..d {
+                        let ra = map[(joint, a)];
+                        p[a] += ra * wt;
+                        let wa = w * ra;
+                        for b in a..d {
+                            q[(a, b)] += wa * map[(joint, b)];
+                        }
+                    }
+                }
+                for a in 0..d {
+                    for b in 0..a {
+                        q[(a, b)] = q[(b, a)];
+                    }
                 }
                 (q, p)
             }

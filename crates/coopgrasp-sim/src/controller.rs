@@ -104,6 +104,8 @@ pub struct Controller {
     /// The grasp with the full friction cones, when the friction margin is below 1: used on a
     /// tick where the margin leaves no feasible distribution.
     full_cones: Option<Grasp>,
+    /// The distribution with the full cones (swapped into the command when it is used).
+    relaxed: core_::Distribution,
     /// Ticks from measurements so far.
     ticks: usize,
     /// The contact-force loop's gain and integrals (world frame, per arm).
@@ -365,6 +367,7 @@ impl Controller {
             last_feasible: vec![Vector6::zeros(); n],
             last_object_wrench: Vector6::zeros(),
             full_cones,
+            relaxed: core_::Distribution::unsolved(n, core_::Status::MaxIterations),
             estimate: None,
             ticks: 0,
             force_gain: scenario.controller.force_feedback_gain(),
@@ -556,26 +559,39 @@ impl Controller {
             }
         }
         let start = Instant::now();
-        let mut d = self.solve(&w_obj, false);
+        self.command.solve_error = solve_into(
+            &mut self.solver,
+            &self.grasp,
+            &w_obj,
+            self.method,
+            &mut self.command.distribution,
+        );
         self.command.margin_relaxed = false;
-        if !d.status.is_optimal() && self.full_cones.is_some() {
+        if let Some(full) = self
+            .full_cones
+            .as_mut()
+            .filter(|_| !self.command.distribution.status.is_optimal())
+        {
             // The margin is given up on this tick (counted), not the plan.
-            let Some(full) = self.full_cones.as_mut() else {
-                unreachable!("checked above")
-            };
             for (dst, src) in full.robots.iter_mut().zip(&self.grasp.robots) {
                 if let (Some(dst), Some(src)) = (dst.as_mut(), src.as_ref()) {
                     dst.jacobian = src.jacobian;
                 }
             }
-            let relaxed = self.solve(&w_obj, true);
-            if relaxed.status.is_optimal() {
-                d = relaxed;
+            let error = solve_into(
+                &mut self.solver,
+                full,
+                &w_obj,
+                self.method,
+                &mut self.relaxed,
+            );
+            if self.relaxed.status.is_optimal() {
+                std::mem::swap(&mut self.command.distribution, &mut self.relaxed);
+                self.command.solve_error = error;
                 self.command.margin_relaxed = true;
             }
         }
         self.command.wrench = w;
-        self.command.distribution = d;
         self.command.solve_time = start.elapsed().as_secs_f64();
     }
 
@@ -615,31 +631,6 @@ impl Controller {
         Margins {
             mu_scale,
             mass_scale,
-        }
-    }
-
-    /// One force solve on the grasp (with the friction margin) or on the full cones.
-    fn solve(&mut self, w_obj: &Vector6<f64>, full_cones: bool) -> core_::Distribution {
-        let n = self.arms.len();
-        let grasp = match (&self.full_cones, full_cones) {
-            (Some(full), true) => full,
-            _ => &self.grasp,
-        };
-        match self.solver.solve(grasp, w_obj, self.method) {
-            Ok(d) => {
-                self.command.solve_error = None;
-                d
-            }
-            Err(e) => {
-                // Kept with its real reason; the status says the solver did not solve.
-                self.command.solve_error = Some(e);
-                core_::Distribution::unsolved(
-                    n,
-                    core_::Status::SolverFailed {
-                        reason: core_::force::SolverFailure::RejectedInput,
-                    },
-                )
-            }
         }
     }
 
@@ -984,6 +975,29 @@ impl Controller {
         self.command.desired = desired;
         self.mid = Some(mid);
         &self.command
+    }
+}
+
+/// One force solve into `out`; a rejected input is kept with its real reason (returned) and the
+/// status says the solver did not solve.
+fn solve_into(
+    solver: &mut ForceSolver,
+    grasp: &Grasp,
+    w_obj: &Vector6<f64>,
+    method: Method,
+    out: &mut core_::Distribution,
+) -> Option<core_::Error> {
+    match solver.solve_into(grasp, w_obj, method, out) {
+        Ok(()) => None,
+        Err(e) => {
+            out.reset(
+                grasp.contacts.len(),
+                core_::Status::SolverFailed {
+                    reason: core_::force::SolverFailure::RejectedInput,
+                },
+            );
+            Some(e)
+        }
     }
 }
 

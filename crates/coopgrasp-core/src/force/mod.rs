@@ -93,6 +93,21 @@ impl ForceSolver {
         wrench: &Vector6<f64>,
         method: Method,
     ) -> Result<Distribution, Error> {
+        let mut out = Distribution::unsolved(grasp.contacts.len(), Status::MaxIterations);
+        self.solve_into(grasp, wrench, method, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`ForceSolver::solve`] into `out` (a few kB: filled in place, not returned by value —
+    /// what a control loop calls). On `Err` (bad input, found before any work, or a capacity
+    /// exceeded on the way) `out` holds no result.
+    pub fn solve_into(
+        &mut self,
+        grasp: &Grasp,
+        wrench: &Vector6<f64>,
+        method: Method,
+        out: &mut Distribution,
+    ) -> Result<(), Error> {
         grasp.validate()?;
         crate::error::check_finite("wrench", wrench.as_slice())?;
         let problem = Problem {
@@ -103,12 +118,12 @@ impl ForceSolver {
         };
         let ws = &mut self.workspace;
         match method {
-            Method::ActiveSet => methods::active_set::ActiveSet.solve(&problem, ws),
-            Method::ExactCone => methods::exact_cone::ExactCone.solve(&problem, ws),
-            Method::MinNorm => methods::min_norm::MinNorm.solve(&problem, ws),
-            Method::Paper => methods::paper::Paper.solve(&problem, ws),
+            Method::ActiveSet => methods::active_set::ActiveSet.solve(&problem, ws, out),
+            Method::ExactCone => methods::exact_cone::ExactCone.solve(&problem, ws, out),
+            Method::MinNorm => methods::min_norm::MinNorm.solve(&problem, ws, out),
+            Method::Paper => methods::paper::Paper.solve(&problem, ws, out),
             #[cfg(feature = "clarabel")]
-            Method::Clarabel => methods::clarabel::Clarabel.solve(&problem, ws),
+            Method::Clarabel => methods::clarabel::Clarabel.solve(&problem, ws, out),
             #[cfg(not(feature = "clarabel"))]
             Method::Clarabel => Err(Error::FeatureDisabled {
                 what: "the clarabel method",

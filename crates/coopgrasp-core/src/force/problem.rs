@@ -323,6 +323,26 @@ pub struct Distribution {
 }
 
 impl Distribution {
+    /// Makes this the unsolved distribution of `n` contacts with `status` in place (what
+    /// [`Distribution::unsolved`] builds), zeroing only the entries that can be non-zero: those
+    /// of the first max(n, previous count) contacts.
+    pub fn reset(&mut self, n: usize, status: Status) {
+        let used = n.max(self.n_contacts).min(MAX_CONTACTS);
+        self.status = status;
+        self.n_contacts = n;
+        for j in 0..used {
+            self.contact_forces[j] = [0.0; 6];
+            self.forces[j] = Vector6::zeros();
+            self.torques[j] = [0.0; MAX_DOF];
+            self.friction_utilisation[j] = 0.0;
+            self.torque_utilisation[j] = [0.0; MAX_DOF];
+        }
+        self.objective = 0.0;
+        self.residual = 0.0;
+        self.internal_force = 0.0;
+        self.iterations = 0;
+    }
+
     /// Zero forces for `n` contacts with `status`: an outcome decided without forces, or a
     /// buffer to fill later (e.g. `Distribution::unsolved(n, Status::MaxIterations)`).
     pub fn unsolved(n: usize, status: Status) -> Self {

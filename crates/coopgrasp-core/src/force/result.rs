@@ -7,23 +7,27 @@ use super::verify::tangential;
 use crate::grasp::Grasp;
 use crate::math;
 
-/// The distribution of `g` (the grasp's unknowns) with `status`; infeasible and degenerate
-/// outcomes carry no forces. `internal_force` is the norm of g's null-space part.
-pub(crate) fn distribution(
+/// Fills `d` with the distribution of `g` (the grasp's unknowns) with `status`, in place (it
+/// is a few kB: returning it by value cost a third of a 3-contact solve in copies); infeasible
+/// and degenerate outcomes carry no forces. `internal_force` is the norm of g's null-space
+/// part.
+pub(crate) fn fill(
+    d: &mut Distribution,
     grasp: &Grasp,
     wrench: &Vector6<f64>,
     g: &[f64],
     status: Status,
     iterations: usize,
     internal_force: f64,
-) -> Distribution {
+) {
     let n = grasp.contacts.len();
-    let mut d = Distribution::unsolved(n, status);
+    d.reset(n, status);
     d.iterations = iterations;
     if d.status.is_infeasible() {
-        return d;
+        return;
     }
     let mut objective = 0.0;
+    let mut map = nalgebra::SMatrix::<f64, { crate::MAX_DOF }, 6>::zeros();
     for j in 0..n {
         let off = grasp.offset(j);
         let dim = grasp.contacts[j].model.dim();
@@ -46,7 +50,7 @@ pub(crate) fn distribution(
                 0.0
             };
         }
-        if let (Some(robot), Some(map)) = (&grasp.robots[j], grasp.torque_map(j)) {
+        if let (Some(robot), true) = (&grasp.robots[j], grasp.torque_map_into(j, &mut map)) {
             for joint in 0..robot.nq {
                 let tau: f64 = (0..dim).map(|k| map[(joint, k)] * g[off + k]).sum();
                 d.torques[j][joint] = tau;
@@ -69,5 +73,4 @@ pub(crate) fn distribution(
     d.objective = objective;
     d.residual = (grasp.wrench_of(g) - wrench).norm();
     d.internal_force = internal_force;
-    d
 }

@@ -7,7 +7,7 @@ use super::{ForceMethod, Problem, Workspace};
 use crate::error::Error;
 use crate::force::problem::{Distribution, NotApplicable, SolverFailure, Status};
 use crate::force::verify::most_violated;
-use crate::grasp::{FrictionModel, LocalConstraint, MAX_UNKNOWNS};
+use crate::grasp::{FrictionModel, LocalConstraint, MAX_CONTACTS, MAX_UNKNOWNS};
 use crate::qp::{QpStatus, QpWorkspace, QP_MAX_CONSTRAINTS};
 
 /// The QP in the null-space coordinates x and the constraints it was built from.
@@ -35,6 +35,12 @@ impl ReducedQp {
     /// Forgets the warm-start active set.
     pub(crate) fn clear_warm_start(&mut self) {
         self.qp.clear_warm_start();
+    }
+
+    /// The QP workspace, for another method's reduced QP (the paper's with more than one
+    /// design variable); its warm start is then cleared.
+    pub(crate) fn qp_mut(&mut self) -> &mut QpWorkspace {
+        &mut self.qp
     }
 
     /// Loads the grasp's linear constraints.
@@ -71,7 +77,8 @@ pub(crate) fn solve_reduced(
     p: &Problem<'_>,
     ws: &mut Workspace,
     warm: bool,
-) -> Result<Distribution, Error> {
+    out: &mut Distribution,
+) -> Result<(), Error> {
     let grasp = p.grasp;
     let m = grasp.unknowns();
     let nz = ws.reduction.nz;
@@ -83,7 +90,8 @@ pub(crate) fn solve_reduced(
                 conflict: core::iter::once(id).collect(),
             },
         };
-        return Ok(ws.distribution(p, status, 0, true));
+        ws.distribution(p, status, 0, true, out);
+        return Ok(());
     }
     let Workspace {
         reduction,
@@ -98,16 +106,18 @@ pub(crate) fn solve_reduced(
     for row in qz.iter_mut().take(m) {
         row[..nz].fill(0.0);
     }
+    // Each contact's objective block once (it costs Bᵀ J diag(w) Jᵀ B).
+    let mut blocks = [(nalgebra::Matrix6::zeros(), nalgebra::Vector6::zeros()); MAX_CONTACTS];
     let mut trace = 0.0;
     for j in 0..grasp.contacts.len() {
-        let (q, _) = grasp.objective_block(j);
+        blocks[j] = grasp.objective_block(j);
         trace += (0..grasp.contacts[j].model.dim())
-            .map(|k| q[(k, k)])
+            .map(|k| blocks[j].0[(k, k)])
             .sum::<f64>();
     }
     let reg = p.settings.regularization() * (1.0 + trace / m as f64);
     for j in 0..grasp.contacts.len() {
-        let (q, pj) = grasp.objective_block(j);
+        let (q, pj) = &blocks[j];
         let off = grasp.offset(j);
         let d = grasp.contacts[j].model.dim();
         for a in 0..d {
@@ -142,7 +152,7 @@ pub(crate) fn solve_reduced(
         rq.h_saved[r][..nz].copy_from_slice(&rq.qp.h[r][..nz]);
     }
     reduce_rows(p, ws, 0);
-    run_qp(p, ws, warm)
+    run_qp(p, ws, warm, out)
 }
 
 /// Reduces constraints `from..` into QP rows: `a·g_j ≤ b` → `(−a Z_j) x ≥ −(b − a·G₀_j)`.
@@ -174,14 +184,24 @@ pub(crate) fn reduce_rows(p: &Problem<'_>, ws: &mut Workspace, from: usize) {
 }
 
 /// Continues the last QP with the constraints appended since.
-pub(crate) fn resume_qp(p: &Problem<'_>, ws: &mut Workspace) -> Result<Distribution, Error> {
+pub(crate) fn resume_qp(
+    p: &Problem<'_>,
+    ws: &mut Workspace,
+    out: &mut Distribution,
+) -> Result<(), Error> {
     let rq = &mut ws.reduced_qp;
     let status = rq.qp.resume(rq.constraints.len());
-    Ok(qp_outcome(p, ws, status))
+    qp_outcome(p, ws, status, out);
+    Ok(())
 }
 
 /// Solves the reduced QP whose Hessian is in `h_saved` and rows in `qp.c`, `qp.b`.
-fn run_qp(p: &Problem<'_>, ws: &mut Workspace, warm: bool) -> Result<Distribution, Error> {
+fn run_qp(
+    p: &Problem<'_>,
+    ws: &mut Workspace,
+    warm: bool,
+    out: &mut Distribution,
+) -> Result<(), Error> {
     let nz = ws.reduction.nz;
     let rq = &mut ws.reduced_qp;
     rq.qp.resize(nz, rq.constraints.len())?;
@@ -189,10 +209,11 @@ fn run_qp(p: &Problem<'_>, ws: &mut Workspace, warm: bool) -> Result<Distributio
         rq.qp.h[r][..nz].copy_from_slice(&rq.h_saved[r][..nz]);
     }
     let status = rq.qp.solve(warm);
-    Ok(qp_outcome(p, ws, status))
+    qp_outcome(p, ws, status, out);
+    Ok(())
 }
 
-fn qp_outcome(p: &Problem<'_>, ws: &mut Workspace, status: QpStatus) -> Distribution {
+fn qp_outcome(p: &Problem<'_>, ws: &mut Workspace, status: QpStatus, out: &mut Distribution) {
     let m = p.grasp.unknowns();
     let nz = ws.reduction.nz;
     let rq = &ws.reduced_qp;
@@ -219,24 +240,32 @@ fn qp_outcome(p: &Problem<'_>, ws: &mut Workspace, status: QpStatus) -> Distribu
             reason: SolverFailure::HessianNotPositiveDefinite,
         },
     };
-    ws.distribution(p, status, iterations, true)
+    ws.distribution(p, status, iterations, true, out);
 }
 
 /// The active-set method on the pyramid.
 pub(crate) struct ActiveSet;
 
 impl ForceMethod for ActiveSet {
-    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace) -> Result<Distribution, Error> {
+    fn solve(
+        &mut self,
+        p: &Problem<'_>,
+        ws: &mut Workspace,
+        out: &mut Distribution,
+    ) -> Result<(), Error> {
+        let n = p.grasp.contacts.len();
         if p.grasp.friction == FrictionModel::Cone {
-            return Ok(Distribution::unsolved(
-                p.grasp.contacts.len(),
+            out.reset(
+                n,
                 Status::NotApplicable(NotApplicable::ConeNeedsConicSolver),
-            ));
+            );
+            return Ok(());
         }
-        if let Err(d) = ws.reduce(p) {
-            return Ok(d);
+        if let Err(status) = ws.reduce(p) {
+            out.reset(n, status);
+            return Ok(());
         }
         ws.reduced_qp.load_constraints(p)?;
-        solve_reduced(p, ws, p.settings.warm_start())
+        solve_reduced(p, ws, p.settings.warm_start(), out)
     }
 }

@@ -16,8 +16,15 @@ use clarabel::solver::{
 pub(crate) struct Clarabel;
 
 impl ForceMethod for Clarabel {
-    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace) -> Result<Distribution, Error> {
-        Ok(solve(p, ws))
+    fn solve(
+        &mut self,
+        p: &Problem<'_>,
+        ws: &mut Workspace,
+        out: &mut Distribution,
+    ) -> Result<(), Error> {
+        // Clarabel allocates anyway: its result is built by value and moved in.
+        *out = solve(p, ws);
+        Ok(())
     }
 }
 
@@ -140,7 +147,15 @@ fn solve(problem: &Problem<'_>, ws: &mut Workspace) -> Distribution {
     match sol.status {
         SolverStatus::Solved | SolverStatus::AlmostSolved => {
             ws.g[..m].copy_from_slice(&sol.x[..m]);
-            ws.distribution(problem, Status::Optimal, sol.iterations as usize, false)
+            let mut d = Distribution::unsolved(n, Status::Optimal);
+            ws.distribution(
+                problem,
+                Status::Optimal,
+                sol.iterations as usize,
+                false,
+                &mut d,
+            );
+            d
         }
         SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
             // The certificate z: constraints with a non-zero multiplier conflict.

@@ -31,23 +31,33 @@ fn cut(contact: usize, mu: f64, ux: f64, uy: f64, facet: usize) -> LocalConstrai
 pub(crate) struct ExactCone;
 
 impl ForceMethod for ExactCone {
-    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace) -> Result<Distribution, Error> {
+    fn solve(
+        &mut self,
+        p: &Problem<'_>,
+        ws: &mut Workspace,
+        out: &mut Distribution,
+    ) -> Result<(), Error> {
         let grasp = p.grasp;
-        if let Err(d) = ws.reduce(p) {
-            return Ok(d);
+        if let Err(status) = ws.reduce(p) {
+            out.reset(grasp.contacts.len(), status);
+            return Ok(());
         }
         ws.reduced_qp.load_constraints(p)?;
         // Drop any pyramid facets: the cone replaces them.
         ws.reduced_qp
             .constraints
             .retain(|c| !matches!(c.id, ConstraintId::Friction { .. }));
+        let mut directions = [(0.0, 0.0); INITIAL_CUTS];
+        for (i, d) in directions.iter_mut().enumerate() {
+            let (s, co) =
+                math::sin_cos(2.0 * core::f64::consts::PI * i as f64 / INITIAL_CUTS as f64);
+            *d = (co, s);
+        }
         for (j, c) in grasp.contacts.iter().enumerate() {
             if !c.model.is_frictional() {
                 continue;
             }
-            for i in 0..INITIAL_CUTS {
-                let (s, co) =
-                    math::sin_cos(2.0 * core::f64::consts::PI * i as f64 / INITIAL_CUTS as f64);
+            for (i, &(co, s)) in directions.iter().enumerate() {
                 ws.reduced_qp.push_constraint(cut(j, c.mu, co, s, i))?;
             }
         }
@@ -57,18 +67,17 @@ impl ForceMethod for ExactCone {
             // Round 0 reduces the whole problem; later rounds only reduce the new cuts and warm
             // start from the previous active set (H, Z and the other rows are unchanged).
             let warm = p.settings.warm_start() || round > 0;
-            let d = if round == 0 || ws.reduction.nz == 0 {
-                solve_reduced(p, ws, warm)
+            if round == 0 || ws.reduction.nz == 0 {
+                solve_reduced(p, ws, warm, out)?;
             } else {
                 reduce_rows(p, ws, reduced);
-                resume_qp(p, ws)
-            };
+                resume_qp(p, ws, out)?;
+            }
             reduced = ws.reduced_qp.constraints.len();
-            let mut d = d?;
-            total_iterations += d.iterations;
-            if !d.status.is_optimal() {
-                d.iterations = total_iterations;
-                if let Status::Infeasible { conflict } = &mut d.status {
+            total_iterations += out.iterations;
+            if !out.status.is_optimal() {
+                out.iterations = total_iterations;
+                if let Status::Infeasible { conflict } = &mut out.status {
                     // Report the cone, not the internal tangent plane.
                     for c in conflict.iter_mut() {
                         if let ConstraintId::Friction { contact, .. } = *c {
@@ -76,7 +85,7 @@ impl ForceMethod for ExactCone {
                         }
                     }
                 }
-                return Ok(d);
+                return Ok(());
             }
             let mut violated = false;
             for (j, c) in grasp.contacts.iter().enumerate() {
@@ -94,13 +103,11 @@ impl ForceMethod for ExactCone {
                 }
             }
             if !violated {
-                d.iterations = total_iterations;
-                return Ok(d);
+                out.iterations = total_iterations;
+                return Ok(());
             }
         }
-        Ok(Distribution::unsolved(
-            grasp.contacts.len(),
-            Status::MaxIterations,
-        ))
+        out.reset(grasp.contacts.len(), Status::MaxIterations);
+        Ok(())
     }
 }

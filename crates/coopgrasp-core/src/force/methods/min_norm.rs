@@ -10,21 +10,27 @@ use crate::force::verify::most_violated;
 pub(crate) struct MinNorm;
 
 impl ForceMethod for MinNorm {
-    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace) -> Result<Distribution, Error> {
-        if let Err(d) = ws.reduce(p) {
-            return Ok(d);
+    fn solve(
+        &mut self,
+        p: &Problem<'_>,
+        ws: &mut Workspace,
+        out: &mut Distribution,
+    ) -> Result<(), Error> {
+        if let Err(status) = ws.reduce(p) {
+            out.reset(p.grasp.contacts.len(), status);
+            return Ok(());
         }
         let m = p.grasp.unknowns();
         ws.g[..m].copy_from_slice(&ws.reduction.g0[..m]);
-        let mut d = ws.distribution(p, Status::Optimal, 0, true);
+        ws.distribution(p, Status::Optimal, 0, true, out);
         if let Some((constraint, violation)) =
             most_violated(p.grasp, &ws.g[..m], p.settings.tolerance(), p.scale)
         {
-            d.status = Status::NotApplicable(NotApplicable::ConstraintViolated {
+            out.status = Status::NotApplicable(NotApplicable::ConstraintViolated {
                 constraint,
                 violation,
             });
         }
-        Ok(d)
+        Ok(())
     }
 }

@@ -30,6 +30,8 @@ pub(crate) struct Problem<'a> {
 pub(crate) struct Workspace {
     pub(crate) reduction: Reduction,
     pub(crate) reduced_qp: active_set::ReducedQp,
+    /// The paper method's reduction buffers.
+    pub(crate) paper: paper::Scratch,
     /// The unknowns G of the last solution.
     pub(crate) g: [f64; MAX_UNKNOWNS],
 }
@@ -39,38 +41,36 @@ impl Workspace {
         Workspace {
             reduction: Reduction::new(),
             reduced_qp: active_set::ReducedQp::new(),
+            paper: paper::Scratch::new(),
             g: [0.0; MAX_UNKNOWNS],
         }
     }
 
-    /// Reduces the equilibrium; an inconsistent wrench or a failed factorisation is the
-    /// distribution to return instead.
-    pub(crate) fn reduce(&mut self, p: &Problem<'_>) -> Result<(), Distribution> {
-        let n = p.grasp.contacts.len();
+    /// Reduces the equilibrium; an inconsistent wrench or a failed factorisation is the status
+    /// to return instead.
+    pub(crate) fn reduce(&mut self, p: &Problem<'_>) -> Result<(), Status> {
         self.reduction
             .reduce(p.grasp, p.wrench, p.settings.tolerance(), p.scale)
             .map_err(|e| match e {
                 ReductionError::Unproducible(unproducible) => {
-                    Distribution::unsolved(n, Status::DegenerateGrasp { unproducible })
+                    Status::DegenerateGrasp { unproducible }
                 }
-                ReductionError::Factorisation(f) => Distribution::unsolved(
-                    n,
-                    Status::SolverFailed {
-                        reason: SolverFailure::ReductionNotPositiveDefinite { index: f.index },
-                    },
-                ),
+                ReductionError::Factorisation(f) => Status::SolverFailed {
+                    reason: SolverFailure::ReductionNotPositiveDefinite { index: f.index },
+                },
             })
     }
 
-    /// The distribution of the current G (`internal` chooses whether its null-space part is
-    /// measured: only for methods that work in the reduction's null space).
+    /// Fills `out` with the distribution of the current G (`internal` chooses whether its
+    /// null-space part is measured: only for methods that work in the reduction's null space).
     pub(crate) fn distribution(
         &self,
         p: &Problem<'_>,
         status: Status,
         iterations: usize,
         internal: bool,
-    ) -> Distribution {
+        out: &mut Distribution,
+    ) {
         let m = p.grasp.unknowns();
         let g = &self.g[..m];
         let internal_force = if internal {
@@ -78,12 +78,25 @@ impl Workspace {
         } else {
             0.0
         };
-        super::result::distribution(p.grasp, p.wrench, g, status, iterations, internal_force)
+        super::result::fill(
+            out,
+            p.grasp,
+            p.wrench,
+            g,
+            status,
+            iterations,
+            internal_force,
+        )
     }
 }
 
 /// One force-distribution method.
 pub(crate) trait ForceMethod {
-    /// Solves `p` using (and updating) the shared workspace.
-    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace) -> Result<Distribution, Error>;
+    /// Solves `p` using (and updating) the shared workspace, into `out`.
+    fn solve(
+        &mut self,
+        p: &Problem<'_>,
+        ws: &mut Workspace,
+        out: &mut Distribution,
+    ) -> Result<(), Error>;
 }

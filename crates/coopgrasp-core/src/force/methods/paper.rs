@@ -28,18 +28,55 @@ use crate::qp::{QpStatus, QpWorkspace, QP_MAX_CONSTRAINTS};
 pub(crate) struct Paper;
 
 impl ForceMethod for Paper {
-    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace) -> Result<Distribution, Error> {
+    fn solve(
+        &mut self,
+        p: &Problem<'_>,
+        ws: &mut Workspace,
+        out: &mut Distribution,
+    ) -> Result<(), Error> {
         let n = p.grasp.contacts.len();
-        match solve(p, &mut ws.g)? {
-            Ok(iterations) => Ok(ws.distribution(p, Status::Optimal, iterations, false)),
-            Err(r) => Ok(Distribution::unsolved(n, r)),
+        let Workspace {
+            paper,
+            reduced_qp,
+            g,
+            ..
+        } = ws;
+        match solve(p, paper, reduced_qp.qp_mut(), g)? {
+            Ok(iterations) => ws.distribution(p, Status::Optimal, iterations, false, out),
+            Err(r) => out.reset(n, r),
+        }
+        Ok(())
+    }
+}
+
+/// The reduction's buffers, kept between calls (zeroing them each call cost a seventh of a
+/// 3-contact solve; the QR writes every entry it reads).
+#[derive(Clone)]
+pub(crate) struct Scratch {
+    et: [[f64; 6]; MAX_UNKNOWNS],
+    z: [[f64; MAX_UNKNOWNS]; MAX_UNKNOWNS],
+    u0: [f64; MAX_UNKNOWNS],
+    pinv: [[f64; 6]; MAX_UNKNOWNS],
+}
+
+impl Scratch {
+    pub(crate) fn new() -> Self {
+        Scratch {
+            et: [[0.0; 6]; MAX_UNKNOWNS],
+            z: [[0.0; MAX_UNKNOWNS]; MAX_UNKNOWNS],
+            u0: [0.0; MAX_UNKNOWNS],
+            pinv: [[0.0; 6]; MAX_UNKNOWNS],
         }
     }
 }
 
 /// Fills `g_out` and returns the iterations, or the status of a method that does not apply.
+/// `qp` (the workspace's, not one on the stack) is used when more than one design variable is
+/// left.
 fn solve(
     problem: &Problem<'_>,
+    scratch: &mut Scratch,
+    qp: &mut QpWorkspace,
     g_out: &mut [f64; MAX_UNKNOWNS],
 ) -> Result<Result<usize, Status>, Error> {
     let (grasp, wrench) = (problem.grasp, problem.wrench);
@@ -75,7 +112,7 @@ fn solve(
     // Contact frames may be rotated about z: the common-frame force maps to the contact frame by Rᵀ.
     let m = 2 * n;
     // Equations (rows): Σf_y = F_Y, Σf_z = F_Z, Σ p × f = M.
-    let mut et = [[0.0; 6]; MAX_UNKNOWNS];
+    let Scratch { et, z, u0, pinv } = scratch;
     for (j, c) in grasp.contacts.iter().enumerate() {
         let p = c.position;
         // f = (k f_z, f_y, f_z); columns for f_y and f_z of [F_y; F_z; M]:
@@ -86,12 +123,11 @@ fn solve(
             et[2 * j][r] = col_y[r];
             et[2 * j + 1][r] = col_z[r];
         }
+        et[2 * j][5] = 0.0;
+        et[2 * j + 1][5] = 0.0;
     }
     let rhs = [fy, fz, wrench[3], wrench[4], wrench[5], 0.0];
-    let mut z = [[0.0; MAX_UNKNOWNS]; MAX_UNKNOWNS];
-    let mut u0 = [0.0; MAX_UNKNOWNS];
-    let mut pinv = [[0.0; 6]; MAX_UNKNOWNS];
-    let nz = match linalg::null_space_qr(&mut et, m, 5, &rhs, &mut z, &mut u0, &mut pinv) {
+    let nz = match linalg::null_space_qr(et, m, 5, &rhs, z, u0, pinv) {
         Ok(e) => e.nullity,
         Err(f) => {
             return Ok(Err(Status::SolverFailed {
@@ -107,7 +143,7 @@ fn solve(
         }
     };
     let mut g = [0.0; MAX_UNKNOWNS];
-    to_g(&u0, &mut g);
+    to_g(&u0[..], &mut g);
     let (scale, tolerance) = (problem.scale, problem.settings.tolerance());
     let missing = wrench - grasp.wrench_of(&g[..3 * n]);
     if missing.norm() > tolerance * scale {
@@ -119,11 +155,12 @@ fn solve(
     // Each as (contact, coefficients on (f_y, f_z), bound).
     let mut rows: arrayvec::ArrayVec<(usize, [f64; 2], f64), QP_MAX_CONSTRAINTS> =
         arrayvec::ArrayVec::new();
+    let mut map = nalgebra::SMatrix::<f64, { crate::MAX_DOF }, 6>::zeros();
     for j in 0..n {
         rows.push((j, [1.0, -mu_star[j]], 0.0));
         rows.push((j, [-1.0, -mu_star[j]], 0.0));
         rows.push((j, [0.0, -1.0], -grasp.f_min));
-        if let (Some(robot), Some(map)) = (&grasp.robots[j], grasp.torque_map(j)) {
+        if let (Some(robot), true) = (&grasp.robots[j], grasp.torque_map_into(j, &mut map)) {
             let r = grasp.contacts[j].rotation;
             for joint in 0..robot.nq {
                 if !robot.tau_max[joint].is_finite() {
@@ -177,7 +214,7 @@ fn solve(
             }
         }
     }
-    let mut u = u0;
+    let mut u = *u0;
     let mut iterations = 0;
     if nz == 1 {
         // Eqs. 27–29: u = u₀ + N x, minimise a₀x² + a₁x on [b₁, b₂].
@@ -236,7 +273,9 @@ fn solve(
         iterations = 1;
     } else if nz > 1 {
         // More design variables than the paper's one: the same reduced QP, by the active set.
-        let mut qp = QpWorkspace::new(nz, rows.len())?;
+        qp.resize(nz, rows.len())?;
+        // The active-set method's warm start does not survive this problem.
+        qp.clear_warm_start();
         for r in 0..nz {
             for c in 0..nz {
                 let mut s = 0.0;
