@@ -1,13 +1,16 @@
 //! Force-distribution benchmarks: `force_distribution/<method>/<n>` for the paper's method,
 //! the active set (cold and warm along a slowly varying wrench sequence), the exact cone,
-//! Clarabel and the minimum-norm reference, on the same problems in one run; each solves into a
-//! preallocated result (`ForceSolver::solve_into`, what the controller calls).
+//! Clarabel and the minimum-norm reference, on the same problems in one run. Each id times the
+//! per-tick solve of a prepared `ForceProblem` (validated and reduced once); beside them
+//! `force_distribution/unprepared_active_set/<n>` (`ForceSolver::solve_into`, validating every
+//! call) and `force_distribution/prepare/<n>` (the set-up).
 //!
 //! Problems: n = 3 is the paper's setting (three supports, normals along the object z axis);
 //! n = 2, 4, 6 are squeezing grasps on the side faces. Every contact's robot has a random 6-joint
 //! Jacobian and τ_max = 10 N·m (the paper's value), i.e. 12 torque rows per contact.
 use coopgrasp::core::{
-    Contact, ContactModel, ForceSolver, FrictionModel, Grasp, Method, RobotTerms,
+    Contact, ContactModel, ForceProblem, ForceSolver, FrictionModel, Grasp, Method, RobotTerms,
+    Settings,
 };
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::{Matrix3, Vector3, Vector6};
@@ -97,17 +100,33 @@ fn bench(c: &mut Criterion) {
                 "force_distribution/{name}/{n}: status {}, objective {:.6}, iterations {}",
                 d.status, d.objective, d.iterations
             );
-            solver.set_warm_start(false);
-            // Into a preallocated result, as a control loop calls it.
-            let mut out = d.clone();
+            // The prepared problem, cold: what a control loop calls per tick.
+            let cold = Settings::builder().warm_start(false).build().unwrap();
+            let mut prepared = Box::new(ForceProblem::prepare(g.clone(), method, cold).unwrap());
             c.bench_function(&format!("force_distribution/{name}/{n}"), |b| {
-                b.iter(|| {
-                    solver
-                        .solve_into(black_box(g), black_box(&w), method, &mut out)
-                        .unwrap();
-                    out.objective
-                })
+                b.iter(|| prepared.solve(black_box(&w)).unwrap().objective)
             });
+            if name == "active_set" {
+                // The same solve through `ForceSolver` (validation every call), into a
+                // preallocated result.
+                solver.set_warm_start(false);
+                let mut out = d.clone();
+                c.bench_function(&format!("force_distribution/unprepared_{name}/{n}"), |b| {
+                    b.iter(|| {
+                        solver
+                            .solve_into(black_box(g), black_box(&w), method, &mut out)
+                            .unwrap();
+                        out.objective
+                    })
+                });
+                c.bench_function(&format!("force_distribution/prepare/{n}"), |b| {
+                    b.iter(|| {
+                        ForceProblem::prepare(black_box(g.clone()), method, cold)
+                            .unwrap()
+                            .method()
+                    })
+                });
+            }
         }
         // Warm: a slowly varying sequence (1 kHz samples of the trajectory).
         let sequence: Vec<Vector6<f64>> = (0..1000)
@@ -115,21 +134,14 @@ fn bench(c: &mut Criterion) {
             .collect();
         solver.set_warm_start(true);
         let mut k = 0;
-        let mut out = solver
-            .solve(&pyramid, &sequence[0], Method::ActiveSet)
-            .unwrap();
+        let mut prepared = Box::new(
+            ForceProblem::prepare(pyramid.clone(), Method::ActiveSet, Settings::default()).unwrap(),
+        );
+        prepared.set_warm_start(true);
         c.bench_function(&format!("force_distribution/active_set_warm/{n}"), |b| {
             b.iter(|| {
                 k = (k + 1) % sequence.len();
-                solver
-                    .solve_into(
-                        black_box(&pyramid),
-                        &sequence[k],
-                        Method::ActiveSet,
-                        &mut out,
-                    )
-                    .unwrap();
-                out.objective
+                prepared.solve(black_box(&sequence[k])).unwrap().objective
             })
         });
     }

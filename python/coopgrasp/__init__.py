@@ -4,8 +4,8 @@ Conventions: SI units; right-handed frames with z up; spatial vectors ordered
 [linear; angular]; Jacobians at the tool origin in world axes (Pinocchio's
 ``LOCAL_WORLD_ALIGNED``).
 
-Models and dynamics (:class:`Model`), force distribution (:func:`distribute`,
-:func:`distribute_batch`), scenarios and simulation (:class:`Scenario`, :func:`run`,
+Models and dynamics (:class:`Model`), force distribution (:class:`ForceProblem`, prepared once
+and solved per wrench; :func:`distribute`, :func:`distribute_batch`), scenarios and simulation (:class:`Scenario`, :func:`run`,
 :func:`read_mcap`, :class:`Run`, :class:`RunSummary`), the controller and the plants stepped
 from Python (:class:`Controller`, :class:`Plant`, :class:`State`, :class:`Command`,
 :class:`PlantStep`, :class:`Contacts`), the paper's figures
@@ -31,7 +31,7 @@ from ._errors import (
     UrdfError,
     UrdfFileNotFoundError,
 )
-from ._native import Controller, Distribution, Model, Plant, Scenario, distribute, distribute_batch
+from ._native import Controller, Distribution, ForceProblem, Model, Plant, Scenario, distribute, distribute_batch
 from ._native import _read_mcap, _run
 from ._series import Run
 from ._types import CheckReport, Command, Contacts, Finding, Margin, PlantStep, RunSummary, SingularValue, State
@@ -71,6 +71,7 @@ def read_mcap(path: "str | os.PathLike[str]") -> Run:
 __all__ = [
     "Model",
     "Distribution",
+    "ForceProblem",
     "distribute",
     "distribute_batch",
     "Scenario",

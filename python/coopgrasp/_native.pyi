@@ -7,7 +7,7 @@ import numpy.typing as npt
 from coopgrasp._series import Run
 from coopgrasp._types import CheckReport, Command, PlantStep, State
 
-__all__ = ['distribute', 'distribute_batch', 'Distribution', 'Model', 'Controller', 'Plant', 'Scenario', '_read_mcap', '_rpy_from_quaternions', '_run']
+__all__ = ['distribute', 'distribute_batch', 'Distribution', 'ForceProblem', 'Model', 'Controller', 'Plant', 'Scenario', '_read_mcap', '_rpy_from_quaternions', '_run']
 
 _PlantKind = Literal["model", "rapier"]
 _ContactModel = Literal["point", "soft", "soft_finger", "rigid"]
@@ -87,6 +87,39 @@ class Distribution:
     def unproducible(self) -> Optional[_F64]: ...
     def raise_for_status(self) -> Distribution:
         """Returns self when optimal; raises coopgrasp.InfeasibleError otherwise."""
+
+@final
+class ForceProblem:
+    """A force problem prepared once for a grasp — validated, its equilibrium reduced — and
+    solved for many wrenches: the arguments of :func:`distribute` without the wrench."""
+
+    def __new__(
+        cls,
+        positions: _Array,
+        *,
+        rotations: Optional[_Array] = None,
+        mu: _Array,
+        jacobians: Optional[list[_Array]] = None,
+        tau_max: Optional[list[_Array]] = None,
+        model: _ContactModel = "point",
+        method: _Method = "active_set",
+        facets: int = 4,
+        f_min: float = 0.0,
+        weights: Optional[list[_Array]] = None,
+        tau_hat: Optional[list[_Array]] = None,
+        torsion: float = 0.0,
+        friction: Optional[_Friction] = None,
+        limit_total_torque: bool = False,
+    ) -> ForceProblem: ...
+    def solve(self, wrench: _Array) -> Distribution:
+        """One wrench [F; M] (6,), cold (no warm start between calls)."""
+    def solve_batch(self, wrenches: _Array) -> Tuple[list[str], _F64, _F64]:
+        """Wrenches (N, 6) → (statuses, forces (N, n, 3), objectives (N,)), warm-started along
+        the batch, without the GIL; every wrench is checked before any is solved."""
+    @property
+    def n_contacts(self) -> int: ...
+    @property
+    def method(self) -> str: ...
 
 def distribute(
     positions: _Array,

@@ -167,3 +167,43 @@ def test_bad_input_raises():
         cg.distribute(P, [0, 0, np.nan, 0, 0, 0], mu=0.5)
     with pytest.raises(cg.DimensionError, match=r"jacobians\[0\]: expected shape"):
         cg.distribute(P, np.zeros(6), mu=0.5, jacobians=[np.zeros((2, 6)), np.zeros((3, 6))])
+
+
+def test_force_problem_is_distribute_prepared_once():
+    """`ForceProblem` (validated and reduced once) gives what `distribute` gives, wrench by
+    wrench and along a batch, against the cvxpy reference on random grasps too; bad wrenches are
+    typed errors naming the row."""
+    rng = np.random.default_rng(5)
+    compared = 0
+    for k in range(20):
+        case = random_case(rng, (3, 4)[k % 2], with_robots=k % 4 < 2)
+        n = len(case["positions"])
+        wrench = case.pop("wrench")
+        problem = cg.ForceProblem(**case, method="active_set")
+        assert problem.n_contacts == n and problem.method == "active_set"
+        for scale in (1.0, 0.8, 1.2):
+            w = wrench * scale
+            got, want = problem.solve(w), cg.distribute(wrench=w, **case, method="active_set")
+            assert got.status == want.status
+            if want.status == "optimal":
+                compared += 1
+                np.testing.assert_allclose(got.forces, want.forces, atol=1e-9 * (1 + np.linalg.norm(w)))
+                assert abs(got.objective - want.objective) <= 1e-9 * (1 + abs(want.objective))
+    assert compared >= 10, compared
+    P3 = np.array([[0.3, 0, -0.1], [-0.15, 0.26, -0.1], [-0.15, -0.26, -0.1]])
+    t = np.linspace(0, 1, 30)
+    W = np.column_stack([0.5 * np.sin(t), 0.2 * np.cos(t), 20 + np.sin(2 * t), 0.1 * t, -0.1 * t, 0 * t])
+    problem = cg.ForceProblem(P3, mu=0.5)
+    statuses, forces, objectives = problem.solve_batch(W)
+    s2, f2, o2 = cg.distribute_batch(P3, W, mu=0.5)
+    assert statuses == s2 and all(s == "optimal" for s in statuses)
+    np.testing.assert_allclose(forces, f2, atol=1e-12)
+    np.testing.assert_allclose(objectives, o2, rtol=1e-12)
+    bad = W.copy()
+    bad[4, 2] = np.nan
+    with pytest.raises(cg.DimensionError, match=r"wrenches\[4\]: wrench\[2\] is not finite"):
+        problem.solve_batch(bad)
+    with pytest.raises(cg.DimensionError, match=r"wrench: expected shape \(6,\)"):
+        problem.solve([0, 0, 1])
+    with pytest.raises(cg.ModelError, match="friction coefficient mu must be positive"):
+        cg.ForceProblem(P3, mu=-0.5)

@@ -77,7 +77,8 @@ pub use dynamics::{
 };
 pub use error::Error;
 pub use force::{
-    Distribution, ForceSolver, NotApplicable, Settings, SettingsBuilder, SolverFailure, Status,
+    Distribution, ForceProblem, ForceSolver, NotApplicable, Settings, SettingsBuilder,
+    SolverFailure, Status,
 };
 pub use grasp::{
     ConstraintId, Contact, ContactModel, FrictionModel, Grasp, RobotTerms, MAX_CONTACTS,

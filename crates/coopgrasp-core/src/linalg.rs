@@ -125,8 +125,8 @@ pub struct Elimination {
 
 /// Eliminates `k ≤ 6` linear equations `E g = rhs` on `m` unknowns, given `Eᵀ` in `et`
 /// (m × k, destroyed): fills an orthonormal null-space basis `z` (m × nullity), the
-/// minimum-norm least-squares solution `g0` and the pseudo-inverse `pinv` = E⁺ (m × k, so that
-/// later right-hand sides cost one product). Column-pivoted Householder QR of Eᵀ; the rank is
+/// minimum-norm least-squares solution `g0` and, when given, the pseudo-inverse `pinv` = E⁺
+/// (m × k, so that later right-hand sides cost one product). Column-pivoted Householder QR of Eᵀ; the rank is
 /// where the pivot falls below 1e-10 of the first. The normal equations of the range part are
 /// positive definite by that rank decision; a breakdown of their Cholesky is an `Err`.
 pub fn null_space_qr(
@@ -136,7 +136,7 @@ pub fn null_space_qr(
     rhs: &[f64; 6],
     z: &mut [[f64; QR_MAX_ROWS]; QR_MAX_ROWS],
     g0: &mut [f64; QR_MAX_ROWS],
-    pinv: &mut [[f64; 6]; QR_MAX_ROWS],
+    pinv: Option<&mut [[f64; 6]; QR_MAX_ROWS]>,
 ) -> Result<Elimination, NotPositiveDefinite> {
     let mut perm = [0usize, 1, 2, 3, 4, 5];
     let mut vs = [[0.0; QR_MAX_ROWS]; 6];
@@ -239,7 +239,13 @@ pub fn null_space_qr(
     for i in 0..m {
         g0[i] = (0..rank).map(|k| q1[i][k] * y[k]).sum();
     }
-    // The pseudo-inverse E⁺ = Q₁ (R₁R₁ᵀ)⁻¹ R₁ Πᵀ, column by column.
+    // The pseudo-inverse E⁺ = Q₁ (R₁R₁ᵀ)⁻¹ R₁ Πᵀ, column by column (when asked for).
+    let Some(pinv) = pinv else {
+        return Ok(Elimination {
+            rank,
+            nullity: m - rank,
+        });
+    };
     for (c, &p) in perm.iter().enumerate().take(k_eq) {
         let mut yc = [0.0; 6];
         for a in 0..rank {

@@ -436,3 +436,122 @@ fn cached_reduction_gives_the_fresh_answer() {
         }
     }
 }
+
+/// The prepared path (`ForceProblem`: validated and reduced once, the Jacobians, τ̂ and the
+/// wrench changed per tick) gives what a fresh solver gives on the same grasp, tick by tick, for
+/// the active set and the exact cone; a bad robot state is an error that leaves the
+/// problem as it was.
+#[test]
+fn prepared_problem_gives_the_fresh_answer_on_changing_jacobians_and_wrenches() {
+    let mut rng = Rng::new(7);
+    for (k, (n, method)) in [
+        (3, Method::ActiveSet),
+        (3, Method::ExactCone),
+        (4, Method::ActiveSet),
+        (6, Method::ActiveSet),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let friction = if method == Method::ExactCone {
+            FrictionModel::Cone
+        } else {
+            FrictionModel::Pyramid { facets: 4 }
+        };
+        let settings = cg::Settings::builder().warm_start(false).build().unwrap();
+        // A grasp that can carry its wrench (the first such draw: deterministic).
+        let case = (0..1000)
+            .map(|_| random_case(&mut rng, n, ContactModel::Point, friction, true))
+            .find(|case| {
+                let mut probe = Box::new(ForceSolver::with_settings(settings));
+                let d = probe.solve(&case.grasp, &case.wrench, method).unwrap();
+                d.status.is_optimal()
+            })
+            .expect("a feasible grasp among 1000 draws");
+        let mut prepared =
+            Box::new(cg::ForceProblem::prepare(case.grasp.clone(), method, settings).unwrap());
+        let mut grasp = case.grasp.clone();
+        let mut optimal = 0;
+        for tick in 0..100 {
+            // Move every arm a little: new Jacobians and τ̂, and a new wrench.
+            for j in 0..n {
+                let robot = grasp.robots[j].as_mut().unwrap();
+                for c in 0..robot.nq {
+                    for r in 0..6 {
+                        robot.jacobian[(r, c)] += 0.01 * rng.uniform(-1.0, 1.0);
+                    }
+                    robot.tau_hat[c] = rng.uniform(-1.0, 1.0);
+                }
+                let (jac, hat) = (robot.jacobian, robot.tau_hat);
+                prepared.set_robot_state(j, &jac, &hat[..robot.nq]).unwrap();
+            }
+            let w = case.wrench * (1.0 + 0.2 * (0.1 * tick as f64).sin());
+            let mut fresh = Box::new(ForceSolver::with_settings(settings));
+            let want = fresh.solve(&grasp, &w, method).unwrap();
+            let got = prepared.solve(&w).unwrap();
+            // The same path but for G₀: the prepared reduction applies its cached A⁺ to W, a
+            // fresh one solves the least squares (rounding apart: 1e-9, as for the solver's own
+            // cache).
+            assert_eq!(
+                got.status.name(),
+                want.status.name(),
+                "case {k} tick {tick}"
+            );
+            assert!(
+                (got.objective - want.objective).abs() <= 1e-9 * (1.0 + want.objective.abs()),
+                "case {k} tick {tick}: {} vs {}",
+                got.objective,
+                want.objective
+            );
+            for j in 0..n {
+                assert!(
+                    (got.forces[j] - want.forces[j]).norm() <= 1e-9 * (1.0 + w.norm()),
+                    "case {k} tick {tick} contact {j}"
+                );
+            }
+            optimal += usize::from(got.status.is_optimal());
+        }
+        assert!(
+            optimal > 50,
+            "case {k}: only {optimal} optimal ticks: the comparison is weak"
+        );
+    }
+    // A bad state is refused, naming it, and changes nothing.
+    let case = random_case(
+        &mut rng,
+        3,
+        ContactModel::Point,
+        FrictionModel::Pyramid { facets: 4 },
+        true,
+    );
+    let mut prepared = Box::new(
+        cg::ForceProblem::prepare(
+            case.grasp.clone(),
+            Method::ActiveSet,
+            cg::Settings::default(),
+        )
+        .unwrap(),
+    );
+    let before = prepared.solve(&case.wrench).unwrap().clone();
+    let mut bad = case.grasp.robots[1].as_ref().unwrap().jacobian;
+    bad[(0, 0)] = f64::NAN;
+    let nq = case.grasp.robots[1].as_ref().unwrap().nq;
+    let e = prepared
+        .set_robot_state(1, &bad, &vec![0.0; nq])
+        .unwrap_err();
+    assert!(
+        e.to_string().contains("robot Jacobian must be finite"),
+        "{e}"
+    );
+    let e = prepared
+        .set_robot_state(1, &bad, &[0.0])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("tau_hat"), "{e}");
+    let e = prepared
+        .solve(&Vector6::new(f64::INFINITY, 0.0, 0.0, 0.0, 0.0, 0.0))
+        .unwrap_err();
+    assert!(e.to_string().contains("wrench[0] is not finite"), "{e}");
+    prepared.reset();
+    assert_eq!(prepared.solve(&case.wrench).unwrap().forces, before.forces);
+}

@@ -1,6 +1,6 @@
-//! `coopgrasp.distribute`: the force distribution from numpy.
+//! `coopgrasp.ForceProblem` and `coopgrasp.distribute`: the force distribution from numpy.
 use coopgrasp_core::{
-    self as core_, Contact, ContactModel, ForceSolver, FrictionModel, Grasp, Method, RobotTerms,
+    self as core_, Contact, ContactModel, ForceProblem, FrictionModel, Grasp, Method, RobotTerms,
     MAX_CONTACTS, MAX_DOF,
 };
 use nalgebra::{Matrix3, Vector3, Vector6};
@@ -342,7 +342,159 @@ pub(crate) fn convert(d: &core_::Distribution, problem: &Problem) -> PyDistribut
     }
 }
 
-/// See `coopgrasp.distribute` (python/coopgrasp/__init__.py) for the documentation.
+/// A force problem prepared once (validated and reduced) and solved for many wrenches; see
+/// `coopgrasp.ForceProblem`.
+#[pyclass(module = "coopgrasp._native", name = "ForceProblem")]
+pub struct PyForceProblem {
+    problem: Box<ForceProblem>,
+    meta: Problem,
+}
+
+#[pymethods]
+impl PyForceProblem {
+    #[new]
+    #[pyo3(signature = (positions, *, rotations=None, mu, jacobians=None, tau_max=None, model="point", method="active_set", facets=4, f_min=0.0, weights=None, tau_hat=None, torsion=0.0, friction=None, limit_total_torque=false))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        positions: PyArrayLike2<'_, f64, AllowTypeChange>,
+        rotations: Option<PyArrayLikeDyn<'_, f64, AllowTypeChange>>,
+        mu: PyArrayLikeDyn<'_, f64, AllowTypeChange>,
+        jacobians: Option<Vec<PyArrayLike2<'_, f64, AllowTypeChange>>>,
+        tau_max: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
+        model: &str,
+        method: &str,
+        facets: usize,
+        f_min: f64,
+        weights: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
+        tau_hat: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
+        torsion: f64,
+        friction: Option<&str>,
+        limit_total_torque: bool,
+    ) -> PyResult<Self> {
+        let meta = build_problem(
+            py,
+            &positions,
+            rotations.as_ref(),
+            &mu,
+            jacobians,
+            tau_max,
+            tau_hat,
+            weights,
+            model,
+            torsion,
+            method,
+            friction,
+            facets,
+            f_min,
+            limit_total_torque,
+        )?;
+        let cold = core_::Settings::builder()
+            .warm_start(false)
+            .build()
+            .map_err(|e| raise(py, "ModelError", e.to_string()))?;
+        let problem = ForceProblem::prepare(meta.grasp.clone(), meta.method, cold)
+            .map_err(|e| raise(py, "ModelError", e.to_string()))?;
+        Ok(PyForceProblem {
+            problem: Box::new(problem),
+            meta,
+        })
+    }
+
+    /// One wrench [F; M] (6,) → Distribution (cold: no warm start between calls).
+    fn solve(
+        &mut self,
+        py: Python<'_>,
+        wrench: PyArrayLike1<'_, f64, AllowTypeChange>,
+    ) -> PyResult<PyDistribution> {
+        let w = wrench6(py, &wrench.as_array().to_vec())?;
+        self.problem.set_warm_start(false);
+        let d = self
+            .problem
+            .solve(&w)
+            .map_err(|e| raise(py, "ModelError", e.to_string()))?;
+        Ok(convert(d, &self.meta))
+    }
+
+    /// Wrenches (N, 6) → (statuses, forces (N, n, 3), objectives (N,)), warm-started along the
+    /// batch, without the GIL; every wrench is checked before any is solved.
+    #[allow(clippy::type_complexity)]
+    fn solve_batch<'py>(
+        &mut self,
+        py: Python<'py>,
+        wrenches: PyArrayLike2<'py, f64, AllowTypeChange>,
+    ) -> PyResult<(
+        Vec<String>,
+        Bound<'py, PyArrayDyn<f64>>,
+        Bound<'py, PyArray1<f64>>,
+    )> {
+        let ws = wrenches.as_array();
+        if ws.ncols() != 6 {
+            return Err(input_error(
+                py,
+                format!("wrenches: expected shape (N, 6), got {:?}", ws.shape()),
+            ));
+        }
+        let mut list = Vec::with_capacity(ws.nrows());
+        for (k, row) in ws.rows().into_iter().enumerate() {
+            let w = wrench6(py, &row.to_vec())
+                .map_err(|e| input_error(py, format!("wrenches[{k}]: {}", e.value(py))))?;
+            list.push(w);
+        }
+        let n = self.meta.grasp.contacts.len();
+        let problem = &mut self.problem;
+        let result = py.detach(|| {
+            problem.set_warm_start(true);
+            problem.reset();
+            let mut statuses = Vec::with_capacity(list.len());
+            let mut forces = Array3::<f64>::zeros((list.len(), n, 3));
+            let mut objectives = Array1::<f64>::zeros(list.len());
+            for (k, w) in list.iter().enumerate() {
+                // The wrenches are checked above and the grasp at construction: an error here
+                // is a capacity exceeded, reported for the batch.
+                let d = problem.solve(w)?;
+                statuses.push(d.status.name().to_string());
+                for j in 0..n {
+                    for c in 0..3 {
+                        forces[[k, j, c]] = d.forces[j][c];
+                    }
+                }
+                objectives[k] = d.objective;
+            }
+            Ok::<_, core_::Error>((statuses, forces, objectives))
+        });
+        let (statuses, forces, objectives) =
+            result.map_err(|e| raise(py, "ModelError", e.to_string()))?;
+        Ok((
+            statuses,
+            forces.into_dyn().into_pyarray(py),
+            objectives.into_pyarray(py),
+        ))
+    }
+
+    /// Number of contacts.
+    #[getter]
+    fn n_contacts(&self) -> usize {
+        self.meta.grasp.contacts.len()
+    }
+
+    /// The method's name.
+    #[getter]
+    fn method(&self) -> String {
+        self.meta.method.to_string()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "ForceProblem(n_contacts={}, method={:?})",
+            self.meta.grasp.contacts.len(),
+            self.meta.method.to_string()
+        )
+    }
+}
+
+/// See `coopgrasp.distribute` (python/coopgrasp/__init__.py) for the documentation: a
+/// `ForceProblem` built and solved once.
 #[pyfunction]
 #[pyo3(signature = (positions, wrench, *, rotations=None, mu, jacobians=None, tau_max=None, model="point", method="active_set", facets=4, f_min=0.0, weights=None, tau_hat=None, torsion=0.0, friction=None, limit_total_torque=false))]
 #[allow(clippy::too_many_arguments)]
@@ -364,36 +516,28 @@ pub fn distribute(
     friction: Option<&str>,
     limit_total_torque: bool,
 ) -> PyResult<PyDistribution> {
-    let problem = build_problem(
+    let mut problem = PyForceProblem::new(
         py,
-        &positions,
-        rotations.as_ref(),
-        &mu,
+        positions,
+        rotations,
+        mu,
         jacobians,
         tau_max,
-        tau_hat,
-        weights,
         model,
-        torsion,
         method,
-        friction,
         facets,
         f_min,
+        weights,
+        tau_hat,
+        torsion,
+        friction,
         limit_total_torque,
     )?;
-    let w = wrench6(py, &wrench.as_array().to_vec())?;
-    SOLVER.with(|s| {
-        let mut s = s.borrow_mut();
-        s.set_warm_start(false);
-        let d = s
-            .solve(&problem.grasp, &w, problem.method)
-            .map_err(|e| raise(py, "ModelError", e.to_string()))?;
-        Ok(convert(&d, &problem))
-    })
+    problem.solve(py, wrench)
 }
 
-/// Batch form: `wrenches` (N, 6) on one grasp → (statuses, forces (N, n, 3), objectives (N,)),
-/// warm-started along the batch, without the GIL.
+/// Batch form: a `ForceProblem` solved for `wrenches` (N, 6) → (statuses, forces (N, n, 3),
+/// objectives (N,)), warm-started along the batch, without the GIL.
 #[pyfunction]
 #[pyo3(signature = (positions, wrenches, *, rotations=None, mu, jacobians=None, tau_max=None, model="point", method="active_set", facets=4, f_min=0.0, weights=None, tau_hat=None, torsion=0.0, friction=None, limit_total_torque=false))]
 #[allow(clippy::too_many_arguments)]
@@ -420,68 +564,22 @@ pub fn distribute_batch<'py>(
     Bound<'py, PyArrayDyn<f64>>,
     Bound<'py, PyArray1<f64>>,
 )> {
-    let problem = build_problem(
+    let mut problem = PyForceProblem::new(
         py,
-        &positions,
-        rotations.as_ref(),
-        &mu,
+        positions,
+        rotations,
+        mu,
         jacobians,
         tau_max,
-        tau_hat,
-        weights,
         model,
-        torsion,
         method,
-        friction,
         facets,
         f_min,
+        weights,
+        tau_hat,
+        torsion,
+        friction,
         limit_total_torque,
     )?;
-    let ws = wrenches.as_array();
-    if ws.ncols() != 6 {
-        return Err(input_error(
-            py,
-            format!("wrenches: expected shape (N, 6), got {:?}", ws.shape()),
-        ));
-    }
-    let mut list = Vec::with_capacity(ws.nrows());
-    for row in ws.rows() {
-        list.push(wrench6(py, &row.to_vec())?);
-    }
-    let n = problem.grasp.contacts.len();
-    let (statuses, forces, objectives) = py.detach(|| {
-        SOLVER.with(|s| {
-            let mut s = s.borrow_mut();
-            s.set_warm_start(true);
-            s.reset();
-            let mut statuses = Vec::with_capacity(list.len());
-            let mut forces = Array3::<f64>::zeros((list.len(), n, 3));
-            let mut objectives = Array1::<f64>::zeros(list.len());
-            for (k, w) in list.iter().enumerate() {
-                match s.solve(&problem.grasp, w, problem.method) {
-                    Ok(d) => {
-                        statuses.push(d.status.name().to_string());
-                        for j in 0..n {
-                            for c in 0..3 {
-                                forces[[k, j, c]] = d.forces[j][c];
-                            }
-                        }
-                        objectives[k] = d.objective;
-                    }
-                    Err(_) => statuses.push("error".to_string()),
-                }
-            }
-            (statuses, forces, objectives)
-        })
-    });
-    Ok((
-        statuses,
-        forces.into_dyn().into_pyarray(py),
-        objectives.into_pyarray(py),
-    ))
-}
-
-thread_local! {
-    /// One solver per thread, allocated once (it is large), reused across calls.
-    static SOLVER: std::cell::RefCell<Box<ForceSolver>> = std::cell::RefCell::new(Box::new(ForceSolver::new()));
+    problem.solve_batch(py, wrenches)
 }

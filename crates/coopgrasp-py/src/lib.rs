@@ -662,7 +662,7 @@ impl Model {
 #[pymodule]
 mod _native {
     #[pymodule_export]
-    use super::force::{distribute, distribute_batch, PyDistribution};
+    use super::force::{distribute, distribute_batch, PyDistribution, PyForceProblem};
     #[pymodule_export]
     use super::sim::{_read_mcap, _rpy_from_quaternions, _run, PyController, PyPlant, PyScenario};
     #[pymodule_export]

@@ -13,8 +13,8 @@ use std::time::Instant;
 
 use coopgrasp_core::MAX_DOF;
 use coopgrasp_core::{
-    self as core_, rpy, spatial::log_rotation, Contact, Data, ForceSolver, FrictionModel, Grasp,
-    Method, Model, Pose, RigidObject, RobotTerms,
+    self as core_, rpy, spatial::log_rotation, Contact, Data, ForceProblem, ForceSolver,
+    FrictionModel, Grasp, Method, Model, Pose, RigidObject, RobotTerms,
 };
 use nalgebra::{Matrix6, Rotation3, SMatrix, SVector, Translation3, Vector3, Vector6};
 
@@ -102,8 +102,13 @@ pub struct Controller {
     /// The last optimal contact forces, object frame (held on a tick without one).
     last_feasible: Vec<Vector6<f64>>,
     /// The grasp with the full friction cones, when the friction margin is below 1: used on a
-    /// tick where the margin leaves no feasible distribution.
+    /// tick where the margin leaves no feasible distribution (its contacts; the robot states
+    /// are `grasp`'s).
     full_cones: Option<Grasp>,
+    /// The force problems prepared for `grasp` and `full_cones` (validated and reduced once;
+    /// per tick only the arms' Jacobians and the wrench are set).
+    problem: Box<ForceProblem>,
+    full_problem: Option<Box<ForceProblem>>,
     /// The distribution with the full cones (swapped into the command when it is used).
     relaxed: core_::Distribution,
     /// Ticks from measurements so far.
@@ -320,6 +325,13 @@ impl Controller {
             }
             full
         });
+        let prepare = |g: &Grasp| {
+            ForceProblem::prepare(g.clone(), method, core_::Settings::default())
+                .map(Box::new)
+                .map_err(grasp_error)
+        };
+        let problem = prepare(&grasp)?;
+        let full_problem = full_cones.as_ref().map(prepare).transpose()?;
         let (kp, kv) = scenario.controller.gains();
         let arms: Vec<ControllerArm> = description
             .arms
@@ -367,6 +379,8 @@ impl Controller {
             last_feasible: vec![Vector6::zeros(); n],
             last_object_wrench: Vector6::zeros(),
             full_cones,
+            problem,
+            full_problem,
             relaxed: core_::Distribution::unsolved(n, core_::Status::MaxIterations),
             estimate: None,
             ticks: 0,
@@ -533,6 +547,7 @@ impl Controller {
         );
         self.last_object_wrench = w_obj;
         // The torque rows of the force problem: each arm's Jacobian in object axes.
+        let mut rejected = None;
         for (j, arm) in self.arms.iter_mut().enumerate() {
             let n = arm.model.nq();
             core_::jacobian(&arm.model, &mut arm.data, &state.q[j]).expect("dimensions checked");
@@ -557,37 +572,49 @@ impl Controller {
                     terms.jacobian[(3 + k, c)] = ang[k];
                 }
             }
+            if let Err(e) = self
+                .problem
+                .set_robot_state(j, &terms.jacobian, &terms.tau_hat[..n])
+            {
+                rejected.get_or_insert(e);
+            }
         }
         let start = Instant::now();
-        self.command.solve_error = solve_into(
-            &mut self.solver,
-            &self.grasp,
-            &w_obj,
-            self.method,
-            &mut self.command.distribution,
-        );
+        self.command.solve_error = match rejected {
+            // A non-finite Jacobian (a non-finite state) is the tick's real reason.
+            Some(e) => {
+                self.command.distribution.reset(
+                    self.arms.len(),
+                    core_::Status::SolverFailed {
+                        reason: core_::force::SolverFailure::RejectedInput,
+                    },
+                );
+                Some(e)
+            }
+            None => solve_into(&mut self.problem, &w_obj, &mut self.command.distribution),
+        };
         self.command.margin_relaxed = false;
         if let Some(full) = self
-            .full_cones
+            .full_problem
             .as_mut()
             .filter(|_| !self.command.distribution.status.is_optimal())
         {
             // The margin is given up on this tick (counted), not the plan.
-            for (dst, src) in full.robots.iter_mut().zip(&self.grasp.robots) {
-                if let (Some(dst), Some(src)) = (dst.as_mut(), src.as_ref()) {
-                    dst.jacobian = src.jacobian;
+            // The same robot states the margin's problem accepted.
+            let mut error = None;
+            for (j, robot) in self.grasp.robots.iter().enumerate() {
+                if let Some(robot) = robot {
+                    if let Err(e) =
+                        full.set_robot_state(j, &robot.jacobian, &robot.tau_hat[..robot.nq])
+                    {
+                        error.get_or_insert(e);
+                    }
                 }
             }
-            let error = solve_into(
-                &mut self.solver,
-                full,
-                &w_obj,
-                self.method,
-                &mut self.relaxed,
-            );
-            if self.relaxed.status.is_optimal() {
+            let error = error.or_else(|| solve_into(full, &w_obj, &mut self.relaxed));
+            if error.is_none() && self.relaxed.status.is_optimal() {
                 std::mem::swap(&mut self.command.distribution, &mut self.relaxed);
-                self.command.solve_error = error;
+                self.command.solve_error = None;
                 self.command.margin_relaxed = true;
             }
         }
@@ -602,7 +629,11 @@ impl Controller {
     /// does. `None` for μ when no contact has friction; a factor is capped at 1000.
     pub fn margins(&mut self) -> Margins {
         const CAP: f64 = 1000.0;
-        let base = self.full_cones.as_ref().unwrap_or(&self.grasp).clone();
+        // The grasp as it is now (the arms' Jacobians of the last tick) with the full cones.
+        let mut base = self.grasp.clone();
+        if let Some(full) = &self.full_cones {
+            base.contacts = full.contacts.clone();
+        }
         let w = self.last_object_wrench;
         let method = self.method;
         let solver = &mut self.solver;
@@ -981,17 +1012,15 @@ impl Controller {
 /// One force solve into `out`; a rejected input is kept with its real reason (returned) and the
 /// status says the solver did not solve.
 fn solve_into(
-    solver: &mut ForceSolver,
-    grasp: &Grasp,
+    problem: &mut ForceProblem,
     w_obj: &Vector6<f64>,
-    method: Method,
     out: &mut core_::Distribution,
 ) -> Option<core_::Error> {
-    match solver.solve_into(grasp, w_obj, method, out) {
+    match problem.solve_into(w_obj, out) {
         Ok(()) => None,
         Err(e) => {
             out.reset(
-                grasp.contacts.len(),
+                problem.grasp().contacts.len(),
                 core_::Status::SolverFailed {
                     reason: core_::force::SolverFailure::RejectedInput,
                 },

@@ -18,6 +18,9 @@
 //! larger null space; an inconsistent wrench is a *degenerate grasp* with the wrench component
 //! that cannot be produced.
 //!
+//! [`ForceProblem`] (`prepared`) is the setup/solve split for a control loop: validated and
+//! reduced once per contact geometry, then solved per tick.
+//!
 //! Modules: [`problem`] (settings, status, result type), `reduction` (the shared null-space
 //! reduction), `verify` (independent constraint check of a result), `result` (filling a
 //! [`Distribution`]) and `methods` (one module per method). [`ForceSolver`] validates the input
@@ -32,12 +35,14 @@ use crate::error::Error;
 use crate::grasp::Grasp;
 
 mod methods;
+mod prepared;
 pub mod problem;
 mod reduction;
 mod result;
 mod verify;
 
 pub use crate::options::Method;
+pub use prepared::ForceProblem;
 pub use problem::{Distribution, NotApplicable, Settings, SettingsBuilder, SolverFailure, Status};
 pub use verify::most_violated;
 
@@ -110,6 +115,17 @@ impl ForceSolver {
     ) -> Result<(), Error> {
         grasp.validate()?;
         crate::error::check_finite("wrench", wrench.as_slice())?;
+        self.solve_validated(grasp, wrench, method, out)
+    }
+
+    /// The solve of a grasp and a finite wrench already checked ([`ForceProblem`]'s path).
+    pub(crate) fn solve_validated(
+        &mut self,
+        grasp: &Grasp,
+        wrench: &Vector6<f64>,
+        method: Method,
+        out: &mut Distribution,
+    ) -> Result<(), Error> {
         let problem = Problem {
             grasp,
             wrench,

@@ -84,7 +84,7 @@ impl Reduction {
                 &rhs,
                 &mut self.z,
                 &mut self.g0,
-                &mut self.pinv,
+                Some(&mut self.pinv),
             )
             .map_err(ReductionError::Factorisation)?;
             self.nz = e.nullity;

@@ -164,22 +164,32 @@ pub(crate) fn reduce_rows(p: &Problem<'_>, ws: &mut Workspace, from: usize) {
         ..
     } = ws;
     let nz = reduction.nz;
-    for (ci, con) in rq.constraints.iter().enumerate().skip(from) {
-        let off = grasp.offset(con.contact);
-        let d = grasp.contacts[con.contact].model.dim();
-        let row = &mut rq.qp.c[ci];
-        row[..nz].fill(0.0);
-        for k in 0..d {
-            let a = con.coeffs[k];
+    // Offsets and sizes once (offset() is a sum over the contacts before).
+    let mut offsets = [0usize; MAX_CONTACTS];
+    let mut dims = [0usize; MAX_CONTACTS];
+    let mut off = 0;
+    for (j, c) in grasp.contacts.iter().enumerate() {
+        offsets[j] = off;
+        dims[j] = c.model.dim();
+        off += dims[j];
+    }
+    let constraints = &rq.constraints[from.min(rq.constraints.len())..];
+    let rows = &mut rq.qp.c[from..from + constraints.len()];
+    let bounds = &mut rq.qp.b[from..from + constraints.len()];
+    for ((con, row), bound) in constraints.iter().zip(rows).zip(bounds) {
+        let (off, d) = (offsets[con.contact], dims[con.contact]);
+        let row = &mut row[..nz];
+        row.fill(0.0);
+        let mut ag0 = 0.0;
+        for (k, &a) in con.coeffs[..d].iter().enumerate() {
             if a != 0.0 {
-                let zrow = &reduction.z[off + k];
-                for col in 0..nz {
-                    row[col] -= a * zrow[col];
+                for (r, &z) in row.iter_mut().zip(&reduction.z[off + k][..nz]) {
+                    *r -= a * z;
                 }
+                ag0 += a * reduction.g0[off + k];
             }
         }
-        let ag0: f64 = (0..d).map(|k| con.coeffs[k] * reduction.g0[off + k]).sum();
-        rq.qp.b[ci] = -(con.bound - ag0);
+        *bound = -(con.bound - ag0);
     }
 }
 

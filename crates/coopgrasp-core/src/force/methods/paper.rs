@@ -56,7 +56,6 @@ pub(crate) struct Scratch {
     et: [[f64; 6]; MAX_UNKNOWNS],
     z: [[f64; MAX_UNKNOWNS]; MAX_UNKNOWNS],
     u0: [f64; MAX_UNKNOWNS],
-    pinv: [[f64; 6]; MAX_UNKNOWNS],
 }
 
 impl Scratch {
@@ -65,7 +64,6 @@ impl Scratch {
             et: [[0.0; 6]; MAX_UNKNOWNS],
             z: [[0.0; MAX_UNKNOWNS]; MAX_UNKNOWNS],
             u0: [0.0; MAX_UNKNOWNS],
-            pinv: [[0.0; 6]; MAX_UNKNOWNS],
         }
     }
 }
@@ -112,7 +110,7 @@ fn solve(
     // Contact frames may be rotated about z: the common-frame force maps to the contact frame by Rᵀ.
     let m = 2 * n;
     // Equations (rows): Σf_y = F_Y, Σf_z = F_Z, Σ p × f = M.
-    let Scratch { et, z, u0, pinv } = scratch;
+    let Scratch { et, z, u0 } = scratch;
     for (j, c) in grasp.contacts.iter().enumerate() {
         let p = c.position;
         // f = (k f_z, f_y, f_z); columns for f_y and f_z of [F_y; F_z; M]:
@@ -127,7 +125,8 @@ fn solve(
         et[2 * j + 1][5] = 0.0;
     }
     let rhs = [fy, fz, wrench[3], wrench[4], wrench[5], 0.0];
-    let nz = match linalg::null_space_qr(et, m, 5, &rhs, z, u0, pinv) {
+    // The wrench changes k, so nothing of this reduction is reused: no pseudo-inverse.
+    let nz = match linalg::null_space_qr(et, m, 5, &rhs, z, u0, None) {
         Ok(e) => e.nullity,
         Err(f) => {
             return Ok(Err(Status::SolverFailed {

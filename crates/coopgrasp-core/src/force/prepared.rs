@@ -1,0 +1,133 @@
+//! [`ForceProblem`]: a force problem prepared once for a contact geometry and solved per tick.
+//!
+//! `prepare` validates the whole grasp once and factorises the equilibrium's null-space
+//! reduction (Z and A⁺, constant in the object frame while the arms move); per tick only what
+//! changes is given and checked: the wrench (finite), and each robot's Jacobian and τ̂ through
+//! [`ForceProblem::set_robot_state`] (finite; the torque rows are then rebuilt in the reduced
+//! space from the cached Z — no re-reduction). The result is filled in place and borrowed.
+use nalgebra::{SMatrix, Vector6};
+
+use super::problem::{Distribution, Settings, Status};
+use super::{ForceSolver, Method};
+use crate::error::{check_finite, Error};
+use crate::grasp::Grasp;
+use crate::MAX_DOF;
+
+/// A prepared force problem; see the module documentation. Large (it owns a [`ForceSolver`]):
+/// box it.
+#[derive(Clone)]
+pub struct ForceProblem {
+    grasp: Grasp,
+    method: Method,
+    solver: ForceSolver,
+    out: Distribution,
+}
+
+impl ForceProblem {
+    /// Validates `grasp` and prepares it for `method` with `settings`. Bad input (the grasp as
+    /// [`Grasp::validate`] checks it, a method whose feature is off) is an `Err`.
+    pub fn prepare(grasp: Grasp, method: Method, settings: Settings) -> Result<Self, Error> {
+        grasp.validate()?;
+        let mut solver = ForceSolver::with_settings(settings);
+        let n = grasp.contacts.len();
+        let mut out = Distribution::unsolved(n, Status::MaxIterations);
+        // A first solve factorises the reduction for this geometry (its result is discarded)
+        // and refuses a method that is not built in.
+        solver.solve_validated(&grasp, &Vector6::zeros(), method, &mut out)?;
+        solver.reset();
+        Ok(ForceProblem {
+            grasp,
+            method,
+            solver,
+            out,
+        })
+    }
+
+    /// The grasp as prepared (with the robot states last set).
+    pub fn grasp(&self) -> &Grasp {
+        &self.grasp
+    }
+
+    /// The method.
+    pub fn method(&self) -> Method {
+        self.method
+    }
+
+    /// Sets contact `contact`'s robot Jacobian (6 × MAX_DOF, the first `nq` columns used) and
+    /// its dynamics torque τ̂ (`nq` entries); both must be finite. An error names what is wrong
+    /// and leaves the problem as it was.
+    pub fn set_robot_state(
+        &mut self,
+        contact: usize,
+        jacobian: &SMatrix<f64, 6, MAX_DOF>,
+        tau_hat: &[f64],
+    ) -> Result<(), Error> {
+        let n = self.grasp.contacts.len();
+        let robot = self
+            .grasp
+            .robots
+            .get_mut(contact)
+            .ok_or(Error::InvalidContact {
+                contact,
+                message: "no such contact",
+            })?
+            .as_mut()
+            .ok_or(Error::InvalidContact {
+                contact,
+                message: "this contact has no robot terms",
+            })?;
+        let nq = robot.nq;
+        if tau_hat.len() != nq {
+            return Err(Error::Dimension {
+                what: "tau_hat (one entry per joint)",
+                expected: nq,
+                got: tau_hat.len(),
+            });
+        }
+        if jacobian.columns(0, nq).iter().any(|x| !x.is_finite()) {
+            return Err(Error::InvalidContact {
+                contact,
+                message: "robot Jacobian must be finite",
+            });
+        }
+        check_finite("tau_hat", tau_hat)?;
+        robot
+            .jacobian
+            .columns_mut(0, nq)
+            .copy_from(&jacobian.columns(0, nq));
+        robot.tau_hat[..nq].copy_from_slice(tau_hat);
+        debug_assert!(contact < n);
+        Ok(())
+    }
+
+    /// Forgets the warm-start active set.
+    pub fn reset(&mut self) {
+        self.solver.reset();
+    }
+
+    /// Whether to warm start from the last solve's active set.
+    pub fn set_warm_start(&mut self, warm_start: bool) {
+        self.solver.set_warm_start(warm_start);
+    }
+
+    /// Distributes `wrench = [F; M]` (the grasp's frame, moment about its origin): the wrench
+    /// is checked (finite), nothing else is re-validated. Bad input is an `Err`; an impossible
+    /// request is the result's status.
+    pub fn solve(&mut self, wrench: &Vector6<f64>) -> Result<&Distribution, Error> {
+        check_finite("wrench", wrench.as_slice())?;
+        self.solver
+            .solve_validated(&self.grasp, wrench, self.method, &mut self.out)?;
+        Ok(&self.out)
+    }
+
+    /// [`ForceProblem::solve`] into the caller's `out` (a controller's command buffer).
+    pub fn solve_into(
+        &mut self,
+        wrench: &Vector6<f64>,
+        out: &mut Distribution,
+    ) -> Result<(), Error> {
+        check_finite("wrench", wrench.as_slice())?;
+        self.solver
+            .solve_validated(&self.grasp, wrench, self.method, out)
+    }
+}
