@@ -149,7 +149,8 @@ class CheckReport:
 class RunSummary:
     """The figures of a run (``coopgrasp run``'s table, ``summary.json``).
 
-    Errors are judged after the first second (or over the whole run when shorter). Times of
+    Errors are judged after the first second (or over the whole run when it is shorter, or
+    when the object dropped within the first second). Times of
     the solver in µs. ``real_time_factor`` is 0 for reproducible runs; ``dropped_at`` is the
     time the object was dropped (None when it was not). ``held_ticks``: ticks without an
     optimal distribution that held the last feasible forces; ``margin_relaxed_ticks``: ticks

@@ -241,8 +241,10 @@ impl Recorder {
 
 fn summarise(rec: &Recorder, duration: f64, wall: f64, dropped_at: Option<f64>) -> Summary {
     let samples = &rec.samples;
-    // Errors are judged after the transient (1 s), or over the whole run when it is shorter.
-    let transient = if duration > 1.0 { 1.0 } else { 0.0 };
+    // Errors are judged after the transient (1 s), or over the whole run when it is shorter —
+    // or ended, by a drop, within the first second (the errors up to the drop, not none).
+    let end = dropped_at.unwrap_or(duration).min(duration);
+    let transient = if end > 1.0 { 1.0 } else { 0.0 };
     let settled: Vec<&Sample> = samples.iter().filter(|s| s.t >= transient).collect();
     let rms = |f: &dyn Fn(&Sample) -> f64| {
         (settled.iter().map(|s| f(s).powi(2)).sum::<f64>() / settled.len().max(1) as f64).sqrt()

@@ -349,3 +349,25 @@ fn check_mass_margin_agrees_with_runs() {
         );
     }
 }
+
+/// A run that drops the object within the first second reports the errors up to the drop (the
+/// settled window after 1 s would be empty and read as zero error).
+#[test]
+fn an_early_drop_reports_the_errors_up_to_it() {
+    let mut s = common::on_rapier("paper_three_supports.toml");
+    s.plant.mu_scale = Positive(0.001);
+    // A drop is declared once the object is 1 mm off (it slides off the supports slowly: the
+    // default 5 cm takes 2 s).
+    s.rapier.drop_distance = Positive(0.001);
+    let r = run(&s, Some(3.0)).unwrap().summary;
+    eprintln!(
+        "dropped at {:?}: RMS {:.2e} m, max {:.2e} m",
+        r.dropped_at, r.rms_position_error, r.max_position_error
+    );
+    let t = r.dropped_at.expect("μ × 0.001 cannot carry the object");
+    assert!(t < 1.0, "{t}");
+    assert!(
+        r.rms_position_error > 1e-4 && r.max_position_error > r.rms_position_error,
+        "{r:?}"
+    );
+}
