@@ -122,3 +122,16 @@ def test_centre_of_mass_estimate_and_settled_slip_from_python():
     with pytest.raises(cg.ScenarioError, match="expected a number >= 0, got -1"):
         cg.Scenario.from_dict(d)
     assert cg.run(cg.Scenario.default(), duration=0.1).summary.estimated_com is None
+
+
+def test_tick_of_an_overflowing_state_is_a_typed_error():
+    """Finite input whose dynamics overflow (joint velocities of 1e300) is a ModelError naming
+    the tick, not a panic."""
+    c = cg.Controller(cg.Scenario.default())
+    state = c.initial_state()
+    state.v = [np.full_like(v, 1e300) for v in state.v]
+    with pytest.raises(cg.ModelError, match="Controller.tick: .*not finite"):
+        c.tick(state)
+    # The controller is still usable.
+    c.tick(c.initial_state())
+    assert c.last_command().status == "optimal"

@@ -72,6 +72,7 @@ fn run_error(py: Python<'_>, e: &RunError) -> PyErr {
         // A non-finite value reaching the log is a diverged simulation, not an I/O problem.
         RunError::Log(LogError::NonFinite { .. }) => raise(py, "SimulationError", e.to_string()),
         RunError::Log(_) => raise(py, "LogError", e.to_string()),
+        RunError::Controller { .. } => internal(py, e.to_string()),
         RunError::Interrupted { .. } => {
             pyo3::exceptions::PyKeyboardInterrupt::new_err(e.to_string())
         }
@@ -997,6 +998,10 @@ impl PyController {
     ) -> PyResult<Bound<'py, PyList>> {
         let state = read_state(py, state, &self.nq)?;
         let cmd = self.controller.tick(&state);
+        if let Some(e) = &cmd.error {
+            // Finite input whose kinematics or dynamics overflow: the state is unusable.
+            return Err(raise(py, "ModelError", format!("Controller.tick: {e}")));
+        }
         arrays(py, &cmd.torques)
     }
 

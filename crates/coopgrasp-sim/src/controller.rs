@@ -75,6 +75,10 @@ pub struct Command {
     pub ill_conditioned: bool,
     /// The largest planned contact-torque use |Jᵀf| / τ_max over the arms' joints.
     pub torque_use: f64,
+    /// The tick could not be computed (kinematics or dynamics of a state that overflows, e.g.
+    /// velocities of 1e300): the first such error. The torques of an arm it hit are zero and the
+    /// command must not be applied; the run loop stops with it, Python raises it.
+    pub error: Option<core_::Error>,
 }
 
 /// The task-space controller; see the module documentation.
@@ -95,6 +99,8 @@ pub struct Controller {
     mid: Option<State>,
     /// Joint accelerations commanded in the last tick, per arm.
     last_qdd: Vec<SVector<f64, MAX_DOF>>,
+    /// The last feasible forces and accelerations before this tick (restored if it fails).
+    backup: (Vec<Vector6<f64>>, Vec<SVector<f64, MAX_DOF>>),
     /// Object acceleration and angular acceleration commanded in the last tick.
     last_object_acc: (Vector3<f64>, Vector3<f64>),
     /// The object wrench of the last tick, object frame.
@@ -359,6 +365,7 @@ impl Controller {
             margin_relaxed: false,
             ill_conditioned: false,
             torque_use: 0.0,
+            error: None,
         };
         Ok(Controller {
             arms,
@@ -375,6 +382,7 @@ impl Controller {
             command,
             mid: None,
             last_qdd: vec![SVector::zeros(); n],
+            backup: (vec![Vector6::zeros(); n], vec![SVector::zeros(); n]),
             last_object_acc: (Vector3::zeros(), Vector3::zeros()),
             last_feasible: vec![Vector6::zeros(); n],
             last_object_wrench: Vector6::zeros(),
@@ -550,7 +558,10 @@ impl Controller {
         let mut rejected = None;
         for (j, arm) in self.arms.iter_mut().enumerate() {
             let n = arm.model.nq();
-            core_::jacobian(&arm.model, &mut arm.data, &state.q[j]).expect("dimensions checked");
+            if let Err(e) = core_::jacobian(&arm.model, &mut arm.data, &state.q[j]) {
+                self.command.error.get_or_insert(e);
+                continue;
+            }
             let terms = self.grasp.robots[j]
                 .as_mut()
                 .expect("every contact has a robot");
@@ -882,6 +893,7 @@ impl Controller {
 
     fn tick_ahead(&mut self, state: &State) -> &Command {
         let dt = self.dt;
+        self.command.error = None;
         // The torques are held for the whole step (zero-order hold). Computing them for the
         // middle of the step — desired motion at t + dt/2 and the state predicted there from the
         // last tick's accelerations — makes the hold error second order in dt.
@@ -926,8 +938,13 @@ impl Controller {
         self.command.saturated = 0;
         self.command.ill_conditioned = false;
         self.command.torque_use = 0.0;
+        // What this tick changes of the controller's memory, to take back if it fails.
         for j in 0..self.arms.len() {
-            if ok {
+            self.backup.0[j] = self.last_feasible[j];
+            self.backup.1[j] = self.last_qdd[j];
+        }
+        for j in 0..self.arms.len() {
+            if ok && self.command.error.is_none() {
                 self.last_feasible[j] = self.command.distribution.forces[j];
             }
             let f_obj = self.last_feasible[j];
@@ -947,8 +964,14 @@ impl Controller {
             let mut vq = SVector::<f64, MAX_DOF>::zeros();
             vq.as_mut_slice()[..n].copy_from_slice(v);
             let twist = jac * vq;
-            let drift =
-                core_::jacobian_drift(&arm.model, &mut arm.data, q, v).expect("dimensions checked");
+            let drift = match core_::jacobian_drift(&arm.model, &mut arm.data, q, v) {
+                Ok(d) => d,
+                Err(e) => {
+                    self.command.error.get_or_insert(e);
+                    self.command.torques[j].fill(0.0);
+                    continue;
+                }
+            };
             let ep = pose_d.translation.vector - tool.translation.vector;
             let er = log_rotation(&(pose_d.rotation.matrix() * tool.rotation.matrix().transpose()));
             let mut xdd = Vector6::zeros();
@@ -986,21 +1009,36 @@ impl Controller {
                     applied[k] += c[k];
                 }
             }
-            let tau = core_::rnea_with_tool_wrench(
+            let tau = match core_::rnea_with_tool_wrench(
                 &arm.model,
                 &mut arm.data,
                 q,
                 v,
                 &qdd.as_slice()[..n],
                 &applied,
-            )
-            .expect("dimensions checked");
+            ) {
+                Ok(tau) => tau,
+                Err(e) => {
+                    self.command.error.get_or_insert(e);
+                    self.command.torques[j].fill(0.0);
+                    continue;
+                }
+            };
             for (k, (out, &t)) in self.command.torques[j].iter_mut().zip(tau).enumerate() {
                 let limit = arm.model.joints()[k].limits.effort;
                 *out = t.clamp(-limit, limit);
                 if t.abs() > limit {
                     self.command.saturated += 1;
                 }
+            }
+        }
+        if self.command.error.is_some() {
+            // A failed tick leaves no trace in what the next one starts from (its forces and
+            // accelerations came from an unusable state); its torques are not to be applied.
+            for j in 0..self.arms.len() {
+                self.last_feasible[j] = self.backup.0[j];
+                self.last_qdd[j] = self.backup.1[j];
+                self.command.torques[j].fill(0.0);
             }
         }
         self.command.desired = desired;

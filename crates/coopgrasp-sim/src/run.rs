@@ -40,6 +40,15 @@ pub enum RunError {
     /// The run's options do not fit the scenario (e.g. too many steps).
     #[error("run options: {0}")]
     Options(String),
+    /// The controller could not compute a tick (the kinematics or dynamics of the state it was
+    /// given overflowed): a numerical failure, never applied to the plant.
+    #[error("the controller failed at t = {t:.3} s: {error}")]
+    Controller {
+        /// Simulated time.
+        t: f64,
+        /// The core's error.
+        error: coopgrasp_core::Error,
+    },
     /// [`RunOptions::cancel`] was set.
     #[error("run interrupted at t = {t:.3} s")]
     Interrupted {
@@ -75,6 +84,7 @@ impl RunError {
             // A non-finite value reaching the log is a diverged simulation, not an I/O problem.
             RunError::Log(LogError::NonFinite { .. }) => FailureKind::Physical,
             RunError::Log(_) => FailureKind::Internal,
+            RunError::Controller { .. } => FailureKind::Internal,
             RunError::Interrupted { .. } => FailureKind::Interrupted,
         }
     }
@@ -181,6 +191,9 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
             return Err(RunError::Interrupted { t: state.t });
         }
         let command = controller.tick_measured(sensor.last());
+        if let Some(error) = command.error.clone() {
+            return Err(RunError::Controller { t: state.t, error });
+        }
         let step_result = plant.step(&command.torques, dt)?;
         // The controller aims at mid-step; the sample compares at the state's own time.
         let desired_now = controller.trajectory().at(state.t);
@@ -301,6 +314,9 @@ pub fn check(scenario: &Scenario) -> Result<CheckReport, RunError> {
             omega: m.omega,
         };
         let cmd = controller.tick(&state);
+        if let Some(error) = cmd.error.clone() {
+            return Err(RunError::Controller { t, error });
+        }
         if !cmd.distribution.status.is_optimal() && report.first_infeasible.is_none() {
             report.first_infeasible = Some((t, cmd.distribution.status.to_string()));
         }

@@ -371,3 +371,25 @@ fn an_early_drop_reports_the_errors_up_to_it() {
         "{r:?}"
     );
 }
+
+/// A state whose dynamics overflow (finite joint velocities of 1e300) gives a command that
+/// carries the core's error — the run loop stops on it — instead of a panic; the next tick from
+/// a sane state is normal again.
+#[test]
+fn an_overflowing_state_is_an_error_in_the_command() {
+    let s = common::scenario("paper_three_supports.toml");
+    let (_, mut controller, state) = common::set_up(&s);
+    let mut bad = state.clone();
+    for v in &mut bad.v {
+        v.fill(1e300);
+    }
+    let e = controller.tick(&bad).error.clone().expect("an error");
+    assert!(e.to_string().contains("not finite"), "{e}");
+    let cmd = controller.tick(&state);
+    assert!(
+        cmd.error.is_none() && cmd.distribution.status.is_optimal(),
+        "{:?} {}",
+        cmd.error,
+        cmd.distribution.status
+    );
+}

@@ -235,6 +235,9 @@ fn main() -> ExitCode {
                 omega: m.omega,
             };
             let cmd = controller.tick(&state);
+            if let Some(error) = cmd.error.clone() {
+                return failure(coopgrasp_sim::run::RunError::Controller { t: time, error });
+            }
             println!(
                 "t = {time} s, object wrench W = {:?}",
                 cmd.wrench.as_slice()
