@@ -3,7 +3,7 @@
 //! ([`ReducedQp`]) is shared with the exact-cone method, which appends cutting planes to it.
 use arrayvec::ArrayVec;
 
-use super::{ForceMethod, Problem, Workspace};
+use super::{ForceMethod, Outcome, Problem, Workspace};
 use crate::error::Error;
 use crate::force::problem::{Distribution, NotApplicable, SolverFailure, Status};
 use crate::force::verify::most_violated;
@@ -257,12 +257,7 @@ fn qp_outcome(p: &Problem<'_>, ws: &mut Workspace, status: QpStatus, out: &mut D
 pub(crate) struct ActiveSet;
 
 impl ForceMethod for ActiveSet {
-    fn solve(
-        &mut self,
-        p: &Problem<'_>,
-        ws: &mut Workspace,
-        out: &mut Distribution,
-    ) -> Result<(), Error> {
+    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace, out: &mut Distribution) -> Outcome {
         let n = p.grasp.contacts.len();
         if p.grasp.friction == FrictionModel::Cone {
             out.reset(

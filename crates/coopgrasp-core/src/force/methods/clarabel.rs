@@ -3,8 +3,7 @@
 //! the active-set methods; used to cross-check them. Allocates (Clarabel's sparse matrices).
 use std::vec::Vec;
 
-use super::{ForceMethod, Problem, Workspace};
-use crate::error::Error;
+use super::{ForceMethod, Outcome, Problem, Workspace};
 use crate::force::problem::{Distribution, SolverFailure, Status};
 use crate::grasp::{ConstraintId, FrictionModel};
 use clarabel::algebra::CscMatrix;
@@ -16,12 +15,7 @@ use clarabel::solver::{
 pub(crate) struct Clarabel;
 
 impl ForceMethod for Clarabel {
-    fn solve(
-        &mut self,
-        p: &Problem<'_>,
-        ws: &mut Workspace,
-        out: &mut Distribution,
-    ) -> Result<(), Error> {
+    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace, out: &mut Distribution) -> Outcome {
         // Clarabel allocates anyway: its result is built by value and moved in.
         *out = solve(p, ws);
         Ok(())

@@ -3,8 +3,7 @@
 //! the violating direction per violated cone per round, warm started from the previous round's
 //! active set, until every cone holds to 1e-10 relative.
 use super::active_set::{reduce_rows, resume_qp, solve_reduced};
-use super::{ForceMethod, Problem, Workspace};
-use crate::error::Error;
+use super::{ForceMethod, Outcome, Problem, Workspace};
 use crate::force::problem::{Distribution, Status};
 use crate::force::verify::tangential;
 use crate::grasp::{ConstraintId, LocalConstraint};
@@ -31,12 +30,7 @@ fn cut(contact: usize, mu: f64, ux: f64, uy: f64, facet: usize) -> LocalConstrai
 pub(crate) struct ExactCone;
 
 impl ForceMethod for ExactCone {
-    fn solve(
-        &mut self,
-        p: &Problem<'_>,
-        ws: &mut Workspace,
-        out: &mut Distribution,
-    ) -> Result<(), Error> {
+    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace, out: &mut Distribution) -> Outcome {
         let grasp = p.grasp;
         if let Err(status) = ws.reduce(p) {
             out.reset(grasp.contacts.len(), status);

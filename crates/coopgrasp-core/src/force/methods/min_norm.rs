@@ -1,8 +1,7 @@
 //! `Method::MinNorm`: the minimum-norm forces G₀ = A⁺W of the reduction, no inequality
 //! constraints; a violated constraint makes the method not applicable (the forces are still
 //! reported, for comparison).
-use super::{ForceMethod, Problem, Workspace};
-use crate::error::Error;
+use super::{ForceMethod, Outcome, Problem, Workspace};
 use crate::force::problem::{Distribution, NotApplicable, Status};
 use crate::force::verify::most_violated;
 
@@ -10,12 +9,7 @@ use crate::force::verify::most_violated;
 pub(crate) struct MinNorm;
 
 impl ForceMethod for MinNorm {
-    fn solve(
-        &mut self,
-        p: &Problem<'_>,
-        ws: &mut Workspace,
-        out: &mut Distribution,
-    ) -> Result<(), Error> {
+    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace, out: &mut Distribution) -> Outcome {
         if let Err(status) = ws.reduce(p) {
             out.reset(p.grasp.contacts.len(), status);
             return Ok(());

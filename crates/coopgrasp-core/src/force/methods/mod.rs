@@ -90,13 +90,11 @@ impl Workspace {
     }
 }
 
+/// A method's result: the distribution is in `out`; `Err` is bad input found on the way.
+pub(crate) type Outcome = Result<(), Error>;
+
 /// One force-distribution method.
 pub(crate) trait ForceMethod {
     /// Solves `p` using (and updating) the shared workspace, into `out`.
-    fn solve(
-        &mut self,
-        p: &Problem<'_>,
-        ws: &mut Workspace,
-        out: &mut Distribution,
-    ) -> Result<(), Error>;
+    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace, out: &mut Distribution) -> Outcome;
 }

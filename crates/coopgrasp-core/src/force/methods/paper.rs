@@ -15,7 +15,7 @@
 //! Premises (F_Z > 0, |k_xz| < μ, point contacts with normals along the object z axis, a
 //! non-empty interval) are checked and a failed one is reported as `NotApplicable`; forces
 //! breaking a constraint are never returned.
-use super::{ForceMethod, Problem, Workspace};
+use super::{ForceMethod, Outcome, Problem, Workspace};
 use crate::error::Error;
 use crate::force::problem::{Distribution, NotApplicable, SolverFailure, Status};
 use crate::force::verify::most_violated;
@@ -28,12 +28,7 @@ use crate::qp::{QpStatus, QpWorkspace, QP_MAX_CONSTRAINTS};
 pub(crate) struct Paper;
 
 impl ForceMethod for Paper {
-    fn solve(
-        &mut self,
-        p: &Problem<'_>,
-        ws: &mut Workspace,
-        out: &mut Distribution,
-    ) -> Result<(), Error> {
+    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace, out: &mut Distribution) -> Outcome {
         let n = p.grasp.contacts.len();
         let Workspace {
             paper,
