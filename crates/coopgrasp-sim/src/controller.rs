@@ -76,8 +76,8 @@ pub struct Command {
     /// The largest planned contact-torque use |Jᵀf| / τ_max over the arms' joints.
     pub torque_use: f64,
     /// The tick could not be computed (kinematics or dynamics of a state that overflows, e.g.
-    /// velocities of 1e300): the first such error. The torques of an arm it hit are zero and the
-    /// command must not be applied; the run loop stops with it, Python raises it.
+    /// velocities of 1e300): the first such error. The torques are then zero and the command
+    /// must not be applied; the run loop stops with it, Python raises it.
     pub error: Option<core_::Error>,
 }
 
@@ -257,6 +257,8 @@ impl ComEstimator {
         let p = self.covariance;
         let innovation =
             nalgebra::Matrix3::identity() * self.forgetting + phi * p * phi.transpose();
+        // λI + ΦPΦᵀ ⪰ λI is invertible for any finite input; a non-finite one skips the update
+        // (the tick reports it through the force solver).
         let Some(inverse) = innovation.try_inverse() else {
             return;
         };
@@ -339,6 +341,8 @@ impl Controller {
         let problem = prepare(&grasp)?;
         let full_problem = full_cones.as_ref().map(prepare).transpose()?;
         let (kp, kv) = scenario.controller.gains();
+        // The measurement latency in ticks: what a measured wrench answers.
+        let lag = (scenario.sensing.delay.0 / scenario.simulation.dt.0).round() as usize;
         let arms: Vec<ControllerArm> = description
             .arms
             .iter()
@@ -394,23 +398,20 @@ impl Controller {
             ticks: 0,
             force_gain: scenario.controller.force_feedback_gain(),
             force_integral: vec![Vector3::zeros(); n],
-            planned_history: {
-                let lag = (scenario.sensing.delay.0 / scenario.simulation.dt.0).round() as usize;
-                std::iter::repeat_n(vec![Vector6::zeros(); n], lag + 1).collect()
-            },
+            planned_history: std::iter::repeat_n(vec![Vector6::zeros(); n], lag + 1).collect(),
             lead: 0.0,
             ki: scenario.controller.integral_gain(),
             integral: (Vector3::zeros(), Vector3::zeros()),
-            mass_estimator: scenario.controller.estimates_mass().then(|| {
-                let lag = (scenario.sensing.delay.0 / scenario.simulation.dt.0).round() as usize;
-                MassEstimator::new(description.object.mass, lag)
-            }),
+            mass_estimator: scenario
+                .controller
+                .estimates_mass()
+                .then(|| MassEstimator::new(description.object.mass, lag)),
             pose_filter: scenario.controller.pose_filter_time(),
             last_pose_sample: None,
-            com_estimator: scenario.controller.estimates_com().then(|| {
-                let lag = (scenario.sensing.delay.0 / scenario.simulation.dt.0).round() as usize;
-                ComEstimator::new(lag, description.object_size * 0.5)
-            }),
+            com_estimator: scenario
+                .controller
+                .estimates_com()
+                .then(|| ComEstimator::new(lag, description.object_size * 0.5)),
             joint_filter: scenario.controller.joint_filter_time(),
             joint_disturbance: vec![SVector::zeros(); n],
         })
