@@ -6,7 +6,7 @@ import pytest
 
 import coopgrasp as cg
 
-cp = pytest.importorskip("cvxpy")
+import cvxpy as cp  # a hard dependency of the tests: the independent formulation (scripts/test.sh installs it)
 
 
 def frame(rng, normal):
@@ -207,3 +207,16 @@ def test_force_problem_is_distribute_prepared_once():
         problem.solve([0, 0, 1])
     with pytest.raises(cg.ModelError, match="friction coefficient mu must be positive"):
         cg.ForceProblem(P3, mu=-0.5)
+
+
+def test_negative_facets_is_a_model_error():
+    P3 = np.array([[0.3, 0, -0.1], [-0.15, 0.26, -0.1], [-0.15, -0.26, -0.1]])
+    for facets in (-1, 2, 65):
+        with pytest.raises(cg.ModelError, match="3 to 64 facets"):
+            cg.distribute(P3, [0, 0, 20, 0, 0, 0], mu=0.5, facets=facets)
+
+
+def test_overflowing_solution_is_solver_failed():
+    P3 = np.array([[0.3, 0, -0.1], [-0.15, 0.26, -0.1], [-0.15, -0.26, -0.1]])
+    d = cg.distribute(P3, [1e300, 0, 1e300, 0, 0, 0], mu=0.5, method="min_norm")
+    assert d.status == "solver_failed" and "overflowed" in d.reason and np.isfinite(d.objective)

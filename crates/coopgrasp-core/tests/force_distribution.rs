@@ -555,3 +555,30 @@ fn prepared_problem_gives_the_fresh_answer_on_changing_jacobians_and_wrenches() 
     prepared.reset();
     assert_eq!(prepared.solve(&case.wrench).unwrap().forces, before.forces);
 }
+
+/// Finite input whose solution overflows (a wrench of 1e300) is a `solver_failed` status naming
+/// the overflow, never an "optimal" result with a NaN objective.
+#[test]
+fn an_overflowing_solution_is_reported_not_returned() {
+    let mut rng = Rng::new(3);
+    let case = random_case(
+        &mut rng,
+        3,
+        ContactModel::Point,
+        FrictionModel::Pyramid { facets: 4 },
+        false,
+    );
+    let w = Vector6::new(1e300, 1e300, 1e300, 0.0, 0.0, 0.0);
+    for method in [Method::MinNorm, Method::ActiveSet, Method::Paper] {
+        let d = ForceSolver::new().solve(&case.grasp, &w, method).unwrap();
+        assert!(
+            !d.status.is_optimal() && d.objective.is_finite(),
+            "{method}: {} (objective {})",
+            d.status,
+            d.objective
+        );
+        if d.status.name() == "solver_failed" {
+            assert!(d.status.to_string().contains("overflowed"), "{}", d.status);
+        }
+    }
+}

@@ -124,7 +124,7 @@ pub(crate) fn build_problem(
     torsion: f64,
     method: &str,
     friction: Option<&str>,
-    facets: usize,
+    facets: i64,
     f_min: f64,
     limit_total_torque: bool,
 ) -> PyResult<Problem> {
@@ -159,6 +159,15 @@ pub(crate) fn build_problem(
             .map_err(|e| unknown("friction", name, e))?,
         None => method_enum.default_friction(),
     };
+    // Taken as a signed integer so that a negative count is this error, not an OverflowError;
+    // the grasp's own check then says the supported range.
+    let facets = usize::try_from(facets).map_err(|_| {
+        raise(
+            py,
+            "ModelError",
+            format!("facets: a friction pyramid needs 3 to 64 facets, got {facets}"),
+        )
+    })?;
     let friction_model = FrictionModel::from_kind(friction_kind, facets);
     let mus = mu.as_array();
     let mu_of = |j: usize| -> PyResult<f64> {
@@ -364,7 +373,7 @@ impl PyForceProblem {
         tau_max: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
         model: &str,
         method: &str,
-        facets: usize,
+        facets: i64,
         f_min: f64,
         weights: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
         tau_hat: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
@@ -508,7 +517,7 @@ pub fn distribute(
     tau_max: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
     model: &str,
     method: &str,
-    facets: usize,
+    facets: i64,
     f_min: f64,
     weights: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
     tau_hat: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
@@ -552,7 +561,7 @@ pub fn distribute_batch<'py>(
     tau_max: Option<Vec<PyArrayLike1<'py, f64, AllowTypeChange>>>,
     model: &str,
     method: &str,
-    facets: usize,
+    facets: i64,
     f_min: f64,
     weights: Option<Vec<PyArrayLike1<'py, f64, AllowTypeChange>>>,
     tau_hat: Option<Vec<PyArrayLike1<'py, f64, AllowTypeChange>>>,

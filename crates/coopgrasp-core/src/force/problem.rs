@@ -192,6 +192,9 @@ pub enum SolverFailure {
     /// returned an error: e.g. a non-finite wrench or Jacobian from a diverged state); the
     /// caller keeps the error itself.
     RejectedInput,
+    /// The solution overflowed (finite input, e.g. a wrench of 1e300): its forces or objective
+    /// are not finite, so it is not returned as a result.
+    NonFiniteResult,
 }
 
 impl core::fmt::Display for SolverFailure {
@@ -203,6 +206,7 @@ impl core::fmt::Display for SolverFailure {
             SolverFailure::ClarabelSetup => write!(f, "Clarabel rejected the problem data"),
             SolverFailure::Clarabel(status) => write!(f, "Clarabel ended with status {status}"),
             SolverFailure::RejectedInput => write!(f, "the solver rejected its input"),
+            SolverFailure::NonFiniteResult => write!(f, "the solution overflowed (its forces or objective are not finite)"),
         }
     }
 }

@@ -73,4 +73,18 @@ pub(crate) fn fill(
     d.objective = objective;
     d.residual = (grasp.wrench_of(g) - wrench).norm();
     d.internal_force = internal_force;
+    let finite = d.objective.is_finite()
+        && d.residual.is_finite()
+        && d.forces[..n]
+            .iter()
+            .all(|f| f.iter().all(|x| x.is_finite()));
+    if !finite {
+        // Overflowed forces are no result: reported, not returned.
+        d.reset(
+            n,
+            Status::SolverFailed {
+                reason: super::problem::SolverFailure::NonFiniteResult,
+            },
+        );
+    }
 }

@@ -17,6 +17,9 @@ impl ForceMethod for MinNorm {
         let m = p.grasp.unknowns();
         ws.g[..m].copy_from_slice(&ws.reduction.g0[..m]);
         ws.distribution(p, Status::Optimal, 0, true, out);
+        if !out.status.is_optimal() {
+            return Ok(()); // an overflowed result, reported as such
+        }
         if let Some((constraint, violation)) =
             most_violated(p.grasp, &ws.g[..m], p.settings.tolerance(), p.scale)
         {
