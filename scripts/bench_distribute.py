@@ -1,4 +1,4 @@
-"""Per-call time of coopgrasp.distribute from Python beside DAQP, quadprog, ProxQP, Clarabel and
+"""Per-call time of coopgrasp.distribute and of a prepared coopgrasp.ForceProblem from Python beside DAQP, quadprog, ProxQP, Clarabel and
 cvxpy on the same problems (3 point contacts, 4-facet pyramid, Q = I; Clarabel and cvxpy also on
 the exact cone). Run: .venv/bin/python scripts/bench_distribute.py (installs the solvers).
 
@@ -58,6 +58,11 @@ ref = cg.distribute(P, W, mu=MU)
 results["coopgrasp.distribute (active_set)"] = timeit(lambda: cg.distribute(P, W, mu=MU))
 results["coopgrasp.distribute (exact_cone)"] = timeit(lambda: cg.distribute(P, W, mu=MU, method="exact_cone"))
 results["coopgrasp.distribute (paper)"] = timeit(lambda: cg.distribute(P, W, mu=MU, method="paper"))
+problem = cg.ForceProblem(P, mu=MU)
+assert abs(problem.solve(W).objective - ref.objective) <= 1e-9 * (1 + abs(ref.objective))
+results["coopgrasp.ForceProblem.solve (active_set, prepared)"] = timeit(lambda: problem.solve(W))
+paper_problem = cg.ForceProblem(P, mu=MU, method="paper")
+results["coopgrasp.ForceProblem.solve (paper, prepared)"] = timeit(lambda: paper_problem.solve(W))
 _, _, _ = cg.distribute_batch(P, np.tile(W, (1000, 1)), mu=MU)
 t0 = time.perf_counter()
 cg.distribute_batch(P, np.tile(W, (10000, 1)), mu=MU)

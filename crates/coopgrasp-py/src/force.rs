@@ -502,8 +502,9 @@ impl PyForceProblem {
     }
 }
 
-/// See `coopgrasp.distribute` (python/coopgrasp/__init__.py) for the documentation: a
-/// `ForceProblem` built and solved once.
+/// See `coopgrasp.distribute` (python/coopgrasp/__init__.py) for the documentation: the grasp
+/// built and solved once, by this thread's solver (preparing a `ForceProblem` — its reduction
+/// and a solver of its own — would cost more than the one solve).
 #[pyfunction]
 #[pyo3(signature = (positions, wrench, *, rotations=None, mu, jacobians=None, tau_max=None, model="point", method="active_set", facets=4, f_min=0.0, weights=None, tau_hat=None, torsion=0.0, friction=None, limit_total_torque=false))]
 #[allow(clippy::too_many_arguments)]
@@ -525,24 +526,38 @@ pub fn distribute(
     friction: Option<&str>,
     limit_total_torque: bool,
 ) -> PyResult<PyDistribution> {
-    let mut problem = PyForceProblem::new(
+    let problem = build_problem(
         py,
-        positions,
-        rotations,
-        mu,
+        &positions,
+        rotations.as_ref(),
+        &mu,
         jacobians,
         tau_max,
+        tau_hat,
+        weights,
         model,
+        torsion,
         method,
+        friction,
         facets,
         f_min,
-        weights,
-        tau_hat,
-        torsion,
-        friction,
         limit_total_torque,
     )?;
-    problem.solve(py, wrench)
+    let w = wrench6(py, &wrench.as_array().to_vec())?;
+    SOLVER.with(|s| {
+        let mut s = s.borrow_mut();
+        s.set_warm_start(false);
+        let d = s
+            .solve(&problem.grasp, &w, problem.method)
+            .map_err(|e| raise(py, "ModelError", e.to_string()))?;
+        Ok(convert(&d, &problem))
+    })
+}
+
+thread_local! {
+    /// One solver per thread for `distribute`, allocated once (it is large), reused across calls.
+    static SOLVER: std::cell::RefCell<Box<core_::ForceSolver>> =
+        std::cell::RefCell::new(Box::new(core_::ForceSolver::new()));
 }
 
 /// Batch form: a `ForceProblem` solved for `wrenches` (N, 6) → (statuses, forces (N, n, 3),
