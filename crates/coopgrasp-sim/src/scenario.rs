@@ -484,9 +484,10 @@ pub struct Controller {
     /// estimate; 0 turns off `robust`'s). Only acts with `[sensing] object_rate`.
     #[serde(default)]
     pub pose_filter: Option<NonNegative>,
-    /// Time constant τ (s) of a joint observer: the joint estimate moves with the commanded
-    /// joint accelerations and every measurement pulls it by 1 − exp(−Δt/τ) (off when absent:
-    /// the measurement is the estimate; 0 turns off `robust`'s).
+    /// Time constant τ (s) of a joint observer: a critically damped α–β filter per joint that
+    /// moves the estimate with the commanded acceleration plus its estimated gap to the realised
+    /// one, and pulls it towards every measurement (docs/control.md §7; off when absent: the
+    /// measurement is the estimate; 0 turns off `robust`'s).
     #[serde(default)]
     pub joint_filter: Option<NonNegative>,
     /// Estimate the object's centre of mass online (recursive least squares on the moment
