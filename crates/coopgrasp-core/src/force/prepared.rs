@@ -62,7 +62,6 @@ impl ForceProblem {
         jacobian: &SMatrix<f64, 6, MAX_DOF>,
         tau_hat: &[f64],
     ) -> Result<(), Error> {
-        let n = self.grasp.contacts.len();
         let robot = self
             .grasp
             .robots
@@ -96,7 +95,6 @@ impl ForceProblem {
             .columns_mut(0, nq)
             .copy_from(&jacobian.columns(0, nq));
         robot.tau_hat[..nq].copy_from_slice(tau_hat);
-        debug_assert!(contact < n);
         Ok(())
     }
 
