@@ -190,7 +190,14 @@ impl PyScenario {
         })?;
         Scenario::from_toml_str(&toml_text, std::path::Path::new("<dict>"))
             .map(|inner| PyScenario { inner })
-            .map_err(|e| scenario_error(py, &e))
+            .map_err(|mut e| {
+                // A line of TOML text the caller never saw says nothing: name the dict's key.
+                if let Some(path) = dict_path_at(&toml_text, e.line) {
+                    e.message = format!("{path}: {}", e.message);
+                    (e.line, e.column) = (0, 0);
+                }
+                scenario_error(py, &e)
+            })
     }
 
     /// The scenario as a dict (the TOML file's structure, every default filled in).
@@ -276,6 +283,42 @@ impl PyScenario {
             self.inner.simulation.plant.name()
         )
     }
+}
+
+/// The dotted path (`robots.0.contact.mu`) of the key on 1-based `line` of TOML text written by
+/// `toml::to_string`, from the table headers above it; None where the line holds no key.
+fn dict_path_at(toml_text: &str, line: usize) -> Option<String> {
+    let lines: Vec<&str> = toml_text.lines().collect();
+    let key = lines.get(line.checked_sub(1)?)?.split('=').next()?.trim();
+    if key.is_empty() || key.starts_with('[') {
+        return None;
+    }
+    let mut table: Vec<String> = Vec::new();
+    let mut counts: Vec<(String, usize)> = Vec::new();
+    for text in &lines[..line - 1] {
+        let text = text.trim();
+        if let Some(name) = text.strip_prefix("[[").and_then(|t| t.strip_suffix("]]")) {
+            let n = match counts.iter_mut().find(|(k, _)| k == name) {
+                Some((_, n)) => {
+                    *n += 1;
+                    *n
+                }
+                None => {
+                    counts.push((name.to_string(), 0));
+                    0
+                }
+            };
+            table = vec![format!("{name}.{n}")];
+        } else if let Some(name) = text.strip_prefix('[').and_then(|t| t.strip_suffix(']')) {
+            // A sub-table of the last array item (`[robots.contact]`) keeps its index.
+            match counts.iter().find(|(k, _)| name.starts_with(&format!("{k}."))) {
+                Some((k, n)) => table = vec![format!("{k}.{n}{}", &name[k.len()..])],
+                None => table = vec![name.to_string()],
+            }
+        }
+    }
+    table.push(key.to_string());
+    Some(table.join("."))
 }
 
 fn drop_nulls(v: &mut serde_json::Value) {

@@ -15,7 +15,7 @@ pub const DEFAULT_SCENARIO: &str = include_str!("../../../scenarios/paper_three_
 
 /// A scenario that cannot be used, with where and why.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{file}:{line}:{column}: {message}")]
+#[error("{}", self.located())]
 pub struct ScenarioError {
     /// The file (or `<embedded>`).
     pub file: PathBuf,
@@ -25,6 +25,23 @@ pub struct ScenarioError {
     pub column: usize,
     /// What is wrong and what was expected.
     pub message: String,
+}
+
+impl ScenarioError {
+    /// `file:line:column: message`, or `file: message` where the position is unknown.
+    fn located(&self) -> String {
+        if self.line == 0 {
+            format!("{}: {}", self.file.display(), self.message)
+        } else {
+            format!(
+                "{}:{}:{}: {}",
+                self.file.display(),
+                self.line,
+                self.column,
+                self.message
+            )
+        }
+    }
 }
 
 macro_rules! bounded {

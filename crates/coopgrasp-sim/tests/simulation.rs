@@ -176,7 +176,7 @@ fn scenario_errors_name_file_line_column_and_expectation() {
         .unwrap_err()
         .to_string();
     assert!(
-        e.starts_with("/nonexistent/s.toml:0:0: cannot read scenario"),
+        e.starts_with("/nonexistent/s.toml: cannot read scenario"),
         "{e}"
     );
 }
