@@ -9,7 +9,9 @@ and solved per wrench; :func:`distribute`, :func:`distribute_batch`), scenarios 
 :func:`read_mcap`, :class:`Run`, :class:`RunSummary`), the controller and the plants stepped
 from Python (:class:`Controller`, :class:`Plant`, :class:`State`, :class:`Command`,
 :class:`PlantStep`, :class:`Contacts`), the paper's figures
-(:mod:`coopgrasp.plots`, ``python -m coopgrasp plot RUN.mcap``).
+(:mod:`coopgrasp.plots`, ``python -m coopgrasp plot RUN.mcap``), parameter sweeps on Dask
+(:func:`sweep`, :class:`Uniform`, :class:`Normal`; :mod:`coopgrasp.sweeps`, ``python -m
+coopgrasp sweep``; the optional extra ``coopgrasp[sweep]``).
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ from ._native import Controller, Distribution, ForceProblem, Model, Plant, Scena
 from ._native import _read_mcap, _run
 from ._series import Run
 from ._types import CheckReport, Command, Contacts, Finding, Margin, PlantStep, RunSummary, SingularValue, State
+from .sweeps import Normal, Uniform, sweep
 
 
 def run(
@@ -89,6 +92,9 @@ __all__ = [
     "RunSummary",
     "run",
     "read_mcap",
+    "sweep",
+    "Uniform",
+    "Normal",
     "CoopgraspError",
     "DimensionError",
     "ModelError",
