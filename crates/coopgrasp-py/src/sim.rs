@@ -311,7 +311,10 @@ fn dict_path_at(toml_text: &str, line: usize) -> Option<String> {
             table = vec![format!("{name}.{n}")];
         } else if let Some(name) = text.strip_prefix('[').and_then(|t| t.strip_suffix(']')) {
             // A sub-table of the last array item (`[robots.contact]`) keeps its index.
-            match counts.iter().find(|(k, _)| name.starts_with(&format!("{k}."))) {
+            match counts
+                .iter()
+                .find(|(k, _)| name.starts_with(&format!("{k}.")))
+            {
                 Some((k, n)) => table = vec![format!("{k}.{n}{}", &name[k.len()..])],
                 None => table = vec![name.to_string()],
             }
