@@ -203,3 +203,15 @@ def test_planner_verdict_matches_the_rapier_plant_on_the_mu_mass_grid():
     assert (df["plan_carries"] == df["carried"]).all(), df[df["plan_carries"] != df["carried"]][[GRID_MU, GRID_MASS, "status", "plan_verdict"]]
     counts = df["status"].value_counts().to_dict()
     assert counts == {"ok": 49, "dropped": 14, "infeasible_plan": 7}, counts
+
+
+def test_planner_verdict_matches_the_rapier_plant_at_the_friction_boundary():
+    params = {GRID_MU: [float(x) for x in np.linspace(0.008, 0.012, 9)], GRID_MASS: [1, 1.6]}
+    with _cluster(2, True) as cluster, Client(cluster) as client:
+        df = cg.sweep(THREE, params, plant="rapier", client=client, progress=False)
+    assert (df["plan_carries"] == df["carried"]).all(), df[df["plan_carries"] != df["carried"]][[GRID_MU, GRID_MASS, "status", "plan_verdict"]]
+    counts = df["status"].value_counts().to_dict()
+    assert counts == {"dropped": 11, "infeasible_plan": 5, "slipped": 2}, counts
+    # At μ = 0.011 the mass decides, and the planner sees it.
+    at = df[np.isclose(df[GRID_MU], 0.011)]
+    assert list(at["plan_verdict"]) == ["no_distribution", "feasible"] and list(at["carried"]) == [False, True]

@@ -161,7 +161,7 @@ def sweep(
         scenario = Scenario.load(scenario)
     if plant not in (None, "model", "rapier"):
         raise ValueError(f"sweep: plant must be 'model', 'rapier' or None, got {plant!r}")
-    base = scenario.to_dict()
+    base = _absolute_urdf_paths(scenario.to_dict())
     if duration is not None:
         base = _plan.apply(base, [("simulation.duration", duration)])
         Scenario.from_dict(base)  # a bad duration is a ScenarioError before any run
@@ -208,6 +208,16 @@ def sweep(
                 if cluster is not None:
                     cluster.close()
     return _store.combine(frames, kinds)
+
+
+def _absolute_urdf_paths(tree: Any) -> Any:
+    """URDF paths made absolute (a loaded scenario has them relative to the working directory),
+    so that workers started elsewhere find the same files."""
+    for robot in tree["robots"]:
+        model = robot.get("model")
+        if isinstance(model, dict) and isinstance(model.get("urdf"), dict):
+            model["urdf"]["path"] = os.path.abspath(model["urdf"]["path"])
+    return tree
 
 
 def _failed(specs: Sequence[_plan.RunSpec], error: BaseException) -> List[Any]:
