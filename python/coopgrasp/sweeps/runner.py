@@ -74,6 +74,12 @@ COLUMNS: Tuple[Tuple[str, str], ...] = (
     ("wall_s", "float"),
 )
 TIMING_COLUMNS: Tuple[str, ...] = ("solver_p50_us", "solver_p99_us", "wall_s")
+# Columns copied from the run's summary under the same name.
+_SUMMARY_FIGURES: Tuple[str, ...] = (
+    "rms_position_error", "max_position_error", "rms_orientation_error", "max_orientation_error",
+    "max_slip", "max_slip_settled", "held_ticks", "max_friction_utilisation", "max_planned_torque_use",
+    "solver_p50_us", "solver_p99_us",
+)  # fmt: skip
 STATUSES: Tuple[str, ...] = ("ok", "infeasible_plan", "slipped", "dropped", "error")
 
 Row = Dict[str, Any]
@@ -166,21 +172,11 @@ def run_one(
     except Exception as e:  # a run that fails is a row with its error, never a lost sweep
         row["status"], row["reason"] = "error", f"{type(e).__name__}: {e}"
     else:
+        row.update({name: getattr(summary, name) for name in _SUMMARY_FIGURES})
         row.update(
-            rms_position_error=summary.rms_position_error,
-            max_position_error=summary.max_position_error,
-            rms_orientation_error=summary.rms_orientation_error,
-            max_orientation_error=summary.max_orientation_error,
-            max_slip=summary.max_slip,
-            max_slip_settled=summary.max_slip_settled,
             dropped=summary.dropped_at is not None,
             dropped_at=math.nan if summary.dropped_at is None else summary.dropped_at,
             non_optimal_ticks=summary.non_optimal_steps,
-            held_ticks=summary.held_ticks,
-            max_friction_utilisation=summary.max_friction_utilisation,
-            max_planned_torque_use=summary.max_planned_torque_use,
-            solver_p50_us=summary.solver_p50_us,
-            solver_p99_us=summary.solver_p99_us,
             carried=summary.dropped_at is None and not summary.would_slip,
         )
         if summary.dropped_at is not None:
