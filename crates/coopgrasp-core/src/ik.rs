@@ -1,6 +1,8 @@
 //! Inverse kinematics of the tool frame: the solver contract [`InverseKinematics`], its
 //! settings and outcome types, and the general damped-least-squares (Levenberg–Marquardt)
-//! solver with joint limits ([`DampedLeastSquares`], [`ik_dls`]). Closed forms for particular
+//! solver with joint limits ([`DampedLeastSquares`]: [`ik_dls`] from one start, restarted by
+//! [`ik_multi_start`] from deterministic starts spread over the limits when the seed's local
+//! minimum is not the target). Closed forms for particular
 //! geometries implement the same trait beside their robot (the paper arm's:
 //! [`crate::paper_arm::PaperArmIk`]); [`crate::ik_method`] picks one for a model.
 //!
@@ -26,6 +28,11 @@ pub struct IkSettings {
     pub max_iterations: usize,
     /// Initial Levenberg–Marquardt damping λ.
     pub initial_damping: f64,
+    /// Starts of the numerical solver ([`ik_multi_start`]): the seed, then `starts − 1`
+    /// deterministic configurations spread over the limits; 1 solves from the seed alone.
+    pub starts: usize,
+    /// Which deterministic sequence of starts (the same value gives the same starts).
+    pub start_sequence: u64,
 }
 
 impl Default for IkSettings {
@@ -35,6 +42,8 @@ impl Default for IkSettings {
             orientation_tolerance: 1e-10,
             max_iterations: 500,
             initial_damping: 1e-3,
+            starts: 32,
+            start_sequence: 0,
         }
     }
 }
@@ -109,13 +118,114 @@ pub trait InverseKinematics {
     fn solve(&self, model: &Model, data: &mut Data, request: IkRequest<'_>) -> IkResult;
 }
 
-/// The general solver, [`ik_dls`]: any model, locally from the seed.
+/// The general solver: any model, from the seed and then from `settings.starts − 1` further
+/// starts ([`ik_multi_start`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct DampedLeastSquares;
 
 impl InverseKinematics for DampedLeastSquares {
     fn solve(&self, model: &Model, data: &mut Data, r: IkRequest<'_>) -> IkResult {
-        ik_dls(model, data, r)
+        ik_multi_start(model, data, r)
+    }
+}
+
+/// The first 16 primes: one Halton base per joint.
+const HALTON_BASES: [u64; MAX_DOF] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53];
+
+/// The radical inverse of `index` in `base` (the Halton sequence's coordinate), in [0, 1).
+fn radical_inverse(mut index: u64, base: u64) -> f64 {
+    let mut inverse = 0.0;
+    let mut scale = 1.0 / base as f64;
+    while index > 0 {
+        inverse += (index % base) as f64 * scale;
+        index /= base;
+        scale /= base as f64;
+    }
+    inverse
+}
+
+/// Start `k` (k ≥ 1) of `sequence`: a Halton point over each joint's range — over one turn
+/// centred on the seed where a revolute range is wider than a turn (±2π, continuous joints)
+/// or unbounded, since angles a turn apart are the same pose.
+fn start(model: &Model, seed: &[f64], sequence: u64, k: usize, q: &mut [f64]) {
+    let index = (k as u64).wrapping_add(sequence.wrapping_mul(0x9E37_79B9)) % (1 << 40) + 1;
+    for (i, joint) in model.joints().iter().enumerate() {
+        let u = radical_inverse(index, HALTON_BASES[i % MAX_DOF]);
+        let (lo, hi) = (joint.limits.lower, joint.limits.upper);
+        let two_pi = 2.0 * core::f64::consts::PI;
+        let revolute = joint.kind == JointKind::Revolute;
+        q[i] = if revolute && !(hi - lo <= two_pi) {
+            let centre = seed[i] - core::f64::consts::PI + u * two_pi;
+            centre.clamp(lo, hi)
+        } else if lo.is_finite() && hi.is_finite() {
+            lo + u * (hi - lo)
+        } else {
+            // An unbounded prismatic joint: within a metre of the seed.
+            seed[i] - 1.0 + 2.0 * u
+        };
+    }
+}
+
+/// [`ik_dls`] from `request.seed`, then, while the target is not reached, from
+/// `request.settings.starts − 1` deterministic starts (a Halton sequence over the joint limits,
+/// [`IkSettings::start_sequence`] choosing which). The first start that reaches the target wins,
+/// with every revolute angle moved by whole turns to the seed's branch where the limits allow;
+/// when none does, [`IkError::Unreachable`] carries the best configuration of all starts.
+/// [`IkSolution::iterations`] counts the winning start's iterations.
+pub fn ik_multi_start(model: &Model, data: &mut Data, request: IkRequest<'_>) -> IkResult {
+    let first = ik_dls(model, data, request);
+    let mut best = match first {
+        Ok(mut solution) => {
+            nearest_turn(model, &mut solution.q, request.seed);
+            return Ok(solution);
+        }
+        Err(IkError::Input(e)) => return Err(IkError::Input(e)),
+        Err(unreachable) => unreachable,
+    };
+    let n = model.nq();
+    let mut q = [0.0; MAX_DOF];
+    for k in 1..request.settings.starts {
+        start(
+            model,
+            request.seed,
+            request.settings.start_sequence,
+            k,
+            &mut q[..n],
+        );
+        let attempt = ik_dls(
+            model,
+            data,
+            IkRequest {
+                seed: &q[..n],
+                ..request
+            },
+        );
+        match attempt {
+            Ok(mut solution) => {
+                nearest_turn(model, &mut solution.q, request.seed);
+                return Ok(solution);
+            }
+            Err(IkError::Input(e)) => return Err(IkError::Input(e)),
+            Err(e) => {
+                if residual_of(&e) < residual_of(&best) {
+                    best = e;
+                }
+            }
+        }
+    }
+    Err(best)
+}
+
+/// Position plus orientation residual of an unreachable outcome (m + rad; the comparison of two
+/// failed starts).
+fn residual_of(e: &IkError) -> f64 {
+    match e {
+        IkError::Unreachable {
+            position_residual,
+            orientation_residual,
+            ..
+        } => position_residual + orientation_residual,
+        IkError::Input(_) => f64::INFINITY,
     }
 }
 

@@ -84,8 +84,8 @@ pub use grasp::{
     ConstraintId, Contact, ContactModel, FrictionModel, Grasp, RobotTerms, MAX_CONTACTS,
 };
 pub use ik::{
-    ik_dls, DampedLeastSquares, IkError, IkRequest, IkResult, IkSettings, IkSolution,
-    InverseKinematics,
+    ik_dls, ik_multi_start, DampedLeastSquares, IkError, IkRequest, IkResult, IkSettings,
+    IkSolution, InverseKinematics,
 };
 pub use ik_method::{ik, IkMethod};
 pub use kinematics::{

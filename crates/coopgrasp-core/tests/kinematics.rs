@@ -360,3 +360,119 @@ fn mdh_rejects_bad_parameters() {
         .unwrap_err();
     assert!(err.to_string().contains("triangle inequality"), "{err}");
 }
+
+/// Mid-range seed (0 clamped into the limits), as a scenario without `q0` gets.
+fn mid_seed(model: &cg::Model) -> Vec<f64> {
+    model
+        .joints()
+        .iter()
+        .map(|j| 0.0f64.clamp(j.limits.lower, j.limits.upper))
+        .collect()
+}
+
+fn assert_reaches(name: &str, model: &cg::Model, data: &mut Data, q: &[f64], target: &cg::Pose) {
+    let reached = cg::forward_kinematics(model, data, q).unwrap();
+    let dp = (reached.translation.vector - target.translation.vector).norm();
+    let dr = cg::spatial::log_rotation(
+        &(reached.rotation.matrix().transpose() * target.rotation.matrix()),
+    )
+    .norm();
+    assert!(dp < 1e-9 && dr < 1e-9, "{name}: {dp:.2e} m, {dr:.2e} rad");
+    for (x, j) in q.iter().zip(model.joints()) {
+        assert!(
+            *x >= j.limits.lower - 1e-12 && *x <= j.limits.upper + 1e-12,
+            "{name}: limit"
+        );
+    }
+}
+
+#[test]
+fn multi_start_ik_reaches_what_one_start_misses_on_the_seed_branch() {
+    let mut rng = Rng::new(16);
+    let one_start = IkSettings {
+        starts: 1,
+        ..IkSettings::default()
+    };
+    for (name, model) in [("ur5", common::ur5()), ("panda", common::panda())] {
+        let mut data = Data::new(&model);
+        let seed = mid_seed(&model);
+        let mut missed = 0;
+        for _ in 0..100 {
+            let q = rng.configuration(&model);
+            let target = cg::forward_kinematics(&model, &mut data, &q).unwrap();
+            let request = cg::IkRequest {
+                target: &target,
+                seed: &seed,
+                settings: &one_start,
+            };
+            missed += cg::ik_dls(&model, &mut data, request).is_err() as usize;
+            let sol = cg::ik(&model, &mut data, &target, &seed, &IkSettings::default())
+                .unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_reaches(name, &model, &mut data, &sol.q, &target);
+            // On ±2π joints the answer is the turn nearest the seed (UR5: within π of 0).
+            for ((x, s), j) in sol.q.iter().zip(&seed).zip(model.joints()) {
+                if j.limits.upper - j.limits.lower >= 4.0 * std::f64::consts::PI - 1e-9 {
+                    assert!(
+                        (x - s).abs() <= std::f64::consts::PI + 1e-9,
+                        "{name}: {x} vs {s}"
+                    );
+                }
+            }
+        }
+        println!("{name}: one start from the mid seed missed {missed} of 100 targets");
+        // Otherwise this test would not show what the restarts add.
+        assert!(missed >= 10, "{name}: one start missed only {missed}");
+    }
+}
+
+#[test]
+fn multi_start_ik_finds_a_ur5_tool_turned_about_its_normal_and_reports_the_best_miss() {
+    let model = common::ur5();
+    let mut data = Data::new(&model);
+    let seed = mid_seed(&model);
+    let q = [0.3, -1.2, 1.4, -1.8, -1.57, 0.4];
+    let turned = cg::forward_kinematics(&model, &mut data, &q).unwrap()
+        * cg::Pose::from_parts(
+            nalgebra::Translation3::identity(),
+            nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI),
+        );
+    let sol = cg::ik(&model, &mut data, &turned, &seed, &IkSettings::default()).unwrap();
+    assert_reaches("ur5 turned", &model, &mut data, &sol.q, &turned);
+    // Out of reach (3 m away): every start fails, and the error carries the best of them.
+    let far = cg::Pose::from_parts(
+        nalgebra::Translation3::new(3.0, 0.0, 0.5),
+        nalgebra::Rotation3::identity(),
+    );
+    let one = cg::ik_dls(
+        &model,
+        &mut data,
+        cg::IkRequest {
+            target: &far,
+            seed: &seed,
+            settings: &IkSettings::default(),
+        },
+    );
+    let many = cg::ik(&model, &mut data, &far, &seed, &IkSettings::default());
+    match (one, many) {
+        (
+            Err(cg::IkError::Unreachable {
+                position_residual: p1,
+                ..
+            }),
+            Err(cg::IkError::Unreachable {
+                position_residual: pm,
+                best,
+                ..
+            }),
+        ) => {
+            assert!(pm <= p1 + 1e-12 && pm > 2.0, "{pm} vs {p1}");
+            let reached = cg::forward_kinematics(&model, &mut data, &best).unwrap();
+            let d = (reached.translation.vector - far.translation.vector).norm();
+            assert!(
+                (d - pm).abs() < 1e-9,
+                "the residual is the best configuration's"
+            );
+        }
+        other => panic!("expected two unreachable outcomes, got {other:?}"),
+    }
+}

@@ -35,6 +35,10 @@ pub struct ArmDescription {
     pub contact_model: ContactModel,
     /// Friction coefficient μ of the contact.
     pub mu: f64,
+    /// Where the IK at t = 0 starts (the scenario's `q0`; the middle of the limits without it).
+    pub ik_seed: Vec<f64>,
+    /// The sequence of IK restarts (the scenario's `ik_seed`).
+    pub ik_sequence: u64,
 }
 
 impl ArmDescription {
@@ -121,12 +125,35 @@ pub fn describe(scenario: &Scenario) -> Result<SystemDescription, BuildError> {
                 )));
             }
         }
+        let ik_seed = match &r.q0 {
+            None => middle_of_limits(&model),
+            Some(q0) => {
+                if q0.len() != model.nq() {
+                    return Err(fail(format!(
+                        "q0: expected {} entries (one per joint), got {}",
+                        model.nq(),
+                        q0.len()
+                    )));
+                }
+                for (k, (x, joint)) in q0.iter().zip(model.joints()).enumerate() {
+                    if x.0 < joint.limits.lower || x.0 > joint.limits.upper {
+                        return Err(fail(format!(
+                            "q0[{k}] = {} is outside joint {k}'s limits [{}, {}]",
+                            x.0, joint.limits.lower, joint.limits.upper
+                        )));
+                    }
+                }
+                q0.iter().map(|x| x.0).collect()
+            }
+        };
         arms.push(ArmDescription {
             name: r.name.clone(),
             model: model.with_gravity(gravity),
             object_from_tool: pose_from(&r.contact.position, &r.contact.rpy),
             contact_model: contact_model(&r.contact),
             mu: r.contact.mu.0,
+            ik_seed,
+            ik_sequence: r.ik_seed,
         });
     }
     let i = scenario.object.inertia;
@@ -141,6 +168,15 @@ pub fn describe(scenario: &Scenario) -> Result<SystemDescription, BuildError> {
         object_size: Vector3::new(s[0].0, s[1].0, s[2].0),
         gravity,
     })
+}
+
+/// A configuration in the middle of the limits, each clipped to ±1 (the IK seed without `q0`).
+fn middle_of_limits(model: &Model) -> Vec<f64> {
+    model
+        .joints()
+        .iter()
+        .map(|j| 0.5 * (j.limits.lower.max(-1.0) + j.limits.upper.min(1.0)))
+        .collect()
 }
 
 /// The description of the simulated world: [`describe`] with the scenario's `[plant]` truth

@@ -44,6 +44,10 @@ struct ControllerArm {
     model: Model,
     data: Data,
     object_from_tool: Pose,
+    /// Where the IK at t = 0 starts, and its sequence of restarts (the scenario's `q0`,
+    /// `ik_seed`).
+    ik_seed: Vec<f64>,
+    ik_sequence: u64,
 }
 
 /// What the controller computed in one tick.
@@ -353,6 +357,8 @@ impl Controller {
                 data: Data::new(&a.model),
                 model: a.model.clone(),
                 object_from_tool: a.object_from_tool,
+                ik_seed: a.ik_seed.clone(),
+                ik_sequence: a.ik_sequence,
             })
             .collect();
         let n = arms.len();
@@ -450,8 +456,12 @@ impl Controller {
         (pose, six(v, m.omega), six(a, m.omega_dot))
     }
 
-    /// Joint configurations that put every tool on its grasp for the object motion `m`, seeded
-    /// by `seeds` (or zeros); and joint velocities matching the tool twists.
+    /// Joint configurations that put every tool on its grasp for the object motion `m`, and
+    /// joint velocities matching the tool twists. With `seeds` (the last solution, along a
+    /// trajectory) each arm's IK continues from its seed alone: a configuration reached only by
+    /// restarting elsewhere would be a jump no continuous motion makes. Without, each arm
+    /// starts from its `q0` (or the middle of its limits) and restarts from the deterministic
+    /// sequence `ik_seed` until the grasp is reached.
     pub fn inverse_kinematics(
         &mut self,
         m: &ObjectMotion,
@@ -464,20 +474,30 @@ impl Controller {
             let (pose, twist, _) = self.tool_target(j, m);
             let arm = &mut self.arms[j];
             let n = arm.model.nq();
-            let seed = seeds.map(|s| s[j].clone()).unwrap_or_else(|| vec![0.0; n]);
+            let defaults = core_::IkSettings::default();
+            let (seed, settings) = match seeds {
+                Some(s) => (
+                    s[j].as_slice(),
+                    core_::IkSettings {
+                        starts: 1,
+                        ..defaults
+                    },
+                ),
+                None => (
+                    arm.ik_seed.as_slice(),
+                    core_::IkSettings {
+                        start_sequence: arm.ik_sequence,
+                        ..defaults
+                    },
+                ),
+            };
             let unreachable = |message: String| Unreachable {
                 robot: arm.name.clone(),
                 t,
                 message,
             };
-            let sol = core_::ik(
-                &arm.model,
-                &mut arm.data,
-                &pose,
-                &seed,
-                &core_::IkSettings::default(),
-            )
-            .map_err(|e| unreachable(e.to_string()))?;
+            let sol = core_::ik(&arm.model, &mut arm.data, &pose, seed, &settings)
+                .map_err(|e| unreachable(e.to_string()))?;
             let q: Vec<f64> = sol.q.to_vec();
             core_::jacobian(&arm.model, &mut arm.data, &q)
                 .map_err(|e| unreachable(e.to_string()))?;
@@ -491,8 +511,7 @@ impl Controller {
     /// The initial state on the desired trajectory at t = 0.
     pub fn initial_state(&mut self) -> Result<State, Unreachable> {
         let m = self.trajectory.at(0.0);
-        let seeds: Vec<Vec<f64>> = self.arms.iter().map(|a| initial_seed(&a.model)).collect();
-        let (q, v) = self.inverse_kinematics(&m, 0.0, Some(&seeds))?;
+        let (q, v) = self.inverse_kinematics(&m, 0.0, None)?;
         Ok(State {
             t: 0.0,
             q,
@@ -1175,13 +1194,4 @@ pub fn task_to_joint_checked(
         .map(|c| c.solve(x))
         .unwrap_or_else(|| Vector6::repeat(f64::NAN));
     (j.transpose() * y, n == 6)
-}
-
-/// A configuration in the middle of the limits (IK seed).
-fn initial_seed(model: &Model) -> Vec<f64> {
-    model
-        .joints()
-        .iter()
-        .map(|j| 0.5 * (j.limits.lower.max(-1.0) + j.limits.upper.min(1.0)))
-        .collect()
 }

@@ -278,16 +278,10 @@ pub fn check(scenario: &Scenario) -> Result<CheckReport, RunError> {
         let t = k as f64 * step;
         let m = scenario.trajectory.at(t);
         report.samples += 1;
-        let (q, v) = match (t, controller.inverse_kinematics(&m, t, seeds.as_deref())) {
-            (0.0, Err(_)) => match controller.initial_state() {
-                Ok(s) => (s.q, s.v),
-                Err(e) => {
-                    report.first_unreachable.get_or_insert((t, e.to_string()));
-                    break;
-                }
-            },
-            (_, Ok(x)) => x,
-            (_, Err(e)) => {
+        // t = 0 from each robot's q0 with restarts, then each instant from the last one.
+        let (q, v) = match controller.inverse_kinematics(&m, t, seeds.as_deref()) {
+            Ok(x) => x,
+            Err(e) => {
                 report.first_unreachable.get_or_insert((t, e.to_string()));
                 break;
             }

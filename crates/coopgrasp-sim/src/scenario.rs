@@ -653,6 +653,15 @@ pub struct Robot {
     pub weights: Option<Vec<NonNegative>>,
     /// Where and how the robot touches the object.
     pub contact: ContactSpec,
+    /// The configuration the robot starts near (rad or m, one per joint): the IK at t = 0
+    /// starts from it and keeps the solution on its branch of every joint wider than a turn.
+    /// Absent: the middle of the limits (clipped to ±1).
+    #[serde(default)]
+    pub q0: Option<Vec<Finite>>,
+    /// Which deterministic sequence of restarts the IK at t = 0 tries when the solve from `q0`
+    /// does not reach the grasp (any integer; the same one gives the same configuration).
+    #[serde(default)]
+    pub ik_seed: u64,
 }
 
 fn zeros3() -> [Finite; 3] {
