@@ -36,7 +36,7 @@ from ._errors import (
 from ._native import Controller, Distribution, ForceProblem, Model, Plant, Scenario, distribute, distribute_batch
 from ._native import _read_mcap, _run
 from ._series import Run
-from ._types import CheckReport, Command, Contacts, Finding, Margin, PlantStep, RunSummary, SingularValue, State
+from ._types import CheckReport, Command, Contacts, Finding, Margin, ObjectMotion, PlantStep, RunSummary, SingularValue, State
 from .sweeps import Normal, Uniform, sweep
 
 
@@ -82,6 +82,7 @@ __all__ = [
     "Plant",
     "State",
     "Command",
+    "ObjectMotion",
     "Contacts",
     "PlantStep",
     "CheckReport",

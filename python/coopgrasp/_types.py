@@ -36,6 +36,23 @@ class State:
 
 
 @dataclass(eq=False)
+class ObjectMotion:
+    """A desired motion of the object (world frame, about its centre of mass).
+
+    Attributes:
+        position (3,) m; rotation (3, 3) ``world_from_object``; velocity (3,) m/s; omega (3,)
+        rad/s; acceleration (3,) m/s²; omega_dot (3,) rad/s².
+    """
+
+    position: _F64
+    rotation: _F64
+    velocity: _F64
+    omega: _F64
+    acceleration: _F64
+    omega_dot: _F64
+
+
+@dataclass(eq=False)
 class Command:
     """What the controller computed in its last tick (:meth:`Controller.last_command`).
 
@@ -47,7 +64,10 @@ class Command:
         at their effort limits in this tick; held: the distribution was not optimal and the
         last feasible forces were held; margin_relaxed: the friction margin was given up (full
         cones); ill_conditioned: a 6-joint arm's Jacobian was too ill-conditioned to invert
-        (damped pseudo-inverse used); torque_use: the largest planned |Jᵀf| / τ_max.
+        (damped pseudo-inverse used); torque_use: the largest planned |Jᵀf| / τ_max;
+        desired: the :class:`ObjectMotion` the tick tracked — the trajectory at the middle of
+        the step (t + dt/2, later by the sensing delay the controller compensates), where the
+        torques, held over the step, act on average.
     """
 
     status: str
@@ -61,6 +81,7 @@ class Command:
     margin_relaxed: bool
     ill_conditioned: bool
     torque_use: float
+    desired: ObjectMotion
 
 
 @dataclass(eq=False)
@@ -211,4 +232,4 @@ class RunSummary:
         return cls(**values)  # type: ignore[arg-type]
 
 
-__all__ = ["State", "Command", "Contacts", "PlantStep", "Finding", "SingularValue", "Margin", "CheckReport", "RunSummary"]
+__all__ = ["State", "ObjectMotion", "Command", "Contacts", "PlantStep", "Finding", "SingularValue", "Margin", "CheckReport", "RunSummary"]

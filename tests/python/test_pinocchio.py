@@ -216,3 +216,51 @@ def test_batch_forms_equal_single_calls(n_states, rng):
     bad[-1, 2] = np.inf
     with pytest.raises(cg.DimensionError, match=r"q\[%d, 2\] is not finite" % (n_states - 1)):
         ours.crba_batch(bad)
+
+
+@pytest.mark.parametrize("robot", sorted(ROBOTS))
+def test_multi_start_ik_reaches_far_targets_checked_by_pinocchio(robot, rng):
+    """From a fixed mid-range seed, far from the answer: one start misses many targets, the
+    default restarts reach every one — judged by Pinocchio's FK of the returned configuration —
+    on the seed's turn of every ±2π joint."""
+    rel, base, tip = ROBOTS[robot]
+    path = f"{robots_dir()}/{rel}"
+    ours = cg.Model.from_urdf(path, base, tip)
+    model = pinocchio_reduced(path, ours)
+    data = model.createData()
+    lo, hi = ours.position_limits
+    seed = np.clip(0.0, lo, hi)
+    missed = 0
+    for _ in range(50):
+        q, _, _ = random_state(rng, ours)
+        target = ours.fk(q)
+        try:
+            ours.ik(target, seed, starts=1)
+        except cg.UnreachableError:
+            missed += 1
+        solved = ours.ik(target, seed)
+        pin.framesForwardKinematics(model, data, solved)
+        reached = (data.oMf[model.getFrameId(base)].inverse() * data.oMf[model.getFrameId(tip)]).homogeneous
+        np.testing.assert_allclose(reached, target, rtol=0, atol=1e-9)
+        assert np.all(solved >= lo - 1e-12) and np.all(solved <= hi + 1e-12)
+        wide = hi - lo >= 4 * np.pi - 1e-9
+        assert np.all(np.abs(solved - seed)[wide] <= np.pi + 1e-9)
+    assert missed >= 5, missed
+    with pytest.raises(cg.ModelError, match="starts must be 1 to 10000"):
+        ours.ik(target, seed, starts=0)
+
+
+def test_from_urdf_base_pose_and_world_frames(rng):
+    rel, base, tip = ROBOTS["ur5"]
+    path = f"{robots_dir()}/{rel}"
+    c, s = np.cos(0.7), np.sin(0.7)
+    world_from_base = np.array([[c, -s, 0, 0.4], [s, c, 0, -0.2], [0, 0, 1, 0.1], [0, 0, 0, 1.0]])
+    plain = cg.Model.from_urdf(path, base, tip)
+    placed = cg.Model.from_urdf(path, base, tip, base_pose=world_from_base)
+    for _ in range(10):
+        q, _, _ = random_state(rng, plain)
+        np.testing.assert_allclose(placed.fk(q), world_from_base @ plain.fk(q), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(placed.joint_placements(q), world_from_base @ plain.joint_placements(q), rtol=0, atol=1e-12)
+        J, Jp = plain.jacobian(q), placed.jacobian(q)
+        R = world_from_base[:3, :3]
+        np.testing.assert_allclose(Jp, np.vstack([R @ J[:3], R @ J[3:]]), rtol=0, atol=1e-12)

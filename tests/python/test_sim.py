@@ -213,3 +213,21 @@ def test_run_does_not_go_through_json(monkeypatch):
     run = cg.run(cg.Scenario.load(SCENARIO), "model", duration=0.05)
     assert len(run) == 5 and run.summary is not None and run.summary.steps == 50
     assert run.scenario is not None and run.scenario["name"] == "paper_three_supports"
+
+
+def test_command_exposes_the_desired_motion_of_the_tick():
+    """The default scenario's trajectory, written out here by hand (a + b sin(ω t) per
+    coordinate; yaw 0.2 sin t, pitch 0.01 sin 0.3 t), at the middle of the first step."""
+    s = cg.Scenario.default()
+    c = cg.Controller(s)
+    c.tick(c.initial_state())
+    d = c.last_command().desired
+    t = 0.5 * s.dt
+    np.testing.assert_allclose(d.position, [0.05 * np.sin(0.3 * t), 0.05 * np.sin(0.2 * t), 1.2 + 0.05 * np.sin(2 * t)], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(d.velocity, [0.015 * np.cos(0.3 * t), 0.01 * np.cos(0.2 * t), 0.1 * np.cos(2 * t)], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(d.acceleration, [-0.0045 * np.sin(0.3 * t), -0.002 * np.sin(0.2 * t), -0.2 * np.sin(2 * t)], rtol=0, atol=1e-15)
+    yaw, pitch = 0.2 * np.sin(t), 0.01 * np.sin(0.3 * t)
+    rz = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
+    ry = np.array([[np.cos(pitch), 0, np.sin(pitch)], [0, 1, 0], [-np.sin(pitch), 0, np.cos(pitch)]])
+    np.testing.assert_allclose(d.rotation, rz @ ry, rtol=0, atol=1e-15)
+    assert isinstance(d, cg.ObjectMotion)

@@ -212,16 +212,23 @@ impl Model {
 
 #[pymethods]
 impl Model {
-    /// The serial chain from `base` to `tip` of a URDF file.
+    /// The serial chain from link `base` to link `tip` of a URDF file; `base_pose` is
+    /// `world_from_base` (4×4), as `base` is for the other builders (default: identity).
     #[staticmethod]
+    #[pyo3(signature = (path, base, tip, base_pose=None))]
     fn from_urdf(
         py: Python<'_>,
         path: std::path::PathBuf,
         base: &str,
         tip: &str,
+        base_pose: Option<PyArrayLike2<'_, f64, AllowTypeChange>>,
     ) -> PyResult<Self> {
+        let placement = match base_pose {
+            Some(b) => pose_from_array(py, "base_pose", &b)?,
+            None => core_::Pose::identity(),
+        };
         core_::urdf::from_urdf(&path, base, tip)
-            .map(Model::wrap)
+            .map(|m| Model::wrap(m.with_base(placement)))
             .map_err(|e| match e {
                 core_::urdf::UrdfError::Io { .. } => {
                     raise(py, "UrdfFileNotFoundError", e.to_string())
@@ -323,13 +330,14 @@ impl Model {
         (PyArray1::from_vec(py, lo), PyArray1::from_vec(py, hi))
     }
 
-    /// Gravity in the base frame (m/s²).
+    /// Gravity in the world frame (m/s²).
     #[getter]
     fn gravity<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         PyArray1::from_slice(py, self.model.gravity.as_slice())
     }
 
-    /// `base_from_tool` (4×4) at `q`.
+    /// `world_from_tool` (4×4) at `q`: the model's base placement included (the base frame
+    /// itself for a model built without one).
     fn fk<'py>(
         &mut self,
         py: Python<'py>,
@@ -342,7 +350,8 @@ impl Model {
         Ok(pose_to_array(py, &p))
     }
 
-    /// `base_from_joint` (4×4) of every joint frame at `q`, shape (nq, 4, 4).
+    /// `world_from_joint` (4×4) of every joint frame at `q`, shape (nq, 4, 4) (the base
+    /// placement included).
     fn joint_placements<'py>(
         &mut self,
         py: Python<'py>,
@@ -442,7 +451,7 @@ impl Model {
         Ok(out.into_pyarray(py))
     }
 
-    /// Batch forward kinematics: q (N, nq) → `base_from_tool` (N, 4, 4).
+    /// Batch forward kinematics: q (N, nq) → `world_from_tool` (N, 4, 4).
     fn fk_batch<'py>(
         &self,
         py: Python<'py>,
@@ -603,25 +612,36 @@ impl Model {
         Ok((k, u))
     }
 
-    /// Inverse kinematics of the tool frame for `target` (4×4 `base_from_tool`), nearest to
-    /// `seed`. Raises `UnreachableError` (with the residuals) when no configuration within the
-    /// limits reaches it.
+    /// Inverse kinematics of the tool frame for `target` (4×4 `world_from_tool`): from `seed`,
+    /// then from up to `starts − 1` deterministic restarts spread over the limits
+    /// (`start_sequence` picks the sequence); the first that reaches wins, on the seed's turn
+    /// of every joint wider than 2π. Raises `UnreachableError` (with the best residuals of all
+    /// starts) when none reaches it.
+    #[pyo3(signature = (target, seed, *, starts=32, start_sequence=0))]
     fn ik<'py>(
         &mut self,
         py: Python<'py>,
         target: PyArrayLike2<'py, f64, AllowTypeChange>,
         seed: PyArrayLike1<'py, f64, AllowTypeChange>,
+        starts: i64,
+        start_sequence: u64,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let n = self.model.nq();
         let target = pose_from_array(py, "target", &target)?;
         let seed = vector(py, "seed", &seed, n)?;
-        match core_::ik(
-            &self.model,
-            &mut self.data,
-            &target,
-            &seed[..n],
-            &core_::IkSettings::default(),
-        ) {
+        if !(1..=10_000).contains(&starts) {
+            return Err(raise(
+                py,
+                "ModelError",
+                format!("ik: starts must be 1 to 10000, got {starts}"),
+            ));
+        }
+        let settings = core_::IkSettings {
+            starts: starts as usize,
+            start_sequence,
+            ..core_::IkSettings::default()
+        };
+        match core_::ik(&self.model, &mut self.data, &target, &seed[..n], &settings) {
             Ok(sol) => Ok(PyArray1::from_slice(py, &sol.q)),
             Err(e @ core_::IkError::Unreachable { .. }) => {
                 Err(raise(py, "UnreachableError", e.to_string()))

@@ -984,6 +984,22 @@ fn command_to_py<'py>(py: Python<'py>, c: &Command) -> PyResult<Bound<'py, PyAny
     d.set_item("margin_relaxed", c.margin_relaxed)?;
     d.set_item("ill_conditioned", c.ill_conditioned)?;
     d.set_item("torque_use", c.torque_use)?;
+    let m = &c.desired;
+    let desired = PyDict::new(py);
+    desired.set_item("position", m.position.as_slice().to_vec().into_pyarray(py))?;
+    let rotation = Array2::from_shape_fn((3, 3), |(i, k)| m.rotation[(i, k)]);
+    desired.set_item("rotation", rotation.into_pyarray(py))?;
+    desired.set_item("velocity", m.velocity.as_slice().to_vec().into_pyarray(py))?;
+    desired.set_item("omega", m.omega.as_slice().to_vec().into_pyarray(py))?;
+    desired.set_item(
+        "acceleration",
+        m.acceleration.as_slice().to_vec().into_pyarray(py),
+    )?;
+    desired.set_item(
+        "omega_dot",
+        m.omega_dot.as_slice().to_vec().into_pyarray(py),
+    )?;
+    d.set_item("desired", make(py, "ObjectMotion", &desired)?)?;
     make(py, "Command", &d)
 }
 
