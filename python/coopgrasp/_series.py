@@ -58,7 +58,9 @@ class Run:
         rotation vector); object_force (N, 3) the force F the object needs; planned_forces,
         planned_moments, actual_forces (N, R, 3); normal_force, friction_utilisation (N, R);
         q, v, torques: list of (N, nq_j); status, reason: (N,) str; iterations (N,);
-        objective (N,); solve_time_us (N,); what the plant measured (both plants; None only
+        objective (N,); solve_time_us (N,); unproducible (N, 6) the [F; M] the contacts could
+        not produce, dropped within the controller's task tolerance (None in logs written
+        before it was logged); what the plant measured (both plants; None only
         in logs written before every plant measured contacts): measured_forces,
         measured_moments (N, R, 3), measured_normal_force, measured_tangential_force,
         measured_friction_utilisation, slip_speed, slip_distance (N, R), in_contact (N, R)
@@ -92,6 +94,7 @@ class Run:
     iterations: npt.NDArray[np.int64]
     objective: _F64
     solve_time_us: _F64
+    unproducible: Optional[_F64]
     measured_forces: Optional[_F64]
     measured_moments: Optional[_F64]
     measured_normal_force: Optional[_F64]
@@ -113,7 +116,7 @@ class Run:
         "time", "position_desired", "position", "orientation_desired", "orientation", "rpy_desired", "rpy",
         "position_error", "orientation_error", "object_force", "planned_forces", "planned_moments",
         "actual_forces", "normal_force", "friction_utilisation", "status", "reason", "iterations",
-        "objective", "solve_time_us", "measured_forces", "measured_moments", "measured_normal_force",
+        "objective", "solve_time_us", "unproducible", "measured_forces", "measured_moments", "measured_normal_force",
         "measured_tangential_force", "measured_friction_utilisation", "slip_speed", "slip_distance", "in_contact",
     )
     _LISTS = ("q", "v", "torques", "joint_positions", "tool_positions")
@@ -214,6 +217,7 @@ class Run:
             iterations=np.array([m["iterations"] for m in solver], dtype=np.int64),
             objective=np.array([m["objective"] for m in solver], dtype=float),
             solve_time_us=np.array([m["solve_time_us"] for m in solver], dtype=float),
+            unproducible=np.array([m["unproducible"] for m in solver], dtype=float).reshape(-1, 6) if all("unproducible" in m for m in solver) else None,
             measured_forces=per_contact(measured, "force", True) if has_measured else None,
             measured_moments=per_contact(measured, "moment", True) if has_measured else None,
             measured_normal_force=per_contact(measured, "normal_force", False) if has_measured else None,

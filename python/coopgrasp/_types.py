@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import List, NamedTuple, Optional, Tuple, Union
+from typing import Dict, List, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -183,7 +183,11 @@ class RunSummary:
     ``max_slip_settled``: the largest sliding distance at one contact after the first second
     (m); ``estimated_com``: the controller's final estimate of the object's centre of mass in
     the object frame (m; None when it does not estimate it); ``pulling_steps``: steps on which a frictional contact pulled (its utilisation is then
-    reported as the largest float, 1.8e308).
+    reported as the largest float, 1.8e308); ``non_optimal_by_status``: the non-optimal ticks
+    by status ("infeasible", "degenerate", …; each tick's reason is in the log);
+    ``max_unproducible_force`` / ``max_unproducible_moment``: the largest part of the wrench
+    (N, N·m) the contacts could not produce and the controller dropped on one tick (within its
+    tolerance, 1e-4 of the weight and of the weight times the grasp's size).
     """
 
     scenario: str
@@ -217,9 +221,12 @@ class RunSummary:
     estimated_mass: Optional[float]
     estimated_com: Optional[Tuple[float, float, float]]
     pulling_steps: int
+    non_optimal_by_status: Dict[str, int]
+    max_unproducible_force: float
+    max_unproducible_moment: float
 
     @classmethod
-    def _from_json(cls, d: "dict[str, Union[str, int, float, bool, None, List[float]]]") -> "RunSummary":
+    def _from_json(cls, d: "dict[str, Union[str, int, float, bool, None, List[float], Dict[str, int]]]") -> "RunSummary":
         """From the summary's JSON object (``summary.json``, the MCAP metadata). JSON has no
         infinity: serde writes the real-time factor of a run that took no wall time (+inf) as
         null."""

@@ -582,3 +582,56 @@ fn an_overflowing_solution_is_reported_not_returned() {
         }
     }
 }
+
+#[test]
+fn a_negligible_unproducible_moment_is_projected_away_and_reported() {
+    // The squeeze: no moment about x (the line through the contacts) can be produced. A wrench
+    // with 1e-7 N·m of it, plus a producible moment about y and z.
+    let contacts = squeeze_contacts(0.5);
+    let grasp = Grasp::new(&contacts).unwrap();
+    let w = Vector6::new(0.2, -0.1, 9.81, 1e-7, 0.05, -0.02);
+    // Independently: the part of M along the contact line u is (M·u) u.
+    let u = (contacts[0].position - contacts[1].position).normalize();
+    let along = u * w.fixed_rows::<3>(3).dot(&u);
+    let expected = Vector6::new(0.0, 0.0, 0.0, along.x, along.y, along.z);
+    for method in [Method::ActiveSet, Method::ExactCone, Method::Clarabel] {
+        // Default settings: 1e-7 N·m is beyond 1e-9·(1 + |W|) ≈ 1.1e-8: no forces (degenerate;
+        // Clarabel, which does not reduce, says infeasible).
+        let mut strict = Box::new(ForceSolver::new());
+        let d = strict.solve(&grasp, &w, method).unwrap();
+        assert!(d.status.is_infeasible(), "{method:?}: {}", d.status);
+        // With the task's tolerance (1e-6 N, 1e-6 N·m): distributed, the moment reported.
+        let settings = cg::Settings::builder()
+            .unproducible_tolerance(1e-6, 1e-6)
+            .build()
+            .unwrap();
+        let mut tolerant = Box::new(ForceSolver::with_settings(settings));
+        let d = tolerant.solve(&grasp, &w, method).unwrap();
+        assert!(d.status.is_optimal(), "{method:?}: {}", d.status);
+        assert!(
+            (d.unproducible - expected).norm() < 1e-12,
+            "{method:?}: {}",
+            d.unproducible
+        );
+        // The forces produce the rest, about the centre of mass (moments of point forces r × f).
+        let mut produced = Vector6::zeros();
+        for (c, f) in contacts.iter().zip(&d.forces) {
+            let force = f.fixed_rows::<3>(0).into_owned();
+            let moment = c.position.cross(&force);
+            produced += Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z);
+        }
+        assert!(
+            (produced - (w - expected)).norm() < 1e-9,
+            "{method:?}: {produced}"
+        );
+        // A moment the task notices (1e-4 N·m) stays a degenerate grasp.
+        let w_big = Vector6::new(0.0, 0.0, 9.81, 1e-4, 0.0, 0.0);
+        let d = tolerant.solve(&grasp, &w_big, method).unwrap();
+        assert!(d.status.is_infeasible(), "{method:?}: {}", d.status);
+        assert_eq!(d.unproducible, Vector6::zeros());
+    }
+    let bad = cg::Settings::builder()
+        .unproducible_tolerance(-1.0, 0.0)
+        .build();
+    assert!(bad.unwrap_err().to_string().contains("unproducible_force"));
+}

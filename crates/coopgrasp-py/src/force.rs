@@ -85,7 +85,8 @@ impl PyDistribution {
             .map(|t| t.clone().into_pyarray(py))
             .collect()
     }
-    /// For a degenerate grasp, the part [F; M] of the wrench that cannot be produced.
+    /// The part [F; M] of the wrench that cannot be produced: for a degenerate grasp, and for a
+    /// distribution that dropped it within the settings' task tolerance; None otherwise.
     #[getter]
     fn unproducible<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
         self.unproducible
@@ -322,6 +323,9 @@ pub(crate) fn convert(d: &core_::Distribution, problem: &Problem) -> PyDistribut
     let unproducible = match &d.status {
         core_::Status::DegenerateGrasp { unproducible } => {
             Some(Array1::from_vec(unproducible.as_slice().to_vec()))
+        }
+        _ if d.unproducible != nalgebra::Vector6::zeros() => {
+            Some(Array1::from_vec(d.unproducible.as_slice().to_vec()))
         }
         _ => None,
     };

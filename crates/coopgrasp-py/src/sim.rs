@@ -471,6 +471,7 @@ struct Columns {
     iterations: Vec<i64>,
     objective: Vec<f64>,
     solve_time_us: Vec<f64>,
+    unproducible: Vec<f64>,
 }
 
 fn push3(out: &mut Vec<f64>, v: &Vector3<f64>) {
@@ -584,6 +585,7 @@ fn run_fields<'py>(
         c.iterations.push(s.iterations as i64);
         c.objective.push(s.objective);
         c.solve_time_us.push(s.solve_time * 1e6);
+        c.unproducible.extend_from_slice(s.unproducible.as_slice());
         for (j, arm) in description.arms.iter().enumerate() {
             let (q, v, tau) = (&s.q[j], &s.v[j], &s.torques[j]);
             if q.len() != nq[j] || v.len() != nq[j] || tau.len() != nq[j] {
@@ -637,6 +639,7 @@ fn run_fields<'py>(
         ("slip_distance", &c.slip_distance, r),
         ("objective", &c.objective, 1),
         ("solve_time_us", &c.solve_time_us, 1),
+        ("unproducible", &c.unproducible, 6),
     ] {
         check_finite(py, field, values, width, time)?;
     }
@@ -717,6 +720,7 @@ fn run_fields<'py>(
     )?;
     d.set_item("objective", a1(c.objective))?;
     d.set_item("solve_time_us", a1(c.solve_time_us))?;
+    d.set_item("unproducible", a2(c.unproducible, 6)?)?;
     let (q, v, tau) = (PyList::empty(py), PyList::empty(py), PyList::empty(py));
     let (jp, tp) = (PyList::empty(py), PyList::empty(py));
     for (j, [qj, vj, tj]) in joints.into_iter().enumerate() {

@@ -37,6 +37,13 @@ pub struct Unreachable {
 }
 
 /// One arm as the controller knows it.
+/// The fraction of the object's weight (N), and of its weight times the grasp's size (N·m),
+/// below which a wrench component the contacts cannot produce is dropped rather than making
+/// the grasp degenerate (1e-4: far above the noise of a commanded wrench, ~1e-8 of it, and far
+/// below what a task needs — the paper's literal rotation about the line through two contacts
+/// needs 8e-3 of the weight times the grasp's size).
+pub const UNPRODUCIBLE_FRACTION: f64 = 1e-4;
+
 struct ControllerArm {
     name: String,
     /// Bound on |Jᵀf| per joint (N·m; eq. 11).
@@ -337,8 +344,23 @@ impl Controller {
             }
             full
         });
+        // What the grasp cannot produce is dropped while it is negligible at the task's scale:
+        // a fraction of the object's weight, and of the weight times the grasp's size.
+        let weight = description.object.mass * description.gravity.norm();
+        let size = description
+            .arms
+            .iter()
+            .map(|a| a.object_from_tool.translation.vector.norm())
+            .fold(0.0, f64::max);
+        let settings = core_::Settings::builder()
+            .unproducible_tolerance(
+                UNPRODUCIBLE_FRACTION * weight,
+                UNPRODUCIBLE_FRACTION * weight * size,
+            )
+            .build()
+            .map_err(grasp_error)?;
         let prepare = |g: &Grasp| {
-            ForceProblem::prepare(g.clone(), method, core_::Settings::default())
+            ForceProblem::prepare(g.clone(), method, settings)
                 .map(Box::new)
                 .map_err(grasp_error)
         };
@@ -545,17 +567,23 @@ impl Controller {
 
     /// The force distribution for the commanded object acceleration with the arms at `state`
     /// (object frame problem, world-frame result), into the command.
-    fn distribute(&mut self, state: &State, a_cmd: &Vector3<f64>, omega_dot_cmd: &Vector3<f64>) {
+    /// Distributes the wrench of the commanded accelerations. With `feedforward` (the desired
+    /// accelerations), the feedback part of the wrench is first projected onto what the grasp
+    /// can produce: a correction no contact force can make is dropped, while what the
+    /// trajectory itself needs and the grasp cannot give still makes the grasp degenerate.
+    fn distribute(
+        &mut self,
+        state: &State,
+        a_cmd: &Vector3<f64>,
+        omega_dot_cmd: &Vector3<f64>,
+        feedforward: Option<(&Vector3<f64>, &Vector3<f64>)>,
+    ) {
         let r = state.rotation;
-        let w = core_::object_wrench(
-            &self.object,
-            &r,
-            a_cmd,
-            &state.omega,
-            omega_dot_cmd,
-            &self.gravity,
-        );
-        let mut w = w;
+        let wrench_of = |a: &Vector3<f64>, omega_dot: &Vector3<f64>| {
+            core_::object_wrench(&self.object, &r, a, &state.omega, omega_dot, &self.gravity)
+        };
+        let mut w = wrench_of(a_cmd, omega_dot_cmd);
+        let feedforward = feedforward.map(|(a, omega_dot)| wrench_of(a, omega_dot));
         if let Some(est) = &self.com_estimator {
             // The centre of mass off the frame's origin (to first order in it): the origin's
             // acceleration a moves the centre of mass by ω̇ × R c + ω × (ω × R c), and the
@@ -569,10 +597,19 @@ impl Controller {
                 w[3 + k] += extra_moment[k];
             }
         }
-        let w_obj = six(
-            r.transpose() * w.fixed_rows::<3>(0),
-            r.transpose() * w.fixed_rows::<3>(3),
-        );
+        let to_object = |w: &Vector6<f64>| {
+            six(
+                r.transpose() * w.fixed_rows::<3>(0),
+                r.transpose() * w.fixed_rows::<3>(3),
+            )
+        };
+        let mut w_obj = to_object(&w);
+        if let Some(w_ff) = feedforward {
+            let w_ff = to_object(&w_ff);
+            if let Some(producible) = self.problem.producible(&(w_obj - w_ff)) {
+                w_obj = w_ff + producible;
+            }
+        }
         self.last_object_wrench = w_obj;
         // The torque rows of the force problem: each arm's Jacobian in object axes.
         let mut rejected = None;
@@ -950,7 +987,12 @@ impl Controller {
             omega_dot_cmd += self.integral.1 * ki;
         }
         self.last_object_acc = (a_cmd, omega_dot_cmd);
-        self.distribute(state, &a_cmd, &omega_dot_cmd);
+        self.distribute(
+            state,
+            &a_cmd,
+            &omega_dot_cmd,
+            Some((&desired.acceleration, &desired.omega_dot)),
+        );
         let ok = self.command.distribution.status.is_optimal();
         // A tick without an optimal distribution keeps the last feasible forces (object frame)
         // rather than dropping the arms' share of the load; the tick keeps its status and reason.

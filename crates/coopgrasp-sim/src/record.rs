@@ -1,6 +1,7 @@
 //! What a run records: one [`Sample`] per control step (desired and actual object motion, the
 //! planned and the measured contact forces, joints, the solver's outcome) and the [`Summary`]
 //! figures computed from them. Pure data and arithmetic: the writers live in [`crate::output`].
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use coopgrasp_core::{rpy, spatial::log_rotation, Status};
@@ -53,6 +54,9 @@ pub struct Sample {
     pub objective: f64,
     /// Solve time (s).
     pub solve_time: f64,
+    /// `[F; M]` of the wrench the contacts cannot produce, dropped before distributing (within
+    /// the controller's task tolerance; zero when all of it was producible).
+    pub unproducible: Vector6<f64>,
     /// The distribution was not optimal: the last feasible forces were held.
     pub held: bool,
     /// The friction margin was given up on this tick (it left no feasible distribution).
@@ -89,6 +93,7 @@ impl Sample {
             iterations: command.distribution.iterations,
             objective: command.distribution.objective,
             solve_time: command.solve_time,
+            unproducible: command.distribution.unproducible,
             held: command.held,
             margin_relaxed: command.margin_relaxed,
             ill_conditioned: command.ill_conditioned,
@@ -173,6 +178,14 @@ pub struct Summary {
     /// Steps on which a frictional contact pulled (f_n ≤ 0; utilisation reported as
     /// `plant::PULLING`).
     pub pulling_steps: usize,
+    /// The non-optimal ticks by status name (`infeasible`, `degenerate`, …); each tick's
+    /// reason is in the log's `/solver` topic.
+    pub non_optimal_by_status: BTreeMap<String, usize>,
+    /// Largest |F| and |M| of the wrench dropped as unproducible on one tick (N, N·m; see
+    /// `Sample::unproducible`).
+    pub max_unproducible_force: f64,
+    /// See `max_unproducible_force`.
+    pub max_unproducible_moment: f64,
 }
 
 /// Collects the samples of a run and computes its summary.
@@ -365,6 +378,21 @@ fn summarise(rec: &Recorder, duration: f64, wall: f64, dropped_at: Option<f64>) 
                     .any(|&j| s.contacts[j].friction_utilisation == crate::plant::PULLING)
             })
             .count(),
+        non_optimal_by_status: samples.iter().filter(|s| !s.status.is_optimal()).fold(
+            BTreeMap::new(),
+            |mut by, s| {
+                *by.entry(s.status.name().to_string()).or_insert(0) += 1;
+                by
+            },
+        ),
+        max_unproducible_force: samples
+            .iter()
+            .map(|s| s.unproducible.fixed_rows::<3>(0).norm())
+            .fold(0.0, f64::max),
+        max_unproducible_moment: samples
+            .iter()
+            .map(|s| s.unproducible.fixed_rows::<3>(3).norm())
+            .fold(0.0, f64::max),
     }
 }
 
@@ -397,7 +425,8 @@ pub fn summary_table(s: &Summary) -> String {
         row!("estimated centre of mass (object frame)", "{}", none_or(s.estimated_com.map(|c| format!("[{:.4}, {:.4}, {:.4}] m", c[0], c[1], c[2])), "not estimated")),
         row!("solver time p50 / p99", "{:.1} / {:.1} µs", s.solver_p50_us, s.solver_p99_us),
         row!("real-time factor", "{:.1}×", s.real_time_factor),
-        row!("non-optimal distributions", "{}", s.non_optimal_steps),
+        row!("non-optimal distributions", "{}{}", s.non_optimal_steps, if s.non_optimal_by_status.is_empty() { String::new() } else { format!(" ({})", s.non_optimal_by_status.iter().map(|(k, n)| format!("{k} {n}")).collect::<Vec<_>>().join(", ")) }),
+        row!("max unproducible wrench dropped", "{:.3e} N / {:.3e} N·m", s.max_unproducible_force, s.max_unproducible_moment),
         row!("grasp would slip / slipped", "{}", s.would_slip),
         row!("steps with a pulling contact", "{}", s.pulling_steps),
         row!("max slip distance per contact (all / after 1 s)", "{:.3e} / {:.3e} m", s.max_slip, s.max_slip_settled),

@@ -66,11 +66,38 @@ fn the_literal_paper_setting_is_rejected_with_the_reasons() {
         why.contains("cannot reach its grasp") && why.contains("target unreachable"),
         "{why}"
     );
-    let (_, why) = report.first_infeasible.clone().expect("two point contacts");
+    // At t = 0 the rotation about x needs no moment yet (θ̈ = −1.5 sin 0 = 0): eq. 11's
+    // τ_max = 10 N·m is what fails first.
+    let (t0, why) = report.first_infeasible.clone().expect("infeasible");
     assert!(
-        why.starts_with("degenerate grasp: the contacts cannot produce the wrench component"),
-        "{why}"
+        t0 == 0.0 && why.contains("robot 1 joint 2 upper torque"),
+        "{t0}: {why}"
     );
+    // Then the moment about the line through the two contacts, which no forces produce.
+    let r = run(&scenario("paper_literal.toml"), Some(0.3)).unwrap();
+    let degenerate = r.summary.non_optimal_by_status.get("degenerate").copied();
+    assert!(
+        degenerate.unwrap_or(0) > 250,
+        "{:?}",
+        r.summary.non_optimal_by_status
+    );
+    let first = r
+        .samples
+        .iter()
+        .find(|x| x.status.name() == "degenerate")
+        .unwrap();
+    match &first.status {
+        coopgrasp_core::Status::DegenerateGrasp { unproducible: u } => {
+            // Only M_x, and beyond the controller's tolerance 1e-4 · m g · 0.2 m = 1.96e-4 N·m.
+            let others = u.norm() - u[3].abs();
+            assert!(
+                first.t < 0.03 && u[3].abs() > 1.96e-4 && others < 1e-12,
+                "{}: {u}",
+                first.t
+            );
+        }
+        s => panic!("{s}"),
+    }
     // The feasible versions pass.
     assert!(check(&scenario("paper_three_supports.toml")).unwrap().ok());
     assert!(check(&scenario("paper_two_robots.toml")).unwrap().ok());

@@ -119,6 +119,15 @@ impl ForceSolver {
     }
 
     /// The solve of a grasp and a finite wrench already checked ([`ForceProblem`]'s path).
+    /// See [`ForceProblem::producible`].
+    pub(crate) fn producible(
+        &mut self,
+        grasp: &Grasp,
+        wrench: &Vector6<f64>,
+    ) -> Option<Vector6<f64>> {
+        self.workspace.reduction.producible(grasp, wrench)
+    }
+
     pub(crate) fn solve_validated(
         &mut self,
         grasp: &Grasp,
@@ -126,14 +135,32 @@ impl ForceSolver {
         method: Method,
         out: &mut Distribution,
     ) -> Result<(), Error> {
+        let scale = verify::wrench_scale(wrench);
+        let ws = &mut self.workspace;
+        // Within the task's tolerance, what the contacts cannot produce is dropped: the
+        // least-squares projection of W onto the range of A is distributed instead.
+        let (force_tol, moment_tol) = self.settings.unproducible_tolerance();
+        let mut dropped = Vector6::zeros();
+        if force_tol > 0.0 || moment_tol > 0.0 {
+            if let Err(reduction::ReductionError::Unproducible(missing)) =
+                ws.reduction
+                    .reduce(grasp, wrench, self.settings.tolerance(), scale)
+            {
+                if missing.fixed_rows::<3>(0).norm() <= force_tol
+                    && missing.fixed_rows::<3>(3).norm() <= moment_tol
+                {
+                    dropped = missing;
+                }
+            }
+        }
+        let distributed = wrench - dropped;
         let problem = Problem {
             grasp,
-            wrench,
+            wrench: &distributed,
             settings: &self.settings,
-            scale: verify::wrench_scale(wrench),
+            scale,
         };
-        let ws = &mut self.workspace;
-        match method {
+        let outcome = match method {
             Method::ActiveSet => methods::active_set::ActiveSet.solve(&problem, ws, out),
             Method::ExactCone => methods::exact_cone::ExactCone.solve(&problem, ws, out),
             Method::MinNorm => methods::min_norm::MinNorm.solve(&problem, ws, out),
@@ -145,7 +172,9 @@ impl ForceSolver {
                 what: "the clarabel method",
                 feature: "clarabel",
             }),
-        }
+        };
+        out.unproducible = dropped;
+        outcome
     }
 }
 

@@ -103,6 +103,18 @@ impl ForceProblem {
         self.solver.reset();
     }
 
+    /// The part of `wrench` the contacts can produce: its least-squares projection A·A⁺·W onto
+    /// the range of the grasp matrix (the cached reduction; a few dozen flops). A controller
+    /// passes its feedback wrench through this, since a correction the grasp cannot produce —
+    /// a rotation about the line through two point contacts — cannot be made by any forces.
+    /// `None` only if the reduction's factorisation failed (a solve then says why).
+    pub fn producible(&mut self, wrench: &Vector6<f64>) -> Option<Vector6<f64>> {
+        if !wrench.iter().all(|x| x.is_finite()) {
+            return None;
+        }
+        self.solver.producible(&self.grasp, wrench)
+    }
+
     /// Whether to warm start from the last solve's active set.
     pub fn set_warm_start(&mut self, warm_start: bool) {
         self.solver.set_warm_start(warm_start);

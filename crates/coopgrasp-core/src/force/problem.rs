@@ -15,6 +15,8 @@ pub struct Settings {
     warm_start: bool,
     regularization: f64,
     tolerance: f64,
+    unproducible_force: f64,
+    unproducible_moment: f64,
 }
 
 impl Settings {
@@ -37,6 +39,16 @@ impl Settings {
     pub fn tolerance(&self) -> f64 {
         self.tolerance
     }
+    /// The task's tolerance on what the contacts cannot produce (N and N·m; default 0, 0): a
+    /// wrench whose part outside the range of the grasp matrix is within both is distributed
+    /// as its least-squares projection onto that range, the dropped part reported in
+    /// [`Distribution::unproducible`]; beyond either (and beyond [`Settings::tolerance`]) it is
+    /// a degenerate grasp. A caller sets them at the scale of its task (a controller: a small
+    /// fraction of the object's weight, and of the weight times the grasp's size), since
+    /// numerical noise in a commanded wrench is far above 1e-9 of it.
+    pub fn unproducible_tolerance(&self) -> (f64, f64) {
+        (self.unproducible_force, self.unproducible_moment)
+    }
     /// A copy with another warm-start choice (a flag needs no validation).
     pub fn with_warm_start(mut self, warm_start: bool) -> Self {
         self.warm_start = warm_start;
@@ -50,6 +62,8 @@ impl Default for Settings {
             warm_start: true,
             regularization: 1e-9,
             tolerance: 1e-9,
+            unproducible_force: 0.0,
+            unproducible_moment: 0.0,
         }
     }
 }
@@ -74,9 +88,27 @@ impl SettingsBuilder {
         self.0.tolerance = tolerance;
         self
     }
+    /// See [`Settings::unproducible_tolerance`]; finite and ≥ 0 each.
+    pub fn unproducible_tolerance(mut self, force: f64, moment: f64) -> Self {
+        self.0.unproducible_force = force;
+        self.0.unproducible_moment = moment;
+        self
+    }
     /// The settings, or the first invalid field.
     pub fn build(self) -> Result<Settings, Error> {
         let s = self.0;
+        for (field, value) in [
+            ("unproducible_force", s.unproducible_force),
+            ("unproducible_moment", s.unproducible_moment),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(Error::InvalidSetting {
+                    field,
+                    value,
+                    message: "must be finite and non-negative",
+                });
+            }
+        }
         if !(s.regularization.is_finite() && s.regularization >= 0.0) {
             return Err(Error::InvalidSetting {
                 field: "regularization",
@@ -313,8 +345,12 @@ pub struct Distribution {
     pub torques: [[f64; MAX_DOF]; MAX_CONTACTS],
     /// `pᵀG + ½GᵀQG`.
     pub objective: f64,
-    /// `|A·G − W|`.
+    /// `|A·G − W|`, W the wrench distributed (the request less [`Distribution::unproducible`]).
     pub residual: f64,
+    /// The part `[F; M]` of the requested wrench outside what the contacts can produce, dropped
+    /// before distributing because it is within [`Settings::unproducible_tolerance`] (zero when
+    /// the request was producible).
+    pub unproducible: Vector6<f64>,
     /// `|f_t| / (μ f_n)` per frictional contact (0 for rigid grasps).
     pub friction_utilisation: [f64; MAX_CONTACTS],
     /// `|τ| / τ_max` per robot joint.
@@ -343,6 +379,7 @@ impl Distribution {
         }
         self.objective = 0.0;
         self.residual = 0.0;
+        self.unproducible = Vector6::zeros();
         self.internal_force = 0.0;
         self.iterations = 0;
     }
@@ -358,6 +395,7 @@ impl Distribution {
             torques: [[0.0; MAX_DOF]; MAX_CONTACTS],
             objective: 0.0,
             residual: 0.0,
+            unproducible: Vector6::zeros(),
             friction_utilisation: [0.0; MAX_CONTACTS],
             torque_utilisation: [[0.0; MAX_DOF]; MAX_CONTACTS],
             internal_force: 0.0,

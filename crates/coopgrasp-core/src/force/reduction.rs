@@ -99,6 +99,17 @@ impl Reduction {
         Ok(())
     }
 
+    /// The least-squares projection A·A⁺·`wrench` of `wrench` onto what `grasp` can produce
+    /// (reusing the cached A⁺); `None` only if the reduction's factorisation failed.
+    pub(crate) fn producible(
+        &mut self,
+        grasp: &Grasp,
+        wrench: &Vector6<f64>,
+    ) -> Option<Vector6<f64>> {
+        self.reduce(grasp, wrench, f64::INFINITY, 1.0).ok()?;
+        Some(grasp.wrench_of(&self.g0[..grasp.unknowns()]))
+    }
+
     /// |Zᵀ g| (= |Z Zᵀ g|, Z orthonormal): the internal, wrench-free part of `g`.
     pub(crate) fn internal_force(&self, g: &[f64]) -> f64 {
         let mut internal = 0.0;

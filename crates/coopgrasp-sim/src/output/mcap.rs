@@ -378,7 +378,7 @@ impl McapLog {
                 json!({"timestamp": ts, "contacts": contacts, "sum": vec3(&sum)}),
             )?;
         }
-        self.write("/solver", t, json!({"timestamp": ts, "status": s.status.name(), "reason": reason, "iterations": s.iterations, "objective": s.objective, "solve_time_us": s.solve_time * 1e6}))?;
+        self.write("/solver", t, json!({"timestamp": ts, "status": s.status.name(), "reason": reason, "iterations": s.iterations, "objective": s.objective, "solve_time_us": s.solve_time * 1e6, "unproducible": s.unproducible.as_slice()}))?;
         if t - self.last_flush >= 1.0 {
             if let Sink::File(writer) = &mut self.sink {
                 writer.flush()?;
