@@ -42,12 +42,22 @@ pub struct ArmDescription {
 }
 
 impl ArmDescription {
-    /// Constraint dimension at the grasp (3 for point/soft contacts in the plant, 6 for rigid).
+    /// Constraint dimension at the grasp in the model plant: 3 for a point contact (and a soft
+    /// finger without torsional friction), 4 for a soft finger (the force and the moment
+    /// about the normal), 6 for a rigid grasp.
     pub fn constraint_dim(&self) -> usize {
-        if self.contact_model == ContactModel::Rigid {
-            6
-        } else {
-            3
+        match self.contact_model {
+            ContactModel::Rigid => 6,
+            ContactModel::SoftFinger { torsion } if torsion > 0.0 => 4,
+            _ => 3,
+        }
+    }
+
+    /// Torsional friction γ (m) of a soft finger; 0 otherwise.
+    pub fn torsion(&self) -> f64 {
+        match self.contact_model {
+            ContactModel::SoftFinger { torsion } => torsion,
+            _ => 0.0,
         }
     }
 }

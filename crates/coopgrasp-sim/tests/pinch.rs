@@ -42,3 +42,96 @@ fn a_two_point_pinch_is_carried_on_both_plants_and_check_agrees() {
         );
     }
 }
+
+fn soft_pinch(plant: PlantKind) -> Scenario {
+    let mut s = Scenario::load(repo_path("tests/data/scenarios/ur5_pinch.toml")).unwrap();
+    s.simulation.plant = plant;
+    s
+}
+
+fn max_orientation_error(r: &coopgrasp_sim::run::RunResult) -> f64 {
+    r.samples
+        .iter()
+        .map(|x| x.orientation_error)
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn soft_fingers_hold_the_roll_about_the_contact_line_on_both_plants() {
+    // Two UR5s, soft fingers (μ 0.6, γ 0.01 m), 0.15 rad of yaw along the path.
+    for plant in [PlantKind::Model, PlantKind::Rapier] {
+        let r = run(&soft_pinch(plant), None).unwrap();
+        let s = &r.summary;
+        assert_eq!(s.non_optimal_steps, 0, "{plant:?}");
+        assert!(s.dropped_at.is_none() && !s.would_slip, "{plant:?}");
+        let roll = max_orientation_error(&r);
+        assert!(roll <= 2e-3, "{plant:?}: {roll}");
+        assert!(s.max_slip <= 0.5e-3, "{plant:?}: {}", s.max_slip);
+    }
+    // Without torsional friction (γ = 0) nothing holds that roll on Rapier.
+    let mut s = soft_pinch(PlantKind::Rapier);
+    for r in &mut s.robots {
+        r.contact.torsion = coopgrasp_sim::scenario::NonNegative(0.0);
+    }
+    let roll = max_orientation_error(&run(&s, None).unwrap());
+    assert!(roll > 0.1, "{roll}");
+}
+
+#[test]
+fn soft_fingers_carry_a_planned_torsion_off_the_contact_line() {
+    // The contacts 3 cm beside the centre of mass: the weight's moment about the line through
+    // them (≈ 0.29 N·m) must be carried by torsion, γ·f_n at most per finger.
+    let offset = |plant| {
+        let mut s = soft_pinch(plant);
+        for r in &mut s.robots {
+            r.contact.position[1] = coopgrasp_sim::scenario::Finite(0.03);
+        }
+        s
+    };
+    let torsion_about_normal = |sample: &coopgrasp_sim::record::Sample, j: usize, planned: bool| {
+        let f = if planned {
+            sample.planned[j]
+        } else {
+            sample.contacts[j].force
+        };
+        // The contact normal is ±x in the object frame; the object barely turns.
+        f[3]
+    };
+    let r = run(&offset(PlantKind::Model), Some(3.0)).unwrap();
+    let mut largest: f64 = 0.0;
+    for x in r.samples.iter().filter(|x| x.t >= 1.0) {
+        for j in 0..2 {
+            let (p, a) = (
+                torsion_about_normal(x, j, true),
+                torsion_about_normal(x, j, false),
+            );
+            largest = largest.max(p.abs());
+            assert!(
+                (p - a).abs() < 1e-6,
+                "t = {}: planned {p} vs actual {a}",
+                x.t
+            );
+        }
+    }
+    assert!(largest > 0.1, "{largest}");
+    assert!(max_orientation_error(&r) < 1e-6);
+    // Rapier: the motor caps the spin at γ·f_n of the step before.
+    let r = run(&offset(PlantKind::Rapier), Some(3.0)).unwrap();
+    assert!(r.summary.dropped_at.is_none());
+    for x in &r.samples {
+        for c in &x.contacts {
+            let spin = c.force.fixed_rows::<3>(3).norm();
+            assert!(
+                spin <= 1.05 * 0.01 * c.normal_force + 1e-9,
+                "t = {}: {spin} vs {}",
+                x.t,
+                c.normal_force
+            );
+        }
+    }
+    assert!(
+        max_orientation_error(&r) < 0.015,
+        "{}",
+        max_orientation_error(&r)
+    );
+}

@@ -1,8 +1,10 @@
 //! The model plant: the arms and the object as one closed kinematic chain on the core's
-//! dynamics. Each grasp is a bilateral constraint (3-D for point and soft contacts, 6-D for
-//! rigid grasps) solved for its multipliers at every RK4 stage, with Baumgarte stabilisation;
-//! the multipliers are the actual contact forces. The grasp cannot slip here: a contact that
-//! would need to pull or leave its friction cone is reported through its utilisation.
+//! dynamics. Each grasp is a bilateral constraint (3-D for a point contact, 4-D for a soft
+//! finger — the force and the moment about the contact normal —, 6-D for a rigid grasp) solved
+//! for its multipliers at every RK4 stage, with Baumgarte stabilisation; the multipliers are the
+//! actual contact forces. The grasp cannot slip here: a contact that would need to pull or
+//! leave its friction cone (or, for a soft finger, its torsional limit γ·f_n) is reported
+//! through its utilisation.
 //!
 //! The state is the object *frame*'s pose and twist (what a controller measures); the object's
 //! true centre of mass may sit off that frame's origin (`[plant] object_com_offset`), so the
@@ -24,6 +26,8 @@ struct PlantArm {
     constraint_dim: usize,
     frictional: bool,
     mu: f64,
+    /// Torsional friction γ of a soft finger (m); 0 otherwise.
+    torsion: f64,
 }
 
 /// The closed-chain model plant; see the module documentation.
@@ -85,6 +89,7 @@ impl ModelPlant {
                 constraint_dim: if with_object { a.constraint_dim() } else { 0 },
                 frictional: a.contact_model.is_frictional(),
                 mu: a.mu,
+                torsion: a.torsion(),
             })
             .collect();
         let contacts = arms
@@ -156,7 +161,18 @@ impl ModelPlant {
             let tool =
                 core_::forward_kinematics(&arm.model, &mut arm.data, q).map_err(core_error)?;
             core_::jacobian(&arm.model, &mut arm.data, q).map_err(core_error)?;
-            let jc = DMatrix::from_fn(d, n, |a, b| arm.data.jacobian[(a, b)]);
+            // A soft finger's fourth row: the tool's angular velocity about the contact normal
+            // (world axes, fixed in the object).
+            let normal = r * arm.object_from_tool.rotation.matrix() * Vector3::z();
+            let jc = DMatrix::from_fn(d, n, |a, b| {
+                if d == 4 && a == 3 {
+                    (0..3)
+                        .map(|k| normal[k] * arm.data.jacobian[(3 + k, b)])
+                        .sum()
+                } else {
+                    arm.data.jacobian[(a, b)]
+                }
+            });
             let drift =
                 core_::jacobian_drift(&arm.model, &mut arm.data, q, v).map_err(core_error)?;
             core_::crba(&arm.model, &mut arm.data, q).map_err(core_error)?;
@@ -196,6 +212,10 @@ impl ModelPlant {
                 for k in 0..3 {
                     g[(3 + k, 3 + k)] = 1.0;
                 }
+            } else if d == 4 {
+                for k in 0..3 {
+                    g[(3 + k, 3)] = normal[k];
+                }
             }
             // Constraint error and its rate (tool − object point), linear (and angular).
             let tool_twist = &jc * DVector::from_column_slice(v);
@@ -206,6 +226,22 @@ impl ModelPlant {
                 rhs[off + k] = (&jc.row(k) * &fa)[0] + drift[k] - bias[k]
                     + 2.0 * ws * (tool_twist[k] - point_vel[k])
                     + ws * ws * e[k];
+            }
+            if d == 4 {
+                // nᵀ(ω_tool − ω_object) = 0 with n turning with the object: its rate adds
+                // (ω_object × n)·(ω_tool − ω_object); the error is the twist about n.
+                let target = r * arm.object_from_tool.rotation.matrix();
+                let er = log_rotation(&(tool.rotation.matrix() * target.transpose()));
+                let jw = DMatrix::from_fn(3, n, |a, b| arm.data.jacobian[(3 + a, b)]);
+                let omega_tool = &jw * DVector::from_column_slice(v);
+                let relative = Vector3::new(omega_tool[0], omega_tool[1], omega_tool[2]) - s.omega;
+                let tool_acc = &jw * &fa;
+                rhs[off + 3] = (0..3)
+                    .map(|k| normal[k] * (tool_acc[k] + drift[3 + k]))
+                    .sum::<f64>()
+                    + s.omega.cross(&normal).dot(&relative)
+                    + 2.0 * ws * normal.dot(&relative)
+                    + ws * ws * normal.dot(&er);
             }
             if d == 6 {
                 let target = r * arm.object_from_tool.rotation.matrix();
@@ -272,10 +308,13 @@ impl ModelPlant {
             qdd.push(&free_acc[j] - &minv_jt[j] * &lj);
             let w = &g_blocks[j] * &lj;
             wrench += Vector6::from_iterator(w.iter().copied());
-            forces.push(if d == 6 {
-                Vector6::from_iterator(lj.iter().copied())
-            } else {
-                Vector6::new(lj[0], lj[1], lj[2], 0.0, 0.0, 0.0)
+            forces.push(match d {
+                6 => Vector6::from_iterator(lj.iter().copied()),
+                4 => {
+                    let normal = r * self.arms[j].object_from_tool.rotation.matrix() * Vector3::z();
+                    six(Vector3::new(lj[0], lj[1], lj[2]), normal * lj[3])
+                }
+                _ => Vector6::new(lj[0], lj[1], lj[2], 0.0, 0.0, 0.0),
             });
             off += d;
         }
@@ -301,10 +340,18 @@ impl ModelPlant {
             m.force = *f;
             m.normal_force = local.z;
             m.tangential_force = ft;
+            // A soft finger's moment about its normal against γ·f_n (decoupled limits, as the
+            // force distribution's soft-finger model): the larger of the two uses.
+            let torsion = (r.transpose() * f.fixed_rows::<3>(3)).z.abs();
             m.friction_utilisation = if !arm.frictional {
                 0.0
             } else if local.z > 0.0 {
-                ft / (arm.mu * local.z)
+                let torsional = if arm.torsion > 0.0 {
+                    torsion / (arm.torsion * local.z)
+                } else {
+                    0.0
+                };
+                (ft / (arm.mu * local.z)).max(torsional)
             } else {
                 PULLING
             };

@@ -16,7 +16,13 @@
 //!   at the contact point; the object a dynamic box. μ is combined with `Max` from the tip's μ
 //!   and the object's 0, so every contact gets exactly its scenario μ; Coulomb friction per
 //!   point, contact recycling and clustering off; collision groups let only tips touch the
-//!   object. Rapier has no torsional friction, so a soft finger is simulated as a point contact.
+//!   object.
+//! - a soft finger's torsional friction (Rapier has none): beside the sphere, an impulse joint
+//!   between the tool link and the object that locks nothing and carries one motor about the
+//!   contact normal — target velocity 0, stiffness and damping 0, so a hard constraint on the
+//!   relative spin — whose force is capped at γ·f_n, f_n the contact's normal force of the
+//!   previous step: Coulomb friction about the normal, up to γ·f_n, as the force distribution's
+//!   decoupled soft-finger model plans it.
 //! - rigid grasps: a fixed impulse joint between the tool link and the object.
 //!
 //! Measured contact forces come from the narrow phase (impulse / dt, the impulses being totals
@@ -51,6 +57,10 @@ struct RapierArm {
     kinds: Vec<JointKind>,
     tip: Option<ColliderHandle>,
     grasp_joint: Option<ImpulseJointHandle>,
+    /// A soft finger's torsional friction: the joint whose motor about the normal carries it.
+    torsion_joint: Option<ImpulseJointHandle>,
+    /// γ (m): the cap on the moment about the normal is γ·f_n.
+    torsion: f64,
     mu: f64,
 }
 
@@ -258,6 +268,18 @@ impl RapierPlant {
                 );
                 (Some(c), None)
             };
+            let torsion_joint = (with_object && arm.torsion() > 0.0 && tip.is_some()).then(|| {
+                let mut spin = GenericJointBuilder::new(JointAxesMask::empty())
+                    .local_frame1(pose_to_glam(&(model.tool * x_to_z())))
+                    .local_frame2(pose_to_glam(&(arm.object_from_tool * x_to_z())))
+                    // The tip must still touch the object (a joint disables that by default
+                    // when told so; here it carries only the spin).
+                    .contacts_enabled(true)
+                    .build();
+                spin.set_motor(JointAxis::AngX, 0.0, 0.0, 0.0, 0.0);
+                spin.set_motor_max_force(JointAxis::AngX, 0.0);
+                world.insert_impulse_joint(tool_link, object, spin)
+            });
             let first_joint = handles[0];
             let link_ids = handles
                 .iter()
@@ -272,6 +294,8 @@ impl RapierPlant {
                 kinds: model.joints().iter().map(|jt| jt.kind).collect(),
                 tip,
                 grasp_joint,
+                torsion_joint,
+                torsion: arm.torsion(),
                 mu: arm.mu,
             });
         }
@@ -463,10 +487,26 @@ impl RapierPlant {
                     let v_o = v_obj + w_obj.cross(&(point - x_obj));
                     let rel = v_o - v_tip;
                     let slip = (rel - normal * rel.dot(&normal)).norm();
-                    m.force = Vector6::new(f.x, f.y, f.z, 0.0, 0.0, 0.0);
+                    // The torsional motor's impulse (last substep, on the tool link about the
+                    // normal — frame 1's X; a unit-axis row): the object feels the opposite.
+                    let spin = arm
+                        .torsion_joint
+                        .and_then(|h| self.world.impulse_joints.get(h))
+                        .map_or(Vector3::zeros(), |joint| {
+                            let tool = self.world.bodies[joint.body1()].position();
+                            let axis = (*tool * joint.data.local_frame1).rotation * Vec3::X;
+                            let impulse = joint.data.motors[JointAxis::AngX as usize].impulse;
+                            -vec_from_glam(axis) * impulse * self.substeps / dt
+                        });
+                    m.force = Vector6::new(f.x, f.y, f.z, spin.x, spin.y, spin.z);
                     m.normal_force = f_n;
                     m.tangential_force = f_t.norm();
-                    m.friction_utilisation = f_t.norm() / (arm.mu * f_n);
+                    let torsional = if arm.torsion > 0.0 {
+                        spin.norm() / (arm.torsion * f_n)
+                    } else {
+                        0.0
+                    };
+                    m.friction_utilisation = (f_t.norm() / (arm.mu * f_n)).max(torsional);
                     m.in_contact = true;
                     m.slip_speed = slip;
                     m.slip_distance += slip * dt;
@@ -505,6 +545,16 @@ impl Plant for RapierPlant {
         let applied = self.actuation.apply(torques);
         apply_torques(&mut self.world.bodies, &self.arms, applied);
         self.last.saturated = self.actuation.saturated();
+        // Torsional friction up to γ·f_n, f_n from the previous step's contact.
+        for (arm, contact) in self.arms.iter().zip(&self.last.contacts) {
+            if let Some(joint) = arm
+                .torsion_joint
+                .and_then(|h| self.world.impulse_joints.get_mut(h, false))
+            {
+                let cap = arm.torsion * contact.normal_force.max(0.0);
+                joint.data.set_motor_max_force(JointAxis::AngX, cap);
+            }
+        }
         self.world.step();
         let t = self.last.state.t + dt;
         if !self.world.quarantine().is_empty() {
