@@ -264,3 +264,15 @@ def test_from_urdf_base_pose_and_world_frames(rng):
         J, Jp = plain.jacobian(q), placed.jacobian(q)
         R = world_from_base[:3, :3]
         np.testing.assert_allclose(Jp, np.vstack([R @ J[:3], R @ J[3:]]), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("robot", sorted(ROBOTS))
+def test_urdf_joint_damping_is_pinocchios(robot):
+    """Pinocchio reads <dynamics damping> into model.damping (Panda: 0.003 per joint)."""
+    rel, base, tip = ROBOTS[robot]
+    path = f"{robots_dir()}/{rel}"
+    ours = cg.Model.from_urdf(path, base, tip)
+    model = pinocchio_reduced(path, ours)
+    np.testing.assert_array_equal(ours.joint_damping, model.damping)
+    if robot == "panda":
+        assert np.all(ours.joint_damping == 0.003)

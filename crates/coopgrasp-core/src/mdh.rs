@@ -280,6 +280,7 @@ impl MdhBuilder {
                         placement: frame_placement,
                         inertia: body,
                         limits: row.limits,
+                        damping: 0.0,
                     };
                     joints
                         .try_push(joint)

@@ -86,6 +86,12 @@ pub struct Joint {
     pub inertia: Inertia,
     /// Limits.
     pub limits: JointLimits,
+    /// Viscous joint damping d (N·m·s/rad, or N·s/m for a prismatic joint): the joint feels
+    /// −d·q̇. From a URDF's `<dynamics damping>`; 0 for MDH tables and the paper arm unless set
+    /// with [`Model::with_joint_damping`]. The dynamics algorithms (RNEA, CRBA, forward
+    /// dynamics) are those of the rigid bodies and leave it out, as Pinocchio's do; the plants
+    /// apply it and the controller compensates it.
+    pub damping: f64,
 }
 
 /// An immutable robot model; see the module documentation.
@@ -163,6 +169,23 @@ impl Model {
     pub fn with_gravity(mut self, gravity: Vector3<f64>) -> Self {
         self.gravity = gravity;
         self
+    }
+
+    /// Returns a copy with the viscous damping of every joint set (`damping`, one per joint, each
+    /// finite and ≥ 0; see [`Joint::damping`]).
+    pub fn with_joint_damping(mut self, damping: &[f64]) -> Result<Self, crate::Error> {
+        crate::error::check_vector("damping", damping, self.nq())?;
+        if let Some(k) = damping.iter().position(|d| *d < 0.0) {
+            return Err(crate::Error::InvalidParameter {
+                joint: k,
+                name: self.joints[k].name,
+                message: "damping must be non-negative",
+            });
+        }
+        for (j, d) in self.joints.iter_mut().zip(damping) {
+            j.damping = *d;
+        }
+        Ok(self)
     }
 
     /// Returns a copy with the base moved: `world_from_base` is prepended to every root joint.

@@ -217,6 +217,14 @@ pub fn from_urdf_str(
         {
             return Err(bad("axis must be a finite non-zero vector".into()));
         }
+        if let Some(d) = &j.dynamics {
+            if !(d.damping.is_finite() && d.damping >= 0.0) {
+                return Err(bad(std::format!(
+                    "dynamics damping {} must be finite and non-negative",
+                    d.damping
+                )));
+            }
+        }
         let l = &j.limit;
         if l.lower.is_nan() || l.upper.is_nan() || l.effort.is_nan() || l.velocity.is_nan() {
             return Err(bad("limits must be numbers".into()));
@@ -343,6 +351,7 @@ pub fn from_urdf_str(
                         placement: origin * Pose::from_parts(Translation3::identity(), align),
                         inertia: Inertia::ZERO,
                         limits,
+                        damping: j.dynamics.as_ref().map_or(0.0, |d| d.damping),
                     })
                     .map_err(|_| UrdfError::Model {
                         path: p(),

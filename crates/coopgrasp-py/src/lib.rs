@@ -319,6 +319,14 @@ impl Model {
             .collect()
     }
 
+    /// Viscous joint damping (nq,) (N·m·s/rad or N·s/m; a URDF's `<dynamics damping>`, else
+    /// 0): the plants apply −d·q̇ and the controller compensates it; RNEA, CRBA and the forward
+    /// dynamics leave it out, as Pinocchio's do.
+    #[getter]
+    fn joint_damping<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, self.model.joints().iter().map(|j| j.damping).collect())
+    }
+
     /// Lower and upper position limits, each (nq,).
     #[getter]
     fn position_limits<'py>(

@@ -1087,6 +1087,8 @@ impl Controller {
                 }
             };
             for (k, (out, &t)) in self.command.torques[j].iter_mut().zip(tau).enumerate() {
+                // The model's joint damping is known: compensated at the measured velocity.
+                let t = t + arm.model.joints()[k].damping * v[k];
                 let limit = arm.model.joints()[k].limits.effort;
                 *out = t.clamp(-limit, limit);
                 if t.abs() > limit {

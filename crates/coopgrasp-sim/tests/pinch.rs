@@ -135,3 +135,36 @@ fn soft_fingers_carry_a_planned_torsion_off_the_contact_line() {
         max_orientation_error(&r)
     );
 }
+
+#[test]
+fn urdf_joint_damping_is_simulated_and_compensated() {
+    // The UR5 with <dynamics damping="2.0"> on every joint (the vendored file has 0).
+    let dir = std::env::temp_dir().join(format!("coopgrasp-damped-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let urdf = std::fs::read_to_string(repo_path("tests/data/ur5_robot.urdf")).unwrap();
+    assert_eq!(urdf.matches("damping=\"0.0\"").count(), 6);
+    std::fs::write(
+        dir.join("ur5_robot.urdf"),
+        urdf.replace("damping=\"0.0\"", "damping=\"2.0\""),
+    )
+    .unwrap();
+    let mut s = pinch(PlantKind::Model);
+    for r in &mut s.robots {
+        if let coopgrasp_sim::scenario::RobotModel::Urdf { path, .. } = &mut r.model {
+            *path = dir.join("ur5_robot.urdf");
+        }
+    }
+    let d = coopgrasp_sim::build::describe(&s).unwrap();
+    assert!(d
+        .arms
+        .iter()
+        .all(|a| a.model.joints().iter().all(|j| j.damping == 2.0)));
+    // Tracking as without damping (4.3e-9 m RMS); uncompensated it was 3.0e-4 m.
+    let r = run(&s, None).unwrap();
+    assert!(
+        r.summary.rms_position_error < 1e-7,
+        "{}",
+        r.summary.rms_position_error
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

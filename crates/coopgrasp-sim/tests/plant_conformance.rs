@@ -67,6 +67,29 @@ fn free_swing_matches_forward_dynamics() {
     }
 }
 
+/// The model's own joint damping (`Joint::damping`, from a URDF's `<dynamics damping>`): a 1 s
+/// free swing against the core's forward dynamics with −d·q̇ at every joint, on both plants —
+/// with the same bounds as the undamped swing; ignoring the damping misses by far more.
+#[test]
+fn free_swing_with_model_joint_damping_matches_forward_dynamics() {
+    let s = common::scenario("paper_three_supports.toml");
+    let (mut system, _, state) = common::set_up(&s);
+    let d = 0.3;
+    for arm in &mut system.arms {
+        let n = arm.model.nq();
+        arm.model = arm.model.clone().with_joint_damping(&vec![d; n]).unwrap();
+    }
+    let damped = common::free_swing_reference_with(&system, &state, 1.0, 1e-4, |v| -d * v);
+    let undamped = common::free_swing_reference(&system, &state, 1.0, 1e-4);
+    let effect = common::max_joint_difference(&damped, &undamped);
+    assert!(effect > 0.05, "the damping must matter: {effect}");
+    for (kind, bound) in [(PlantKind::Model, 1e-10), (PlantKind::Rapier, 1e-3)] {
+        let err = common::free_swing_error(kind, &system, &s, &state, &damped);
+        eprintln!("{kind}: damped free swing |q − q_core| = {err:.2e} rad (damping moves q by {effect:.2})");
+        assert!(err < bound, "{kind}: {err}");
+    }
+}
+
 /// The controller carries the object on both plants, and the plant's measured contact forces
 /// are what moves it: |Σf + m·g − m·Δv/dt| over 2 s, relative to the largest |Σf|.
 /// Measured: model plant 5.3e-8 (its forces are the mid-step constraint forces, the velocity

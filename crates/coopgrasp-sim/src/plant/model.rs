@@ -187,7 +187,10 @@ impl ModelPlant {
                 ))
             })?;
             let mjt = chol.solve(&jc.transpose());
-            let tau = DVector::from_fn(n, |k, _| torques[j][k] + friction.smooth(v[k]));
+            // Applied torque, the plant's joint friction and the model's own joint damping.
+            let tau = DVector::from_fn(n, |k, _| {
+                torques[j][k] + friction.smooth(v[k]) - arm.model.joints()[k].damping * v[k]
+            });
             let fa = chol.solve(&(tau - h));
             if !self.with_object {
                 free_acc.push(fa);

@@ -62,6 +62,8 @@ struct RapierArm {
     /// γ (m): the cap on the moment about the normal is γ·f_n.
     torsion: f64,
     mu: f64,
+    /// The model's viscous damping per joint (`Joint::damping`).
+    damping: Vec<f64>,
 }
 
 /// Arms and object in Rapier; see the module documentation.
@@ -297,6 +299,7 @@ impl RapierPlant {
                 torsion_joint,
                 torsion: arm.torsion(),
                 mu: arm.mu,
+                damping: model.joints().iter().map(|jt| jt.damping).collect(),
             });
         }
         let contacts = vec![ContactMeasurement::default(); arms.len()];
@@ -334,9 +337,12 @@ impl RapierPlant {
             // The fixed root collapses to 0 DoF on the first forward kinematics, which
             // re-indexes the generalised vectors: do it before touching them.
             mb.forward_kinematics(bodies, true);
-            // Rapier's default joint damping (0.1) is replaced by the plant's viscous joint
-            // friction (0 unless `[plant] joint_viscous`), which Rapier integrates implicitly.
-            mb.damping_mut().fill(self.actuation.friction.viscous);
+            // Rapier's default joint damping (0.1) is replaced by the model's joint damping plus
+            // the plant's viscous joint friction (0 unless `[plant] joint_viscous`), which
+            // Rapier integrates implicitly (a force −d·q̇).
+            for (dof, d) in mb.damping_mut().iter_mut().zip(&arm.damping) {
+                *dof = d + self.actuation.friction.viscous;
+            }
             if mb.ndofs() != arm.links.len() {
                 return Err(internal(format!(
                     "arm {}: multibody has {} DoF, the model {}",
