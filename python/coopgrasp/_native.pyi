@@ -10,7 +10,7 @@ from coopgrasp._types import CheckReport, Command, PlantStep, State
 __all__ = ['distribute', 'distribute_batch', 'Distribution', 'ForceProblem', 'Model', 'Controller', 'Plant', 'Scenario', '_read_mcap', '_rpy_from_quaternions', '_run']
 
 _PlantKind = Literal["model", "rapier"]
-_ContactModel = Literal["point", "soft", "soft_finger", "rigid"]
+_ContactModel = Literal["point", "soft", "soft_finger", "soft_coupled", "soft_finger_coupled", "rigid"]
 _Method = Literal["active_set", "exact_cone", "paper", "min_norm", "clarabel"]
 _Friction = Literal["cone", "pyramid"]
 

@@ -220,3 +220,62 @@ def test_overflowing_solution_is_solver_failed():
     P3 = np.array([[0.3, 0, -0.1], [-0.15, 0.26, -0.1], [-0.15, -0.26, -0.1]])
     d = cg.distribute(P3, [1e300, 0, 1e300, 0, 0, 0], mu=0.5, method="min_norm")
     assert d.status == "solver_failed" and "overflowed" in d.reason and np.isfinite(d.objective)
+
+
+def _coupled_cvxpy(case, gamma, facets=None):
+    """Soft fingers whose tangential and torsional friction share one limit surface, written
+    independently: (|f_t|/μ)² + (m_n/γ)² ≤ f_n² (facets=None), or its inscribed linearisation
+    t_k·f_t + σ (μ'/γ) m_n ≤ μ' f_n, μ' = μ cos(π/k)."""
+    P, R, mu, W = case["positions"], case["rotations"], case["mu"], case["wrench"]
+    n = len(P)
+    f = cp.Variable((n, 3))
+    m = cp.Variable(n)
+    moment = sum(cp.hstack([P[j][1] * f[j][2] - P[j][2] * f[j][1], P[j][2] * f[j][0] - P[j][0] * f[j][2], P[j][0] * f[j][1] - P[j][1] * f[j][0]]) + R[j][:, 2] * m[j] for j in range(n))
+    cons = [sum(f[j] for j in range(n)) == W[:3], moment == W[3:]]
+    for j in range(n):
+        local = R[j].T @ f[j]
+        cons.append(local[2] >= 0)
+        if facets is None:
+            cons.append(cp.norm(cp.hstack([local[0] / mu[j], local[1] / mu[j], m[j] / gamma])) <= local[2])
+        else:
+            mu_p = mu[j] * np.cos(np.pi / facets)
+            for i in range(facets):
+                a = 2 * np.pi * i / facets
+                for sign in (1, -1):
+                    cons.append(np.cos(a) * local[0] + np.sin(a) * local[1] + sign * mu_p / gamma * m[j] <= mu_p * local[2])
+    prob = cp.Problem(cp.Minimize(0.5 * (cp.sum_squares(f) + cp.sum_squares(m))), cons)
+    prob.solve(solver=cp.CLARABEL)
+    return prob.status, prob.value
+
+
+def test_coupled_soft_fingers_against_cvxpy():
+    rng = np.random.default_rng(16)
+    gamma = 0.02
+    solved = 0
+    for k in range(150):
+        case = random_case(rng, [2, 3, 4][k % 3], with_robots=False)
+        common = dict(rotations=case["rotations"], mu=case["mu"], model="soft_coupled", torsion=gamma)
+        exact = cg.distribute(case["positions"], case["wrench"], method="clarabel", **common)
+        pyramid = cg.distribute(case["positions"], case["wrench"], method="active_set", **common)
+        status_e, value_e = _coupled_cvxpy(case, gamma)
+        status_p, value_p = _coupled_cvxpy(case, gamma, facets=4)
+        label = f"case {k}: ours {exact.status}/{pyramid.status}, cvxpy {status_e}/{status_p}"
+        assert (exact.status == "optimal") == (status_e == "optimal"), label
+        assert (pyramid.status == "optimal") == (status_p == "optimal"), label
+        if status_e != "optimal":
+            continue
+        assert abs(exact.objective - value_e) <= 1e-6 * max(1.0, value_e), label
+        if status_p == "optimal":
+            solved += 1
+            assert abs(pyramid.objective - value_p) <= 1e-6 * max(1.0, value_p), label
+            # Inscribed: the pyramid's answer costs at least the surface's and lies inside it.
+            assert pyramid.objective >= value_e - 1e-6 * max(1.0, value_e), label
+            for j in range(len(case["positions"])):
+                local = case["rotations"][j].T @ pyramid.forces[j]
+                m_n = case["rotations"][j][:, 2] @ pyramid.moments[j]
+                use = np.hypot(np.hypot(local[0], local[1]) / case["mu"][j], m_n / gamma)
+                assert use <= local[2] * (1 + 1e-9) + 1e-9, label
+    assert solved >= 60, solved
+    # The exact-cone method's cuts are for |f_t| ≤ μ f_n: a coupled soft finger is not that.
+    d = cg.distribute(case["positions"], case["wrench"], method="exact_cone", **common)
+    assert d.status == "not_applicable" and "coupled soft finger" in d.reason

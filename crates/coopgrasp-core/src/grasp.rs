@@ -28,9 +28,19 @@ pub const MAX_UNKNOWNS: usize = 6 * MAX_CONTACTS;
 pub enum ContactModel {
     /// Point contact with Coulomb friction: a force, no moment.
     Point,
-    /// Soft finger: a force plus a torsional moment about the normal, |m_z| ≤ γ·f_z.
+    /// Soft finger: a force plus a torsional moment about the normal, |m_z| ≤ γ·f_z beside
+    /// |f_t| ≤ μ f_z (decoupled limits: the model the paper's pyramid belongs to, each friction
+    /// bounded on its own).
     SoftFinger {
         /// Torsional friction coefficient γ (m).
+        torsion: f64,
+    },
+    /// Soft finger whose tangential and torsional friction share one limit surface, as a real
+    /// (elliptic) contact patch: (|f_t|/μ)² + (m_z/γ)² ≤ f_z², γ > 0. The pyramid linearises it
+    /// inside, |f_t|_k/μ' + |m_z|/γ ≤ f_z per facet (μ' the inscribed pyramid's); the exact
+    /// second-order cone is Clarabel's.
+    SoftFingerCoupled {
+        /// Torsional friction coefficient γ (m), > 0.
         torsion: f64,
     },
     /// Rigid (welded) grasp: any force and moment, bilateral.
@@ -42,7 +52,7 @@ impl ContactModel {
     pub fn dim(&self) -> usize {
         match self {
             ContactModel::Point => 3,
-            ContactModel::SoftFinger { .. } => 4,
+            ContactModel::SoftFinger { .. } | ContactModel::SoftFingerCoupled { .. } => 4,
             ContactModel::Rigid => 6,
         }
     }
@@ -55,14 +65,27 @@ impl ContactModel {
         match kind {
             ContactKind::Point => ContactModel::Point,
             ContactKind::Soft => ContactModel::SoftFinger { torsion },
+            ContactKind::SoftCoupled => ContactModel::SoftFingerCoupled { torsion },
             ContactKind::Rigid => ContactModel::Rigid,
         }
     }
-    /// The model's kind, without its parameters (its name: `point`, `soft`, `rigid`).
+    /// Torsional friction γ of either soft finger (m); `None` for point contacts and rigid
+    /// grasps.
+    pub fn torsion(&self) -> Option<f64> {
+        match *self {
+            ContactModel::SoftFinger { torsion } | ContactModel::SoftFingerCoupled { torsion } => {
+                Some(torsion)
+            }
+            _ => None,
+        }
+    }
+    /// The model's kind, without its parameters (its name: `point`, `soft`, `soft_coupled`,
+    /// `rigid`).
     pub fn kind(&self) -> ContactKind {
         match self {
             ContactModel::Point => ContactKind::Point,
             ContactModel::SoftFinger { .. } => ContactKind::Soft,
+            ContactModel::SoftFingerCoupled { .. } => ContactKind::SoftCoupled,
             ContactModel::Rigid => ContactKind::Rigid,
         }
     }
@@ -318,6 +341,14 @@ impl Grasp {
                     ));
                 }
             }
+            if let ContactModel::SoftFingerCoupled { torsion } = c.model {
+                if !(torsion > 0.0 && torsion.is_finite()) {
+                    return Err(bad(
+                        i,
+                        "a coupled soft finger's torsional friction coefficient must be positive and finite",
+                    ));
+                }
+            }
             if let Some(robot) = &self.robots[i] {
                 if robot
                     .jacobian
@@ -374,7 +405,7 @@ impl Grasp {
         b.fixed_view_mut::<3, 3>(0, 0).copy_from(&c.rotation);
         match c.model {
             ContactModel::Point => {}
-            ContactModel::SoftFinger { .. } => b
+            ContactModel::SoftFinger { .. } | ContactModel::SoftFingerCoupled { .. } => b
                 .fixed_view_mut::<3, 1>(3, 3)
                 .copy_from(&c.rotation.column(2)),
             ContactModel::Rigid => b.fixed_view_mut::<3, 3>(3, 3).copy_from(&c.rotation),
@@ -442,7 +473,7 @@ impl Grasp {
             map[(k, 5)] = 0.0;
             match c.model {
                 ContactModel::Point => {}
-                ContactModel::SoftFinger { .. } => {
+                ContactModel::SoftFinger { .. } | ContactModel::SoftFingerCoupled { .. } => {
                     map[(k, 3)] = r.column(2).dot(&rows3(3));
                 }
                 ContactModel::Rigid => {
@@ -477,21 +508,34 @@ impl Grasp {
                 if let FrictionModel::Pyramid { facets } = self.friction {
                     let k = facets as f64;
                     let mu_eff = c.mu * inscribed;
-                    for i in 0..facets {
-                        let (s, co) = if i < CACHED {
-                            directions[i]
-                        } else {
-                            crate::math::sin_cos(2.0 * core::f64::consts::PI * i as f64 / k)
-                        };
-                        f(LocalConstraint {
-                            id: ConstraintId::Friction {
+                    // A coupled soft finger's facets also carry the torsion, with either sign:
+                    // t_k·f_t + σ (μ'/γ) m_z ≤ μ' f_z (2k facets, numbered k·(σ < 0) + i).
+                    let coupling = match c.model {
+                        ContactModel::SoftFingerCoupled { torsion } => Some(mu_eff / torsion),
+                        _ => None,
+                    };
+                    let signs: &[f64] = if coupling.is_some() {
+                        &[1.0, -1.0]
+                    } else {
+                        &[0.0]
+                    };
+                    for (half, sign) in signs.iter().enumerate() {
+                        for i in 0..facets {
+                            let (s, co) = if i < CACHED {
+                                directions[i]
+                            } else {
+                                crate::math::sin_cos(2.0 * core::f64::consts::PI * i as f64 / k)
+                            };
+                            f(LocalConstraint {
+                                id: ConstraintId::Friction {
+                                    contact: j,
+                                    facet: half * facets + i,
+                                },
                                 contact: j,
-                                facet: i,
-                            },
-                            contact: j,
-                            coeffs: [co, s, -mu_eff, 0.0, 0.0, 0.0],
-                            bound: 0.0,
-                        });
+                                coeffs: [co, s, -mu_eff, sign * coupling.unwrap_or(0.0), 0.0, 0.0],
+                                bound: 0.0,
+                            });
+                        }
                     }
                 }
                 f(LocalConstraint {
@@ -500,7 +544,10 @@ impl Grasp {
                     coeffs: [0.0, 0.0, -1.0, 0.0, 0.0, 0.0],
                     bound: -self.f_min,
                 });
-                if let ContactModel::SoftFinger { torsion } = c.model {
+                // Both soft fingers bound the torsion by γ f_z (for the coupled one it is the
+                // limit surface's own bound at f_t = 0, kept so that the exact cone — which
+                // leaves the facets out — sees it).
+                if let Some(torsion) = c.model.torsion() {
                     for positive in [true, false] {
                         let sign = if positive { 1.0 } else { -1.0 };
                         f(LocalConstraint {

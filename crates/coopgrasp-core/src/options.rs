@@ -124,6 +124,9 @@ named_options! {
         Point = "point",
         /// Soft finger: point contact plus torsional friction (also parsed from "soft_finger").
         Soft = "soft" | "soft_finger",
+        /// Soft finger whose tangential and torsional friction share one limit surface,
+        /// (|f_t|/μ)² + (m_n/γ)² ≤ f_n² (also parsed from "soft_finger_coupled").
+        SoftCoupled = "soft_coupled" | "soft_finger_coupled",
         /// Rigid (welded) grasp.
         Rigid = "rigid",
     }

@@ -13,7 +13,10 @@ fn option_names_round_trip_and_unknown_names_list_the_valid_ones() {
         ["active_set", "exact_cone", "paper", "min_norm", "clarabel"]
     );
     assert_eq!(FrictionKind::NAMES, ["pyramid", "cone"]);
-    assert_eq!(ContactKind::NAMES, ["point", "soft", "rigid"]);
+    assert_eq!(
+        ContactKind::NAMES,
+        ["point", "soft", "soft_coupled", "rigid"]
+    );
     for (m, name) in Method::ALL.iter().zip(Method::NAMES) {
         assert_eq!(m.to_string(), *name);
         assert_eq!(name.parse::<Method>().unwrap(), *m);

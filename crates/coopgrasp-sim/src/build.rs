@@ -48,17 +48,20 @@ impl ArmDescription {
     pub fn constraint_dim(&self) -> usize {
         match self.contact_model {
             ContactModel::Rigid => 6,
-            ContactModel::SoftFinger { torsion } if torsion > 0.0 => 4,
+            _ if self.torsion() > 0.0 => 4,
             _ => 3,
         }
     }
 
-    /// Torsional friction γ (m) of a soft finger; 0 otherwise.
+    /// Torsional friction γ (m) of either soft finger; 0 otherwise.
     pub fn torsion(&self) -> f64 {
-        match self.contact_model {
-            ContactModel::SoftFinger { torsion } => torsion,
-            _ => 0.0,
-        }
+        self.contact_model.torsion().unwrap_or(0.0)
+    }
+
+    /// Whether the contact is a coupled soft finger (tangential and torsional friction share
+    /// one limit surface, (|f_t|/μ)² + (m_n/γ)² ≤ f_n²).
+    pub fn coupled(&self) -> bool {
+        matches!(self.contact_model, ContactModel::SoftFingerCoupled { .. })
     }
 }
 

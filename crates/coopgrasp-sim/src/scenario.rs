@@ -704,11 +704,12 @@ pub struct ContactSpec {
     /// Contact frame in the object frame as [yaw, pitch, roll] (rad); its z axis is the inward
     /// normal.
     pub rpy: [Finite; 3],
-    /// "point", "soft" or "rigid".
+    /// "point", "soft" (decoupled torsional friction), "soft_coupled" (one limit surface for
+    /// tangential and torsional friction) or "rigid".
     pub model: ContactKind,
     /// Friction coefficient μ.
     pub mu: Positive,
-    /// Torsional friction γ (m) of a soft finger.
+    /// Torsional friction γ (m) of a soft finger (> 0 for a coupled one).
     #[serde(default = "zero_nn")]
     pub torsion: NonNegative,
 }

@@ -168,3 +168,36 @@ fn urdf_joint_damping_is_simulated_and_compensated() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn coupled_soft_fingers_hold_the_roll_and_stay_inside_their_limit_surface() {
+    let coupled = |plant, beside: f64| {
+        let mut s = soft_pinch(plant);
+        for r in &mut s.robots {
+            r.contact.model = coopgrasp_core::ContactKind::SoftCoupled;
+            r.contact.position[1] = coopgrasp_sim::scenario::Finite(beside);
+        }
+        s
+    };
+    for plant in [PlantKind::Model, PlantKind::Rapier] {
+        let r = run(&coupled(plant, 0.0), None).unwrap();
+        assert_eq!(r.summary.non_optimal_steps, 0, "{plant:?}");
+        assert!(
+            max_orientation_error(&r) <= 2e-3,
+            "{plant:?}: {}",
+            max_orientation_error(&r)
+        );
+        assert!(r.summary.max_slip <= 0.5e-3, "{plant:?}");
+    }
+    // 3 cm beside the contact line: on the model plant the measured forces use at most the
+    // whole limit surface (the plan's inscribed pyramid lies inside it; measured 0.64).
+    let r = run(&coupled(PlantKind::Model, 0.03), Some(3.0)).unwrap();
+    let most = r
+        .samples
+        .iter()
+        .flat_map(|x| x.contacts.iter().map(|c| c.friction_utilisation))
+        .fold(0.0, f64::max);
+    assert!(most > 0.5 && most <= 1.0 + 1e-6, "{most}");
+    let r = run(&coupled(PlantKind::Rapier, 0.03), Some(3.0)).unwrap();
+    assert!(r.summary.dropped_at.is_none() && max_orientation_error(&r) < 0.015);
+}

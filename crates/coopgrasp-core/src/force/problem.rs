@@ -181,6 +181,12 @@ pub enum NotApplicable {
     },
     /// The exact cone needs the `clarabel` feature or the `exact_cone` method.
     ConeNeedsConicSolver,
+    /// The exact-cone method's cutting planes are for |f_t| ≤ μ f_n; a coupled soft finger's
+    /// limit surface is not that cone.
+    CoupledSoftFinger {
+        /// The contact.
+        contact: usize,
+    },
 }
 
 impl core::fmt::Display for NotApplicable {
@@ -198,6 +204,7 @@ impl core::fmt::Display for NotApplicable {
             NotApplicable::ReducedInfeasible => write!(f, "the paper's reduced problem (eqs. 16-28) has no feasible design variables"),
             NotApplicable::ConstraintViolated { constraint, violation } => write!(f, "the minimum-norm forces violate {constraint} by {violation:.3e}"),
             NotApplicable::ConeNeedsConicSolver => write!(f, "the exact friction cone needs the exact_cone or clarabel method"),
+            NotApplicable::CoupledSoftFinger { contact } => write!(f, "the exact_cone method handles decoupled soft fingers only; contact {} is a coupled soft finger (use clarabel for its exact limit surface, or the pyramid)", contact + 1),
         }
     }
 }
@@ -351,7 +358,8 @@ pub struct Distribution {
     /// before distributing because it is within [`Settings::unproducible_tolerance`] (zero when
     /// the request was producible).
     pub unproducible: Vector6<f64>,
-    /// `|f_t| / (μ f_n)` per frictional contact (0 for rigid grasps).
+    /// `|f_t| / (μ f_n)` per frictional contact (0 for rigid grasps; for a coupled soft finger
+    /// the use of its limit surface, `|(f_t, μ m_z/γ)| / (μ f_n)`).
     pub friction_utilisation: [f64; MAX_CONTACTS],
     /// `|τ| / τ_max` per robot joint.
     pub torque_utilisation: [[f64; MAX_DOF]; MAX_CONTACTS],

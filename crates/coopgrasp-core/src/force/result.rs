@@ -40,7 +40,12 @@ pub(crate) fn fill(
         }
         d.forces[j] = w;
         if c.model.is_frictional() {
-            let ft = tangential(g, off);
+            let mut ft = tangential(g, off);
+            if let crate::grasp::ContactModel::SoftFingerCoupled { torsion } = c.model {
+                // The coupled limit surface's use: |(f_t, μ m_z/γ)| / (μ f_z).
+                let m = g[off + 3] * c.mu / torsion;
+                ft = crate::math::sqrt(ft * ft + m * m);
+            }
             let fn_ = g[off + 2];
             d.friction_utilisation[j] = if fn_ > 0.0 {
                 ft / (c.mu * fn_)

@@ -35,10 +35,17 @@ pub fn most_violated(
         for (j, c) in grasp.contacts.iter().enumerate() {
             if c.model.is_frictional() {
                 let off = grasp.offset(j);
-                consider(
-                    ConstraintId::FrictionCone { contact: j },
-                    tangential(g, off) - c.mu * g[off + 2],
-                );
+                // A coupled soft finger's limit surface, in the cone's units (N):
+                // μ·(|(f_t/μ, m_z/γ)| − f_z).
+                let excess = match c.model {
+                    crate::grasp::ContactModel::SoftFingerCoupled { torsion } => {
+                        let t = tangential(g, off);
+                        let m = g[off + 3] * c.mu / torsion;
+                        math::sqrt(t * t + m * m) - c.mu * g[off + 2]
+                    }
+                    _ => tangential(g, off) - c.mu * g[off + 2],
+                };
+                consider(ConstraintId::FrictionCone { contact: j }, excess);
             }
         }
     }

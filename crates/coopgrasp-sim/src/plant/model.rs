@@ -28,6 +28,8 @@ struct PlantArm {
     mu: f64,
     /// Torsional friction γ of a soft finger (m); 0 otherwise.
     torsion: f64,
+    /// A coupled soft finger (one limit surface for both frictions).
+    coupled: bool,
 }
 
 /// The closed-chain model plant; see the module documentation.
@@ -90,6 +92,7 @@ impl ModelPlant {
                 frictional: a.contact_model.is_frictional(),
                 mu: a.mu,
                 torsion: a.torsion(),
+                coupled: a.coupled(),
             })
             .collect();
         let contacts = arms
@@ -343,18 +346,23 @@ impl ModelPlant {
             m.force = *f;
             m.normal_force = local.z;
             m.tangential_force = ft;
-            // A soft finger's moment about its normal against γ·f_n (decoupled limits, as the
-            // force distribution's soft-finger model): the larger of the two uses.
+            // A soft finger's moment about its normal against γ·f_n: the larger of the two uses
+            // (decoupled limits), or their root sum of squares (the coupled limit surface).
             let torsion = (r.transpose() * f.fixed_rows::<3>(3)).z.abs();
             m.friction_utilisation = if !arm.frictional {
                 0.0
             } else if local.z > 0.0 {
+                let tangential = ft / (arm.mu * local.z);
                 let torsional = if arm.torsion > 0.0 {
                     torsion / (arm.torsion * local.z)
                 } else {
                     0.0
                 };
-                (ft / (arm.mu * local.z)).max(torsional)
+                if arm.coupled {
+                    tangential.hypot(torsional)
+                } else {
+                    tangential.max(torsional)
+                }
             } else {
                 PULLING
             };

@@ -5,7 +5,7 @@ use std::vec::Vec;
 
 use super::{ForceMethod, Outcome, Problem, Workspace};
 use crate::force::problem::{Distribution, SolverFailure, Status};
-use crate::grasp::{ConstraintId, FrictionModel};
+use crate::grasp::{ConstraintId, ContactModel, FrictionModel};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -99,6 +99,27 @@ fn solve(problem: &Problem<'_>, ws: &mut Workspace) -> Distribution {
                 continue;
             }
             let off = grasp.offset(j);
+            if let ContactModel::SoftFingerCoupled { torsion } = c.model {
+                // The coupled limit surface: s = (μ f_z, f_x, f_y, (μ/γ) m_z) in a 4-D cone.
+                for (r, (col, coef)) in [
+                    (off + 2, -c.mu),
+                    (off, -1.0),
+                    (off + 1, -1.0),
+                    (off + 3, -c.mu / torsion),
+                ]
+                .into_iter()
+                .enumerate()
+                {
+                    ai.push(row + r);
+                    aj.push(col);
+                    av.push(coef);
+                }
+                b.extend_from_slice(&[0.0; 4]);
+                row += 4;
+                cones.push(SupportedConeT::SecondOrderConeT(4));
+                cone_contacts.push(j);
+                continue;
+            }
             // s = (μ f_z, f_x, f_y) = −A x  ⇒  A rows −μ e_z, −e_x, −e_y; b = 0.
             for (r, (col, coef)) in [(off + 2, -c.mu), (off, -1.0), (off + 1, -1.0)]
                 .into_iter()

@@ -4,9 +4,9 @@
 //! active set, until every cone holds to 1e-10 relative.
 use super::active_set::{reduce_rows, resume_qp, solve_reduced};
 use super::{ForceMethod, Outcome, Problem, Workspace};
-use crate::force::problem::{Distribution, Status};
+use crate::force::problem::{Distribution, NotApplicable, Status};
 use crate::force::verify::tangential;
-use crate::grasp::{ConstraintId, LocalConstraint};
+use crate::grasp::{ConstraintId, ContactModel, LocalConstraint};
 use crate::math;
 
 /// Initial tangent planes per cone.
@@ -32,6 +32,17 @@ pub(crate) struct ExactCone;
 impl ForceMethod for ExactCone {
     fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace, out: &mut Distribution) -> Outcome {
         let grasp = p.grasp;
+        if let Some(contact) = grasp
+            .contacts
+            .iter()
+            .position(|c| matches!(c.model, ContactModel::SoftFingerCoupled { .. }))
+        {
+            out.reset(
+                grasp.contacts.len(),
+                Status::NotApplicable(NotApplicable::CoupledSoftFinger { contact }),
+            );
+            return Ok(());
+        }
         if let Err(status) = ws.reduce(p) {
             out.reset(grasp.contacts.len(), status);
             return Ok(());

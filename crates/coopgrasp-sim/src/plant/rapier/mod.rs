@@ -22,7 +22,9 @@
 //!   contact normal — target velocity 0, stiffness and damping 0, so a hard constraint on the
 //!   relative spin — whose force is capped at γ·f_n, f_n the contact's normal force of the
 //!   previous step: Coulomb friction about the normal, up to γ·f_n, as the force distribution's
-//!   decoupled soft-finger model plans it.
+//!   decoupled soft-finger model plans it. For a coupled soft finger the cap is what the step
+//!   before's tangential load leaves of the limit surface, γ·√(f_n² − (f_t/μ)²) (the tangential
+//!   friction itself stays Rapier's circular cone μ·f_n: the coupling is one-way).
 //! - rigid grasps: a fixed impulse joint between the tool link and the object.
 //!
 //! Measured contact forces come from the narrow phase (impulse / dt, the impulses being totals
@@ -59,8 +61,10 @@ struct RapierArm {
     grasp_joint: Option<ImpulseJointHandle>,
     /// A soft finger's torsional friction: the joint whose motor about the normal carries it.
     torsion_joint: Option<ImpulseJointHandle>,
-    /// γ (m): the cap on the moment about the normal is γ·f_n.
+    /// γ (m): the cap on the moment about the normal is γ·f_n (decoupled), or
+    /// γ·√(f_n² − (f_t/μ)²) (coupled).
     torsion: f64,
+    coupled: bool,
     mu: f64,
     /// The model's viscous damping per joint (`Joint::damping`).
     damping: Vec<f64>,
@@ -298,6 +302,7 @@ impl RapierPlant {
                 grasp_joint,
                 torsion_joint,
                 torsion: arm.torsion(),
+                coupled: arm.coupled(),
                 mu: arm.mu,
                 damping: model.joints().iter().map(|jt| jt.damping).collect(),
             });
@@ -512,7 +517,12 @@ impl RapierPlant {
                     } else {
                         0.0
                     };
-                    m.friction_utilisation = (f_t.norm() / (arm.mu * f_n)).max(torsional);
+                    let tangential = f_t.norm() / (arm.mu * f_n);
+                    m.friction_utilisation = if arm.coupled {
+                        tangential.hypot(torsional)
+                    } else {
+                        tangential.max(torsional)
+                    };
                     m.in_contact = true;
                     m.slip_speed = slip;
                     m.slip_distance += slip * dt;
@@ -557,7 +567,14 @@ impl Plant for RapierPlant {
                 .torsion_joint
                 .and_then(|h| self.world.impulse_joints.get_mut(h, false))
             {
-                let cap = arm.torsion * contact.normal_force.max(0.0);
+                let f_n = contact.normal_force.max(0.0);
+                let cap = if arm.coupled {
+                    // What the tangential load of the step before leaves of the limit surface.
+                    let used = contact.tangential_force / arm.mu;
+                    arm.torsion * (f_n * f_n - used * used).max(0.0).sqrt()
+                } else {
+                    arm.torsion * f_n
+                };
                 joint.data.set_motor_max_force(JointAxis::AngX, cap);
             }
         }
