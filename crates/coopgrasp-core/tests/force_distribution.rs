@@ -125,6 +125,12 @@ fn check(case: &Case, d: &cg::Distribution, tol: f64, mu_scale_pyramid: bool) {
         let local_m = c.rotation.transpose() * m;
         match c.model {
             ContactModel::Rigid => {}
+            ContactModel::SoftFingerCoupled { torsion } => {
+                // The limit surface itself (what the inscribed pyramid and the cone keep inside).
+                let use_ = (local.x.hypot(local.y) / c.mu).hypot(local_m.z / torsion);
+                assert!(use_ <= local.z + tol * scale, "contact {j}: coupled surface");
+                assert!(local_m.x.abs() < tol * scale && local_m.y.abs() < tol * scale);
+            }
             ContactModel::Point | ContactModel::SoftFinger { .. } => {
                 if let FrictionModel::Pyramid { facets } = g.friction {
                     let mu_eff = if mu_scale_pyramid {
