@@ -1,4 +1,5 @@
-//! URDF loading (feature `urdf`): the serial chain from a base link to a tip link.
+//! URDF (feature `urdf`): loading the serial chain from a base link to a tip link
+//! ([`from_urdf`]), and writing any model back as URDF ([`to_string`]).
 //!
 //! - Fixed joints are folded into the neighbouring placements.
 //! - Every joint that hangs off the chain (fixed or movable) is **locked at zero** and the bodies
@@ -407,4 +408,166 @@ fn inertia_matrix(i: &urdf_rs::Inertia) -> Matrix3<f64> {
     Matrix3::new(
         i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
     )
+}
+
+/// The root link of a URDF written by [`to_string`]: the model's world frame (its base
+/// placement is in the root joints' origins).
+pub const ROOT_LINK: &str = "world_base";
+
+/// `model` as URDF text that Pinocchio, MuJoCo and RViz load: the root link [`ROOT_LINK`]
+/// (the world frame), one link per joint named `<joint>_link` carrying the joint body's mass,
+/// centre of mass and inertia about it, the joints with their origins (`parent_from_joint`,
+/// axis z), limits (an unbounded revolute joint is `continuous`; an unbounded prismatic
+/// joint's limits are written ±1e9 m, URDF having no infinity; an unbounded effort or velocity
+/// is written 0, URDF's "no limit") and damping, and the tool frame as the link
+/// `model.tool_name` on a fixed joint. Gravity is not part of URDF. Loading it back with
+/// [`from_urdf_str`] from [`ROOT_LINK`] to [`tool_link_name`] gives the same kinematics and
+/// dynamics to rounding (rotations travel as roll-pitch-yaw; tested to 1e-12, and in Pinocchio
+/// to 1e-9).
+pub fn to_string(model: &Model) -> String {
+    use core::fmt::Write as _;
+    let fmt = |x: f64| -> String { std::format!("{x}") };
+    let vec3 = |v: &Vector3<f64>| std::format!("{} {} {}", fmt(v.x), fmt(v.y), fmt(v.z));
+    let origin = |p: &Pose| {
+        let (roll, pitch, yaw) = urdf_rpy(p.rotation.matrix());
+        std::format!(
+            "<origin xyz=\"{}\" rpy=\"{} {} {}\"/>",
+            vec3(&p.translation.vector),
+            fmt(roll),
+            fmt(pitch),
+            fmt(yaw)
+        )
+    };
+    let link_of = |k: usize| std::format!("{}_link", model.joints()[k].name);
+    let tool_link = tool_link_name(model);
+    let mut out = String::new();
+    let _ = writeln!(out, "<?xml version=\"1.0\"?>");
+    let _ = writeln!(
+        out,
+        "<!-- written by coopgrasp from the model '{}' -->",
+        escape(&model.name)
+    );
+    let _ = writeln!(out, "<robot name=\"{}\">", escape(&model.name));
+    let _ = writeln!(out, "  <link name=\"{ROOT_LINK}\"/>");
+    for (k, joint) in model.joints().iter().enumerate() {
+        let link = link_of(k);
+        let _ = writeln!(out, "  <link name=\"{}\">", escape(&link));
+        let body = &joint.inertia;
+        if body.mass > 0.0 {
+            let c = body.first_moment / body.mass;
+            // About the centre of mass (parallel axes), in the link frame's axes.
+            let i = body.rotational
+                - (Matrix3::identity() * c.norm_squared() - c * c.transpose()) * body.mass;
+            let _ = writeln!(out, "    <inertial>");
+            let _ = writeln!(out, "      <origin xyz=\"{}\" rpy=\"0 0 0\"/>", vec3(&c));
+            let _ = writeln!(out, "      <mass value=\"{}\"/>", fmt(body.mass));
+            let _ = writeln!(
+                out,
+                "      <inertia ixx=\"{}\" ixy=\"{}\" ixz=\"{}\" iyy=\"{}\" iyz=\"{}\" izz=\"{}\"/>",
+                fmt(i[(0, 0)]),
+                fmt(i[(0, 1)]),
+                fmt(i[(0, 2)]),
+                fmt(i[(1, 1)]),
+                fmt(i[(1, 2)]),
+                fmt(i[(2, 2)])
+            );
+            let _ = writeln!(out, "    </inertial>");
+        }
+        let _ = writeln!(out, "  </link>");
+        let limits = joint.limits;
+        let unbounded = !limits.lower.is_finite() && !limits.upper.is_finite();
+        let kind = match joint.kind {
+            JointKind::Revolute if unbounded => "continuous",
+            JointKind::Revolute => "revolute",
+            JointKind::Prismatic => "prismatic",
+        };
+        let parent = joint.parent.map_or(ROOT_LINK.to_string(), link_of);
+        let _ = writeln!(
+            out,
+            "  <joint name=\"{}\" type=\"{kind}\">",
+            escape(&joint.name)
+        );
+        let _ = writeln!(out, "    <parent link=\"{}\"/>", escape(&parent));
+        let _ = writeln!(out, "    <child link=\"{}\"/>", escape(&link));
+        let _ = writeln!(out, "    {}", origin(&joint.placement));
+        let _ = writeln!(out, "    <axis xyz=\"0 0 1\"/>");
+        let finite_or = |x: f64, unbounded: f64| if x.is_finite() { x } else { unbounded };
+        let rate = |x: f64| if x.is_finite() { x } else { 0.0 };
+        let position = if kind == "continuous" {
+            String::new()
+        } else {
+            std::format!(
+                " lower=\"{}\" upper=\"{}\"",
+                fmt(finite_or(limits.lower, -1e9)),
+                fmt(finite_or(limits.upper, 1e9))
+            )
+        };
+        let _ = writeln!(
+            out,
+            "    <limit{position} effort=\"{}\" velocity=\"{}\"/>",
+            fmt(rate(limits.effort)),
+            fmt(rate(limits.velocity))
+        );
+        let _ = writeln!(
+            out,
+            "    <dynamics damping=\"{}\" friction=\"0\"/>",
+            fmt(joint.damping)
+        );
+        let _ = writeln!(out, "  </joint>");
+    }
+    if let Some(last) = model.nq().checked_sub(1) {
+        let _ = writeln!(out, "  <link name=\"{}\"/>", escape(&tool_link));
+        let _ = writeln!(
+            out,
+            "  <joint name=\"{}_fixed\" type=\"fixed\">",
+            escape(&tool_link)
+        );
+        let _ = writeln!(out, "    <parent link=\"{}\"/>", escape(&link_of(last)));
+        let _ = writeln!(out, "    <child link=\"{}\"/>", escape(&tool_link));
+        let _ = writeln!(out, "    {}", origin(&model.tool));
+        let _ = writeln!(out, "  </joint>");
+    }
+    let _ = writeln!(out, "</robot>");
+    out
+}
+
+/// The link name of the tool frame in [`to_string`]'s URDF (the model's tool name, suffixed
+/// `_tool` if a joint link or the root already has it).
+pub fn tool_link_name(model: &Model) -> String {
+    let mut tool_link = model.tool_name.to_string();
+    if tool_link == ROOT_LINK
+        || (0..model.nq()).any(|k| std::format!("{}_link", model.joints()[k].name) == tool_link)
+    {
+        tool_link.push_str("_tool");
+    }
+    tool_link
+}
+
+/// URDF's (roll, pitch, yaw) of `r` = Rz(yaw)·Ry(pitch)·Rx(roll), accurate to rounding even
+/// next to pitch = ±π/2 (URDF files put joints there: the UR5's π/2 − 1.8e-9): pitch from atan2
+/// (not asin), yaw from the first column, and roll solved from what is left, so that the three
+/// reproduce `r` whatever precision yaw alone has there.
+fn urdf_rpy(r: &Matrix3<f64>) -> (f64, f64, f64) {
+    let cos_pitch = r[(0, 0)].hypot(r[(1, 0)]);
+    let pitch = (-r[(2, 0)]).atan2(cos_pitch);
+    let yaw = if cos_pitch > 0.0 {
+        r[(1, 0)].atan2(r[(0, 0)])
+    } else {
+        0.0
+    };
+    let rest = (Rotation3::from_axis_angle(&Vector3::z_axis(), yaw)
+        * Rotation3::from_axis_angle(&Vector3::y_axis(), pitch))
+    .matrix()
+    .transpose()
+        * r;
+    let roll = rest[(2, 1)].atan2(rest[(1, 1)]);
+    (roll, pitch, yaw)
+}
+
+/// XML attribute text.
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
 }

@@ -173,3 +173,63 @@ fn real_urdfs_load() {
         panda.joints()[6].inertia.mass
     );
 }
+
+/// `urdf::to_string` and back: the paper arm (with a base placement, an unbounded prismatic
+/// joint), the UR5 and the Panda load back with the same kinematics and dynamics to 1e-12 at
+/// random states (rotations travel as roll-pitch-yaw: equal to rounding, not bit for bit), with
+/// the same names, kinds, damping and limits (Pinocchio loads the text too:
+/// `tests/python/test_urdf_export.py`).
+#[test]
+fn written_urdf_loads_back_as_the_same_model() {
+    let base = cg::Pose::from_parts(
+        nalgebra::Translation3::new(0.3, -0.2, 0.5),
+        nalgebra::Rotation3::from_euler_angles(0.1, -0.2, 0.4),
+    );
+    let mut rng = common::Rng::new(44);
+    for model in [cg::paper_arm_at(base), common::ur5(), common::panda()] {
+        let text = cg::urdf::to_string(&model);
+        let tool = cg::urdf::tool_link_name(&model);
+        let back = load(&text, cg::urdf::ROOT_LINK, &tool).unwrap();
+        let (mut d1, mut d2) = (Data::new(&model), Data::new(&back));
+        for _ in 0..20 {
+            let q = rng.configuration(&model);
+            let v = rng.vector(model.nq(), -2.0, 2.0);
+            let a = rng.vector(model.nq(), -2.0, 2.0);
+            let (t1, t2) = (
+                cg::forward_kinematics(&model, &mut d1, &q).unwrap(),
+                cg::forward_kinematics(&back, &mut d2, &q).unwrap(),
+            );
+            assert!((t1.to_homogeneous() - t2.to_homogeneous()).abs().max() < 1e-12);
+            let (r1, r2) = (
+                cg::rnea(&model, &mut d1, &q, &v, &a).unwrap().to_vec(),
+                cg::rnea(&back, &mut d2, &q, &v, &a).unwrap().to_vec(),
+            );
+            for (x, y) in r1.iter().zip(&r2) {
+                assert!(
+                    (x - y).abs() < 1e-12 * (1.0 + x.abs()),
+                    "{}: rnea {x} vs {y}",
+                    model.name
+                );
+            }
+            cg::crba(&model, &mut d1, &q).unwrap();
+            cg::crba(&back, &mut d2, &q).unwrap();
+            assert!(
+                (d1.mass_matrix - d2.mass_matrix).abs().max() < 1e-12,
+                "{}",
+                model.name
+            );
+        }
+        for (j1, j2) in model.joints().iter().zip(back.joints()) {
+            assert_eq!(
+                (j1.name, j1.kind, j1.damping),
+                (j2.name, j2.kind, j2.damping)
+            );
+            if j1.limits.lower.is_finite() {
+                assert_eq!(
+                    (j1.limits.lower, j1.limits.upper),
+                    (j2.limits.lower, j2.limits.upper)
+                );
+            }
+        }
+    }
+}

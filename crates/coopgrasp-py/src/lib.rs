@@ -319,6 +319,30 @@ impl Model {
             .collect()
     }
 
+    /// The root link of the URDF that `to_urdf` writes (the model's world frame).
+    #[classattr]
+    #[allow(non_snake_case)]
+    fn URDF_ROOT_LINK() -> &'static str {
+        core_::urdf::ROOT_LINK
+    }
+
+    /// The model as URDF text (Pinocchio, MuJoCo and RViz load it): the root link
+    /// `Model.URDF_ROOT_LINK` (the world frame, the base placement in the root joints),
+    /// `<joint>_link` per joint with its mass, centre of mass and inertia, limits (an unbounded
+    /// revolute joint is `continuous`, an unbounded prismatic one ±1e9 m, an unbounded effort or
+    /// velocity 0) and damping, and the tool frame as the link `urdf_tool_link`. Gravity is not
+    /// part of URDF. `Model.from_urdf(path, Model.URDF_ROOT_LINK, model.urdf_tool_link)` loads
+    /// it back.
+    fn to_urdf(&self) -> String {
+        core_::urdf::to_string(&self.model)
+    }
+
+    /// The tool frame's link in `to_urdf`'s text (the tool's name, unless a joint link has it).
+    #[getter]
+    fn urdf_tool_link(&self) -> String {
+        core_::urdf::tool_link_name(&self.model)
+    }
+
     /// Viscous joint damping (nq,) (N·m·s/rad or N·s/m; a URDF's `<dynamics damping>`, else
     /// 0): the plants apply −d·q̇ and the controller compensates it; RNEA, CRBA and the forward
     /// dynamics leave it out, as Pinocchio's do.

@@ -57,6 +57,27 @@ enum Command {
         #[arg(long, default_value_t = 0.0)]
         time: f64,
     },
+    /// Write a scenario's robot model in another format.
+    Export {
+        #[command(subcommand)]
+        format: ExportFormat,
+    },
+}
+
+#[derive(Subcommand)]
+enum ExportFormat {
+    /// A robot as URDF (its base placement in the root joints; root link `world_base`), which
+    /// Pinocchio, MuJoCo and RViz load.
+    Urdf {
+        /// Scenario file (default: the embedded paper scenario).
+        scenario: Option<PathBuf>,
+        /// The robot's name in the scenario.
+        #[arg(long)]
+        robot: String,
+        /// Output file (default: standard output).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
 fn load(path: &Option<PathBuf>) -> Result<Scenario, ExitCode> {
@@ -202,6 +223,45 @@ fn main() -> ExitCode {
                     }
                 }
                 Err(e) => failure(e),
+            }
+        }
+        Command::Export {
+            format:
+                ExportFormat::Urdf {
+                    scenario,
+                    robot,
+                    out,
+                },
+        } => {
+            let s = match load(&scenario) {
+                Ok(s) => s,
+                Err(c) => return c,
+            };
+            let description = match describe(&s) {
+                Ok(d) => d,
+                Err(e) => return failure(e.into()),
+            };
+            let Some(arm) = description.arms.iter().find(|a| a.name == robot) else {
+                let names: Vec<&str> = description.arms.iter().map(|a| a.name.as_str()).collect();
+                eprintln!(
+                    "error: --robot: no robot '{robot}' in the scenario (robots: {})",
+                    names.join(", ")
+                );
+                return ExitCode::from(2);
+            };
+            let text = coopgrasp_core::urdf::to_string(&arm.model);
+            match out {
+                None => {
+                    print!("{text}");
+                    ExitCode::SUCCESS
+                }
+                Some(path) => match std::fs::write(&path, text) {
+                    Ok(()) => ExitCode::SUCCESS,
+                    Err(e) => {
+                        eprintln!("error: {}: cannot write: {e}", path.display());
+                        ExitCode::from(2)
+                    }
+                },
             }
         }
         Command::Distribute { scenario, time } => {
