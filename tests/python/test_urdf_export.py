@@ -75,3 +75,25 @@ def test_urdf_model_urdf_is_a_fixed_point(robot, rng, tmp_path):
         np.testing.assert_allclose(second.fk(q), first.fk(q), rtol=0, atol=1e-12)
         np.testing.assert_allclose(second.rnea(q, v, a), first.rnea(q, v, a), rtol=0, atol=1e-12)
         np.testing.assert_allclose(second.crba(q), first.crba(q), rtol=0, atol=1e-12)
+
+
+def test_cli_exports_a_scenario_robot():
+    import pathlib
+    import subprocess
+
+    binary = pathlib.Path(__file__).resolve().parents[2] / "target" / "release" / "coopgrasp"
+    r = subprocess.run([str(binary), "export", "urdf", "--robot", "robot2"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    model = pin.buildModelFromXML(r.stdout)
+    assert model.nq == 6 and model.existFrame("tool")
+    # The base placement travels: at the controller's initial configuration the exported
+    # robot2's tool is on its contact point, object position + R · (contact position).
+    scenario = cg.Scenario.default()
+    state = cg.Controller(scenario).initial_state()
+    contact = np.array(scenario.to_dict()["robots"][1]["contact"]["position"])
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, state.q[1])
+    tool = data.oMf[model.getFrameId("tool")].translation
+    np.testing.assert_allclose(tool, state.position + state.rotation @ contact, rtol=0, atol=1e-9)
+    r = subprocess.run([str(binary), "export", "urdf", "--robot", "nope"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "no robot 'nope'" in r.stderr and "robot1, robot2, robot3" in r.stderr
