@@ -128,7 +128,10 @@ fn check(case: &Case, d: &cg::Distribution, tol: f64, mu_scale_pyramid: bool) {
             ContactModel::SoftFingerCoupled { torsion } => {
                 // The limit surface itself (what the inscribed pyramid and the cone keep inside).
                 let use_ = (local.x.hypot(local.y) / c.mu).hypot(local_m.z / torsion);
-                assert!(use_ <= local.z + tol * scale, "contact {j}: coupled surface");
+                assert!(
+                    use_ <= local.z + tol * scale,
+                    "contact {j}: coupled surface"
+                );
                 assert!(local_m.x.abs() < tol * scale && local_m.y.abs() < tol * scale);
             }
             ContactModel::Point | ContactModel::SoftFinger { .. } => {
