@@ -55,3 +55,24 @@ def test_hierarchy():
     for cls in [cg.ModelError, cg.DimensionError, cg.UrdfError, cg.UnreachableError]:
         assert issubclass(cls, cg.CoopgraspError)
         assert issubclass(cls, ValueError)
+
+
+def test_finite_input_that_overflows_is_an_error_not_nan():
+    """q = 1e300 on the paper arm's prismatic joint: the inertia overflows; CRBA used to return
+    NaN silently (issue #15)."""
+    m = cg.Model.paper_arm()
+    with pytest.raises(cg.ModelError, match="crba: the result overflows"):
+        m.crba(np.full(6, 1e300))
+    for f in (m.fk, m.jacobian, m.gravity_torques):
+        try:
+            out = f(np.full(6, 1e300))
+        except cg.ModelError:
+            continue
+        assert np.all(np.isfinite(out)), f
+
+
+def test_rpy_of_a_non_rotation_is_an_error():
+    for bad, why in [(np.full((3, 3), np.nan), "not finite"), (np.zeros((3, 3)), "exceeds")]:
+        with pytest.raises(cg.ModelError, match=why):
+            cg.Model.rpy_from_rotation(bad)
+    np.testing.assert_array_equal(cg.Model.rpy_from_rotation(np.eye(3)), [0.0, 0.0, 0.0])

@@ -39,6 +39,22 @@ fn model_error(py: Python<'_>, e: impl std::fmt::Display) -> PyErr {
     raise(py, "ModelError", e.to_string())
 }
 
+/// `values` of `what` when all finite; otherwise a `ModelError`: finite input whose kinematics
+/// or dynamics overflow (e.g. a prismatic joint at 1e300 m) gives no silent NaN.
+fn finite_result<'a>(py: Python<'_>, what: &str, values: &'a [f64]) -> PyResult<&'a [f64]> {
+    match values.iter().position(|x| !x.is_finite()) {
+        None => Ok(values),
+        Some(k) => Err(raise(
+            py,
+            "ModelError",
+            format!(
+                "{what}: the result overflows (entry {k} is {}): the state's magnitudes are beyond what the model can evaluate",
+                values[k]
+            ),
+        )),
+    }
+}
+
 /// Copies a 1-D array into a fixed buffer after checking its length and finiteness.
 fn vector(
     py: Python<'_>,
@@ -379,6 +395,7 @@ impl Model {
         let q = vector(py, "q", &q, n)?;
         let p = core_::forward_kinematics(&self.model, &mut self.data, &q[..n])
             .map_err(|e| model_error(py, e))?;
+        finite_result(py, "fk", p.to_homogeneous().as_slice())?;
         Ok(pose_to_array(py, &p))
     }
 
@@ -409,6 +426,7 @@ impl Model {
         let q = vector(py, "q", &q, n)?;
         core_::jacobian(&self.model, &mut self.data, &q[..n]).map_err(|e| model_error(py, e))?;
         let j = &self.data.jacobian;
+        finite_result(py, "jacobian", &j.as_slice()[..6 * n])?;
         Ok(Array2::from_shape_fn((6, n), |(r, c)| j[(r, c)]).into_pyarray(py))
     }
 
@@ -458,7 +476,7 @@ impl Model {
             }
         }
         .map_err(|e| model_error(py, e))?;
-        Ok(PyArray1::from_slice(py, tau))
+        Ok(PyArray1::from_slice(py, finite_result(py, "rnea", tau)?))
     }
 
     /// Batch inverse dynamics: q, v, a of shape (N, nq) → τ (N, nq).
@@ -579,6 +597,8 @@ impl Model {
         let q = vector(py, "q", &q, n)?;
         core_::crba(&self.model, &mut self.data, &q[..n]).map_err(|e| model_error(py, e))?;
         let m = &self.data.mass_matrix;
+        // (entries beyond nq are zero)
+        finite_result(py, "crba", m.as_slice())?;
         Ok(Array2::from_shape_fn((n, n), |(r, c)| m[(r, c)]).into_pyarray(py))
     }
 
@@ -594,7 +614,10 @@ impl Model {
         let v = vector(py, "v", &v, n)?;
         let h = core_::nonlinear_effects(&self.model, &mut self.data, &q[..n], &v[..n])
             .map_err(|e| model_error(py, e))?;
-        Ok(PyArray1::from_slice(py, h))
+        Ok(PyArray1::from_slice(
+            py,
+            finite_result(py, "nonlinear_effects", h)?,
+        ))
     }
 
     /// Gravity torques g(q).
@@ -607,7 +630,10 @@ impl Model {
         let q = vector(py, "q", &q, n)?;
         let g = core_::gravity_torques(&self.model, &mut self.data, &q[..n])
             .map_err(|e| model_error(py, e))?;
-        Ok(PyArray1::from_slice(py, g))
+        Ok(PyArray1::from_slice(
+            py,
+            finite_result(py, "gravity_torques", g)?,
+        ))
     }
 
     /// Forward dynamics: joint accelerations for torques `tau`.
@@ -624,7 +650,10 @@ impl Model {
         let t = vector(py, "tau", &tau, n)?;
         let a = core_::forward_dynamics(&self.model, &mut self.data, &q[..n], &v[..n], &t[..n])
             .map_err(|e| model_error(py, e))?;
-        Ok(PyArray1::from_slice(py, a))
+        Ok(PyArray1::from_slice(
+            py,
+            finite_result(py, "forward_dynamics", a)?,
+        ))
     }
 
     /// Kinetic and potential energy (J).
@@ -697,6 +726,8 @@ impl Model {
             ));
         }
         let m = Matrix3::from_fn(|i, j| a[[i, j]]);
+        // NaN or a zero matrix has no angles: a rotation or an error, never made-up numbers.
+        core_::spatial::check_rotation(&m, "rotation").map_err(|e| model_error(py, e))?;
         let v: Vector3<f64> = core_::rpy::rpy_from_rotation(&m);
         Ok(Array1::from_vec(v.as_slice().to_vec()).into_pyarray(py))
     }
