@@ -118,7 +118,6 @@ impl ForceSolver {
         self.solve_validated(grasp, wrench, method, out)
     }
 
-    /// The solve of a grasp and a finite wrench already checked ([`ForceProblem`]'s path).
     /// See [`ForceProblem::producible`].
     pub(crate) fn producible(
         &mut self,
@@ -128,6 +127,7 @@ impl ForceSolver {
         self.workspace.reduction.producible(grasp, wrench)
     }
 
+    /// The solve of a grasp and a finite wrench already checked ([`ForceProblem`]'s path).
     pub(crate) fn solve_validated(
         &mut self,
         grasp: &Grasp,
