@@ -13,6 +13,17 @@
 //! - The geometric Jacobian is Pinocchio's `LOCAL_WORLD_ALIGNED`: the velocity of the tool origin
 //!   and the angular velocity, both in world axes.
 //!
+//! ## Example
+//! ```
+//! use coopgrasp_core::{paper_arm, rnea, Data};
+//! let model = paper_arm();
+//! let mut data = Data::new(&model);
+//! // Joint torques holding the arm still at q = 0 (its gravity torques).
+//! let tau = rnea(&model, &mut data, &[0.0; 6], &[0.0; 6], &[0.0; 6])?;
+//! assert_eq!(tau.len(), 6);
+//! # Ok::<(), coopgrasp_core::Error>(())
+//! ```
+//!
 //! ## Architecture (Pinocchio style)
 //! An immutable [`Model`] and a preallocated [`Data`] workspace; algorithms are free functions,
 //! e.g. [`rnea`]`(&model, &mut data, q, v, a)`. Every joint's parent has a smaller index, so every

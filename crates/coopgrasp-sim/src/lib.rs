@@ -7,6 +7,19 @@
 //! controller may measure of it ([`sensing`]) and, beside, the recorded samples and summary
 //! ([`record`]) → the writers ([`output`]: MCAP, CSV, read-back).
 //! [`run`] is the loop that connects them, and `check`.
+//!
+//! ## Example
+//! ```
+//! use coopgrasp_sim::run::{check, run};
+//! use coopgrasp_sim::scenario::{Positive, Scenario};
+//! // The paper's simulation (three arms, the seed's force distribution), shortened.
+//! let mut scenario = Scenario::default_paper();
+//! scenario.simulation.duration = Positive(0.2);
+//! assert!(check(&scenario)?.ok());
+//! let result = run(&scenario, None)?;
+//! assert!(result.summary.max_position_error < 1e-6 && result.summary.non_optimal_steps == 0);
+//! # Ok::<(), coopgrasp_sim::run::RunError>(())
+//! ```
 pub mod build;
 pub mod controller;
 pub mod output;
