@@ -11,7 +11,7 @@ use coopgrasp_core::Method;
 use serde::{Deserialize, Deserializer, Serialize};
 
 /// The paper's Section 7, closest feasible three-robot version (the embedded default).
-pub const DEFAULT_SCENARIO: &str = include_str!("../../../scenarios/paper_three_supports.toml");
+pub const DEFAULT_SCENARIO: &str = include_str!("../scenarios/paper_three_supports.toml");
 
 /// A scenario that cannot be used, with where and why.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
