@@ -36,7 +36,6 @@ pub struct Unreachable {
     pub message: String,
 }
 
-/// One arm as the controller knows it.
 /// The fraction of the object's weight (N), and of its weight times the grasp's size (N·m),
 /// below which a wrench component the contacts cannot produce is dropped rather than making
 /// the grasp degenerate (1e-4: far above the noise of a commanded wrench, ~1e-8 of it, and far
@@ -44,6 +43,7 @@ pub struct Unreachable {
 /// needs 8e-3 of the weight times the grasp's size).
 pub const UNPRODUCIBLE_FRACTION: f64 = 1e-4;
 
+/// One arm as the controller knows it.
 struct ControllerArm {
     name: String,
     /// Bound on |Jᵀf| per joint (N·m; eq. 11).
@@ -566,24 +566,23 @@ impl Controller {
     }
 
     /// The force distribution for the commanded object acceleration with the arms at `state`
-    /// (object frame problem, world-frame result), into the command.
-    /// Distributes the wrench of the commanded accelerations. With `feedforward` (the desired
-    /// accelerations), the feedback part of the wrench is first projected onto what the grasp
-    /// can produce: a correction no contact force can make is dropped, while what the
-    /// trajectory itself needs and the grasp cannot give still makes the grasp degenerate.
+    /// (object frame problem, world-frame result), into the command. The feedback part of the
+    /// wrench (commanded less `feedforward`, the desired accelerations) is first projected onto
+    /// what the grasp can produce: a correction no contact force can make is dropped, while what
+    /// the trajectory itself needs and the grasp cannot give still makes the grasp degenerate.
     fn distribute(
         &mut self,
         state: &State,
         a_cmd: &Vector3<f64>,
         omega_dot_cmd: &Vector3<f64>,
-        feedforward: Option<(&Vector3<f64>, &Vector3<f64>)>,
+        feedforward: (&Vector3<f64>, &Vector3<f64>),
     ) {
         let r = state.rotation;
         let wrench_of = |a: &Vector3<f64>, omega_dot: &Vector3<f64>| {
             core_::object_wrench(&self.object, &r, a, &state.omega, omega_dot, &self.gravity)
         };
         let mut w = wrench_of(a_cmd, omega_dot_cmd);
-        let feedforward = feedforward.map(|(a, omega_dot)| wrench_of(a, omega_dot));
+        let w_ff = wrench_of(feedforward.0, feedforward.1);
         if let Some(est) = &self.com_estimator {
             // The centre of mass off the frame's origin (to first order in it): the origin's
             // acceleration a moves the centre of mass by ω̇ × R c + ω × (ω × R c), and the
@@ -604,11 +603,10 @@ impl Controller {
             )
         };
         let mut w_obj = to_object(&w);
-        if let Some(w_ff) = feedforward {
-            let w_ff = to_object(&w_ff);
-            if let Some(producible) = self.problem.producible(&(w_obj - w_ff)) {
-                w_obj = w_ff + producible;
-            }
+        let w_ff = to_object(&w_ff);
+        // `None` only when the reduction's factorisation failed: the solve below reports it.
+        if let Some(producible) = self.problem.producible(&(w_obj - w_ff)) {
+            w_obj = w_ff + producible;
         }
         self.last_object_wrench = w_obj;
         // The torque rows of the force problem: each arm's Jacobian in object axes.
@@ -991,7 +989,7 @@ impl Controller {
             state,
             &a_cmd,
             &omega_dot_cmd,
-            Some((&desired.acceleration, &desired.omega_dot)),
+            (&desired.acceleration, &desired.omega_dot),
         );
         let ok = self.command.distribution.status.is_optimal();
         // A tick without an optimal distribution keeps the last feasible forces (object frame)
