@@ -9,6 +9,10 @@
 //!   local z (see [`crate::model`]). The tool frame is the tip link's frame.
 //! - Revolute, continuous and prismatic joints on the chain; floating, planar and spherical
 //!   joints on the chain are an error.
+//! - [`from_urdf_with_shapes`] also returns every carried link's geometry ([`LinkShape`]: the
+//!   collision elements, or the visual ones where a link has none) placed in the frame of the
+//!   joint that carries it, for display; meshes are returned as their file names, to be resolved
+//!   by the caller (the core reads no mesh format).
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::string::{String, ToString};
@@ -123,6 +127,65 @@ fn align_z_to(axis: &Vector3<f64>) -> Rotation3<f64> {
     }
 }
 
+/// A URDF geometry element, in its own frame (URDF's conventions: a box centred, a cylinder
+/// and a capsule along z; m).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Geometry {
+    /// A box with these edge lengths.
+    Box {
+        /// Edges along x, y, z.
+        size: [f64; 3],
+    },
+    /// A cylinder along z, centred.
+    Cylinder {
+        /// Radius.
+        radius: f64,
+        /// Length along z.
+        length: f64,
+    },
+    /// A capsule along z: a cylinder of `length` with hemispherical caps.
+    Capsule {
+        /// Radius.
+        radius: f64,
+        /// Length of the cylindrical part.
+        length: f64,
+    },
+    /// A sphere, centred.
+    Sphere {
+        /// Radius.
+        radius: f64,
+    },
+    /// A mesh file (as written in the URDF, e.g. `package://…/link1.stl`), scaled per axis.
+    Mesh {
+        /// The file name as written.
+        filename: String,
+        /// Scale along x, y, z.
+        scale: [f64; 3],
+    },
+}
+
+/// One geometry element of a link the model carries.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinkShape {
+    /// The URDF link.
+    pub link: String,
+    /// The joint whose frame carries it (`None`: the base, fixed in the model's base frame).
+    pub joint: Option<usize>,
+    /// The geometry's frame in that joint's frame (or the base frame).
+    pub joint_from_shape: Pose,
+    /// The geometry.
+    pub geometry: Geometry,
+    /// Whether it is a collision element (false: visual, for a link without collision elements).
+    pub collision: bool,
+}
+
+fn read_text(path: &Path) -> Result<String, UrdfError> {
+    std::fs::read_to_string(path).map_err(|e| UrdfError::Io {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
+}
+
 /// Loads the chain from `base_link` to `tip_link` of the URDF file at `path`.
 pub fn from_urdf(
     path: impl AsRef<Path>,
@@ -130,11 +193,17 @@ pub fn from_urdf(
     tip_link: &str,
 ) -> Result<Model, UrdfError> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|e| UrdfError::Io {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    })?;
-    from_urdf_str(&text, path, base_link, tip_link)
+    from_urdf_str(&read_text(path)?, path, base_link, tip_link)
+}
+
+/// [`from_urdf`] and the geometry of every link the model carries (see the module doc).
+pub fn from_urdf_with_shapes(
+    path: impl AsRef<Path>,
+    base_link: &str,
+    tip_link: &str,
+) -> Result<(Model, Vec<LinkShape>), UrdfError> {
+    let path = path.as_ref();
+    load(&read_text(path)?, path, base_link, tip_link)
 }
 
 /// Like [`from_urdf`] for URDF text; `path` is only used in messages.
@@ -144,6 +213,15 @@ pub fn from_urdf_str(
     base_link: &str,
     tip_link: &str,
 ) -> Result<Model, UrdfError> {
+    load(text, path, base_link, tip_link).map(|(model, _)| model)
+}
+
+fn load(
+    text: &str,
+    path: &Path,
+    base_link: &str,
+    tip_link: &str,
+) -> Result<(Model, Vec<LinkShape>), UrdfError> {
     let p = || path.to_path_buf();
     let robot = urdf_rs::read_from_string(text).map_err(|e| UrdfError::Parse {
         path: p(),
@@ -390,10 +468,81 @@ pub fn from_urdf_str(
         joints[seg].inertia = joints[seg].inertia.add(&body);
     }
 
+    let mut shapes = Vec::new();
+    for (li, l) in robot.links.iter().enumerate() {
+        if !reached[li] {
+            continue;
+        }
+        let collision = !l.collision.is_empty();
+        let elements: Vec<(&urdf_rs::Pose, &urdf_rs::Geometry)> = if collision {
+            l.collision
+                .iter()
+                .map(|c| (&c.origin, &c.geometry))
+                .collect()
+        } else {
+            l.visual.iter().map(|v| (&v.origin, &v.geometry)).collect()
+        };
+        for (origin, geometry) in elements {
+            let element = || std::format!("link '{}' geometry", l.name);
+            let bad = |message: String| UrdfError::InvalidValue {
+                path: p(),
+                element: element(),
+                message,
+            };
+            if origin
+                .xyz
+                .iter()
+                .chain(origin.rpy.iter())
+                .any(|x| !x.is_finite())
+            {
+                return Err(bad("origin xyz/rpy must be finite".into()));
+            }
+            let dims: Vec<f64> = match geometry {
+                urdf_rs::Geometry::Box { size } => size.0.to_vec(),
+                urdf_rs::Geometry::Cylinder { radius, length }
+                | urdf_rs::Geometry::Capsule { radius, length } => vec![*radius, *length],
+                urdf_rs::Geometry::Sphere { radius } => vec![*radius],
+                urdf_rs::Geometry::Mesh { scale, .. } => scale.map_or(vec![1.0], |s| s.0.to_vec()),
+            };
+            // A mesh may be mirrored (negative scale); sizes may not be negative.
+            let mesh = matches!(geometry, urdf_rs::Geometry::Mesh { .. });
+            if dims.iter().any(|x| !(x.is_finite() && (mesh || *x >= 0.0))) {
+                return Err(bad(std::format!(
+                    "dimensions must be finite{}, got {dims:?}",
+                    if mesh { "" } else { " and non-negative" }
+                )));
+            }
+            let geometry = match geometry {
+                urdf_rs::Geometry::Box { size } => Geometry::Box { size: size.0 },
+                urdf_rs::Geometry::Cylinder { radius, length } => Geometry::Cylinder {
+                    radius: *radius,
+                    length: *length,
+                },
+                urdf_rs::Geometry::Capsule { radius, length } => Geometry::Capsule {
+                    radius: *radius,
+                    length: *length,
+                },
+                urdf_rs::Geometry::Sphere { radius } => Geometry::Sphere { radius: *radius },
+                urdf_rs::Geometry::Mesh { filename, scale } => Geometry::Mesh {
+                    filename: filename.clone(),
+                    scale: scale.map_or([1.0; 3], |s| s.0),
+                },
+            };
+            shapes.push(LinkShape {
+                link: l.name.clone(),
+                joint: segment[li],
+                joint_from_shape: segment_from_link[li] * urdf_pose(origin),
+                geometry,
+                collision,
+            });
+        }
+    }
+
     // In a serial chain joint k's parent must be joint k−1; DFS order guarantees parents first.
     let tool = segment_from_link[tip];
-    Model::from_joints(&robot.name, joints, tool, tip_link)
-        .map_err(|source| UrdfError::Model { path: p(), source })
+    let model = Model::from_joints(&robot.name, joints, tool, tip_link)
+        .map_err(|source| UrdfError::Model { path: p(), source })?;
+    Ok((model, shapes))
 }
 
 fn positive_or_inf(x: f64) -> f64 {

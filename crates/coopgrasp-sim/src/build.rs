@@ -9,6 +9,7 @@ use arrayvec::ArrayVec;
 use coopgrasp_core::{self as core_, rpy, ContactModel, Joint, Model, Pose, RigidObject};
 use nalgebra::{Matrix3, Rotation3, Translation3, Vector3};
 
+use crate::geometry::{self, ArmGeometry};
 use crate::scenario::{self, RobotModel, Scenario};
 
 /// Why a scenario's robots, grasp or object cannot be built (bad input: the scenario is at fault).
@@ -39,6 +40,9 @@ pub struct ArmDescription {
     pub ik_seed: Vec<f64>,
     /// The sequence of IK restarts (the scenario's `ik_seed`).
     pub ik_sequence: u64,
+    /// What a viewer draws of the arm (a URDF's link geometry; empty for the paper arm and
+    /// MDH tables).
+    pub geometry: ArmGeometry,
 }
 
 impl ArmDescription {
@@ -107,6 +111,7 @@ pub fn describe(scenario: &Scenario) -> Result<SystemDescription, BuildError> {
             robot: r.name.clone(),
             message,
         };
+        let mut arm_geometry = ArmGeometry::default();
         let model = match &r.model {
             RobotModel::PaperArm => core_::paper_arm_at(base),
             RobotModel::Mdh { joints, tool } => {
@@ -125,9 +130,12 @@ pub fn describe(scenario: &Scenario) -> Result<SystemDescription, BuildError> {
                 path,
                 base_link,
                 tip_link,
-            } => core_::urdf::from_urdf(path, base_link, tip_link)
-                .map_err(|e| fail(e.to_string()))?
-                .with_base(base),
+            } => {
+                let (model, shapes) = core_::urdf::from_urdf_with_shapes(path, base_link, tip_link)
+                    .map_err(|e| fail(e.to_string()))?;
+                arm_geometry = geometry::from_link_shapes(path, &shapes);
+                model.with_base(base)
+            }
         };
         if let Some(w) = &r.weights {
             if w.len() != model.nq() {
@@ -167,6 +175,7 @@ pub fn describe(scenario: &Scenario) -> Result<SystemDescription, BuildError> {
             mu: r.contact.mu.0,
             ik_seed,
             ik_sequence: r.ik_seed,
+            geometry: arm_geometry,
         });
     }
     let i = scenario.object.inertia;

@@ -55,6 +55,9 @@ struct ControllerArm {
     /// `ik_seed`).
     ik_seed: Vec<f64>,
     ik_sequence: u64,
+    /// The configuration a redundant arm (more than 6 joints) is held near in the null space
+    /// of its task: the configuration of its first tick.
+    posture: Option<SVector<f64, MAX_DOF>>,
 }
 
 /// What the controller computed in one tick.
@@ -381,6 +384,7 @@ impl Controller {
                 object_from_tool: a.object_from_tool,
                 ik_seed: a.ik_seed.clone(),
                 ik_sequence: a.ik_sequence,
+                posture: None,
             })
             .collect();
         let n = arms.len();
@@ -1053,7 +1057,24 @@ impl Controller {
                     xdd[3 + k] += ki * ir[k];
                 }
             }
-            let (qdd, ill_conditioned) = task_to_joint_checked(&jac, n, &xdd);
+            // A redundant arm's self-motion is not seen by the task: left alone it drifts (a
+            // Panda carrying the tray ran its joints past their limits within 2 s). A PD on the
+            // first tick's configuration with the task's gains, projected onto the null space:
+            // q̈ = J⁺(ẍ − J q̈₀) + q̈₀ = J⁺ẍ + (I − J⁺J) q̈₀.
+            let mut posture_acc = SVector::<f64, MAX_DOF>::zeros();
+            if n > 6 {
+                let posture = arm.posture.get_or_insert_with(|| {
+                    let mut p = SVector::<f64, MAX_DOF>::zeros();
+                    p.as_mut_slice()[..n].copy_from_slice(q);
+                    p
+                });
+                for k in 0..n {
+                    posture_acc[k] = -kv * v[k] - kp * (q[k] - posture[k]);
+                }
+                xdd -= jac * posture_acc;
+            }
+            let (mut qdd, ill_conditioned) = task_to_joint_checked(&jac, n, &xdd);
+            qdd += posture_acc;
             self.command.ill_conditioned |= ill_conditioned;
             self.last_qdd[j] = qdd;
             // The planned contact-torque use |Jᵀf| / τ_max (eq. 11's bound).

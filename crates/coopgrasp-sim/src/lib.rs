@@ -22,6 +22,7 @@
 //! ```
 pub mod build;
 pub mod controller;
+pub mod geometry;
 pub mod output;
 pub mod plant;
 pub mod record;

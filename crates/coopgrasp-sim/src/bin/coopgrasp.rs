@@ -141,6 +141,17 @@ fn main() -> ExitCode {
                 eprintln!("error: --out {}: {e}", out.display());
                 return ExitCode::from(2);
             }
+            // What the log's scene cannot draw (a build error is reported by the run itself).
+            if let Ok(description) = coopgrasp_sim::build::describe(&s) {
+                for arm in &description.arms {
+                    for note in &arm.geometry.notes {
+                        eprintln!(
+                            "warning: robot '{}': {note} (left out of the log's scene)",
+                            arm.name
+                        );
+                    }
+                }
+            }
             let options = run::RunOptions {
                 duration,
                 mcap: Some(out.join("run.mcap")),

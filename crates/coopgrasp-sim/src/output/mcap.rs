@@ -2,8 +2,9 @@
 //! plus coopgrasp schemas for what Foxglove has no type for.
 //!
 //! Topics: `/tf` (foxglove.FrameTransforms: every joint frame, the object, the contact frames),
-//! `/scene` (foxglove.SceneUpdate: links as cylinders, the object as a box, planned force
-//! arrows, friction cones), `/robot<j>/joint_states` (foxglove.JointStates), `/object/desired`
+//! `/scene` (foxglove.SceneUpdate: a URDF arm's link geometry as boxes, cylinders and spheres
+//! ([`crate::geometry`]), other arms' links as cylinders between joint origins, the object as a
+//! box, planned force arrows, friction cones), `/robot<j>/joint_states` (foxglove.JointStates), `/object/desired`
 //! and `/object/actual` (foxglove.PoseInFrame), `/object/error` (coopgrasp.ObjectError),
 //! `/contacts` (coopgrasp.Contacts), `/solver` (coopgrasp.Solver); on the Rapier plant also
 //! `/contacts/actual` (coopgrasp.ContactsActual: measured forces, slip, contact state).
@@ -24,6 +25,7 @@ use serde_json::{json, Value};
 use super::error::LogError;
 use super::read::LoggedMessage;
 use crate::build::{ArmDescription, SystemDescription};
+use crate::geometry::Primitive;
 use crate::record::{Sample, Summary};
 use crate::scenario::Scenario;
 
@@ -250,13 +252,42 @@ impl McapLog {
         let mut transforms = Vec::new();
         let mut links = Vec::new();
         let mut cylinders = Vec::new();
+        let mut cubes = Vec::new();
+        let mut spheres = Vec::new();
+        let link_color = color(0.6, 0.6, 0.7, 1.0);
         for (j, arm) in self.arms.iter().enumerate() {
             let (frames, tool) = arm_frames(arm, &s.q[j]);
             let mut previous = arm.model.base.translation.vector;
             for (i, (p, r)) in frames.iter().enumerate() {
                 transforms.push(json!({"timestamp": ts, "parent_frame_id": "world", "child_frame_id": format!("robot{j}/joint{}", i + 1), "translation": vec3(p), "rotation": quat(r)}));
-                links.push((previous, *p));
+                if arm.geometry.shapes.is_empty() {
+                    links.push((previous, *p));
+                }
                 previous = *p;
+            }
+            // The URDF's link geometry, each primitive carried by its joint's frame.
+            for shape in &arm.geometry.shapes {
+                let (p, r) = match shape.joint {
+                    Some(i) => frames[i],
+                    None => (
+                        arm.model.base.translation.vector,
+                        *arm.model.base.rotation.matrix(),
+                    ),
+                };
+                let centre = p + r * shape.joint_from_shape.translation.vector;
+                let rotation = r * shape.joint_from_shape.rotation.matrix();
+                let at = pose(&centre, &rotation);
+                match &shape.primitive {
+                    Primitive::Cube { size } => {
+                        cubes.push(json!({"pose": at, "size": vec3(size), "color": link_color}))
+                    }
+                    Primitive::Sphere { diameter: d } => spheres.push(
+                        json!({"pose": at, "size": {"x": d, "y": d, "z": d}, "color": link_color}),
+                    ),
+                    Primitive::Cylinder { diameter: d, length } => cylinders.push(
+                        json!({"pose": at, "size": {"x": d, "y": d, "z": length}, "bottom_scale": 1.0, "top_scale": 1.0, "color": link_color}),
+                    ),
+                }
             }
             transforms.push(json!({"timestamp": ts, "parent_frame_id": "world", "child_frame_id": format!("robot{j}/tool"), "translation": vec3(&tool.0), "rotation": quat(&tool.1)}));
         }
@@ -276,7 +307,7 @@ impl McapLog {
             let r = nalgebra::Rotation3::rotation_between(&Vector3::z(), &d)
                 .map(|r| *r.matrix())
                 .unwrap_or_else(Matrix3::identity);
-            cylinders.push(json!({"pose": pose(&((a + b) * 0.5), &r), "size": {"x": 0.06, "y": 0.06, "z": len}, "bottom_scale": 1.0, "top_scale": 1.0, "color": color(0.6, 0.6, 0.7, 1.0)}));
+            cylinders.push(json!({"pose": pose(&((a + b) * 0.5), &r), "size": {"x": 0.06, "y": 0.06, "z": len}, "bottom_scale": 1.0, "top_scale": 1.0, "color": link_color}));
         }
         let mut arrows = Vec::new();
         for (j, arm) in self.arms.iter().enumerate() {
@@ -306,11 +337,12 @@ impl McapLog {
             }
         }
         let size = self.object_size;
+        cubes.push(json!({"pose": pose(&s.position, &object_r), "size": vec3(&size), "color": color(0.3, 0.5, 0.9, 0.8)}));
         let entity = json!({
             "timestamp": ts, "frame_id": "world", "id": "system", "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": false, "metadata": [],
             "arrows": arrows,
-            "cubes": [{"pose": pose(&s.position, &object_r), "size": vec3(&size), "color": color(0.3, 0.5, 0.9, 0.8)}],
-            "spheres": [], "cylinders": cylinders, "lines": [], "triangles": [], "texts": [], "models": []
+            "cubes": cubes,
+            "spheres": spheres, "cylinders": cylinders, "lines": [], "triangles": [], "texts": [], "models": []
         });
         self.write("/scene", t, json!({"deletions": [], "entities": [entity]}))?;
         for j in 0..self.arms.len() {
