@@ -372,10 +372,22 @@ impl McapLog {
         let contacts: Vec<Value> = (0..self.arms.len())
             .map(|j| {
                 let c = &s.contacts[j];
-                json!({
-                    "robot": self.arms[j].name, "planned": vec3(&s.planned[j].fixed_rows::<3>(0).into_owned()), "actual": vec3(&c.force.fixed_rows::<3>(0).into_owned()),
-                    "planned_moment": vec3(&s.planned[j].fixed_rows::<3>(3).into_owned()), "normal_force": c.normal_force, "friction_utilisation": c.friction_utilisation
-                })
+                let arm = &self.arms[j];
+                // The planned force split along the contact normal (world frame), beside the
+                // cone's limit μ·f_n, so a plot shows |f_t| against μ·f_n.
+                let normal = object_r * arm.object_from_tool.rotation.matrix().column(2);
+                let f = s.planned[j].fixed_rows::<3>(0).into_owned();
+                let f_n = f.dot(&normal);
+                let f_t = (f - normal * f_n).norm();
+                let mut entry = json!({
+                    "robot": arm.name, "planned": vec3(&f), "actual": vec3(&c.force.fixed_rows::<3>(0).into_owned()),
+                    "planned_moment": vec3(&s.planned[j].fixed_rows::<3>(3).into_owned()), "normal_force": c.normal_force, "friction_utilisation": c.friction_utilisation,
+                    "planned_normal_force": f_n, "planned_tangential_force": f_t
+                });
+                if arm.contact_model.is_frictional() {
+                    entry["planned_friction_limit"] = json!(arm.mu * f_n.max(0.0));
+                }
+                entry
             })
             .collect();
         let sum: Vector3<f64> = s
@@ -390,14 +402,19 @@ impl McapLog {
                 .iter()
                 .enumerate()
                 .map(|(j, m)| {
-                    json!({
-                        "robot": self.arms[j].name,
+                    let arm = &self.arms[j];
+                    let mut entry = json!({
+                        "robot": arm.name,
                         "force": vec3(&m.force.fixed_rows::<3>(0).into_owned()),
                         "moment": vec3(&m.force.fixed_rows::<3>(3).into_owned()),
                         "normal_force": m.normal_force, "tangential_force": m.tangential_force,
                         "friction_utilisation": m.friction_utilisation, "in_contact": m.in_contact,
                         "slip_speed": m.slip_speed, "slip_distance": m.slip_distance, "losses": m.losses
-                    })
+                    });
+                    if arm.contact_model.is_frictional() {
+                        entry["friction_limit"] = json!(arm.mu * m.normal_force.max(0.0));
+                    }
+                    entry
                 })
                 .collect();
             let sum: Vector3<f64> = measured
