@@ -230,3 +230,58 @@ def test_layout_names_only_what_the_logs_contain(layout, logs):
         resolve("/contacts/actual.contacts[0].friction_limit", messages)
     messages, _ = decoded[("dual_ur5_box", "rapier")]
     assert resolve("/contacts/actual.contacts[0].friction_limit", messages) == pytest.approx(0.5 * resolve("/contacts/actual.contacts[0].normal_force", messages))
+
+
+# --- the scene's link geometry, against Pinocchio and the STL files read here -----------------
+
+
+def stl_bounds(path):
+    """Axis-aligned bounds of a binary STL (80-byte header, count, 50-byte triangles)."""
+    import numpy as np
+
+    data = path.read_bytes()
+    count = int(np.frombuffer(data, "<u4", 1, 80)[0])
+    triangles = np.frombuffer(data, np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")]), count, 84)
+    vertices = triangles["v"].reshape(-1, 3).astype(float)
+    return vertices.min(0), vertices.max(0)
+
+
+def test_scene_draws_each_ur5_link_as_its_collision_meshs_bounding_box(logs):
+    import xml.etree.ElementTree as ET
+
+    import numpy as np
+    import pinocchio as pin
+
+    urdf = ROOT / "scenarios" / "robots" / "ur5_robot.urdf"
+    model = pin.buildModelFromUrdf(str(urdf))
+    data = model.createData()
+    messages, _ = messages_by_topic(logs[("dual_ur5_box", "rapier")])
+    joints = messages["/robot1/joint_states"]["joints"]  # "left": base at (-0.55, 0, 0), no rotation
+    q = np.array([j["position"] for j in joints])
+    pin.framesForwardKinematics(model, data, q)
+    base = pin.SE3(np.eye(3), np.array([-0.55, 0.0, 0.0]))
+    cubes = messages["/scene"]["entities"][0]["cubes"]
+    expected = 0
+    for link in ET.parse(urdf).getroot().iter("link"):
+        for collision in link.iter("collision"):
+            mesh = collision.find("geometry/mesh")
+            if mesh is None:
+                continue
+            rel = mesh.get("filename").split("robots/", 1)[1]  # package://example-robot-data/robots/<rel>
+            lower, upper = stl_bounds(ROOT / "scenarios" / "robots" / rel)
+            origin = collision.find("origin")
+            xyz = np.fromstring(origin.get("xyz", "0 0 0"), sep=" ") if origin is not None else np.zeros(3)
+            rpy = np.fromstring(origin.get("rpy", "0 0 0"), sep=" ") if origin is not None else np.zeros(3)
+            world_from_mesh = base * data.oMf[model.getFrameId(link.get("name"))] * pin.SE3(pin.rpy.rpyToMatrix(*rpy), xyz)
+            centre = world_from_mesh.act((lower + upper) / 2)
+            rotation = pin.Quaternion(world_from_mesh.rotation)
+            size = upper - lower
+            match = [
+                c for c in cubes
+                if np.allclose([c["size"][k] for k in "xyz"], size, atol=1e-9)
+                and np.allclose([c["pose"]["position"][k] for k in "xyz"], centre, atol=1e-6)
+                and abs(abs(np.dot([c["pose"]["orientation"][k] for k in "xyzw"], [rotation.x, rotation.y, rotation.z, rotation.w])) - 1) < 1e-9
+            ]
+            assert len(match) == 1, (link.get("name"), centre, size)
+            expected += 1
+    assert expected == 7

@@ -6,8 +6,11 @@
 //! ([`crate::geometry`]), other arms' links as cylinders between joint origins, the object as a
 //! box, planned force arrows, friction cones), `/robot<j>/joint_states` (foxglove.JointStates), `/object/desired`
 //! and `/object/actual` (foxglove.PoseInFrame), `/object/error` (coopgrasp.ObjectError),
-//! `/contacts` (coopgrasp.Contacts), `/solver` (coopgrasp.Solver); on the Rapier plant also
-//! `/contacts/actual` (coopgrasp.ContactsActual: measured forces, slip, contact state).
+//! `/contacts` (coopgrasp.Contacts: planned forces, split along the normal beside the cone's
+//! limit μ·f_n), `/solver` (coopgrasp.Solver), `/contacts/actual` (coopgrasp.ContactsActual:
+//! the forces the plant measured, with the cone's limit; slip and contact state, which only
+//! the Rapier plant can change). `foxglove/coopgrasp-layout.json` is the Foxglove layout for
+//! these topics.
 //!
 //! Log time = simulated time in nanoseconds from the Unix epoch (a run starts at 1970-01-01 in
 //! Foxglove; this keeps logs reproducible byte for byte). Frame ids have no leading slash. A
