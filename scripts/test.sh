@@ -27,3 +27,6 @@ cargo build --release -p coopgrasp-sim --bin coopgrasp
 
 echo "== Python: tests"
 .venv/bin/python -m pytest -q tests/python
+
+echo "== Packaging: cargo publish --dry-run, cargo doc, the sdist and pip install . in a clean venv"
+./scripts/packaging-check.sh

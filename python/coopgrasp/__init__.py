@@ -66,9 +66,16 @@ def run(
 
 def read_mcap(path: "str | os.PathLike[str]") -> Run:
     """The :class:`Run` stored in an MCAP log written by ``coopgrasp run`` or :func:`run`. A
-    truncated log (a killed run) gives the samples before the cut and ``run.complete == False``."""
+    truncated log (a killed run) gives the samples before the cut and ``run.complete == False``;
+    a corrupt one raises :class:`LogError` naming the record (byte offset) or the message."""
     messages, summary, scenario_json, complete = _read_mcap(os.fspath(path))
-    return Run._from_messages(messages, summary, scenario_json, complete)
+    try:
+        return Run._from_messages(messages, summary, scenario_json, complete)
+    except (ValueError, KeyError, TypeError, IndexError) as e:
+        # The container was sound but a message is not what coopgrasp writes (a corrupt byte
+        # inside an uncompressed record, or another program's log).
+        what = f"missing field {e}" if isinstance(e, KeyError) else str(e)
+        raise LogError(f"{os.fspath(path)}: not a coopgrasp log, or a corrupt one: {what}") from None
 
 
 __all__ = [

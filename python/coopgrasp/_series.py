@@ -132,7 +132,11 @@ class Run:
         by_topic: Dict[str, List[Tuple[int, Any]]] = {}
         for topic, t_ns, data in messages:
             if topic in TOPICS or topic.endswith("/joint_states"):
-                by_topic.setdefault(topic, []).append((t_ns, json.loads(data)))
+                try:
+                    decoded = json.loads(data)
+                except ValueError as e:
+                    raise ValueError(f"the message on {topic} at log time {t_ns} ns is not JSON: {e}") from None
+                by_topic.setdefault(topic, []).append((t_ns, decoded))
         scenario_dict = json.loads(scenario) if scenario else None
         # A truncated log can end between the topics of one sample: keep whole samples only.
         counts = [len(by_topic.get(t, [])) for t in ("/object/desired", "/object/actual", "/object/error", "/contacts", "/solver")]

@@ -1,5 +1,7 @@
 """Bad input raises typed exceptions with clear messages; nothing crashes the interpreter."""
 
+import pathlib
+
 import numpy as np
 import pytest
 
@@ -76,3 +78,55 @@ def test_rpy_of_a_non_rotation_is_an_error():
         with pytest.raises(cg.ModelError, match=why):
             cg.Model.rpy_from_rotation(bad)
     np.testing.assert_array_equal(cg.Model.rpy_from_rotation(np.eye(3)), [0.0, 0.0, 0.0])
+
+
+CORRUPT_READER = r"""
+import sys, coopgrasp as cg
+for path in sys.argv[1:]:
+    try:
+        run = cg.read_mcap(path)
+        print("ok", run.complete, flush=True)
+    except cg.LogError as e:
+        assert str(e), path
+        print("LogError", flush=True)
+"""
+
+
+def test_corrupt_logs_raise_log_errors_and_never_crash(tmp_path):
+    """One flipped bit per copy of a log: in every byte of the first chunk's header (where a
+    bad uncompressed size made the mcap crate abort the interpreter allocating 7e18 bytes) and
+    at 300 random places. Each copy is read in one child process: it either reads (possibly
+    a prefix) or raises cg.LogError with a message — never dies."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    cg_bin = pathlib.Path(__file__).resolve().parents[2] / "target" / "release" / "coopgrasp"
+    r = subprocess.run([str(cg_bin), "run", "--duration", "3", "--out", str(out), "--reproducible"], capture_output=True, text=True, check=False)
+    assert r.returncode == 0, r.stderr
+    src = (out / "run.mcap").read_bytes()
+    # The first chunk record, found by walking the top-level records (opcode, u64 length).
+    at, chunk = 8, None
+    while at + 9 <= len(src):
+        length = int.from_bytes(src[at + 1 : at + 9], "little")
+        if src[at] == 0x06:
+            chunk = at
+            break
+        at += 9 + length
+    assert chunk is not None
+    rng = np.random.default_rng(7)
+    flips = [(chunk + k, bit) for k in range(9 + 8 + 8 + 8 + 4 + 4 + 4 + 8) for bit in range(8)]
+    flips += [(int(rng.integers(len(src))), int(rng.integers(8))) for _ in range(300)]
+    paths = []
+    for i, (pos, bit) in enumerate(flips):
+        b = bytearray(src)
+        b[pos] ^= 1 << bit
+        p = tmp_path / f"{i}.mcap"
+        p.write_bytes(b)
+        paths.append(str(p))
+    r = subprocess.run([sys.executable, "-c", CORRUPT_READER, *paths], capture_output=True, text=True, check=False, timeout=600)
+    lines = r.stdout.splitlines()
+    assert r.returncode == 0, (f"died on {paths[len(lines)]} (flip {flips[len(lines)]})", r.stderr[-2000:])
+    assert len(lines) == len(flips)
+    counts = {k: sum(1 for line in lines if line.startswith(k)) for k in ("ok", "LogError")}
+    assert counts["LogError"] > 0 and counts["ok"] + counts["LogError"] == len(flips), counts

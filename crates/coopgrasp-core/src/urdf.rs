@@ -223,6 +223,16 @@ fn load(
     tip_link: &str,
 ) -> Result<(Model, Vec<LinkShape>), UrdfError> {
     let p = || path.to_path_buf();
+    // The XML parser recurses per element: 20,000 nested elements overflowed the stack
+    // (a segfault) and 200,000 hung it. A URDF nests 5 deep.
+    if let Err(line) = check_nesting(text, MAX_XML_DEPTH) {
+        return Err(UrdfError::Parse {
+            path: p(),
+            message: std::format!(
+                "elements nested deeper than {MAX_XML_DEPTH} levels (line {line}); a URDF needs 5"
+            ),
+        });
+    }
     let robot = urdf_rs::read_from_string(text).map_err(|e| UrdfError::Parse {
         path: p(),
         message: e.to_string(),
@@ -233,6 +243,31 @@ fn load(
         .enumerate()
         .map(|(i, l)| (l.name.as_str(), i))
         .collect();
+    // Names are how a URDF refers to its parts: two with one name make every reference to it
+    // ambiguous (the parser keeps both).
+    if link_index.len() != robot.links.len() {
+        let mut seen = HashMap::new();
+        let name = robot
+            .links
+            .iter()
+            .find(|l| seen.insert(l.name.as_str(), ()).is_some())
+            .map_or("", |l| l.name.as_str());
+        return Err(UrdfError::InvalidValue {
+            path: p(),
+            element: std::format!("link '{name}'"),
+            message: "two links have this name".into(),
+        });
+    }
+    let mut joint_names = HashMap::new();
+    for j in &robot.joints {
+        if joint_names.insert(j.name.as_str(), ()).is_some() {
+            return Err(UrdfError::InvalidValue {
+                path: p(),
+                element: std::format!("joint '{}'", j.name),
+                message: "two joints have this name".into(),
+            });
+        }
+    }
     let unknown = |link: &str, role| UrdfError::UnknownLink {
         path: p(),
         link: link.to_string(),
@@ -543,6 +578,66 @@ fn load(
     let model = Model::from_joints(&robot.name, joints, tool, tip_link)
         .map_err(|source| UrdfError::Model { path: p(), source })?;
     Ok((model, shapes))
+}
+
+/// Deepest element nesting accepted in a URDF file.
+pub const MAX_XML_DEPTH: usize = 64;
+
+/// `Err(line)` where XML `text` first nests elements deeper than `limit`. A scan of tags only:
+/// quoted attribute values, comments, CDATA, declarations and processing instructions are
+/// skipped; whether the XML is well formed is the parser's business.
+fn check_nesting(text: &str, limit: usize) -> Result<(), usize> {
+    let bytes = text.as_bytes();
+    let line_at = |i: usize| 1 + bytes[..i].iter().filter(|&&b| b == b'\n').count();
+    let skip_to = |from: usize, end: &[u8]| -> usize {
+        bytes[from..]
+            .windows(end.len())
+            .position(|w| w == end)
+            .map_or(bytes.len(), |k| from + k + end.len())
+    };
+    let (mut depth, mut i) = (0usize, 0usize);
+    while i < bytes.len() {
+        if bytes[i] != b'<' {
+            i += 1;
+            continue;
+        }
+        let rest = &bytes[i..];
+        if rest.starts_with(b"<!--") {
+            i = skip_to(i + 4, b"-->");
+        } else if rest.starts_with(b"<![CDATA[") {
+            i = skip_to(i + 9, b"]]>");
+        } else if rest.starts_with(b"<?") {
+            i = skip_to(i + 2, b"?>");
+        } else if rest.starts_with(b"<!") {
+            i = skip_to(i + 2, b">");
+        } else if rest.starts_with(b"</") {
+            depth = depth.saturating_sub(1);
+            i = skip_to(i + 2, b">");
+        } else {
+            // A start tag: find its end outside quoted values; `/>` closes it at once.
+            let start = i;
+            let mut quote = None;
+            i += 1;
+            while i < bytes.len() {
+                match (quote, bytes[i]) {
+                    (None, b'"' | b'\'') => quote = Some(bytes[i]),
+                    (Some(q), c) if c == q => quote = None,
+                    (None, b'>') => break,
+                    _ => {}
+                }
+                i += 1;
+            }
+            let self_closing = i > start && bytes[i - 1] == b'/';
+            if !self_closing {
+                depth += 1;
+                if depth > limit {
+                    return Err(line_at(start));
+                }
+            }
+            i += 1;
+        }
+    }
+    Ok(())
 }
 
 fn positive_or_inf(x: f64) -> f64 {

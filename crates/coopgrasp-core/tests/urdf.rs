@@ -233,3 +233,41 @@ fn written_urdf_loads_back_as_the_same_model() {
         }
     }
 }
+
+#[test]
+fn deep_nesting_is_an_error_not_a_stack_overflow() {
+    // 20,000 nested elements overflowed the XML parser's stack (a segfault); 200,000 hung it.
+    for n in [20_000, 200_000] {
+        let text = format!(
+            "<robot name=\"r\">{}{}</robot>",
+            "<a>".repeat(n),
+            "</a>".repeat(n)
+        );
+        let start = std::time::Instant::now();
+        let e = load(&text, "base", "tip").unwrap_err().to_string();
+        assert!(
+            e.contains("arm.urdf") && e.contains("nested deeper than 64 levels (line 1)"),
+            "{e}"
+        );
+        assert!(start.elapsed().as_secs_f64() < 1.0);
+    }
+    // What the scan skips: `>` and `<` in quoted values, comments, CDATA, declarations.
+    let tricky = arm("revolute").replacen(
+        "<robot name=\"arm\">",
+        "<?xml version=\"1.0\"?>\n<!DOCTYPE robot>\n<robot name=\"arm\">\n<!-- <a><a><a> -->\n<tag text=\"<<<>>>\" other='<a>'><![CDATA[<a><a>]]></tag>",
+        1,
+    );
+    assert!(tricky.contains("<!--"));
+    let model = load(&tricky, "base", "tip").unwrap();
+    assert_eq!(model.nq(), 2);
+}
+
+#[test]
+fn duplicate_names_are_errors() {
+    let two_joints = arm("revolute").replace("name=\"fixed_tip\"", "name=\"j1\"");
+    let e = load(&two_joints, "base", "tip").unwrap_err().to_string();
+    assert_eq!(e, "arm.urdf: joint 'j1': two joints have this name");
+    let two_links = arm("revolute").replace("<link name=\"side\">", "<link name=\"l1\">");
+    let e = load(&two_links, "base", "tip").unwrap_err().to_string();
+    assert_eq!(e, "arm.urdf: link 'l1': two links have this name");
+}

@@ -9,6 +9,15 @@ pub enum LogError {
     /// I/O.
     #[error("log file: {0}")]
     Io(#[from] std::io::Error),
+    /// A record of the file cannot be what it claims (a corrupt byte), found before anything
+    /// is decoded or allocated for it.
+    #[error("corrupt MCAP record at byte {offset}: {reason}")]
+    Corrupt {
+        /// Where the record starts in the file.
+        offset: usize,
+        /// What is implausible.
+        reason: String,
+    },
     /// A value to be logged is NaN or infinite.
     #[error("non-finite value in topic {topic}, field {field} at t = {t:.3} s")]
     NonFinite {

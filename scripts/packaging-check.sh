@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# The library as others depend on it (run by scripts/test.sh):
+# 1. `cargo publish --dry-run` of coopgrasp-core, coopgrasp-sim and coopgrasp: each packaged
+#    crate builds on its own against the other two as packaged (skipped, with the reason, only
+#    where crates.io cannot be reached);
+# 2. `cargo doc --no-deps` without a warning (each crate page's example is a doctest, run by
+#    `cargo test`);
+# 3. the Python sdist (`maturin sdist`) builds and installs in a clean virtual environment;
+# 4. `pip install .` from a fresh clone of the committed tree, in the same clean environment.
+# After 3 and 4 the installed package imports and runs `check` outside the repository.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+work="$(mktemp -d)"
+trap 'rm -rf "$work"' EXIT
+
+echo "-- cargo publish --dry-run (coopgrasp-core, coopgrasp-sim, coopgrasp)"
+# The index answers `cargo info` where it can be reached (this mirror has no search API).
+if cargo info nalgebra@0.35 >/dev/null 2>"$work/search.err"; then
+    cargo publish --dry-run --workspace --exclude coopgrasp-py --allow-dirty
+else
+    echo "SKIPPED: crates.io cannot be reached: $(tr '\n' ' ' <"$work/search.err")"
+fi
+
+echo "-- cargo doc --no-deps, warnings denied"
+RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --workspace --exclude coopgrasp-py -q
+RUSTDOCFLAGS="-D warnings" cargo doc --no-deps -p coopgrasp-py -q
+
+smoke() {
+    # Outside the repository, so that nothing but the installed package can be imported.
+    (cd "$work" && "$work/venv/bin/python" -c '
+import coopgrasp as cg, pathlib
+assert "site-packages" in pathlib.Path(cg.__file__).parts, cg.__file__
+s = cg.Scenario.default()
+assert s.check().ok
+print("installed", cg.__file__, "- check of the default scenario: ok")
+')
+}
+
+# Both builds share a target directory: the second rebuilds only the workspace's own crates.
+export CARGO_TARGET_DIR="$PWD/target/packaging"
+echo "-- maturin sdist, installed in a clean virtual environment"
+python3 -m venv "$work/venv"
+"$work/venv/bin/python" -m pip install -q --upgrade pip
+.venv/bin/maturin sdist --out "$work/sdist" >/dev/null
+"$work/venv/bin/python" -m pip install -q "$work"/sdist/coopgrasp-*.tar.gz
+smoke
+
+echo "-- pip install . from a fresh clone"
+git clone -q . "$work/clone"
+"$work/venv/bin/python" -m pip install -q --force-reinstall --no-deps "$work/clone"
+smoke
