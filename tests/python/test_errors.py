@@ -130,3 +130,27 @@ def test_corrupt_logs_raise_log_errors_and_never_crash(tmp_path):
     assert len(lines) == len(flips)
     counts = {k: sum(1 for line in lines if line.startswith(k)) for k in ("ok", "LogError")}
     assert counts["LogError"] > 0 and counts["ok"] + counts["LogError"] == len(flips), counts
+
+
+def test_arrays_must_hold_real_numbers():
+    """NumPy's force-cast turned complex arrays into their real parts (a warning only), parsed
+    strings and made None NaN; now each is a TypeError naming the argument (a PEP 678 note)."""
+    m = cg.Model.paper_arm()
+    positions = np.array([[0.1, 0, 0], [-0.1, 0, 0], [0, 0.1, 0]])
+    for bad, match in [
+        (np.zeros(6, dtype=complex), "complex values are not accepted"),
+        ([0, 0, 0, 0, 0, 1j], "complex values are not accepted"),
+        (["0"] * 6, "expected real numbers, got an array of dtype <U1"),
+        ([None] * 6, "expected real numbers, got an array of dtype object"),
+    ]:
+        with pytest.raises(TypeError, match=match) as info:
+            m.fk(bad)
+        assert "while processing 'q'" in getattr(info.value, "__notes__", []), info.value
+    with pytest.raises(TypeError, match="complex values"):
+        cg.distribute(positions.astype(complex), np.array([0, 0, 9.81, 0, 0, 0]), mu=0.5)
+    with pytest.raises(TypeError, match="complex values"):
+        m.rnea_batch(np.zeros((3, 6)), np.zeros((3, 6), dtype=complex), np.zeros((3, 6)))
+    # What holds real numbers converts as before.
+    reference = m.fk(np.zeros(6))
+    for good in [np.zeros(6, dtype=np.float32), [0] * 6, np.zeros(6, dtype=np.int64), np.zeros(6, dtype=bool)]:
+        assert np.array_equal(m.fk(good), reference)

@@ -5,10 +5,9 @@ use coopgrasp_core::{
 };
 use nalgebra::{Matrix3, Vector3, Vector6};
 use numpy::ndarray::{Array1, Array2, Array3};
-use numpy::{
-    AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyArrayLike1, PyArrayLike2,
-    PyArrayLikeDyn,
-};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayDyn};
+
+use crate::arrays::{Real1, Real2, RealDyn};
 use pyo3::prelude::*;
 
 use crate::raise;
@@ -114,13 +113,13 @@ fn input_error(py: Python<'_>, message: String) -> PyErr {
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn build_problem(
     py: Python<'_>,
-    positions: &PyArrayLike2<'_, f64, AllowTypeChange>,
-    rotations: Option<&PyArrayLikeDyn<'_, f64, AllowTypeChange>>,
-    mu: &PyArrayLikeDyn<'_, f64, AllowTypeChange>,
-    jacobians: Option<Vec<PyArrayLike2<'_, f64, AllowTypeChange>>>,
-    tau_max: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
-    tau_hat: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
-    weights: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
+    positions: &Real2<'_>,
+    rotations: Option<&RealDyn<'_>>,
+    mu: &RealDyn<'_>,
+    jacobians: Option<Vec<Real2<'_>>>,
+    tau_max: Option<Vec<Real1<'_>>>,
+    tau_hat: Option<Vec<Real1<'_>>>,
+    weights: Option<Vec<Real1<'_>>>,
     model: &str,
     torsion: f64,
     method: &str,
@@ -224,7 +223,7 @@ pub(crate) fn build_problem(
             ));
         }
         let per = |what: &str,
-                   list: &Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
+                   list: &Option<Vec<Real1<'_>>>,
                    j: usize,
                    nq: usize,
                    default: f64|
@@ -370,17 +369,17 @@ impl PyForceProblem {
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
-        positions: PyArrayLike2<'_, f64, AllowTypeChange>,
-        rotations: Option<PyArrayLikeDyn<'_, f64, AllowTypeChange>>,
-        mu: PyArrayLikeDyn<'_, f64, AllowTypeChange>,
-        jacobians: Option<Vec<PyArrayLike2<'_, f64, AllowTypeChange>>>,
-        tau_max: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
+        positions: Real2<'_>,
+        rotations: Option<RealDyn<'_>>,
+        mu: RealDyn<'_>,
+        jacobians: Option<Vec<Real2<'_>>>,
+        tau_max: Option<Vec<Real1<'_>>>,
         model: &str,
         method: &str,
         facets: i64,
         f_min: f64,
-        weights: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
-        tau_hat: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
+        weights: Option<Vec<Real1<'_>>>,
+        tau_hat: Option<Vec<Real1<'_>>>,
         torsion: f64,
         friction: Option<&str>,
         limit_total_torque: bool,
@@ -415,11 +414,7 @@ impl PyForceProblem {
     }
 
     /// One wrench [F; M] (6,) → Distribution (cold: no warm start between calls).
-    fn solve(
-        &mut self,
-        py: Python<'_>,
-        wrench: PyArrayLike1<'_, f64, AllowTypeChange>,
-    ) -> PyResult<PyDistribution> {
+    fn solve(&mut self, py: Python<'_>, wrench: Real1<'_>) -> PyResult<PyDistribution> {
         let w = wrench6(py, &wrench.as_array().to_vec())?;
         self.problem.set_warm_start(false);
         let d = self
@@ -435,7 +430,7 @@ impl PyForceProblem {
     fn solve_batch<'py>(
         &mut self,
         py: Python<'py>,
-        wrenches: PyArrayLike2<'py, f64, AllowTypeChange>,
+        wrenches: Real2<'py>,
     ) -> PyResult<(
         Vec<String>,
         Bound<'py, PyArrayDyn<f64>>,
@@ -514,18 +509,18 @@ impl PyForceProblem {
 #[allow(clippy::too_many_arguments)]
 pub fn distribute(
     py: Python<'_>,
-    positions: PyArrayLike2<'_, f64, AllowTypeChange>,
-    wrench: PyArrayLike1<'_, f64, AllowTypeChange>,
-    rotations: Option<PyArrayLikeDyn<'_, f64, AllowTypeChange>>,
-    mu: PyArrayLikeDyn<'_, f64, AllowTypeChange>,
-    jacobians: Option<Vec<PyArrayLike2<'_, f64, AllowTypeChange>>>,
-    tau_max: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
+    positions: Real2<'_>,
+    wrench: Real1<'_>,
+    rotations: Option<RealDyn<'_>>,
+    mu: RealDyn<'_>,
+    jacobians: Option<Vec<Real2<'_>>>,
+    tau_max: Option<Vec<Real1<'_>>>,
     model: &str,
     method: &str,
     facets: i64,
     f_min: f64,
-    weights: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
-    tau_hat: Option<Vec<PyArrayLike1<'_, f64, AllowTypeChange>>>,
+    weights: Option<Vec<Real1<'_>>>,
+    tau_hat: Option<Vec<Real1<'_>>>,
     torsion: f64,
     friction: Option<&str>,
     limit_total_torque: bool,
@@ -572,18 +567,18 @@ thread_local! {
 #[allow(clippy::type_complexity)]
 pub fn distribute_batch<'py>(
     py: Python<'py>,
-    positions: PyArrayLike2<'py, f64, AllowTypeChange>,
-    wrenches: PyArrayLike2<'py, f64, AllowTypeChange>,
-    rotations: Option<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
-    mu: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
-    jacobians: Option<Vec<PyArrayLike2<'py, f64, AllowTypeChange>>>,
-    tau_max: Option<Vec<PyArrayLike1<'py, f64, AllowTypeChange>>>,
+    positions: Real2<'py>,
+    wrenches: Real2<'py>,
+    rotations: Option<RealDyn<'py>>,
+    mu: RealDyn<'py>,
+    jacobians: Option<Vec<Real2<'py>>>,
+    tau_max: Option<Vec<Real1<'py>>>,
     model: &str,
     method: &str,
     facets: i64,
     f_min: f64,
-    weights: Option<Vec<PyArrayLike1<'py, f64, AllowTypeChange>>>,
-    tau_hat: Option<Vec<PyArrayLike1<'py, f64, AllowTypeChange>>>,
+    weights: Option<Vec<Real1<'py>>>,
+    tau_hat: Option<Vec<Real1<'py>>>,
     torsion: f64,
     friction: Option<&str>,
     limit_total_torque: bool,

@@ -1,14 +1,16 @@
 //! Python bindings (`coopgrasp._native`), wrapped by the pure-Python facade in
 //! `python/coopgrasp/`. Every error crosses the boundary as an exception from the hierarchy in
 //! `coopgrasp/_errors.py`; nothing panics into the interpreter.
+use arrays::{Real1, Real2};
 use coopgrasp_core as core_;
 use core_::{Data, MAX_DOF};
 use nalgebra::{Matrix3, Rotation3, Translation3, Vector3};
 use numpy::ndarray::{Array1, Array2};
-use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1, PyArrayLike2};
+use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyType;
 
+mod arrays;
 mod force;
 mod sim;
 
@@ -56,12 +58,7 @@ fn finite_result<'a>(py: Python<'_>, what: &str, values: &'a [f64]) -> PyResult<
 }
 
 /// Copies a 1-D array into a fixed buffer after checking its length and finiteness.
-fn vector(
-    py: Python<'_>,
-    what: &'static str,
-    x: &PyArrayLike1<'_, f64, AllowTypeChange>,
-    n: usize,
-) -> PyResult<[f64; MAX_DOF]> {
+fn vector(py: Python<'_>, what: &'static str, x: &Real1<'_>, n: usize) -> PyResult<[f64; MAX_DOF]> {
     let view = x.as_array();
     if view.len() != n {
         return Err(raise(
@@ -84,11 +81,7 @@ fn vector(
     Ok(out)
 }
 
-fn pose_from_array(
-    py: Python<'_>,
-    what: &'static str,
-    m: &PyArrayLike2<'_, f64, AllowTypeChange>,
-) -> PyResult<core_::Pose> {
+fn pose_from_array(py: Python<'_>, what: &'static str, m: &Real2<'_>) -> PyResult<core_::Pose> {
     let a = m.as_array();
     if a.shape() != [4, 4] {
         return Err(raise(
@@ -131,7 +124,7 @@ const ROWS_PER_THREAD: usize = 512;
 fn batch<const K: usize>(
     py: Python<'_>,
     model: &core_::Model,
-    inputs: [(&'static str, &PyArrayLike2<'_, f64, AllowTypeChange>); K],
+    inputs: [(&'static str, &Real2<'_>); K],
     out_len: usize,
     f: impl Fn(&core_::Model, &mut Data, [&[f64]; K], &mut [f64]) -> Result<(), core_::Error> + Sync,
 ) -> PyResult<Array2<f64>> {
@@ -237,7 +230,7 @@ impl Model {
         path: std::path::PathBuf,
         base: &str,
         tip: &str,
-        base_pose: Option<PyArrayLike2<'_, f64, AllowTypeChange>>,
+        base_pose: Option<Real2<'_>>,
     ) -> PyResult<Self> {
         let placement = match base_pose {
             Some(b) => pose_from_array(py, "base_pose", &b)?,
@@ -256,10 +249,7 @@ impl Model {
     /// The seed paper's 6-DOF arm (see docs/paper-arm.md); `base` is `world_from_base` (4×4).
     #[staticmethod]
     #[pyo3(signature = (base=None))]
-    fn paper_arm(
-        py: Python<'_>,
-        base: Option<PyArrayLike2<'_, f64, AllowTypeChange>>,
-    ) -> PyResult<Self> {
+    fn paper_arm(py: Python<'_>, base: Option<Real2<'_>>) -> PyResult<Self> {
         let base = match base {
             Some(b) => pose_from_array(py, "base", &b)?,
             None => core_::Pose::identity(),
@@ -275,9 +265,9 @@ impl Model {
     #[pyo3(signature = (rows, tool=None, base=None, name="mdh"))]
     fn from_mdh(
         py: Python<'_>,
-        rows: PyArrayLike2<'_, f64, AllowTypeChange>,
-        tool: Option<PyArrayLike2<'_, f64, AllowTypeChange>>,
-        base: Option<PyArrayLike2<'_, f64, AllowTypeChange>>,
+        rows: Real2<'_>,
+        tool: Option<Real2<'_>>,
+        base: Option<Real2<'_>>,
         name: &str,
     ) -> PyResult<Self> {
         let table = rows.as_array();
@@ -386,11 +376,7 @@ impl Model {
 
     /// `world_from_tool` (4×4) at `q`: the model's base placement included (the base frame
     /// itself for a model built without one).
-    fn fk<'py>(
-        &mut self,
-        py: Python<'py>,
-        q: PyArrayLike1<'py, f64, AllowTypeChange>,
-    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn fk<'py>(&mut self, py: Python<'py>, q: Real1<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = self.model.nq();
         let q = vector(py, "q", &q, n)?;
         let p = core_::forward_kinematics(&self.model, &mut self.data, &q[..n])
@@ -404,7 +390,7 @@ impl Model {
     fn joint_placements<'py>(
         &mut self,
         py: Python<'py>,
-        q: PyArrayLike1<'py, f64, AllowTypeChange>,
+        q: Real1<'py>,
     ) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
         let n = self.model.nq();
         let q = vector(py, "q", &q, n)?;
@@ -420,7 +406,7 @@ impl Model {
     fn jacobian<'py>(
         &mut self,
         py: Python<'py>,
-        q: PyArrayLike1<'py, f64, AllowTypeChange>,
+        q: Real1<'py>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = self.model.nq();
         let q = vector(py, "q", &q, n)?;
@@ -434,8 +420,8 @@ impl Model {
     fn jacobian_drift<'py>(
         &mut self,
         py: Python<'py>,
-        q: PyArrayLike1<'py, f64, AllowTypeChange>,
-        v: PyArrayLike1<'py, f64, AllowTypeChange>,
+        q: Real1<'py>,
+        v: Real1<'py>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let n = self.model.nq();
         let q = vector(py, "q", &q, n)?;
@@ -451,10 +437,10 @@ impl Model {
     fn rnea<'py>(
         &mut self,
         py: Python<'py>,
-        q: PyArrayLike1<'py, f64, AllowTypeChange>,
-        v: PyArrayLike1<'py, f64, AllowTypeChange>,
-        a: PyArrayLike1<'py, f64, AllowTypeChange>,
-        tool_wrench: Option<PyArrayLike1<'py, f64, AllowTypeChange>>,
+        q: Real1<'py>,
+        v: Real1<'py>,
+        a: Real1<'py>,
+        tool_wrench: Option<Real1<'py>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let n = self.model.nq();
         let q = vector(py, "q", &q, n)?;
@@ -483,9 +469,9 @@ impl Model {
     fn rnea_batch<'py>(
         &self,
         py: Python<'py>,
-        q: PyArrayLike2<'py, f64, AllowTypeChange>,
-        v: PyArrayLike2<'py, f64, AllowTypeChange>,
-        a: PyArrayLike2<'py, f64, AllowTypeChange>,
+        q: Real2<'py>,
+        v: Real2<'py>,
+        a: Real2<'py>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = self.model.nq();
         let out = batch(
@@ -505,7 +491,7 @@ impl Model {
     fn fk_batch<'py>(
         &self,
         py: Python<'py>,
-        q: PyArrayLike2<'py, f64, AllowTypeChange>,
+        q: Real2<'py>,
     ) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
         let out = batch(py, &self.model, [("q", &q)], 16, |m, d, x, out| {
             let h = core_::forward_kinematics(m, d, x[0])?.to_homogeneous();
@@ -521,7 +507,7 @@ impl Model {
     fn jacobian_batch<'py>(
         &self,
         py: Python<'py>,
-        q: PyArrayLike2<'py, f64, AllowTypeChange>,
+        q: Real2<'py>,
     ) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
         let n = self.model.nq();
         let out = batch(py, &self.model, [("q", &q)], 6 * n, |m, d, x, out| {
@@ -538,7 +524,7 @@ impl Model {
     fn crba_batch<'py>(
         &self,
         py: Python<'py>,
-        q: PyArrayLike2<'py, f64, AllowTypeChange>,
+        q: Real2<'py>,
     ) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
         let n = self.model.nq();
         let out = batch(py, &self.model, [("q", &q)], n * n, |m, d, x, out| {
@@ -555,7 +541,7 @@ impl Model {
     fn gravity_torques_batch<'py>(
         &self,
         py: Python<'py>,
-        q: PyArrayLike2<'py, f64, AllowTypeChange>,
+        q: Real2<'py>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = self.model.nq();
         let out = batch(py, &self.model, [("q", &q)], n, |m, d, x, out| {
@@ -569,9 +555,9 @@ impl Model {
     fn forward_dynamics_batch<'py>(
         &self,
         py: Python<'py>,
-        q: PyArrayLike2<'py, f64, AllowTypeChange>,
-        v: PyArrayLike2<'py, f64, AllowTypeChange>,
-        tau: PyArrayLike2<'py, f64, AllowTypeChange>,
+        q: Real2<'py>,
+        v: Real2<'py>,
+        tau: Real2<'py>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = self.model.nq();
         let out = batch(
@@ -588,11 +574,7 @@ impl Model {
     }
 
     /// Mass matrix M(q), (nq, nq).
-    fn crba<'py>(
-        &mut self,
-        py: Python<'py>,
-        q: PyArrayLike1<'py, f64, AllowTypeChange>,
-    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn crba<'py>(&mut self, py: Python<'py>, q: Real1<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = self.model.nq();
         let q = vector(py, "q", &q, n)?;
         core_::crba(&self.model, &mut self.data, &q[..n]).map_err(|e| model_error(py, e))?;
@@ -606,8 +588,8 @@ impl Model {
     fn nonlinear_effects<'py>(
         &mut self,
         py: Python<'py>,
-        q: PyArrayLike1<'py, f64, AllowTypeChange>,
-        v: PyArrayLike1<'py, f64, AllowTypeChange>,
+        q: Real1<'py>,
+        v: Real1<'py>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let n = self.model.nq();
         let q = vector(py, "q", &q, n)?;
@@ -624,7 +606,7 @@ impl Model {
     fn gravity_torques<'py>(
         &mut self,
         py: Python<'py>,
-        q: PyArrayLike1<'py, f64, AllowTypeChange>,
+        q: Real1<'py>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let n = self.model.nq();
         let q = vector(py, "q", &q, n)?;
@@ -640,9 +622,9 @@ impl Model {
     fn forward_dynamics<'py>(
         &mut self,
         py: Python<'py>,
-        q: PyArrayLike1<'py, f64, AllowTypeChange>,
-        v: PyArrayLike1<'py, f64, AllowTypeChange>,
-        tau: PyArrayLike1<'py, f64, AllowTypeChange>,
+        q: Real1<'py>,
+        v: Real1<'py>,
+        tau: Real1<'py>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let n = self.model.nq();
         let q = vector(py, "q", &q, n)?;
@@ -657,12 +639,7 @@ impl Model {
     }
 
     /// Kinetic and potential energy (J).
-    fn energy(
-        &mut self,
-        py: Python<'_>,
-        q: PyArrayLike1<'_, f64, AllowTypeChange>,
-        v: PyArrayLike1<'_, f64, AllowTypeChange>,
-    ) -> PyResult<(f64, f64)> {
+    fn energy(&mut self, py: Python<'_>, q: Real1<'_>, v: Real1<'_>) -> PyResult<(f64, f64)> {
         let n = self.model.nq();
         let q = vector(py, "q", &q, n)?;
         let v = vector(py, "v", &v, n)?;
@@ -682,8 +659,8 @@ impl Model {
     fn ik<'py>(
         &mut self,
         py: Python<'py>,
-        target: PyArrayLike2<'py, f64, AllowTypeChange>,
-        seed: PyArrayLike1<'py, f64, AllowTypeChange>,
+        target: Real2<'py>,
+        seed: Real1<'py>,
         starts: i64,
         start_sequence: u64,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
@@ -715,7 +692,7 @@ impl Model {
     #[staticmethod]
     fn rpy_from_rotation<'py>(
         py: Python<'py>,
-        r: PyArrayLike2<'py, f64, AllowTypeChange>,
+        r: Real2<'py>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let a = r.as_array();
         if a.shape() != [3, 3] {

@@ -9,6 +9,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
+use crate::arrays::Real2;
 use coopgrasp_core::rpy;
 use coopgrasp_core::spatial::{self, log_rotation};
 use coopgrasp_sim::build::{describe, describe_plant, BuildError, SystemDescription};
@@ -21,7 +22,7 @@ use coopgrasp_sim::scenario::{PlantKind, Scenario, ScenarioError};
 use coopgrasp_sim::state::State;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use numpy::ndarray::{Array1, Array2, Array3};
-use numpy::{AllowTypeChange, IntoPyArray, PyArray2, PyArrayLike2};
+use numpy::{IntoPyArray, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -762,7 +763,7 @@ fn run_fields<'py>(
 #[pyfunction]
 pub fn _rpy_from_quaternions<'py>(
     py: Python<'py>,
-    q: PyArrayLike2<'py, f64, AllowTypeChange>,
+    q: Real2<'py>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let a = q.as_array();
     if a.ncols() != 4 {

@@ -735,12 +735,12 @@ pub const MAX_STEPS: f64 = 1e8;
 pub fn check_steps(dt: f64, duration: f64) -> Result<(), String> {
     if dt < MIN_DT {
         return Err(format!(
-            "dt = {dt} s is below the smallest supported step, {MIN_DT} s"
+            "dt = {dt:?} s is below the smallest supported step, {MIN_DT:?} s"
         ));
     }
     if duration / dt > MAX_STEPS {
         return Err(format!(
-            "duration {duration} s at dt = {dt} s is {:.3e} steps, more than the {MAX_STEPS:.0e} a run may take",
+            "duration {duration:?} s at dt = {dt:?} s is {:.3e} steps, more than the {MAX_STEPS:.0e} a run may take",
             duration / dt
         ));
     }

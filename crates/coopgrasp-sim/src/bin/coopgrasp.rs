@@ -284,6 +284,15 @@ fn main() -> ExitCode {
                 eprintln!("error: --time: expected a non-negative number of seconds, got {time}");
                 return ExitCode::from(2);
             }
+            // The trajectory is the scenario's over its duration (1e308 s overflowed the
+            // controller's arithmetic: an "internal error" for a bad request).
+            if time > s.simulation.duration.0 {
+                eprintln!(
+                    "error: --time {time:?} s is beyond the scenario's duration, {:?} s",
+                    s.simulation.duration.0
+                );
+                return ExitCode::from(2);
+            }
             let mut controller = match describe(&s).and_then(|d| Controller::new(&d, &s)) {
                 Ok(x) => x,
                 Err(e) => return failure(e.into()),
