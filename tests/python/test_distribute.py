@@ -90,9 +90,46 @@ def check(case, d, cone, facets=4, tol=1e-8):
             assert np.all(np.abs(case["jacobians"][j].T @ F[j]) <= case["tau_max"][j] + tol * scale)
 
 
+def certificate_status(case, conflict, cone, facets=4):
+    """cvxpy's verdict on A·G = W and only the constraints `conflict` names (the solver's
+    explanation of an infeasible problem): a real certificate is infeasible on its own. A
+    tangent plane the exact-cone solver names stands for its cone (the cone is inside it)."""
+    import re
+
+    P, R, mu, W = case["positions"], case["rotations"], case["mu"], case["wrench"]
+    n = len(P)
+    f = cp.Variable((n, 3))
+    cons = [sum(f[j] for j in range(n)) == W[:3], sum(cp.hstack([P[j][1] * f[j][2] - P[j][2] * f[j][1], P[j][2] * f[j][0] - P[j][0] * f[j][2], P[j][0] * f[j][1] - P[j][1] * f[j][0]]) for j in range(n)) == W[3:]]
+    for name in conflict:
+        if m := re.fullmatch(r"contact (\d+) friction facet (\d+)", name):
+            j, i = int(m[1]) - 1, int(m[2]) - 1
+            local = R[j].T @ f[j]
+            if cone:
+                cons.append(cp.norm(local[:2]) <= mu[j] * local[2])
+            else:
+                a = 2 * np.pi * i / facets
+                cons.append(np.cos(a) * local[0] + np.sin(a) * local[1] <= mu[j] * np.cos(np.pi / facets) * local[2])
+        elif m := re.fullmatch(r"contact (\d+) friction cone", name):
+            j = int(m[1]) - 1
+            local = R[j].T @ f[j]
+            cons.append(cp.norm(local[:2]) <= mu[j] * local[2])
+        elif m := re.fullmatch(r"contact (\d+) normal force >= f_min", name):
+            j = int(m[1]) - 1
+            cons.append((R[j].T @ f[j])[2] >= 0)
+        elif m := re.fullmatch(r"robot (\d+) joint (\d+) (upper|lower) torque", name):
+            j, k = int(m[1]) - 1, int(m[2]) - 1
+            tau = case["jacobians"][j].T @ f[j]
+            cons.append(tau[k] <= case["tau_max"][j][k] if m[3] == "upper" else tau[k] >= -case["tau_max"][j][k])
+        else:
+            raise AssertionError(f"unknown constraint name {name!r}")
+    prob = cp.Problem(cp.Minimize(0), cons)
+    prob.solve(solver=cp.CLARABEL)
+    return prob.status
+
+
 def test_against_cvxpy_on_random_grasps():
     rng = np.random.default_rng(7)
-    agree = {"optimal": 0, "infeasible": 0}
+    agree = {"optimal": 0, "infeasible": 0, "certified": 0}
     for k in range(1000):
         n = [2, 3, 4, 6][k % 4]
         cone = (k // 4) % 2 == 1
@@ -114,7 +151,14 @@ def test_against_cvxpy_on_random_grasps():
             assert d.status in ("infeasible", "degenerate"), label
             assert d.reason
             agree["infeasible"] += 1
-    assert agree["optimal"] > 300 and agree["infeasible"] > 100, agree
+            if d.status == "infeasible":
+                # Its conflict list is a certificate: those constraints alone are infeasible.
+                assert d.conflict, label
+                verdict = certificate_status(case, d.conflict, cone)
+                assert verdict in ("infeasible", "infeasible_inaccurate"), f"{label}: {d.conflict} alone is {verdict}"
+                agree["certified"] += 1
+    print("cvxpy agreement:", agree)
+    assert agree["optimal"] > 300 and agree["infeasible"] > 100 and agree["certified"] > 50, agree
 
 
 def test_methods_and_reasons():
