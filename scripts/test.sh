@@ -2,7 +2,7 @@
 # The whole test suite (Rust and Python). Installs what it needs: the no_std target, and a
 # virtual environment in .venv with maturin, numpy, pytest, Pinocchio, example-robot-data, cvxpy,
 # the sweep extra (Dask, pandas, pyarrow), and the third-party MCAP checker pymcap-cli and
-# foxglove-sdk (whose layout types check the shipped Foxglove layout).
+# foxglove-sdk (whose layout types check the shipped Foxglove layout), and hypothesis.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -19,7 +19,7 @@ cargo bench --no-run
 echo "== Python: environment"
 [ -x .venv/bin/python ] || python3 -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q "maturin>=1.9.4,<2" numpy pytest pin example-robot-data cvxpy mcap jsonschema matplotlib mypy pandas "dask[distributed]" pyarrow pymcap-cli foxglove-sdk
+.venv/bin/python -m pip install -q "maturin>=1.9.4,<2" numpy pytest pin example-robot-data cvxpy mcap jsonschema matplotlib mypy pandas "dask[distributed]" pyarrow pymcap-cli foxglove-sdk hypothesis
 VIRTUAL_ENV="$PWD/.venv" .venv/bin/maturin develop --release -q
 
 echo "== CLI used by the Python log tests"

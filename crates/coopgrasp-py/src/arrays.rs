@@ -1,4 +1,4 @@
-//! Array arguments of real numbers.
+//! Argument types: arrays of real numbers ([`Real`]) and integers ([`Int`]).
 //!
 //! `PyArrayLike<f64, AllowTypeChange>` lets NumPy force-cast whatever it is given to float64:
 //! a complex array lost its imaginary part with only a warning, strings were parsed and `None`
@@ -59,5 +59,29 @@ impl<'a, 'py, D: Dimension + 'py> FromPyObject<'a, 'py> for Real<'py, D> {
             check(array.cast::<PyUntypedArray>()?)?;
         }
         Ok(Self(ob.extract()?))
+    }
+}
+
+/// An integer argument. pyo3 raises `OverflowError` for a Python int beyond the Rust type
+/// (2**70 facets, a negative start sequence), which is neither a `ValueError` nor a
+/// `CoopgraspError`; this takes any int that fits in 64 bits and makes the rest a `ValueError`
+/// with the value. The range the argument allows is checked by its function.
+#[derive(Debug, Clone, Copy)]
+pub struct Int(pub i64);
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Int {
+    type Error = PyErr;
+
+    fn extract(ob: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        match ob.extract::<i64>() {
+            Ok(v) => Ok(Int(v)),
+            Err(e) if e.is_instance_of::<pyo3::exceptions::PyOverflowError>(ob.py()) => {
+                Err(pyo3::exceptions::PyValueError::new_err(format!(
+                    "{} is out of range (an integer within ±9.2e18 is expected)",
+                    ob.repr()?
+                )))
+            }
+            Err(e) => Err(e),
+        }
     }
 }

@@ -7,7 +7,7 @@ use nalgebra::{Matrix3, Vector3, Vector6};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayDyn};
 
-use crate::arrays::{Real1, Real2, RealDyn};
+use crate::arrays::{Int, Real1, Real2, RealDyn};
 use pyo3::prelude::*;
 
 use crate::raise;
@@ -124,7 +124,7 @@ pub(crate) fn build_problem(
     torsion: f64,
     method: &str,
     friction: Option<&str>,
-    facets: i64,
+    facets: Int,
     f_min: f64,
     limit_total_torque: bool,
 ) -> PyResult<Problem> {
@@ -161,6 +161,7 @@ pub(crate) fn build_problem(
     };
     // Taken as a signed integer so that a negative count is this error, not an OverflowError;
     // the grasp's own check then says the supported range.
+    let facets = facets.0;
     let facets = usize::try_from(facets).map_err(|_| {
         raise(
             py,
@@ -365,7 +366,7 @@ pub struct PyForceProblem {
 #[pymethods]
 impl PyForceProblem {
     #[new]
-    #[pyo3(signature = (positions, *, rotations=None, mu, jacobians=None, tau_max=None, model="point", method="active_set", facets=4, f_min=0.0, weights=None, tau_hat=None, torsion=0.0, friction=None, limit_total_torque=false))]
+    #[pyo3(signature = (positions, *, rotations=None, mu, jacobians=None, tau_max=None, model="point", method="active_set", facets=Int(4), f_min=0.0, weights=None, tau_hat=None, torsion=0.0, friction=None, limit_total_torque=false))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -376,7 +377,7 @@ impl PyForceProblem {
         tau_max: Option<Vec<Real1<'_>>>,
         model: &str,
         method: &str,
-        facets: i64,
+        facets: Int,
         f_min: f64,
         weights: Option<Vec<Real1<'_>>>,
         tau_hat: Option<Vec<Real1<'_>>>,
@@ -505,7 +506,7 @@ impl PyForceProblem {
 /// built and solved once, by this thread's solver (preparing a `ForceProblem` — its reduction
 /// and a solver of its own — would cost more than the one solve).
 #[pyfunction]
-#[pyo3(signature = (positions, wrench, *, rotations=None, mu, jacobians=None, tau_max=None, model="point", method="active_set", facets=4, f_min=0.0, weights=None, tau_hat=None, torsion=0.0, friction=None, limit_total_torque=false))]
+#[pyo3(signature = (positions, wrench, *, rotations=None, mu, jacobians=None, tau_max=None, model="point", method="active_set", facets=Int(4), f_min=0.0, weights=None, tau_hat=None, torsion=0.0, friction=None, limit_total_torque=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn distribute(
     py: Python<'_>,
@@ -517,7 +518,7 @@ pub fn distribute(
     tau_max: Option<Vec<Real1<'_>>>,
     model: &str,
     method: &str,
-    facets: i64,
+    facets: Int,
     f_min: f64,
     weights: Option<Vec<Real1<'_>>>,
     tau_hat: Option<Vec<Real1<'_>>>,
@@ -562,7 +563,7 @@ thread_local! {
 /// Batch form: a `ForceProblem` solved for `wrenches` (N, 6) → (statuses, forces (N, n, 3),
 /// objectives (N,)), warm-started along the batch, without the GIL.
 #[pyfunction]
-#[pyo3(signature = (positions, wrenches, *, rotations=None, mu, jacobians=None, tau_max=None, model="point", method="active_set", facets=4, f_min=0.0, weights=None, tau_hat=None, torsion=0.0, friction=None, limit_total_torque=false))]
+#[pyo3(signature = (positions, wrenches, *, rotations=None, mu, jacobians=None, tau_max=None, model="point", method="active_set", facets=Int(4), f_min=0.0, weights=None, tau_hat=None, torsion=0.0, friction=None, limit_total_torque=false))]
 #[allow(clippy::too_many_arguments)]
 #[allow(clippy::type_complexity)]
 pub fn distribute_batch<'py>(
@@ -575,7 +576,7 @@ pub fn distribute_batch<'py>(
     tau_max: Option<Vec<Real1<'py>>>,
     model: &str,
     method: &str,
-    facets: i64,
+    facets: Int,
     f_min: f64,
     weights: Option<Vec<Real1<'py>>>,
     tau_hat: Option<Vec<Real1<'py>>>,

@@ -1,7 +1,7 @@
 //! Python bindings (`coopgrasp._native`), wrapped by the pure-Python facade in
 //! `python/coopgrasp/`. Every error crosses the boundary as an exception from the hierarchy in
 //! `coopgrasp/_errors.py`; nothing panics into the interpreter.
-use arrays::{Real1, Real2};
+use arrays::{Int, Real1, Real2};
 use coopgrasp_core as core_;
 use core_::{Data, MAX_DOF};
 use nalgebra::{Matrix3, Rotation3, Translation3, Vector3};
@@ -189,6 +189,15 @@ fn batch<const K: usize>(
         })
     });
     result.map_err(|e| model_error(py, e))?;
+    // Finite rows whose kinematics or dynamics overflow give no silent NaN (as the single
+    // calls: `finite_result`).
+    if let Some(((row, k), v)) = out.indexed_iter().find(|(_, v)| !v.is_finite()) {
+        return Err(raise(
+            py,
+            "ModelError",
+            format!("row {row}: the result overflows (entry {k} is {v}): the state's magnitudes are beyond what the model can evaluate"),
+        ));
+    }
     Ok(out)
 }
 
@@ -428,7 +437,10 @@ impl Model {
         let v = vector(py, "v", &v, n)?;
         let d = core_::jacobian_drift(&self.model, &mut self.data, &q[..n], &v[..n])
             .map_err(|e| model_error(py, e))?;
-        Ok(PyArray1::from_slice(py, d.as_slice()))
+        Ok(PyArray1::from_slice(
+            py,
+            finite_result(py, "jacobian_drift", d.as_slice())?,
+        ))
     }
 
     /// Inverse dynamics τ = M(q)a + C(q,v)v + g(q); `tool_wrench` (6,) is the wrench the tool
@@ -655,15 +667,23 @@ impl Model {
     /// (`start_sequence` picks the sequence); the first that reaches wins, on the seed's turn
     /// of every joint wider than 2π. Raises `UnreachableError` (with the best residuals of all
     /// starts) when none reaches it.
-    #[pyo3(signature = (target, seed, *, starts=32, start_sequence=0))]
+    #[pyo3(signature = (target, seed, *, starts=Int(32), start_sequence=Int(0)))]
     fn ik<'py>(
         &mut self,
         py: Python<'py>,
         target: Real2<'py>,
         seed: Real1<'py>,
-        starts: i64,
-        start_sequence: u64,
+        starts: Int,
+        start_sequence: Int,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (starts, start_sequence) = (starts.0, start_sequence.0);
+        let Ok(start_sequence) = u64::try_from(start_sequence) else {
+            return Err(raise(
+                py,
+                "ModelError",
+                format!("ik: start_sequence must be a non-negative integer, got {start_sequence}"),
+            ));
+        };
         let n = self.model.nq();
         let target = pose_from_array(py, "target", &target)?;
         let seed = vector(py, "seed", &seed, n)?;
