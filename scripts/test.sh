@@ -2,7 +2,8 @@
 # The whole test suite (Rust and Python). Installs what it needs: the no_std target, and a
 # virtual environment in .venv with maturin, numpy, pytest, Pinocchio, example-robot-data, cvxpy,
 # the sweep extra (Dask, pandas, pyarrow), and the third-party MCAP checker pymcap-cli and
-# foxglove-sdk (whose layout types check the shipped Foxglove layout), and hypothesis.
+# foxglove-sdk (whose layout types check the shipped Foxglove layout), and hypothesis; then the
+# packaging checks (scripts/packaging-check.sh) and 30 s of each fuzz target (scripts/fuzz.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -30,3 +31,6 @@ echo "== Python: tests"
 
 echo "== Packaging: cargo publish --dry-run, cargo doc, the sdist and pip install . in a clean venv"
 ./scripts/packaging-check.sh
+
+echo "== Fuzzing: each cargo-fuzz target of fuzz/ for 30 s (nightly; installs cargo-fuzz)"
+./scripts/fuzz.sh 30

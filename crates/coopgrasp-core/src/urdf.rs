@@ -388,6 +388,15 @@ fn load(
     let mut on_chain = vec![false; robot.joints.len()];
     let mut link = tip;
     while link != base {
+        if chain.len() > robot.joints.len() {
+            // Every link has at most one parent joint, so only a cycle walks this long (a
+            // fuzzed URDF whose joint had its own child as parent hung here).
+            return Err(UrdfError::InvalidValue {
+                path: p(),
+                element: std::format!("link '{}'", robot.links[link].name),
+                message: "its parent joints form a cycle".into(),
+            });
+        }
         match parent_joint[link] {
             Some(ji) => {
                 chain.push(ji);
@@ -418,6 +427,16 @@ fn load(
         for &ji in &child_joints[parent_link] {
             let j = &robot.joints[ji];
             let child = link_index[j.child.link.as_str()];
+            if reached[child] {
+                return Err(UrdfError::InvalidValue {
+                    path: p(),
+                    element: std::format!("joint '{}'", j.name),
+                    message: std::format!(
+                        "its child link '{}' is also its ancestor (a cycle)",
+                        j.child.link
+                    ),
+                });
+            }
             let origin = segment_from_link[parent_link] * urdf_pose(&j.origin);
             let movable_chain_joint = on_chain[ji] && j.joint_type != urdf_rs::JointType::Fixed;
             if on_chain[ji] {

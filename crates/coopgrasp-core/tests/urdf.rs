@@ -271,3 +271,23 @@ fn duplicate_names_are_errors() {
     let e = load(&two_links, "base", "tip").unwrap_err().to_string();
     assert_eq!(e, "arm.urdf: link 'l1': two links have this name");
 }
+
+#[test]
+fn joint_cycles_are_errors_not_hangs() {
+    // Found by the fuzzer: a joint whose parent is its own child made the walk from the tip
+    // loop forever.
+    let looped = arm("revolute").replace(
+        "<joint name=\"j2\" type=\"revolute\"><parent link=\"l1\"/><child link=\"l2\"/>",
+        "<joint name=\"j2\" type=\"revolute\"><parent link=\"l2\"/><child link=\"l2\"/>",
+    );
+    assert!(looped.contains("<parent link=\"l2\"/><child link=\"l2\"/>"));
+    let e = load(&looped, "base", "tip").unwrap_err().to_string();
+    assert!(e.contains("cycle"), "{e}");
+    // The base inside a cycle: base → l1 → base.
+    let based = arm("revolute").replace(
+        "</robot>",
+        "<joint name=\"back\" type=\"fixed\"><parent link=\"l1\"/><child link=\"base\"/></joint></robot>",
+    );
+    let e = load(&based, "base", "tip").unwrap_err().to_string();
+    assert!(e.contains("cycle"), "{e}");
+}

@@ -8,4 +8,4 @@ pub mod read;
 pub use self::csv::write_outputs;
 pub use self::error::LogError;
 pub use self::mcap::McapLog;
-pub use self::read::{read_log, LogContents, LoggedMessage};
+pub use self::read::{read_log, read_log_bytes, LogContents, LoggedMessage};
