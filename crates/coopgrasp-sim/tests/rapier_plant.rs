@@ -109,25 +109,24 @@ fn feasible_paper_scenario_is_carried_on_rapier() {
     assert!((sum.simulated_time - 10.0).abs() < 1e-9 && sum.steps == 10_000);
     assert_eq!(sum.dropped_at, None);
     assert_eq!(sum.contact_losses, 0);
-    assert!(sum.max_slip < 1e-3, "slip {}", sum.max_slip);
-    assert!(sum.max_position_error <= 5e-3, "{}", sum.max_position_error);
+    // docs/rapier-plant.md: 2.4e-4 m, 1.6e-4 rad after 1 s, slip 3.2e-4 m (1.5× margin).
+    assert!(sum.max_slip < 4.8e-4, "slip {}", sum.max_slip);
     assert!(
-        sum.max_orientation_error <= 0.02,
+        sum.max_position_error <= 3.6e-4,
+        "{}",
+        sum.max_position_error
+    );
+    assert!(
+        sum.max_orientation_error <= 2.4e-4,
         "{}",
         sum.max_orientation_error
     );
     assert!(!sum.would_slip);
+    // (|f_t| ≤ μ f_n on these forces is not checked: Rapier clamps friction to its cone, so
+    // such a check could not fail.)
     for x in &r.samples {
         for (j, m) in x.contacts.iter().enumerate() {
             assert!(m.in_contact, "t = {} contact {j}", x.t);
-            // Rapier's Coulomb cone: |f_t| ≤ μ f_n.
-            assert!(
-                m.tangential_force <= s.robots[j].contact.mu.0 * m.normal_force * (1.0 + 1e-6),
-                "t = {} contact {j}: {} > μ·{}",
-                x.t,
-                m.tangential_force,
-                m.normal_force
-            );
         }
     }
 }
@@ -139,10 +138,23 @@ fn two_robot_rigid_grasps_on_rapier() {
     let s = on_rapier("paper_two_robots.toml");
     let r = coopgrasp_sim::run::run(&s, Some(3.0)).unwrap();
     let sum = &r.summary;
-    assert!(sum.max_position_error <= 5e-3, "{}", sum.max_position_error);
-    assert!(sum.max_orientation_error <= 0.02);
+    // docs/rapier-plant.md (10 s): 2.1e-5 m, 3.2e-5 rad, planned vs measured 8.7e-3 N.
+    eprintln!(
+        "two rigid grasps on Rapier, 3 s: {:.2e} m, {:.2e} rad, {:.2e} N",
+        sum.max_position_error, sum.max_orientation_error, sum.max_planned_actual_difference
+    );
     assert!(
-        sum.max_planned_actual_difference < 0.02,
+        sum.max_position_error <= 3.2e-5,
+        "{}",
+        sum.max_position_error
+    );
+    assert!(
+        sum.max_orientation_error <= 4.8e-5,
+        "{}",
+        sum.max_orientation_error
+    );
+    assert!(
+        sum.max_planned_actual_difference < 1.3e-2,
         "{}",
         sum.max_planned_actual_difference
     );
@@ -164,12 +176,7 @@ fn too_little_friction_is_flagged_and_slips_on_rapier() {
     assert!(r.summary.would_slip);
     assert!(r.summary.max_slip > 1e-3, "{}", r.summary.max_slip);
     assert!(r.summary.dropped_at.is_some());
-    // Sliding contacts sit on the cone's surface, never outside it.
-    for x in &r.samples {
-        for m in &x.contacts {
-            assert!(m.friction_utilisation <= 1.0 + 1e-6);
-        }
-    }
+    // (That sliding contacts sit on the cone's surface is Rapier's clamp, not checked here.)
 }
 
 /// The measured contact wrenches are the ones that move the object in Rapier: their forces'

@@ -17,17 +17,25 @@ fn three_supports_track_exactly_and_forces_agree() {
         .iter()
         .map(|x| x.orientation_error)
         .fold(0.0, f64::max);
-    assert!(max_p < 1e-6, "position error {max_p}");
-    assert!(max_r < 1e-6, "orientation error {max_r}");
+    // docs/paper-reproduction.md: ~2e-8 m / ~1e-8 rad, forces agreeing to ~3e-5 N.
+    eprintln!("three supports, model plant: {max_p:.2e} m, {max_r:.2e} rad after 1 s");
+    assert!(max_p < 3e-8, "position error {max_p}");
+    assert!(max_r < 1.5e-8, "orientation error {max_r}");
     assert_eq!(r.summary.non_optimal_steps, 0);
     // Σf = F at every step (a consistency check of the solver's own equality).
     let imbalance = common::max_planned_force_imbalance(&r.samples);
     assert!(imbalance < 1e-9, "{imbalance}");
+    let worst_force = settled
+        .iter()
+        .flat_map(|x| x.planned.iter().zip(&x.contacts))
+        .map(|(p, c)| (p - c.force).fixed_rows::<3>(0).norm())
+        .fold(0.0, f64::max);
+    eprintln!("planned vs actual force after 1 s: {worst_force:.2e} N");
     for x in &settled {
         for (p, c) in x.planned.iter().zip(&x.contacts) {
             let a = &c.force;
             assert!(
-                (p - a).fixed_rows::<3>(0).norm() < 1e-3,
+                (p - a).fixed_rows::<3>(0).norm() < 4.5e-5,
                 "t = {}: planned {p} vs actual {a}",
                 x.t
             );
@@ -42,12 +50,19 @@ fn two_rigid_grasps_track() {
     let s = scenario("paper_two_robots.toml");
     let r = run(&s, Some(3.0)).unwrap();
     assert_eq!(r.summary.non_optimal_steps, 0);
-    assert!(r.summary.max_position_error < 1e-6, "{:?}", r.summary);
-    assert!(r.summary.max_orientation_error < 1e-6, "{:?}", r.summary);
+    // docs/paper-reproduction.md: ~4e-8 m / ~4e-8 rad.
+    eprintln!(
+        "two rigid grasps, model plant: {:.2e} m, {:.2e} rad, planned vs actual {:.2e} N",
+        r.summary.max_position_error,
+        r.summary.max_orientation_error,
+        r.summary.max_planned_actual_difference
+    );
+    assert!(r.summary.max_position_error < 6e-8, "{:?}", r.summary);
+    assert!(r.summary.max_orientation_error < 6e-8, "{:?}", r.summary);
     // Two rigid grasps leave an internal wrench the plant settles by its own dynamics: planned
-    // and actual agree to a few mN of ~5 N.
+    // and actual agree to 3.4e-5 N of ~5 N.
     assert!(
-        r.summary.max_planned_actual_difference < 5e-3,
+        r.summary.max_planned_actual_difference < 5e-5,
         "{:?}",
         r.summary
     );
