@@ -7,7 +7,7 @@ import numpy.typing as npt
 from coopgrasp._series import Run
 from coopgrasp._types import CheckReport, Command, PlantStep, State
 
-__all__ = ['distribute', 'distribute_batch', 'Distribution', 'ForceProblem', 'Model', 'Controller', 'Plant', 'Scenario', '_read_mcap', '_rpy_from_quaternions', '_run']
+__all__ = ['distribute', 'distribute_batch', 'Distribution', 'ForceProblem', 'Model', 'Controller', 'Plant', 'Scenario', '_panic_for_test', '_read_mcap', '_rpy_from_quaternions', '_run']
 
 _PlantKind = Literal["model", "rapier"]
 _ContactModel = Literal["point", "soft", "soft_finger", "soft_coupled", "soft_finger_coupled", "rigid"]
@@ -223,5 +223,9 @@ def _run(
     progress: bool = False,
     reproducible: bool = False,
 ) -> Run: ...
+def _panic_for_test(message: str) -> None:
+    """Panics inside the native guard (a test hook): raises InternalError."""
+    ...
+
 def _read_mcap(path: str | PathLike[str]) -> Tuple[list[Tuple[str, int, str]], Optional[str], Optional[str], bool]: ...
 def _rpy_from_quaternions(q: _Array) -> _F64: ...

@@ -154,3 +154,17 @@ def test_arrays_must_hold_real_numbers():
     reference = m.fk(np.zeros(6))
     for good in [np.zeros(6, dtype=np.float32), [0] * 6, np.zeros(6, dtype=np.int64), np.zeros(6, dtype=bool)]:
         assert np.array_equal(m.fk(good), reference)
+
+
+def test_a_panic_is_an_internal_error_not_a_panic_exception():
+    """Every Python-facing call runs inside a guard: a panic (a bug) reaches Python as
+    cg.InternalError naming the call — catchable by `except Exception` — not as pyo3's
+    PanicException (a BaseException)."""
+    from coopgrasp._native import _panic_for_test
+
+    with pytest.raises(cg.InternalError, match=r"_panic_for_test: internal error \(a bug in coopgrasp, please report it\): boom"):
+        _panic_for_test("boom")
+    try:
+        _panic_for_test("caught")
+    except Exception as e:  # noqa: BLE001 - the point: an ordinary Exception
+        assert isinstance(e, cg.CoopgraspError)

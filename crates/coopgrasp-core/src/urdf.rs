@@ -223,14 +223,11 @@ fn load(
     tip_link: &str,
 ) -> Result<(Model, Vec<LinkShape>), UrdfError> {
     let p = || path.to_path_buf();
-    // The XML parser recurses per element: 20,000 nested elements overflowed the stack
-    // (a segfault) and 200,000 hung it. A URDF nests 5 deep.
-    if let Err(line) = check_nesting(text, MAX_XML_DEPTH) {
+    // What the XML parser cannot take without a panic, a stack overflow or a hang.
+    if let Err((line, why)) = check_xml(text, MAX_XML_DEPTH) {
         return Err(UrdfError::Parse {
             path: p(),
-            message: std::format!(
-                "elements nested deeper than {MAX_XML_DEPTH} levels (line {line}); a URDF needs 5"
-            ),
+            message: std::format!("line {line}: {why}"),
         });
     }
     let robot = urdf_rs::read_from_string(text).map_err(|e| UrdfError::Parse {
@@ -602,10 +599,13 @@ fn load(
 /// Deepest element nesting accepted in a URDF file.
 pub const MAX_XML_DEPTH: usize = 64;
 
-/// `Err(line)` where XML `text` first nests elements deeper than `limit`. A scan of tags only:
-/// quoted attribute values, comments, CDATA, declarations and processing instructions are
-/// skipped; whether the XML is well formed is the parser's business.
-fn check_nesting(text: &str, limit: usize) -> Result<(), usize> {
+/// `Err((line, why))` where XML `text` first nests elements deeper than `limit`, or uses a
+/// namespace prefix it has not declared (or declares the reserved prefix `xmlns`): the XML
+/// parser panics on those ("No namespace prefix bound", found by fuzzing) and recurses per
+/// element (20,000 levels overflowed its stack). A scan of tags only: quoted attribute values,
+/// comments, CDATA, declarations and processing instructions are skipped; whether the XML is
+/// otherwise well formed is the parser's business.
+fn check_xml(text: &str, limit: usize) -> Result<(), (usize, String)> {
     let bytes = text.as_bytes();
     let line_at = |i: usize| 1 + bytes[..i].iter().filter(|&&b| b == b'\n').count();
     let skip_to = |from: usize, end: &[u8]| -> usize {
@@ -614,7 +614,9 @@ fn check_nesting(text: &str, limit: usize) -> Result<(), usize> {
             .position(|w| w == end)
             .map_or(bytes.len(), |k| from + k + end.len())
     };
-    let (mut depth, mut i) = (0usize, 0usize);
+    // The prefixes declared by each open element.
+    let mut declared: Vec<Vec<&[u8]>> = Vec::new();
+    let mut i = 0usize;
     while i < bytes.len() {
         if bytes[i] != b'<' {
             i += 1;
@@ -630,27 +632,79 @@ fn check_nesting(text: &str, limit: usize) -> Result<(), usize> {
         } else if rest.starts_with(b"<!") {
             i = skip_to(i + 2, b">");
         } else if rest.starts_with(b"</") {
-            depth = depth.saturating_sub(1);
+            declared.pop();
             i = skip_to(i + 2, b">");
         } else {
-            // A start tag: find its end outside quoted values; `/>` closes it at once.
+            // A start tag: its names (outside quoted values) up to `>`; `/>` closes it at once.
             let start = i;
+            let mut names: Vec<(&[u8], bool)> = Vec::new(); // (name, is an attribute)
             let mut quote = None;
+            let mut token_start = None;
             i += 1;
             while i < bytes.len() {
-                match (quote, bytes[i]) {
-                    (None, b'"' | b'\'') => quote = Some(bytes[i]),
-                    (Some(q), c) if c == q => quote = None,
-                    (None, b'>') => break,
-                    _ => {}
+                let c = bytes[i];
+                match quote {
+                    Some(q) if c == q => quote = None,
+                    Some(_) => {}
+                    None => {
+                        let name_char = c.is_ascii_alphanumeric()
+                            || matches!(c, b':' | b'_' | b'-' | b'.')
+                            || c >= 0x80;
+                        match (token_start, name_char) {
+                            (None, true) => token_start = Some(i),
+                            (Some(t), false) => {
+                                names.push((&bytes[t..i], !names.is_empty()));
+                                token_start = None;
+                            }
+                            _ => {}
+                        }
+                        if c == b'"' || c == b'\'' {
+                            quote = Some(c);
+                        } else if c == b'>' {
+                            break;
+                        }
+                    }
                 }
                 i += 1;
             }
             let self_closing = i > start && bytes[i - 1] == b'/';
+            let mut mine: Vec<&[u8]> = Vec::new();
+            for (name, _) in &names {
+                if let Some(prefix) = name.strip_prefix(b"xmlns:") {
+                    if prefix == b"xmlns" || prefix.is_empty() {
+                        return Err((
+                            line_at(start),
+                            "the namespace prefix 'xmlns' is reserved".into(),
+                        ));
+                    }
+                    mine.push(prefix);
+                }
+            }
+            for (name, _) in &names {
+                if let Some(colon) = name.iter().position(|&b| b == b':') {
+                    let prefix = &name[..colon];
+                    let known = prefix == b"xmlns"
+                        || prefix == b"xml"
+                        || mine.contains(&prefix)
+                        || declared.iter().any(|d| d.contains(&prefix));
+                    if !known {
+                        return Err((
+                            line_at(start),
+                            std::format!(
+                                "namespace prefix '{}' is not declared",
+                                String::from_utf8_lossy(prefix)
+                            ),
+                        ));
+                    }
+                }
+            }
             if !self_closing {
-                depth += 1;
-                if depth > limit {
-                    return Err(line_at(start));
+                declared.push(mine);
+                if declared.len() > limit {
+                    return Err((
+                        line_at(start),
+                        std::format!("elements nested deeper than {limit} levels; a URDF needs 5"),
+                    ));
                 }
             }
             i += 1;

@@ -246,7 +246,7 @@ fn deep_nesting_is_an_error_not_a_stack_overflow() {
         let start = std::time::Instant::now();
         let e = load(&text, "base", "tip").unwrap_err().to_string();
         assert!(
-            e.contains("arm.urdf") && e.contains("nested deeper than 64 levels (line 1)"),
+            e.contains("arm.urdf") && e.contains("line 1: elements nested deeper than 64 levels"),
             "{e}"
         );
         assert!(start.elapsed().as_secs_f64() < 1.0);
@@ -290,4 +290,34 @@ fn joint_cycles_are_errors_not_hangs() {
     );
     let e = load(&based, "base", "tip").unwrap_err().to_string();
     assert!(e.contains("cycle"), "{e}");
+}
+
+#[test]
+fn undeclared_namespace_prefixes_are_errors_not_panics() {
+    // Found by the fuzzer: the XML parser panicked ("No namespace prefix bound").
+    for (bad, why) in [
+        (
+            "<robot name=\"arm\" xmlns:xmlns=\"x\">",
+            "the namespace prefix 'xmlns' is reserved",
+        ),
+        (
+            "<robot name=\"arm\" xacro:foo=\"1\">",
+            "namespace prefix 'xacro' is not declared",
+        ),
+        (
+            "<robot name=\"arm\"><xacro:property name=\"a\" value=\"1\"/>",
+            "namespace prefix 'xacro' is not declared",
+        ),
+    ] {
+        let text = arm("revolute").replacen("<robot name=\"arm\">", bad, 1);
+        let e = load(&text, "base", "tip").unwrap_err().to_string();
+        assert!(e.contains("line 1: ") && e.contains(why), "{e}");
+    }
+    // Declared on the element or an ancestor: fine (the Panda's xmlns:xacro).
+    let declared = arm("revolute").replacen(
+        "<robot name=\"arm\">",
+        "<robot name=\"arm\" xmlns:xacro=\"http://www.ros.org/wiki/xacro\"><xacro:property name=\"a\" value=\"1\"/>",
+        1,
+    );
+    assert_eq!(load(&declared, "base", "tip").unwrap().nq(), 2);
 }

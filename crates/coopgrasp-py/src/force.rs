@@ -45,16 +45,18 @@ impl PyDistribution {
     /// Returns itself when optimal; raises `coopgrasp.InfeasibleError(reason, status,
     /// conflict)` otherwise.
     fn raise_for_status(slf: PyRef<'_, Self>) -> PyResult<PyRef<'_, Self>> {
-        if slf.status == "optimal" {
-            return Ok(slf);
-        }
-        let reason = if slf.reason.is_empty() {
-            slf.status.clone()
-        } else {
-            slf.reason.clone()
-        };
-        let args = (reason.clone(), slf.status.clone(), slf.conflict.clone());
-        Err(crate::raise_with(slf.py(), "InfeasibleError", args, reason))
+        crate::guarded("Distribution.raise_for_status", move || {
+            if slf.status == "optimal" {
+                return Ok(slf);
+            }
+            let reason = if slf.reason.is_empty() {
+                slf.status.clone()
+            } else {
+                slf.reason.clone()
+            };
+            let args = (reason.clone(), slf.status.clone(), slf.conflict.clone());
+            Err(crate::raise_with(slf.py(), "InfeasibleError", args, reason))
+        })
     }
     /// Forces on the object, common frame, (n, 3).
     #[getter]
@@ -366,7 +368,7 @@ pub struct PyForceProblem {
 #[pymethods]
 impl PyForceProblem {
     #[new]
-    #[pyo3(signature = (positions, *, rotations=None, mu, jacobians=None, tau_max=None, model="point", method="active_set", facets=Int(4), f_min=0.0, weights=None, tau_hat=None, torsion=0.0, friction=None, limit_total_torque=false))]
+    #[pyo3(signature = (positions, *, rotations=None, mu, jacobians=None, tau_max=None, model="point", method="active_set", facets=Int(4), f_min=0.0, weights=None, tau_hat=None, torsion=0.0, friction=None, limit_total_torque=false), text_signature = "(positions, *, rotations=None, mu, jacobians=None, tau_max=None, model='point', method='active_set', facets=4, f_min=0.0, weights=None, tau_hat=None, torsion=0.0, friction=None, limit_total_torque=False)")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -385,44 +387,48 @@ impl PyForceProblem {
         friction: Option<&str>,
         limit_total_torque: bool,
     ) -> PyResult<Self> {
-        let meta = build_problem(
-            py,
-            &positions,
-            rotations.as_ref(),
-            &mu,
-            jacobians,
-            tau_max,
-            tau_hat,
-            weights,
-            model,
-            torsion,
-            method,
-            friction,
-            facets,
-            f_min,
-            limit_total_torque,
-        )?;
-        let cold = core_::Settings::builder()
-            .warm_start(false)
-            .build()
-            .map_err(|e| raise(py, "ModelError", e.to_string()))?;
-        let problem = ForceProblem::prepare(meta.grasp.clone(), meta.method, cold)
-            .map_err(|e| raise(py, "ModelError", e.to_string()))?;
-        Ok(PyForceProblem {
-            problem: Box::new(problem),
-            meta,
+        crate::guarded("ForceProblem.new", move || {
+            let meta = build_problem(
+                py,
+                &positions,
+                rotations.as_ref(),
+                &mu,
+                jacobians,
+                tau_max,
+                tau_hat,
+                weights,
+                model,
+                torsion,
+                method,
+                friction,
+                facets,
+                f_min,
+                limit_total_torque,
+            )?;
+            let cold = core_::Settings::builder()
+                .warm_start(false)
+                .build()
+                .map_err(|e| raise(py, "ModelError", e.to_string()))?;
+            let problem = ForceProblem::prepare(meta.grasp.clone(), meta.method, cold)
+                .map_err(|e| raise(py, "ModelError", e.to_string()))?;
+            Ok(PyForceProblem {
+                problem: Box::new(problem),
+                meta,
+            })
         })
     }
 
     /// One wrench [F; M] (6,) → Distribution (cold: no warm start between calls).
     fn solve(&mut self, py: Python<'_>, wrench: Real1<'_>) -> PyResult<PyDistribution> {
-        let w = wrench6(py, &wrench.as_array().to_vec())?;
-        self.problem.set_warm_start(false);
-        let d = self
-            .problem
-            .solve(&w)
-            .map_err(|e| raise(py, "ModelError", e.to_string()))?;
-        Ok(convert(d, &self.meta))
+        crate::guarded("ForceProblem.solve", move || {
+            let w = wrench6(py, &wrench.as_array().to_vec())?;
+            self.problem.set_warm_start(false);
+            let d = self
+                .problem
+                .solve(&w)
+                .map_err(|e| raise(py, "ModelError", e.to_string()))?;
+            Ok(convert(d, &self.meta))
+        })
     }
 
     /// Wrenches (N, 6) → (statuses, forces (N, n, 3), objectives (N,)), warm-started along the
@@ -437,48 +443,50 @@ impl PyForceProblem {
         Bound<'py, PyArrayDyn<f64>>,
         Bound<'py, PyArray1<f64>>,
     )> {
-        let ws = wrenches.as_array();
-        if ws.ncols() != 6 {
-            return Err(input_error(
-                py,
-                format!("wrenches: expected shape (N, 6), got {:?}", ws.shape()),
-            ));
-        }
-        let mut list = Vec::with_capacity(ws.nrows());
-        for (k, row) in ws.rows().into_iter().enumerate() {
-            let w = wrench6(py, &row.to_vec())
-                .map_err(|e| input_error(py, format!("wrenches[{k}]: {}", e.value(py))))?;
-            list.push(w);
-        }
-        let n = self.meta.grasp.contacts.len();
-        let problem = &mut self.problem;
-        let result = py.detach(|| {
-            problem.set_warm_start(true);
-            problem.reset();
-            let mut statuses = Vec::with_capacity(list.len());
-            let mut forces = Array3::<f64>::zeros((list.len(), n, 3));
-            let mut objectives = Array1::<f64>::zeros(list.len());
-            for (k, w) in list.iter().enumerate() {
-                // The wrenches are checked above and the grasp at construction: an error here
-                // is a capacity exceeded, reported for the batch.
-                let d = problem.solve(w)?;
-                statuses.push(d.status.name().to_string());
-                for j in 0..n {
-                    for c in 0..3 {
-                        forces[[k, j, c]] = d.forces[j][c];
-                    }
-                }
-                objectives[k] = d.objective;
+        crate::guarded("ForceProblem.solve_batch", move || {
+            let ws = wrenches.as_array();
+            if ws.ncols() != 6 {
+                return Err(input_error(
+                    py,
+                    format!("wrenches: expected shape (N, 6), got {:?}", ws.shape()),
+                ));
             }
-            Ok::<_, core_::Error>((statuses, forces, objectives))
-        });
-        let (statuses, forces, objectives) =
-            result.map_err(|e| raise(py, "ModelError", e.to_string()))?;
-        Ok((
-            statuses,
-            forces.into_dyn().into_pyarray(py),
-            objectives.into_pyarray(py),
-        ))
+            let mut list = Vec::with_capacity(ws.nrows());
+            for (k, row) in ws.rows().into_iter().enumerate() {
+                let w = wrench6(py, &row.to_vec())
+                    .map_err(|e| input_error(py, format!("wrenches[{k}]: {}", e.value(py))))?;
+                list.push(w);
+            }
+            let n = self.meta.grasp.contacts.len();
+            let problem = &mut self.problem;
+            let result = py.detach(|| {
+                problem.set_warm_start(true);
+                problem.reset();
+                let mut statuses = Vec::with_capacity(list.len());
+                let mut forces = Array3::<f64>::zeros((list.len(), n, 3));
+                let mut objectives = Array1::<f64>::zeros(list.len());
+                for (k, w) in list.iter().enumerate() {
+                    // The wrenches are checked above and the grasp at construction: an error here
+                    // is a capacity exceeded, reported for the batch.
+                    let d = problem.solve(w)?;
+                    statuses.push(d.status.name().to_string());
+                    for j in 0..n {
+                        for c in 0..3 {
+                            forces[[k, j, c]] = d.forces[j][c];
+                        }
+                    }
+                    objectives[k] = d.objective;
+                }
+                Ok::<_, core_::Error>((statuses, forces, objectives))
+            });
+            let (statuses, forces, objectives) =
+                result.map_err(|e| raise(py, "ModelError", e.to_string()))?;
+            Ok((
+                statuses,
+                forces.into_dyn().into_pyarray(py),
+                objectives.into_pyarray(py),
+            ))
+        })
     }
 
     /// Number of contacts.
@@ -506,7 +514,7 @@ impl PyForceProblem {
 /// built and solved once, by this thread's solver (preparing a `ForceProblem` — its reduction
 /// and a solver of its own — would cost more than the one solve).
 #[pyfunction]
-#[pyo3(signature = (positions, wrench, *, rotations=None, mu, jacobians=None, tau_max=None, model="point", method="active_set", facets=Int(4), f_min=0.0, weights=None, tau_hat=None, torsion=0.0, friction=None, limit_total_torque=false))]
+#[pyo3(signature = (positions, wrench, *, rotations=None, mu, jacobians=None, tau_max=None, model="point", method="active_set", facets=Int(4), f_min=0.0, weights=None, tau_hat=None, torsion=0.0, friction=None, limit_total_torque=false), text_signature = "(positions, wrench, *, rotations=None, mu, jacobians=None, tau_max=None, model='point', method='active_set', facets=4, f_min=0.0, weights=None, tau_hat=None, torsion=0.0, friction=None, limit_total_torque=False)")]
 #[allow(clippy::too_many_arguments)]
 pub fn distribute(
     py: Python<'_>,
@@ -526,31 +534,33 @@ pub fn distribute(
     friction: Option<&str>,
     limit_total_torque: bool,
 ) -> PyResult<PyDistribution> {
-    let problem = build_problem(
-        py,
-        &positions,
-        rotations.as_ref(),
-        &mu,
-        jacobians,
-        tau_max,
-        tau_hat,
-        weights,
-        model,
-        torsion,
-        method,
-        friction,
-        facets,
-        f_min,
-        limit_total_torque,
-    )?;
-    let w = wrench6(py, &wrench.as_array().to_vec())?;
-    SOLVER.with(|s| {
-        let mut s = s.borrow_mut();
-        s.set_warm_start(false);
-        let d = s
-            .solve(&problem.grasp, &w, problem.method)
-            .map_err(|e| raise(py, "ModelError", e.to_string()))?;
-        Ok(convert(&d, &problem))
+    crate::guarded("distribute", move || {
+        let problem = build_problem(
+            py,
+            &positions,
+            rotations.as_ref(),
+            &mu,
+            jacobians,
+            tau_max,
+            tau_hat,
+            weights,
+            model,
+            torsion,
+            method,
+            friction,
+            facets,
+            f_min,
+            limit_total_torque,
+        )?;
+        let w = wrench6(py, &wrench.as_array().to_vec())?;
+        SOLVER.with(|s| {
+            let mut s = s.borrow_mut();
+            s.set_warm_start(false);
+            let d = s
+                .solve(&problem.grasp, &w, problem.method)
+                .map_err(|e| raise(py, "ModelError", e.to_string()))?;
+            Ok(convert(&d, &problem))
+        })
     })
 }
 
@@ -563,7 +573,7 @@ thread_local! {
 /// Batch form: a `ForceProblem` solved for `wrenches` (N, 6) → (statuses, forces (N, n, 3),
 /// objectives (N,)), warm-started along the batch, without the GIL.
 #[pyfunction]
-#[pyo3(signature = (positions, wrenches, *, rotations=None, mu, jacobians=None, tau_max=None, model="point", method="active_set", facets=Int(4), f_min=0.0, weights=None, tau_hat=None, torsion=0.0, friction=None, limit_total_torque=false))]
+#[pyo3(signature = (positions, wrenches, *, rotations=None, mu, jacobians=None, tau_max=None, model="point", method="active_set", facets=Int(4), f_min=0.0, weights=None, tau_hat=None, torsion=0.0, friction=None, limit_total_torque=false), text_signature = "(positions, wrenches, *, rotations=None, mu, jacobians=None, tau_max=None, model='point', method='active_set', facets=4, f_min=0.0, weights=None, tau_hat=None, torsion=0.0, friction=None, limit_total_torque=False)")]
 #[allow(clippy::too_many_arguments)]
 #[allow(clippy::type_complexity)]
 pub fn distribute_batch<'py>(
@@ -588,22 +598,24 @@ pub fn distribute_batch<'py>(
     Bound<'py, PyArrayDyn<f64>>,
     Bound<'py, PyArray1<f64>>,
 )> {
-    let mut problem = PyForceProblem::new(
-        py,
-        positions,
-        rotations,
-        mu,
-        jacobians,
-        tau_max,
-        model,
-        method,
-        facets,
-        f_min,
-        weights,
-        tau_hat,
-        torsion,
-        friction,
-        limit_total_torque,
-    )?;
-    problem.solve_batch(py, wrenches)
+    crate::guarded("distribute_batch", move || {
+        let mut problem = PyForceProblem::new(
+            py,
+            positions,
+            rotations,
+            mu,
+            jacobians,
+            tau_max,
+            model,
+            method,
+            facets,
+            f_min,
+            weights,
+            tau_hat,
+            torsion,
+            friction,
+            limit_total_torque,
+        )?;
+        problem.solve_batch(py, wrenches)
+    })
 }

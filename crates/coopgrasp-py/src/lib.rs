@@ -37,6 +37,31 @@ pub(crate) fn raise_with<A: pyo3::PyErrArguments + Send + Sync + 'static>(
     }
 }
 
+/// Runs the body of a Python-facing call: a panic inside (a bug) becomes `InternalError`
+/// naming the call, instead of pyo3's `PanicException`, a `BaseException` that
+/// `except Exception` (and `except CoopgraspError`) does not catch. No cost when nothing panics.
+pub(crate) fn guarded<T>(what: &'static str, body: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(body)) {
+        Ok(result) => result,
+        Err(payload) => {
+            let message = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "(no message)".into());
+            Err(Python::attach(|py| {
+                raise(
+                    py,
+                    "InternalError",
+                    format!(
+                        "{what}: internal error (a bug in coopgrasp, please report it): {message}"
+                    ),
+                )
+            }))
+        }
+    }
+}
+
 fn model_error(py: Python<'_>, e: impl std::fmt::Display) -> PyErr {
     raise(py, "ModelError", e.to_string())
 }
@@ -241,29 +266,33 @@ impl Model {
         tip: &str,
         base_pose: Option<Real2<'_>>,
     ) -> PyResult<Self> {
-        let placement = match base_pose {
-            Some(b) => pose_from_array(py, "base_pose", &b)?,
-            None => core_::Pose::identity(),
-        };
-        core_::urdf::from_urdf(&path, base, tip)
-            .map(|m| Model::wrap(m.with_base(placement)))
-            .map_err(|e| match e {
-                core_::urdf::UrdfError::Io { .. } => {
-                    raise(py, "UrdfFileNotFoundError", e.to_string())
-                }
-                _ => raise(py, "UrdfError", e.to_string()),
-            })
+        crate::guarded("Model.from_urdf", move || {
+            let placement = match base_pose {
+                Some(b) => pose_from_array(py, "base_pose", &b)?,
+                None => core_::Pose::identity(),
+            };
+            core_::urdf::from_urdf(&path, base, tip)
+                .map(|m| Model::wrap(m.with_base(placement)))
+                .map_err(|e| match e {
+                    core_::urdf::UrdfError::Io { .. } => {
+                        raise(py, "UrdfFileNotFoundError", e.to_string())
+                    }
+                    _ => raise(py, "UrdfError", e.to_string()),
+                })
+        })
     }
 
     /// The seed paper's 6-DOF arm (see docs/paper-arm.md); `base` is `world_from_base` (4×4).
     #[staticmethod]
     #[pyo3(signature = (base=None))]
     fn paper_arm(py: Python<'_>, base: Option<Real2<'_>>) -> PyResult<Self> {
-        let base = match base {
-            Some(b) => pose_from_array(py, "base", &b)?,
-            None => core_::Pose::identity(),
-        };
-        Ok(Model::wrap(core_::paper_arm_at(base)))
+        crate::guarded("Model.paper_arm", move || {
+            let base = match base {
+                Some(b) => pose_from_array(py, "base", &b)?,
+                None => core_::Pose::identity(),
+            };
+            Ok(Model::wrap(core_::paper_arm_at(base)))
+        })
     }
 
     /// A model from a modified-DH table (Khalil–Kleinfinger, seed eq. 1): `rows` (n, 14) of
@@ -279,37 +308,39 @@ impl Model {
         base: Option<Real2<'_>>,
         name: &str,
     ) -> PyResult<Self> {
-        let table = rows.as_array();
-        if table.ncols() != 14 || table.nrows() == 0 {
-            return Err(raise(
-                py,
-                "DimensionError",
-                format!(
-                    "rows: expected shape (n, 14) with n ≥ 1, got {:?}",
-                    table.shape()
-                ),
-            ));
-        }
-        if let Some(((i, j), x)) = table.indexed_iter().find(|(_, x)| !x.is_finite()) {
-            return Err(raise(
-                py,
-                "DimensionError",
-                format!("rows[{i}, {j}] is not finite ({x})"),
-            ));
-        }
-        let mut b = core_::mdh::MdhBuilder::new(name);
-        if let Some(base) = base {
-            b = b.base(pose_from_array(py, "base", &base)?);
-        }
-        if let Some(tool) = tool {
-            b = b.tool(pose_from_array(py, "tool", &tool)?);
-        }
-        for row in table.rows() {
-            let mut r = [0.0; 14];
-            r.iter_mut().zip(row.iter()).for_each(|(a, b)| *a = *b);
-            b = b.row(&r);
-        }
-        b.build().map(Model::wrap).map_err(|e| model_error(py, e))
+        crate::guarded("Model.from_mdh", move || {
+            let table = rows.as_array();
+            if table.ncols() != 14 || table.nrows() == 0 {
+                return Err(raise(
+                    py,
+                    "DimensionError",
+                    format!(
+                        "rows: expected shape (n, 14) with n ≥ 1, got {:?}",
+                        table.shape()
+                    ),
+                ));
+            }
+            if let Some(((i, j), x)) = table.indexed_iter().find(|(_, x)| !x.is_finite()) {
+                return Err(raise(
+                    py,
+                    "DimensionError",
+                    format!("rows[{i}, {j}] is not finite ({x})"),
+                ));
+            }
+            let mut b = core_::mdh::MdhBuilder::new(name);
+            if let Some(base) = base {
+                b = b.base(pose_from_array(py, "base", &base)?);
+            }
+            if let Some(tool) = tool {
+                b = b.tool(pose_from_array(py, "tool", &tool)?);
+            }
+            for row in table.rows() {
+                let mut r = [0.0; 14];
+                r.iter_mut().zip(row.iter()).for_each(|(a, b)| *a = *b);
+                b = b.row(&r);
+            }
+            b.build().map(Model::wrap).map_err(|e| model_error(py, e))
+        })
     }
 
     /// Number of joints.
@@ -386,12 +417,14 @@ impl Model {
     /// `world_from_tool` (4×4) at `q`: the model's base placement included (the base frame
     /// itself for a model built without one).
     fn fk<'py>(&mut self, py: Python<'py>, q: Real1<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let n = self.model.nq();
-        let q = vector(py, "q", &q, n)?;
-        let p = core_::forward_kinematics(&self.model, &mut self.data, &q[..n])
-            .map_err(|e| model_error(py, e))?;
-        finite_result(py, "fk", p.to_homogeneous().as_slice())?;
-        Ok(pose_to_array(py, &p))
+        crate::guarded("Model.fk", move || {
+            let n = self.model.nq();
+            let q = vector(py, "q", &q, n)?;
+            let p = core_::forward_kinematics(&self.model, &mut self.data, &q[..n])
+                .map_err(|e| model_error(py, e))?;
+            finite_result(py, "fk", p.to_homogeneous().as_slice())?;
+            Ok(pose_to_array(py, &p))
+        })
     }
 
     /// `world_from_joint` (4×4) of every joint frame at `q`, shape (nq, 4, 4) (the base
@@ -401,14 +434,16 @@ impl Model {
         py: Python<'py>,
         q: Real1<'py>,
     ) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
-        let n = self.model.nq();
-        let q = vector(py, "q", &q, n)?;
-        core_::forward_kinematics(&self.model, &mut self.data, &q[..n])
-            .map_err(|e| model_error(py, e))?;
-        let out = numpy::ndarray::Array3::from_shape_fn((n, 4, 4), |(k, i, j)| {
-            self.data.world_from_joint[k].to_homogeneous()[(i, j)]
-        });
-        Ok(out.into_pyarray(py))
+        crate::guarded("Model.joint_placements", move || {
+            let n = self.model.nq();
+            let q = vector(py, "q", &q, n)?;
+            core_::forward_kinematics(&self.model, &mut self.data, &q[..n])
+                .map_err(|e| model_error(py, e))?;
+            let out = numpy::ndarray::Array3::from_shape_fn((n, 4, 4), |(k, i, j)| {
+                self.data.world_from_joint[k].to_homogeneous()[(i, j)]
+            });
+            Ok(out.into_pyarray(py))
+        })
     }
 
     /// Geometric Jacobian (6, nq) at the tool origin, world axes, rows [linear; angular].
@@ -417,12 +452,15 @@ impl Model {
         py: Python<'py>,
         q: Real1<'py>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let n = self.model.nq();
-        let q = vector(py, "q", &q, n)?;
-        core_::jacobian(&self.model, &mut self.data, &q[..n]).map_err(|e| model_error(py, e))?;
-        let j = &self.data.jacobian;
-        finite_result(py, "jacobian", &j.as_slice()[..6 * n])?;
-        Ok(Array2::from_shape_fn((6, n), |(r, c)| j[(r, c)]).into_pyarray(py))
+        crate::guarded("Model.jacobian", move || {
+            let n = self.model.nq();
+            let q = vector(py, "q", &q, n)?;
+            core_::jacobian(&self.model, &mut self.data, &q[..n])
+                .map_err(|e| model_error(py, e))?;
+            let j = &self.data.jacobian;
+            finite_result(py, "jacobian", &j.as_slice()[..6 * n])?;
+            Ok(Array2::from_shape_fn((6, n), |(r, c)| j[(r, c)]).into_pyarray(py))
+        })
     }
 
     /// J̇·q̇ (6,) at the tool origin, world axes.
@@ -432,15 +470,17 @@ impl Model {
         q: Real1<'py>,
         v: Real1<'py>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let n = self.model.nq();
-        let q = vector(py, "q", &q, n)?;
-        let v = vector(py, "v", &v, n)?;
-        let d = core_::jacobian_drift(&self.model, &mut self.data, &q[..n], &v[..n])
-            .map_err(|e| model_error(py, e))?;
-        Ok(PyArray1::from_slice(
-            py,
-            finite_result(py, "jacobian_drift", d.as_slice())?,
-        ))
+        crate::guarded("Model.jacobian_drift", move || {
+            let n = self.model.nq();
+            let q = vector(py, "q", &q, n)?;
+            let v = vector(py, "v", &v, n)?;
+            let d = core_::jacobian_drift(&self.model, &mut self.data, &q[..n], &v[..n])
+                .map_err(|e| model_error(py, e))?;
+            Ok(PyArray1::from_slice(
+                py,
+                finite_result(py, "jacobian_drift", d.as_slice())?,
+            ))
+        })
     }
 
     /// Inverse dynamics τ = M(q)a + C(q,v)v + g(q); `tool_wrench` (6,) is the wrench the tool
@@ -454,27 +494,29 @@ impl Model {
         a: Real1<'py>,
         tool_wrench: Option<Real1<'py>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let n = self.model.nq();
-        let q = vector(py, "q", &q, n)?;
-        let v = vector(py, "v", &v, n)?;
-        let a = vector(py, "a", &a, n)?;
-        let tau = match tool_wrench {
-            None => core_::rnea(&self.model, &mut self.data, &q[..n], &v[..n], &a[..n]),
-            Some(w) => {
-                let w = vector(py, "tool_wrench", &w, 6)?;
-                let w = nalgebra::Vector6::from_column_slice(&w[..6]);
-                core_::rnea_with_tool_wrench(
-                    &self.model,
-                    &mut self.data,
-                    &q[..n],
-                    &v[..n],
-                    &a[..n],
-                    &w,
-                )
+        crate::guarded("Model.rnea", move || {
+            let n = self.model.nq();
+            let q = vector(py, "q", &q, n)?;
+            let v = vector(py, "v", &v, n)?;
+            let a = vector(py, "a", &a, n)?;
+            let tau = match tool_wrench {
+                None => core_::rnea(&self.model, &mut self.data, &q[..n], &v[..n], &a[..n]),
+                Some(w) => {
+                    let w = vector(py, "tool_wrench", &w, 6)?;
+                    let w = nalgebra::Vector6::from_column_slice(&w[..6]);
+                    core_::rnea_with_tool_wrench(
+                        &self.model,
+                        &mut self.data,
+                        &q[..n],
+                        &v[..n],
+                        &a[..n],
+                        &w,
+                    )
+                }
             }
-        }
-        .map_err(|e| model_error(py, e))?;
-        Ok(PyArray1::from_slice(py, finite_result(py, "rnea", tau)?))
+            .map_err(|e| model_error(py, e))?;
+            Ok(PyArray1::from_slice(py, finite_result(py, "rnea", tau)?))
+        })
     }
 
     /// Batch inverse dynamics: q, v, a of shape (N, nq) → τ (N, nq).
@@ -485,18 +527,20 @@ impl Model {
         v: Real2<'py>,
         a: Real2<'py>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let n = self.model.nq();
-        let out = batch(
-            py,
-            &self.model,
-            [("q", &q), ("v", &v), ("a", &a)],
-            n,
-            |m, d, x, out| {
-                out.copy_from_slice(core_::rnea(m, d, x[0], x[1], x[2])?);
-                Ok(())
-            },
-        )?;
-        Ok(out.into_pyarray(py))
+        crate::guarded("Model.rnea_batch", move || {
+            let n = self.model.nq();
+            let out = batch(
+                py,
+                &self.model,
+                [("q", &q), ("v", &v), ("a", &a)],
+                n,
+                |m, d, x, out| {
+                    out.copy_from_slice(core_::rnea(m, d, x[0], x[1], x[2])?);
+                    Ok(())
+                },
+            )?;
+            Ok(out.into_pyarray(py))
+        })
     }
 
     /// Batch forward kinematics: q (N, nq) → `world_from_tool` (N, 4, 4).
@@ -505,14 +549,16 @@ impl Model {
         py: Python<'py>,
         q: Real2<'py>,
     ) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
-        let out = batch(py, &self.model, [("q", &q)], 16, |m, d, x, out| {
-            let h = core_::forward_kinematics(m, d, x[0])?.to_homogeneous();
-            for (k, o) in out.iter_mut().enumerate() {
-                *o = h[(k / 4, k % 4)];
-            }
-            Ok(())
-        })?;
-        reshape3(py, out, 4, 4)
+        crate::guarded("Model.fk_batch", move || {
+            let out = batch(py, &self.model, [("q", &q)], 16, |m, d, x, out| {
+                let h = core_::forward_kinematics(m, d, x[0])?.to_homogeneous();
+                for (k, o) in out.iter_mut().enumerate() {
+                    *o = h[(k / 4, k % 4)];
+                }
+                Ok(())
+            })?;
+            reshape3(py, out, 4, 4)
+        })
     }
 
     /// Batch Jacobians: q (N, nq) → (N, 6, nq).
@@ -521,15 +567,17 @@ impl Model {
         py: Python<'py>,
         q: Real2<'py>,
     ) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
-        let n = self.model.nq();
-        let out = batch(py, &self.model, [("q", &q)], 6 * n, |m, d, x, out| {
-            core_::jacobian(m, d, x[0])?;
-            for (k, o) in out.iter_mut().enumerate() {
-                *o = d.jacobian[(k / n, k % n)];
-            }
-            Ok(())
-        })?;
-        reshape3(py, out, 6, n)
+        crate::guarded("Model.jacobian_batch", move || {
+            let n = self.model.nq();
+            let out = batch(py, &self.model, [("q", &q)], 6 * n, |m, d, x, out| {
+                core_::jacobian(m, d, x[0])?;
+                for (k, o) in out.iter_mut().enumerate() {
+                    *o = d.jacobian[(k / n, k % n)];
+                }
+                Ok(())
+            })?;
+            reshape3(py, out, 6, n)
+        })
     }
 
     /// Batch mass matrices: q (N, nq) → (N, nq, nq).
@@ -538,15 +586,17 @@ impl Model {
         py: Python<'py>,
         q: Real2<'py>,
     ) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
-        let n = self.model.nq();
-        let out = batch(py, &self.model, [("q", &q)], n * n, |m, d, x, out| {
-            core_::crba(m, d, x[0])?;
-            for (k, o) in out.iter_mut().enumerate() {
-                *o = d.mass_matrix[(k / n, k % n)];
-            }
-            Ok(())
-        })?;
-        reshape3(py, out, n, n)
+        crate::guarded("Model.crba_batch", move || {
+            let n = self.model.nq();
+            let out = batch(py, &self.model, [("q", &q)], n * n, |m, d, x, out| {
+                core_::crba(m, d, x[0])?;
+                for (k, o) in out.iter_mut().enumerate() {
+                    *o = d.mass_matrix[(k / n, k % n)];
+                }
+                Ok(())
+            })?;
+            reshape3(py, out, n, n)
+        })
     }
 
     /// Batch gravity torques: q (N, nq) → (N, nq).
@@ -555,12 +605,14 @@ impl Model {
         py: Python<'py>,
         q: Real2<'py>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let n = self.model.nq();
-        let out = batch(py, &self.model, [("q", &q)], n, |m, d, x, out| {
-            out.copy_from_slice(core_::gravity_torques(m, d, x[0])?);
-            Ok(())
-        })?;
-        Ok(out.into_pyarray(py))
+        crate::guarded("Model.gravity_torques_batch", move || {
+            let n = self.model.nq();
+            let out = batch(py, &self.model, [("q", &q)], n, |m, d, x, out| {
+                out.copy_from_slice(core_::gravity_torques(m, d, x[0])?);
+                Ok(())
+            })?;
+            Ok(out.into_pyarray(py))
+        })
     }
 
     /// Batch forward dynamics: q, v, τ (N, nq) → q̈ (N, nq).
@@ -571,29 +623,33 @@ impl Model {
         v: Real2<'py>,
         tau: Real2<'py>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let n = self.model.nq();
-        let out = batch(
-            py,
-            &self.model,
-            [("q", &q), ("v", &v), ("tau", &tau)],
-            n,
-            |m, d, x, out| {
-                out.copy_from_slice(core_::forward_dynamics(m, d, x[0], x[1], x[2])?);
-                Ok(())
-            },
-        )?;
-        Ok(out.into_pyarray(py))
+        crate::guarded("Model.forward_dynamics_batch", move || {
+            let n = self.model.nq();
+            let out = batch(
+                py,
+                &self.model,
+                [("q", &q), ("v", &v), ("tau", &tau)],
+                n,
+                |m, d, x, out| {
+                    out.copy_from_slice(core_::forward_dynamics(m, d, x[0], x[1], x[2])?);
+                    Ok(())
+                },
+            )?;
+            Ok(out.into_pyarray(py))
+        })
     }
 
     /// Mass matrix M(q), (nq, nq).
     fn crba<'py>(&mut self, py: Python<'py>, q: Real1<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let n = self.model.nq();
-        let q = vector(py, "q", &q, n)?;
-        core_::crba(&self.model, &mut self.data, &q[..n]).map_err(|e| model_error(py, e))?;
-        let m = &self.data.mass_matrix;
-        // (entries beyond nq are zero)
-        finite_result(py, "crba", m.as_slice())?;
-        Ok(Array2::from_shape_fn((n, n), |(r, c)| m[(r, c)]).into_pyarray(py))
+        crate::guarded("Model.crba", move || {
+            let n = self.model.nq();
+            let q = vector(py, "q", &q, n)?;
+            core_::crba(&self.model, &mut self.data, &q[..n]).map_err(|e| model_error(py, e))?;
+            let m = &self.data.mass_matrix;
+            // (entries beyond nq are zero)
+            finite_result(py, "crba", m.as_slice())?;
+            Ok(Array2::from_shape_fn((n, n), |(r, c)| m[(r, c)]).into_pyarray(py))
+        })
     }
 
     /// Nonlinear effects H(q, v) = C(q, v)v + g(q).
@@ -603,15 +659,17 @@ impl Model {
         q: Real1<'py>,
         v: Real1<'py>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let n = self.model.nq();
-        let q = vector(py, "q", &q, n)?;
-        let v = vector(py, "v", &v, n)?;
-        let h = core_::nonlinear_effects(&self.model, &mut self.data, &q[..n], &v[..n])
-            .map_err(|e| model_error(py, e))?;
-        Ok(PyArray1::from_slice(
-            py,
-            finite_result(py, "nonlinear_effects", h)?,
-        ))
+        crate::guarded("Model.nonlinear_effects", move || {
+            let n = self.model.nq();
+            let q = vector(py, "q", &q, n)?;
+            let v = vector(py, "v", &v, n)?;
+            let h = core_::nonlinear_effects(&self.model, &mut self.data, &q[..n], &v[..n])
+                .map_err(|e| model_error(py, e))?;
+            Ok(PyArray1::from_slice(
+                py,
+                finite_result(py, "nonlinear_effects", h)?,
+            ))
+        })
     }
 
     /// Gravity torques g(q).
@@ -620,14 +678,16 @@ impl Model {
         py: Python<'py>,
         q: Real1<'py>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let n = self.model.nq();
-        let q = vector(py, "q", &q, n)?;
-        let g = core_::gravity_torques(&self.model, &mut self.data, &q[..n])
-            .map_err(|e| model_error(py, e))?;
-        Ok(PyArray1::from_slice(
-            py,
-            finite_result(py, "gravity_torques", g)?,
-        ))
+        crate::guarded("Model.gravity_torques", move || {
+            let n = self.model.nq();
+            let q = vector(py, "q", &q, n)?;
+            let g = core_::gravity_torques(&self.model, &mut self.data, &q[..n])
+                .map_err(|e| model_error(py, e))?;
+            Ok(PyArray1::from_slice(
+                py,
+                finite_result(py, "gravity_torques", g)?,
+            ))
+        })
     }
 
     /// Forward dynamics: joint accelerations for torques `tau`.
@@ -638,28 +698,32 @@ impl Model {
         v: Real1<'py>,
         tau: Real1<'py>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let n = self.model.nq();
-        let q = vector(py, "q", &q, n)?;
-        let v = vector(py, "v", &v, n)?;
-        let t = vector(py, "tau", &tau, n)?;
-        let a = core_::forward_dynamics(&self.model, &mut self.data, &q[..n], &v[..n], &t[..n])
-            .map_err(|e| model_error(py, e))?;
-        Ok(PyArray1::from_slice(
-            py,
-            finite_result(py, "forward_dynamics", a)?,
-        ))
+        crate::guarded("Model.forward_dynamics", move || {
+            let n = self.model.nq();
+            let q = vector(py, "q", &q, n)?;
+            let v = vector(py, "v", &v, n)?;
+            let t = vector(py, "tau", &tau, n)?;
+            let a = core_::forward_dynamics(&self.model, &mut self.data, &q[..n], &v[..n], &t[..n])
+                .map_err(|e| model_error(py, e))?;
+            Ok(PyArray1::from_slice(
+                py,
+                finite_result(py, "forward_dynamics", a)?,
+            ))
+        })
     }
 
     /// Kinetic and potential energy (J).
     fn energy(&mut self, py: Python<'_>, q: Real1<'_>, v: Real1<'_>) -> PyResult<(f64, f64)> {
-        let n = self.model.nq();
-        let q = vector(py, "q", &q, n)?;
-        let v = vector(py, "v", &v, n)?;
-        let k = core_::kinetic_energy(&self.model, &mut self.data, &q[..n], &v[..n])
-            .map_err(|e| model_error(py, e))?;
-        let u = core_::potential_energy(&self.model, &mut self.data, &q[..n])
-            .map_err(|e| model_error(py, e))?;
-        Ok((k, u))
+        crate::guarded("Model.energy", move || {
+            let n = self.model.nq();
+            let q = vector(py, "q", &q, n)?;
+            let v = vector(py, "v", &v, n)?;
+            let k = core_::kinetic_energy(&self.model, &mut self.data, &q[..n], &v[..n])
+                .map_err(|e| model_error(py, e))?;
+            let u = core_::potential_energy(&self.model, &mut self.data, &q[..n])
+                .map_err(|e| model_error(py, e))?;
+            Ok((k, u))
+        })
     }
 
     /// Inverse kinematics of the tool frame for `target` (4×4 `world_from_tool`): from `seed`,
@@ -667,7 +731,7 @@ impl Model {
     /// (`start_sequence` picks the sequence); the first that reaches wins, on the seed's turn
     /// of every joint wider than 2π. Raises `UnreachableError` (with the best residuals of all
     /// starts) when none reaches it.
-    #[pyo3(signature = (target, seed, *, starts=Int(32), start_sequence=Int(0)))]
+    #[pyo3(signature = (target, seed, *, starts=Int(32), start_sequence=Int(0)), text_signature = "($self, target, seed, *, starts=32, start_sequence=0)")]
     fn ik<'py>(
         &mut self,
         py: Python<'py>,
@@ -676,36 +740,40 @@ impl Model {
         starts: Int,
         start_sequence: Int,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let (starts, start_sequence) = (starts.0, start_sequence.0);
-        let Ok(start_sequence) = u64::try_from(start_sequence) else {
-            return Err(raise(
-                py,
-                "ModelError",
-                format!("ik: start_sequence must be a non-negative integer, got {start_sequence}"),
-            ));
-        };
-        let n = self.model.nq();
-        let target = pose_from_array(py, "target", &target)?;
-        let seed = vector(py, "seed", &seed, n)?;
-        if !(1..=10_000).contains(&starts) {
-            return Err(raise(
-                py,
-                "ModelError",
-                format!("ik: starts must be 1 to 10000, got {starts}"),
-            ));
-        }
-        let settings = core_::IkSettings {
-            starts: starts as usize,
-            start_sequence,
-            ..core_::IkSettings::default()
-        };
-        match core_::ik(&self.model, &mut self.data, &target, &seed[..n], &settings) {
-            Ok(sol) => Ok(PyArray1::from_slice(py, &sol.q)),
-            Err(e @ core_::IkError::Unreachable { .. }) => {
-                Err(raise(py, "UnreachableError", e.to_string()))
+        crate::guarded("Model.ik", move || {
+            let (starts, start_sequence) = (starts.0, start_sequence.0);
+            let Ok(start_sequence) = u64::try_from(start_sequence) else {
+                return Err(raise(
+                    py,
+                    "ModelError",
+                    format!(
+                        "ik: start_sequence must be a non-negative integer, got {start_sequence}"
+                    ),
+                ));
+            };
+            let n = self.model.nq();
+            let target = pose_from_array(py, "target", &target)?;
+            let seed = vector(py, "seed", &seed, n)?;
+            if !(1..=10_000).contains(&starts) {
+                return Err(raise(
+                    py,
+                    "ModelError",
+                    format!("ik: starts must be 1 to 10000, got {starts}"),
+                ));
             }
-            Err(e) => Err(model_error(py, e)),
-        }
+            let settings = core_::IkSettings {
+                starts: starts as usize,
+                start_sequence,
+                ..core_::IkSettings::default()
+            };
+            match core_::ik(&self.model, &mut self.data, &target, &seed[..n], &settings) {
+                Ok(sol) => Ok(PyArray1::from_slice(py, &sol.q)),
+                Err(e @ core_::IkError::Unreachable { .. }) => {
+                    Err(raise(py, "UnreachableError", e.to_string()))
+                }
+                Err(e) => Err(model_error(py, e)),
+            }
+        })
     }
 
     /// Roll–pitch–yaw `[φ, θ, ψ]` of a rotation, R = Rz(φ)Ry(θ)Rx(ψ) (seed eq. 5).
@@ -714,19 +782,21 @@ impl Model {
         py: Python<'py>,
         r: Real2<'py>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let a = r.as_array();
-        if a.shape() != [3, 3] {
-            return Err(raise(
-                py,
-                "DimensionError",
-                format!("rotation: expected 3×3, got {:?}", a.shape()),
-            ));
-        }
-        let m = Matrix3::from_fn(|i, j| a[[i, j]]);
-        // NaN or a zero matrix has no angles: a rotation or an error, never made-up numbers.
-        core_::spatial::check_rotation(&m, "rotation").map_err(|e| model_error(py, e))?;
-        let v: Vector3<f64> = core_::rpy::rpy_from_rotation(&m);
-        Ok(Array1::from_vec(v.as_slice().to_vec()).into_pyarray(py))
+        crate::guarded("Model.rpy_from_rotation", move || {
+            let a = r.as_array();
+            if a.shape() != [3, 3] {
+                return Err(raise(
+                    py,
+                    "DimensionError",
+                    format!("rotation: expected 3×3, got {:?}", a.shape()),
+                ));
+            }
+            let m = Matrix3::from_fn(|i, j| a[[i, j]]);
+            // NaN or a zero matrix has no angles: a rotation or an error, never made-up numbers.
+            core_::spatial::check_rotation(&m, "rotation").map_err(|e| model_error(py, e))?;
+            let v: Vector3<f64> = core_::rpy::rpy_from_rotation(&m);
+            Ok(Array1::from_vec(v.as_slice().to_vec()).into_pyarray(py))
+        })
     }
 
     fn __repr__(&self) -> String {
@@ -739,8 +809,17 @@ impl Model {
 }
 
 /// The native module behind `coopgrasp`.
+/// Panics inside the guard (a test hook: what a bug would do), so that the tests can check
+/// that a panic reaches Python as `InternalError`.
+#[pyfunction]
+fn _panic_for_test(message: &str) -> PyResult<()> {
+    crate::guarded("_panic_for_test", move || panic!("{message}"))
+}
+
 #[pymodule]
 mod _native {
+    #[pymodule_export]
+    use super::_panic_for_test;
     #[pymodule_export]
     use super::force::{distribute, distribute_batch, PyDistribution, PyForceProblem};
     #[pymodule_export]

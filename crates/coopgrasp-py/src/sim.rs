@@ -143,18 +143,22 @@ impl PyScenario {
     /// Loads a scenario TOML file; errors carry file, line and column.
     #[staticmethod]
     fn load(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Self> {
-        Scenario::load(&path)
-            .map(|inner| PyScenario { inner })
-            .map_err(|e| scenario_error(py, &e))
+        crate::guarded("Scenario.load", move || {
+            Scenario::load(&path)
+                .map(|inner| PyScenario { inner })
+                .map_err(|e| scenario_error(py, &e))
+        })
     }
 
     /// Parses scenario TOML text.
     #[staticmethod]
     #[pyo3(signature = (text, file="<string>"))]
     fn from_toml(py: Python<'_>, text: &str, file: &str) -> PyResult<Self> {
-        Scenario::from_toml_str(text, std::path::Path::new(file))
-            .map(|inner| PyScenario { inner })
-            .map_err(|e| scenario_error(py, &e))
+        crate::guarded("Scenario.from_toml", move || {
+            Scenario::from_toml_str(text, std::path::Path::new(file))
+                .map(|inner| PyScenario { inner })
+                .map_err(|e| scenario_error(py, &e))
+        })
     }
 
     /// The embedded default scenario (the paper's simulation, scenario b).
@@ -168,49 +172,55 @@ impl PyScenario {
     /// Builds a scenario from a dict with the TOML file's structure (validated the same way).
     #[staticmethod]
     fn from_dict(py: Python<'_>, d: &Bound<'_, PyDict>) -> PyResult<Self> {
-        let text: String = py.import("json")?.call_method1("dumps", (d,))?.extract()?;
-        let mut value: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
-            raise(
-                py,
-                "ScenarioError",
-                format!("<dict>: not JSON-like data: {e}"),
-            )
-        })?;
-        // None means "absent" (TOML has no null).
-        drop_nulls(&mut value);
-        let toml_text = toml::to_string(&value).map_err(|e| {
-            scenario_error(
-                py,
-                &ScenarioError {
-                    file: "<dict>".into(),
-                    line: 0,
-                    column: 0,
-                    message: format!("cannot express as a scenario: {e}"),
-                },
-            )
-        })?;
-        Scenario::from_toml_str(&toml_text, std::path::Path::new("<dict>"))
-            .map(|inner| PyScenario { inner })
-            .map_err(|mut e| {
-                // A line of TOML text the caller never saw says nothing: name the dict's key.
-                if let Some(path) = dict_path_at(&toml_text, e.line) {
-                    e.message = format!("{path}: {}", e.message);
-                    (e.line, e.column) = (0, 0);
-                }
-                scenario_error(py, &e)
-            })
+        crate::guarded("Scenario.from_dict", move || {
+            let text: String = py.import("json")?.call_method1("dumps", (d,))?.extract()?;
+            let mut value: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
+                raise(
+                    py,
+                    "ScenarioError",
+                    format!("<dict>: not JSON-like data: {e}"),
+                )
+            })?;
+            // None means "absent" (TOML has no null).
+            drop_nulls(&mut value);
+            let toml_text = toml::to_string(&value).map_err(|e| {
+                scenario_error(
+                    py,
+                    &ScenarioError {
+                        file: "<dict>".into(),
+                        line: 0,
+                        column: 0,
+                        message: format!("cannot express as a scenario: {e}"),
+                    },
+                )
+            })?;
+            Scenario::from_toml_str(&toml_text, std::path::Path::new("<dict>"))
+                .map(|inner| PyScenario { inner })
+                .map_err(|mut e| {
+                    // A line of TOML text the caller never saw says nothing: name the dict's key.
+                    if let Some(path) = dict_path_at(&toml_text, e.line) {
+                        e.message = format!("{path}: {}", e.message);
+                        (e.line, e.column) = (0, 0);
+                    }
+                    scenario_error(py, &e)
+                })
+        })
     }
 
     /// The scenario as a dict (the TOML file's structure, every default filled in).
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let v =
-            serde_json::to_value(&self.inner).map_err(|e| serialise_error(py, "scenario", e))?;
-        json_to_py(py, &v)
+        crate::guarded("Scenario.to_dict", move || {
+            let v = serde_json::to_value(&self.inner)
+                .map_err(|e| serialise_error(py, "scenario", e))?;
+            json_to_py(py, &v)
+        })
     }
 
     /// The scenario as TOML text.
     fn to_toml(&self, py: Python<'_>) -> PyResult<String> {
-        toml::to_string(&self.inner).map_err(|e| raise(py, "ScenarioError", e.to_string()))
+        crate::guarded("Scenario.to_toml", move || {
+            toml::to_string(&self.inner).map_err(|e| raise(py, "ScenarioError", e.to_string()))
+        })
     }
 
     /// Name.
@@ -240,40 +250,42 @@ impl PyScenario {
     /// Reachability and force feasibility along the trajectory (`coopgrasp check`): a
     /// `coopgrasp.CheckReport`.
     fn check<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let s = self.inner.clone();
-        let report = py
-            .detach(move || coopgrasp_sim::run::check(&s))
-            .map_err(|e| run_error(py, &e))?;
-        let types = py.import("coopgrasp._types")?;
-        let finding = |x: &Option<(f64, String)>| -> PyResult<Bound<'py, PyAny>> {
-            match x {
-                None => Ok(py.None().into_bound(py)),
-                Some((t, reason)) => types.getattr("Finding")?.call1((*t, reason.as_str())),
+        crate::guarded("Scenario.check", move || {
+            let s = self.inner.clone();
+            let report = py
+                .detach(move || coopgrasp_sim::run::check(&s))
+                .map_err(|e| run_error(py, &e))?;
+            let types = py.import("coopgrasp._types")?;
+            let finding = |x: &Option<(f64, String)>| -> PyResult<Bound<'py, PyAny>> {
+                match x {
+                    None => Ok(py.None().into_bound(py)),
+                    Some((t, reason)) => types.getattr("Finding")?.call1((*t, reason.as_str())),
+                }
+            };
+            let d = PyDict::new(py);
+            d.set_item("ok", report.ok())?;
+            d.set_item("samples", report.samples)?;
+            d.set_item("first_unreachable", finding(&report.first_unreachable)?)?;
+            d.set_item("first_infeasible", finding(&report.first_infeasible)?)?;
+            match &report.min_singular_value {
+                None => d.set_item("min_singular_value", py.None())?,
+                Some((sigma, t, robot)) => d.set_item(
+                    "min_singular_value",
+                    types
+                        .getattr("SingularValue")?
+                        .call1((*sigma, *t, robot.as_str()))?,
+                )?,
             }
-        };
-        let d = PyDict::new(py);
-        d.set_item("ok", report.ok())?;
-        d.set_item("samples", report.samples)?;
-        d.set_item("first_unreachable", finding(&report.first_unreachable)?)?;
-        d.set_item("first_infeasible", finding(&report.first_infeasible)?)?;
-        match &report.min_singular_value {
-            None => d.set_item("min_singular_value", py.None())?,
-            Some((sigma, t, robot)) => d.set_item(
-                "min_singular_value",
-                types
-                    .getattr("SingularValue")?
-                    .call1((*sigma, *t, robot.as_str()))?,
-            )?,
-        }
-        let margin = |x: &Option<(f64, f64)>| -> PyResult<Bound<'py, PyAny>> {
-            match x {
-                None => Ok(py.None().into_bound(py)),
-                Some((scale, t)) => types.getattr("Margin")?.call1((*scale, *t)),
-            }
-        };
-        d.set_item("required_mu_scale", margin(&report.required_mu_scale)?)?;
-        d.set_item("max_mass_scale", margin(&report.max_mass_scale)?)?;
-        make(py, "CheckReport", &d)
+            let margin = |x: &Option<(f64, f64)>| -> PyResult<Bound<'py, PyAny>> {
+                match x {
+                    None => Ok(py.None().into_bound(py)),
+                    Some((scale, t)) => types.getattr("Margin")?.call1((*scale, *t)),
+                }
+            };
+            d.set_item("required_mu_scale", margin(&report.required_mu_scale)?)?;
+            d.set_item("max_mass_scale", margin(&report.max_mass_scale)?)?;
+            make(py, "CheckReport", &d)
+        })
     }
 
     fn __repr__(&self) -> String {
@@ -387,54 +399,57 @@ pub fn _run<'py>(
     progress: bool,
     reproducible: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let mut s = scenario.inner.clone();
-    s.simulation.plant = plant_kind(py, plant, &s)?;
-    if let Some(d) = duration {
-        if !(d.is_finite() && d > 0.0) {
-            return Err(raise(
-                py,
-                "DimensionError",
-                format!("duration must be a positive number of seconds, got {d}"),
-            ));
+    crate::guarded("run", move || {
+        let mut s = scenario.inner.clone();
+        s.simulation.plant = plant_kind(py, plant, &s)?;
+        if let Some(d) = duration {
+            if !(d.is_finite() && d > 0.0) {
+                return Err(raise(
+                    py,
+                    "DimensionError",
+                    format!("duration must be a positive number of seconds, got {d}"),
+                ));
+            }
         }
-    }
-    // Built here too (cheap) for the arm models the tool frames need; the same description
-    // `run_with` builds from the same scenario.
-    let description = describe(&s).map_err(|e| build_error(py, &e))?;
-    let cancel = Arc::new(AtomicBool::new(false));
-    let options = RunOptions {
-        duration,
-        mcap,
-        log_rate: None,
-        reproducible,
-        progress,
-        collect: false,
-        cancel: Some(cancel.clone()),
-    };
-    let s2 = s.clone();
-    let result = interruptible(py, cancel, move || {
-        coopgrasp_sim::run::run_with(&s2, &options)
-    })?
-    .map_err(|e| run_error(py, &e))?;
-    // As `run_with` strides its log (RunOptions::log_rate = None: the scenario's rate).
-    let log_every = ((1.0 / s.logging.rate.0) / s.simulation.dt.0)
-        .round()
-        .max(1.0) as usize;
-    let logged: Vec<&Sample> = result.samples.iter().step_by(log_every).collect();
-    let kwargs = run_fields(py, &description, &s, &logged)?;
-    let summary_json =
-        serde_json::to_value(&result.summary).map_err(|e| serialise_error(py, "summary", e))?;
-    let scenario_json = serde_json::to_value(&s).map_err(|e| serialise_error(py, "scenario", e))?;
-    let summary = py
-        .import("coopgrasp._types")?
-        .getattr("RunSummary")?
-        .call_method1("_from_json", (json_to_py(py, &summary_json)?,))?;
-    kwargs.set_item("summary", summary)?;
-    kwargs.set_item("scenario", json_to_py(py, &scenario_json)?)?;
-    kwargs.set_item("complete", true)?;
-    py.import("coopgrasp._series")?
-        .getattr("Run")?
-        .call((), Some(&kwargs))
+        // Built here too (cheap) for the arm models the tool frames need; the same description
+        // `run_with` builds from the same scenario.
+        let description = describe(&s).map_err(|e| build_error(py, &e))?;
+        let cancel = Arc::new(AtomicBool::new(false));
+        let options = RunOptions {
+            duration,
+            mcap,
+            log_rate: None,
+            reproducible,
+            progress,
+            collect: false,
+            cancel: Some(cancel.clone()),
+        };
+        let s2 = s.clone();
+        let result = interruptible(py, cancel, move || {
+            coopgrasp_sim::run::run_with(&s2, &options)
+        })?
+        .map_err(|e| run_error(py, &e))?;
+        // As `run_with` strides its log (RunOptions::log_rate = None: the scenario's rate).
+        let log_every = ((1.0 / s.logging.rate.0) / s.simulation.dt.0)
+            .round()
+            .max(1.0) as usize;
+        let logged: Vec<&Sample> = result.samples.iter().step_by(log_every).collect();
+        let kwargs = run_fields(py, &description, &s, &logged)?;
+        let summary_json =
+            serde_json::to_value(&result.summary).map_err(|e| serialise_error(py, "summary", e))?;
+        let scenario_json =
+            serde_json::to_value(&s).map_err(|e| serialise_error(py, "scenario", e))?;
+        let summary = py
+            .import("coopgrasp._types")?
+            .getattr("RunSummary")?
+            .call_method1("_from_json", (json_to_py(py, &summary_json)?,))?;
+        kwargs.set_item("summary", summary)?;
+        kwargs.set_item("scenario", json_to_py(py, &scenario_json)?)?;
+        kwargs.set_item("complete", true)?;
+        py.import("coopgrasp._series")?
+            .getattr("Run")?
+            .call((), Some(&kwargs))
+    })
 }
 
 /// [yaw, pitch, roll] of the unit quaternion (x, y, z, w), through its rotation matrix: what
@@ -765,18 +780,20 @@ pub fn _rpy_from_quaternions<'py>(
     py: Python<'py>,
     q: Real2<'py>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let a = q.as_array();
-    if a.ncols() != 4 {
-        return Err(raise(
-            py,
-            "DimensionError",
-            format!("quaternions: expected shape (N, 4), got {:?}", a.shape()),
-        ));
-    }
-    let out = Array2::from_shape_fn((a.nrows(), 3), |(i, k)| {
-        rpy_of_quaternion(a[[i, 0]], a[[i, 1]], a[[i, 2]], a[[i, 3]])[k]
-    });
-    Ok(out.into_pyarray(py))
+    crate::guarded("rpy_from_quaternions", move || {
+        let a = q.as_array();
+        if a.ncols() != 4 {
+            return Err(raise(
+                py,
+                "DimensionError",
+                format!("quaternions: expected shape (N, 4), got {:?}", a.shape()),
+            ));
+        }
+        let out = Array2::from_shape_fn((a.nrows(), 3), |(i, k)| {
+            rpy_of_quaternion(a[[i, 0]], a[[i, 1]], a[[i, 2]], a[[i, 3]])[k]
+        });
+        Ok(out.into_pyarray(py))
+    })
 }
 
 type Messages = Vec<(String, u64, String)>;
@@ -787,26 +804,28 @@ pub fn _read_mcap(
     py: Python<'_>,
     path: std::path::PathBuf,
 ) -> PyResult<(Messages, Option<String>, Option<String>, bool)> {
-    if !path.exists() {
-        return Err(raise(
-            py,
-            "LogFileNotFoundError",
-            format!("{}: no such file", path.display()),
-        ));
-    }
-    let contents = py
-        .detach(|| coopgrasp_sim::output::read_log(&path))
-        .map_err(|e| raise(py, "LogError", format!("{}: {e}", path.display())))?;
-    Ok((
-        contents
-            .messages
-            .into_iter()
-            .map(|m| (m.topic, m.log_time, m.data))
-            .collect(),
-        contents.summary,
-        contents.scenario,
-        contents.complete,
-    ))
+    crate::guarded("read_mcap", move || {
+        if !path.exists() {
+            return Err(raise(
+                py,
+                "LogFileNotFoundError",
+                format!("{}: no such file", path.display()),
+            ));
+        }
+        let contents = py
+            .detach(|| coopgrasp_sim::output::read_log(&path))
+            .map_err(|e| raise(py, "LogError", format!("{}: {e}", path.display())))?;
+        Ok((
+            contents
+                .messages
+                .into_iter()
+                .map(|m| (m.topic, m.log_time, m.data))
+                .collect(),
+            contents.summary,
+            contents.scenario,
+            contents.complete,
+        ))
+    })
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1043,18 +1062,22 @@ impl PyController {
     /// robot cannot reach its grasp at t = 0.
     #[new]
     fn new(py: Python<'_>, scenario: &PyScenario) -> PyResult<Self> {
-        let (description, controller, initial) = build_controller(py, &scenario.inner)?;
-        Ok(PyController {
-            controller,
-            initial,
-            nq: joint_counts(&description),
-            dt: scenario.inner.simulation.dt.0,
+        crate::guarded("Controller.new", move || {
+            let (description, controller, initial) = build_controller(py, &scenario.inner)?;
+            Ok(PyController {
+                controller,
+                initial,
+                nq: joint_counts(&description),
+                dt: scenario.inner.simulation.dt.0,
+            })
         })
     }
 
     /// The state on the desired trajectory at t = 0 (IK for every arm): a `coopgrasp.State`.
     fn initial_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        state_to_py(py, &self.initial)
+        crate::guarded("Controller.initial_state", move || {
+            state_to_py(py, &self.initial)
+        })
     }
 
     /// One tick: the joint torques (one array per robot) for `state` (a `coopgrasp.State`).
@@ -1063,18 +1086,22 @@ impl PyController {
         py: Python<'py>,
         state: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyList>> {
-        let state = read_state(py, state, &self.nq)?;
-        let cmd = self.controller.tick(&state);
-        if let Some(e) = &cmd.error {
-            // Finite input whose kinematics or dynamics overflow: the state is unusable.
-            return Err(raise(py, "ModelError", format!("Controller.tick: {e}")));
-        }
-        arrays(py, &cmd.torques)
+        crate::guarded("Controller.tick", move || {
+            let state = read_state(py, state, &self.nq)?;
+            let cmd = self.controller.tick(&state);
+            if let Some(e) = &cmd.error {
+                // Finite input whose kinematics or dynamics overflow: the state is unusable.
+                return Err(raise(py, "ModelError", format!("Controller.tick: {e}")));
+            }
+            arrays(py, &cmd.torques)
+        })
     }
 
     /// What the last tick computed: a `coopgrasp.Command`.
     fn last_command<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        command_to_py(py, self.controller.command())
+        crate::guarded("Controller.last_command", move || {
+            command_to_py(py, self.controller.command())
+        })
     }
 
     /// Time step (s).
@@ -1101,18 +1128,20 @@ impl PyPlant {
     #[new]
     #[pyo3(signature = (scenario, kind=None))]
     fn new(py: Python<'_>, scenario: &PyScenario, kind: Option<&str>) -> PyResult<Self> {
-        let s = &scenario.inner;
-        let kind = plant_kind(py, kind, s)?;
-        let (_, _, initial) = build_controller(py, s)?;
-        // The world as it is (the scenario's `[plant]` truth), as `coopgrasp.run` simulates it.
-        let truth = describe_plant(s).map_err(|e| build_error(py, &e))?;
-        let plant = plant::build(kind, &truth, s, &initial, plant::Scene::WithObject)
-            .map_err(|e| plant_error(py, &e))?;
-        let description = truth;
-        Ok(PyPlant {
-            plant,
-            nq: joint_counts(&description),
-            dt: s.simulation.dt.0,
+        crate::guarded("Plant.new", move || {
+            let s = &scenario.inner;
+            let kind = plant_kind(py, kind, s)?;
+            let (_, _, initial) = build_controller(py, s)?;
+            // The world as it is (the scenario's `[plant]` truth), as `coopgrasp.run` simulates it.
+            let truth = describe_plant(s).map_err(|e| build_error(py, &e))?;
+            let plant = plant::build(kind, &truth, s, &initial, plant::Scene::WithObject)
+                .map_err(|e| plant_error(py, &e))?;
+            let description = truth;
+            Ok(PyPlant {
+                plant,
+                nq: joint_counts(&description),
+                dt: s.simulation.dt.0,
+            })
         })
     }
 
@@ -1131,13 +1160,13 @@ impl PyPlant {
     /// The current state (a `coopgrasp.State`).
     #[getter]
     fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        state_to_py(py, self.plant.state())
+        crate::guarded("Plant.state", move || state_to_py(py, self.plant.state()))
     }
 
     /// The last step's result (the initial state and zero contact forces before the first).
     #[getter]
     fn last<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        step_to_py(py, self.plant.last())
+        crate::guarded("Plant.last", move || step_to_py(py, self.plant.last()))
     }
 
     /// Advances one time step `dt` under constant `torques` (one array of nq entries per
@@ -1147,17 +1176,21 @@ impl PyPlant {
         py: Python<'py>,
         torques: Vec<Vec<f64>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let step = self
-            .plant
-            .step(&torques, self.dt)
-            .map_err(|e| plant_error(py, &e))?;
-        step_to_py(py, step)
+        crate::guarded("Plant.step", move || {
+            let step = self
+                .plant
+                .step(&torques, self.dt)
+                .map_err(|e| plant_error(py, &e))?;
+            step_to_py(py, step)
+        })
     }
 
     /// Puts the plant in `state` (a `coopgrasp.State` with this plant's shape).
     fn reset(&mut self, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let state = read_state(py, state, &self.nq)?;
-        self.plant.reset(&state).map_err(|e| plant_error(py, &e))
+        crate::guarded("Plant.reset", move || {
+            let state = read_state(py, state, &self.nq)?;
+            self.plant.reset(&state).map_err(|e| plant_error(py, &e))
+        })
     }
 
     fn __repr__(&self) -> String {
