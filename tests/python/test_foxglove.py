@@ -14,16 +14,14 @@
 
 import dataclasses
 import json
-import os
 import pathlib
 import re
-import signal
 import subprocess
 import sys
-import time
 
 import foxglove.layouts as fl
 import pytest
+from conftest import killed_run
 from mcap.reader import make_reader
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -71,13 +69,8 @@ def test_every_log_passes_pymcap_cli_doctor(logs):
 
 
 def test_doctor_reads_a_killed_runs_log(tmp_path):
-    p = subprocess.Popen([str(BIN), "run", str(ROOT / "scenarios" / "dual_ur5_box.toml"), "--plant", "rapier", "--duration", "60", "--out", str(tmp_path)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     mcap = tmp_path / "run.mcap"
-    deadline = time.time() + 60
-    while time.time() < deadline and (not mcap.exists() or mcap.stat().st_size < 3_000_000):
-        time.sleep(0.1)
-    os.kill(p.pid, signal.SIGKILL)
-    p.wait()
+    killed_run([str(BIN), "run", str(ROOT / "scenarios" / "dual_ur5_box.toml"), "--plant", "rapier", "--duration", "60", "--out", str(tmp_path)], mcap, 3_000_000)
     findings, summary = doctor(mcap)
     errors = {f["code"] for f in findings if f["severity"] == "error"}
     # What a cut file lacks, and nothing else.

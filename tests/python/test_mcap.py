@@ -3,16 +3,15 @@ JSON schema stored with its channel (the official Foxglove schemas, and coopgras
 ids, time order, byte-identical reruns, and a SIGKILLed run that stays readable."""
 
 import json
-import os
 import pathlib
-import signal
 import subprocess
-import time
 
 import jsonschema
 import pytest
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
+
+from conftest import killed_run
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 BIN = ROOT / "target" / "release" / "coopgrasp"
@@ -83,13 +82,8 @@ def test_two_runs_give_byte_identical_logs(tmp_path, log):
 
 
 def test_a_killed_run_keeps_everything_but_its_last_second(tmp_path):
-    p = subprocess.Popen([str(BIN), "run", str(SCENARIO), "--out", str(tmp_path), "--duration", "120"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     mcap = tmp_path / "run.mcap"
-    deadline = time.time() + 60
-    while time.time() < deadline and (not mcap.exists() or mcap.stat().st_size < 2_000_000):
-        time.sleep(0.1)
-    os.kill(p.pid, signal.SIGKILL)
-    p.wait()
+    killed_run([str(BIN), "run", str(SCENARIO), "--out", str(tmp_path), "--duration", "120"], mcap, 2_000_000)
     times = []
     with open(mcap, "rb") as f:
         try:

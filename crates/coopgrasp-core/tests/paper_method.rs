@@ -23,13 +23,8 @@ macro_rules! assert_not_applicable {
     };
 }
 
-fn paper_grasp(mu: f64) -> Grasp {
-    // Three supports under the object (normals +z), as the seed's hexapod-inspired setting.
-    let positions = [
-        Vector3::new(0.3, 0.0, -0.1),
-        Vector3::new(-0.15, 0.26, -0.1),
-        Vector3::new(-0.15, -0.26, -0.1),
-    ];
+/// Point supports under the object at `positions` (normals +z), exact cones.
+fn point_supports(positions: &[Vector3<f64>], mu: f64) -> Grasp {
     let contacts: Vec<Contact> = positions
         .iter()
         .map(|&p| Contact {
@@ -42,6 +37,18 @@ fn paper_grasp(mu: f64) -> Grasp {
     let mut g = Grasp::new(&contacts).unwrap();
     g.friction = FrictionModel::Cone;
     g
+}
+
+fn paper_grasp(mu: f64) -> Grasp {
+    // Three supports under the object, as the seed's hexapod-inspired setting.
+    point_supports(
+        &[
+            Vector3::new(0.3, 0.0, -0.1),
+            Vector3::new(-0.15, 0.26, -0.1),
+            Vector3::new(-0.15, -0.26, -0.1),
+        ],
+        mu,
+    )
 }
 
 #[test]
@@ -186,7 +193,7 @@ fn paper_method_reports_its_failed_premises() {
 // three (four contacts), the best of 20,000 random feasible points, which the method's answer
 // must not lose to.
 
-/// Point supports under the object (normals +z) at `positions`, each with a random 6-joint
+/// [`point_supports`], each with a random 6-joint
 /// robot (translational Jacobian entries in ±0.8, τ_max in [lo, hi], τ̂ in ±3 and the total
 /// torque limited when `total`).
 fn supports(
@@ -196,17 +203,7 @@ fn supports(
     tau: (f64, f64),
     total: bool,
 ) -> Grasp {
-    let contacts: Vec<Contact> = positions
-        .iter()
-        .map(|&p| Contact {
-            position: p,
-            rotation: Matrix3::identity(),
-            model: ContactModel::Point,
-            mu,
-        })
-        .collect();
-    let mut g = Grasp::new(&contacts).unwrap();
-    g.friction = FrictionModel::Cone;
+    let mut g = point_supports(positions, mu);
     for j in 0..positions.len() {
         let mut r = cg::RobotTerms::new(6).unwrap();
         for k in 0..6 {
