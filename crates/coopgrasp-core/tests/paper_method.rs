@@ -39,6 +39,20 @@ fn point_supports(positions: &[Vector3<f64>], mu: f64) -> Grasp {
     g
 }
 
+/// A wrench three supports can usually hold: F_Z in [5, fz_max] N, |F_X| < 0.9 μ F_Z,
+/// |F_Y| < 0.5 μ F_Z, moments up to 2 N·m (yaw up to 0.3 μ F_Z).
+fn support_wrench(rng: &mut Rng, mu: f64, fz_max: f64) -> Vector6<f64> {
+    let fz = rng.uniform(5.0, fz_max);
+    Vector6::new(
+        rng.uniform(-0.9, 0.9) * mu * fz,
+        rng.uniform(-0.5, 0.5) * mu * fz,
+        fz,
+        rng.uniform(-2.0, 2.0),
+        rng.uniform(-2.0, 2.0),
+        rng.uniform(-0.3, 0.3) * mu * fz,
+    )
+}
+
 fn paper_grasp(mu: f64) -> Grasp {
     // Three supports under the object, as the seed's hexapod-inspired setting.
     point_supports(
@@ -60,15 +74,7 @@ fn paper_method_is_feasible_and_close_to_the_exact_optimum() {
         let (mut solved, mut sum_ratio, mut worst_ratio, mut not_applicable, mut missed) =
             (0, 0.0, 1.0f64, 0, 0);
         for _ in 0..500 {
-            let fz = rng.uniform(5.0, 50.0);
-            let w = Vector6::new(
-                rng.uniform(-0.9, 0.9) * mu * fz,
-                rng.uniform(-0.5, 0.5) * mu * fz,
-                fz,
-                rng.uniform(-2.0, 2.0),
-                rng.uniform(-2.0, 2.0),
-                rng.uniform(-0.3, 0.3) * mu * fz,
-            );
+            let w = support_wrench(&mut rng, mu, 50.0);
             let paper = solver.solve(&grasp, &w, Method::Paper).unwrap();
             let exact = solver.solve(&grasp, &w, Method::ExactCone).unwrap();
             match paper.status {
@@ -374,15 +380,7 @@ fn paper_method_equals_a_brute_force_minimum_on_its_interval() {
         let mut grasp = supports(&positions, mu, &mut rng, (4.0, 40.0), total);
         grasp.identity_objective = identity;
         grasp.f_min = if case % 5 == 0 { 1.0 } else { 0.0 };
-        let fz = rng.uniform(5.0, 40.0);
-        let w = Vector6::new(
-            rng.uniform(-0.9, 0.9) * mu * fz,
-            rng.uniform(-0.5, 0.5) * mu * fz,
-            fz,
-            rng.uniform(-2.0, 2.0),
-            rng.uniform(-2.0, 2.0),
-            rng.uniform(-0.3, 0.3) * mu * fz,
-        );
+        let w = support_wrench(&mut rng, mu, 40.0);
         let d = solver.solve(&grasp, &w, Method::Paper).unwrap();
         let reference = Reference::new(&grasp, &w).expect("premises hold by construction");
         assert_eq!(
