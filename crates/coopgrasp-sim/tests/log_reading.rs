@@ -23,17 +23,21 @@ fn log() -> Vec<u8> {
     std::fs::read(path).unwrap()
 }
 
-/// Offsets of the top-level chunk records.
-fn chunks(bytes: &[u8]) -> Vec<usize> {
+/// Offsets of the top-level records with `opcode`.
+fn records(bytes: &[u8], opcode: u8) -> Vec<usize> {
     let (mut at, mut out) = (8, Vec::new());
-    while at + 9 <= bytes.len() {
+    while at + 9 <= bytes.len() - 8 {
         let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
-        if bytes[at] == 0x06 {
+        if bytes[at] == opcode {
             out.push(at);
         }
         at += 9 + len;
     }
     out
+}
+
+fn chunks(bytes: &[u8]) -> Vec<usize> {
+    records(bytes, 0x06)
 }
 
 #[test]
@@ -84,6 +88,14 @@ fn corrupt_chunks_are_errors_naming_the_offset() {
         e.starts_with("corrupt MCAP record at byte 8: a field at byte 4 declares 3221225472 bytes"),
         "{e}"
     );
+    // A chunk index whose map length is not a whole number of its 10-byte entries: the crate
+    // would read every later field misaligned (a 3 GB string: found by the long fuzz run).
+    let index = records(&bytes, 0x08)[0];
+    let e = corrupt(
+        &|b: &mut Vec<u8>| b[index + 9 + 32..index + 9 + 36].copy_from_slice(&24u32.to_le_bytes()),
+        bytes.len(),
+    );
+    assert!(e.starts_with(&format!("corrupt MCAP record at byte {index}: a field at byte 32 declares 24 bytes of 10-byte entries")), "{e}");
     // A flipped bit inside the compressed records: the CRC (or zstd) says so.
     let e = corrupt(&|b: &mut Vec<u8>| b[c + 2000] ^= 0x10, bytes.len());
     assert!(

@@ -284,17 +284,20 @@ fn check_record_fields(opcode: u8, body: &[u8]) -> Result<(), String> {
         Bytes32,
         Bytes64,
         Map,
+        /// A u32 byte length of fixed-size entries (the crate reads whole entries: a length that
+        /// is not a multiple misaligns every field after it).
+        Entries(usize),
     }
     use Field::*;
     let layout: &[Field] = match opcode {
         0x01 => &[Str, Str],
         0x03 => &[Fixed(2), Str, Str, Bytes32],
         0x04 => &[Fixed(4), Str, Str, Map],
-        0x07 => &[Fixed(2), Bytes32],
-        0x08 => &[Fixed(32), Bytes32, Fixed(8), Str, Fixed(16)],
+        0x07 => &[Fixed(2), Entries(16)],
+        0x08 => &[Fixed(32), Entries(10), Fixed(8), Str, Fixed(16)],
         0x09 => &[Fixed(16), Str, Str, Bytes64, Fixed(4)],
         0x0A => &[Fixed(40), Str, Str],
-        0x0B => &[Fixed(42), Bytes32],
+        0x0B => &[Fixed(42), Entries(10)],
         0x0C => &[Str, Map],
         0x0D => &[Fixed(16), Str],
         _ => return Ok(()),
@@ -324,6 +327,15 @@ fn check_record_fields(opcode: u8, body: &[u8]) -> Result<(), String> {
             Fixed(n) => take(at, n)?,
             Str | Bytes32 => {
                 let n = len_at(at, 4)?;
+                take(at + 4, n)?
+            }
+            Entries(size) => {
+                let n = len_at(at, 4)?;
+                if n % size != 0 {
+                    return Err(format!(
+                        "a field at byte {at} declares {n} bytes of {size}-byte entries"
+                    ));
+                }
                 take(at + 4, n)?
             }
             Bytes64 => {
