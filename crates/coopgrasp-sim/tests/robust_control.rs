@@ -303,7 +303,7 @@ fn run_size_is_bounded() {
     .unwrap_err()
     .to_string();
     assert!(
-        e.contains("below the smallest supported step, 0.000001 s"),
+        e.contains("dt = 1e-12 s is below the smallest supported step, 1e-6 s"),
         "{e}"
     );
     let s = common::scenario("paper_three_supports.toml");
