@@ -53,16 +53,17 @@ fn support_wrench(rng: &mut Rng, mu: f64, fz_max: f64) -> Vector6<f64> {
     )
 }
 
+/// Three supports under the object, as the seed's hexapod-inspired setting.
+fn paper_positions() -> [Vector3<f64>; 3] {
+    [
+        Vector3::new(0.3, 0.0, -0.1),
+        Vector3::new(-0.15, 0.26, -0.1),
+        Vector3::new(-0.15, -0.26, -0.1),
+    ]
+}
+
 fn paper_grasp(mu: f64) -> Grasp {
-    // Three supports under the object, as the seed's hexapod-inspired setting.
-    point_supports(
-        &[
-            Vector3::new(0.3, 0.0, -0.1),
-            Vector3::new(-0.15, 0.26, -0.1),
-            Vector3::new(-0.15, -0.26, -0.1),
-        ],
-        mu,
-    )
+    point_supports(&paper_positions(), mu)
 }
 
 #[test]
@@ -367,11 +368,7 @@ fn paper_forces(d: &cg::Distribution, n: usize) -> nalgebra::DVector<f64> {
 fn paper_method_equals_a_brute_force_minimum_on_its_interval() {
     let mut rng = Rng::new(2026_12_22);
     let mut solver = Box::new(ForceSolver::new());
-    let positions = [
-        Vector3::new(0.3, 0.0, -0.1),
-        Vector3::new(-0.15, 0.26, -0.1),
-        Vector3::new(-0.15, -0.26, -0.1),
-    ];
+    let positions = paper_positions();
     let (mut solved, mut torque_active, mut worst) = (0, 0, 0.0f64);
     for case in 0..1200 {
         let mu = [0.3, 0.8][case % 2];
