@@ -54,7 +54,10 @@ def run(
     scenario's log rate (the samples the MCAP log holds). ``mcap`` also writes the log there.
     Releases the GIL; Ctrl-C stops it with ``KeyboardInterrupt``. ``reproducible`` records
     solve times as 0 (and the real-time factor as 0), so that reruns are identical sample for
-    sample: with the scenario's ``[sensing] seed`` the noise is the same too.
+    sample: with the scenario's ``[sensing] seed`` the noise is the same too. ``progress``
+    writes a line to ``sys.stderr`` at every tenth of the run. Only the logged samples are
+    kept: the memory a run takes grows with its duration times the log rate, not the step
+    rate.
 
     Raises :class:`ScenarioError` / :class:`ModelError` / :class:`DimensionError` (bad input),
     :class:`UnreachableError` (a robot cannot reach its grasp), :class:`SimulationError` (the

@@ -17,7 +17,7 @@ use coopgrasp_sim::controller::{Command, Controller, Unreachable};
 use coopgrasp_sim::output::LogError;
 use coopgrasp_sim::plant::{self, ContactMeasurement, Plant, PlantError, PlantStep};
 use coopgrasp_sim::record::Sample;
-use coopgrasp_sim::run::{RunError, RunOptions};
+use coopgrasp_sim::run::{Progress, ProgressCounter, RunError, RunOptions};
 use coopgrasp_sim::scenario::{PlantKind, Scenario, ScenarioError};
 use coopgrasp_sim::state::State;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
@@ -359,17 +359,44 @@ fn plant_kind(py: Python<'_>, plant: Option<&str>, s: &Scenario) -> PyResult<Pla
 // Runs.
 
 /// Runs `f` on a worker thread with the GIL released; the calling thread polls for signals
-/// every 20 ms and sets `cancel` on Ctrl-C.
+/// every 20 ms and sets `cancel` on Ctrl-C, and, given a `progress` counter, writes a line to
+/// Python's `sys.stderr` at every tenth of the run (so that a notebook shows it too).
 fn interruptible<T: Send>(
     py: Python<'_>,
     cancel: Arc<AtomicBool>,
+    progress: Option<Arc<ProgressCounter>>,
     f: impl FnOnce() -> T + Send,
 ) -> PyResult<T> {
     std::thread::scope(|scope| {
         let worker = scope.spawn(f);
         let mut interrupted = None;
+        let mut next_tenth = 1;
+        let wall = std::time::Instant::now();
+        let mut show = |py: Python<'_>| -> PyResult<()> {
+            let Some(counter) = &progress else {
+                return Ok(());
+            };
+            let (done, total) = (
+                counter.done.load(Ordering::Relaxed),
+                counter.total.load(Ordering::Relaxed),
+            );
+            while total > 0 && next_tenth <= 10 && done * 10 >= next_tenth * total {
+                let line = format!(
+                    "coopgrasp.run: {:>3} % ({done} of {total} steps, {:.1} s wall)\n",
+                    next_tenth * 10,
+                    wall.elapsed().as_secs_f64()
+                );
+                let stderr = py.import("sys")?.getattr("stderr")?;
+                stderr.call_method1("write", (line,))?;
+                stderr.call_method0("flush")?;
+                next_tenth += 1;
+            }
+            Ok(())
+        };
         while !worker.is_finished() {
             py.detach(|| std::thread::sleep(std::time::Duration::from_millis(20)));
+            // A closed or missing sys.stderr does not stop the run.
+            let _ = show(py);
             if interrupted.is_none() {
                 if let Err(e) = py.check_signals() {
                     cancel.store(true, Ordering::Relaxed);
@@ -378,6 +405,9 @@ fn interruptible<T: Send>(
             }
         }
         let out = py.detach(|| worker.join());
+        if out.is_ok() && interrupted.is_none() {
+            let _ = show(py);
+        }
         match (interrupted, out) {
             (Some(e), _) => Err(e),
             (None, Ok(x)) => Ok(x),
@@ -415,25 +445,27 @@ pub fn _run<'py>(
         // `run_with` builds from the same scenario.
         let description = describe(&s).map_err(|e| build_error(py, &e))?;
         let cancel = Arc::new(AtomicBool::new(false));
-        let options = RunOptions {
-            duration,
-            mcap,
-            log_rate: None,
-            reproducible,
-            progress,
-            collect: false,
-            cancel: Some(cancel.clone()),
-        };
-        let s2 = s.clone();
-        let result = interruptible(py, cancel, move || {
-            coopgrasp_sim::run::run_with(&s2, &options)
-        })?
-        .map_err(|e| run_error(py, &e))?;
-        // As `run_with` strides its log (RunOptions::log_rate = None: the scenario's rate).
+        let counter = progress.then(|| Arc::new(ProgressCounter::default()));
+        // As `run_with` strides its log (RunOptions::log_rate = None: the scenario's rate):
+        // only the logged samples are kept.
         let log_every = ((1.0 / s.logging.rate.0) / s.simulation.dt.0)
             .round()
             .max(1.0) as usize;
-        let logged: Vec<&Sample> = result.samples.iter().step_by(log_every).collect();
+        let options = RunOptions {
+            duration,
+            mcap,
+            keep_every: log_every,
+            reproducible,
+            progress: counter.clone().map_or(Progress::Off, Progress::Counter),
+            cancel: Some(cancel.clone()),
+            ..Default::default()
+        };
+        let s2 = s.clone();
+        let result = interruptible(py, cancel, counter, move || {
+            coopgrasp_sim::run::run_with(&s2, &options)
+        })?
+        .map_err(|e| run_error(py, &e))?;
+        let logged: Vec<&Sample> = result.samples.iter().collect();
         let kwargs = run_fields(py, &description, &s, &logged)?;
         let summary_json =
             serde_json::to_value(&result.summary).map_err(|e| serialise_error(py, "summary", e))?;

@@ -73,33 +73,70 @@ impl Sample {
     /// Sample of the step from `state` (the plant's state at the step start), under `command`,
     /// with what the plant measured (`step`), against the desired motion `desired` at `state.t`.
     pub fn new(state: &State, desired: &ObjectMotion, command: &Command, step: &PlantStep) -> Self {
-        Sample {
-            t: state.t,
-            position_desired: desired.position,
-            position: state.position,
-            rotation: state.rotation,
-            rpy_desired: desired.rpy,
-            rpy: rpy::rpy_from_rotation(&state.rotation),
-            position_error: (desired.position - state.position).norm(),
-            orientation_error: log_rotation(&(desired.rotation * state.rotation.transpose()))
-                .norm(),
-            wrench: command.wrench,
-            planned: command.planned.clone(),
-            contacts: step.contacts.clone(),
-            q: state.q.clone(),
-            v: state.v.clone(),
-            torques: command.torques.clone(),
-            status: command.distribution.status.clone(),
-            iterations: command.distribution.iterations,
-            objective: command.distribution.objective,
-            solve_time: command.solve_time,
-            unproducible: command.distribution.unproducible,
-            held: command.held,
-            margin_relaxed: command.margin_relaxed,
-            ill_conditioned: command.ill_conditioned,
-            torque_use: command.torque_use,
-            plant_saturated: step.saturated,
-        }
+        let mut sample = Sample {
+            t: 0.0,
+            position_desired: Vector3::zeros(),
+            position: Vector3::zeros(),
+            rotation: Matrix3::identity(),
+            rpy_desired: Vector3::zeros(),
+            rpy: Vector3::zeros(),
+            position_error: 0.0,
+            orientation_error: 0.0,
+            wrench: Vector6::zeros(),
+            planned: Vec::new(),
+            contacts: Vec::new(),
+            q: Vec::new(),
+            v: Vec::new(),
+            torques: Vec::new(),
+            status: Status::Optimal,
+            iterations: 0,
+            objective: 0.0,
+            solve_time: 0.0,
+            unproducible: Vector6::zeros(),
+            held: false,
+            margin_relaxed: false,
+            ill_conditioned: false,
+            torque_use: 0.0,
+            plant_saturated: 0,
+        };
+        sample.fill(state, desired, command, step);
+        sample
+    }
+
+    /// The sample of the same step as [`Sample::new`], into this one, reusing its allocations (the run loop's recorder
+    /// refills one sample per step).
+    pub fn fill(
+        &mut self,
+        state: &State,
+        desired: &ObjectMotion,
+        command: &Command,
+        step: &PlantStep,
+    ) {
+        self.t = state.t;
+        self.position_desired = desired.position;
+        self.position = state.position;
+        self.rotation = state.rotation;
+        self.rpy_desired = desired.rpy;
+        self.rpy = rpy::rpy_from_rotation(&state.rotation);
+        self.position_error = (desired.position - state.position).norm();
+        self.orientation_error =
+            log_rotation(&(desired.rotation * state.rotation.transpose())).norm();
+        self.wrench = command.wrench;
+        self.planned.clone_from(&command.planned);
+        self.contacts.clone_from(&step.contacts);
+        self.q.clone_from(&state.q);
+        self.v.clone_from(&state.v);
+        self.torques.clone_from(&command.torques);
+        self.status.clone_from(&command.distribution.status);
+        self.iterations = command.distribution.iterations;
+        self.objective = command.distribution.objective;
+        self.solve_time = command.solve_time;
+        self.unproducible = command.distribution.unproducible;
+        self.held = command.held;
+        self.margin_relaxed = command.margin_relaxed;
+        self.ill_conditioned = command.ill_conditioned;
+        self.torque_use = command.torque_use;
+        self.plant_saturated = step.saturated;
     }
 }
 
@@ -188,13 +225,19 @@ pub struct Summary {
     pub max_unproducible_moment: f64,
 }
 
-/// Collects the samples of a run and computes its summary.
+/// Collects a run's figures as it goes, sample by sample, in memory that does not grow with
+/// the duration (the summary's accumulators, one reused [`Sample`] and a fixed histogram of
+/// solve times); it keeps every `keep_every`-th sample only where the caller asks for them.
 pub struct Recorder {
     scenario: String,
     plant: PlantKind,
     /// Which contacts are frictional (not rigid grasps).
     frictional: Vec<bool>,
-    samples: Vec<Sample>,
+    /// The last recorded sample, refilled in place each step.
+    current: Option<Sample>,
+    kept: Vec<Sample>,
+    keep_every: usize,
+    figures: Figures,
     saturated: usize,
     /// Record solve times as 0 (byte-identical logs of reruns).
     pub zero_wall_clock: bool,
@@ -202,15 +245,29 @@ pub struct Recorder {
     pub plant_limits: bool,
 }
 
+/// The time after which tracking errors are judged (s): the transient before it is left out
+/// when the run lasts longer.
+pub const TRANSIENT: f64 = 1.0;
+
 impl Recorder {
-    /// A recorder for `scenario` on `plant`, with room for `capacity` samples; `frictional`
-    /// says which contacts have friction (rigid grasps do not).
-    pub fn new(scenario: &str, plant: PlantKind, frictional: Vec<bool>, capacity: usize) -> Self {
+    /// A recorder for `scenario` on `plant` that keeps every `keep_every`-th sample (0: none;
+    /// the summary is computed from all of them either way) with room for `capacity` kept
+    /// samples; `frictional` says which contacts have friction (rigid grasps do not).
+    pub fn new(
+        scenario: &str,
+        plant: PlantKind,
+        frictional: Vec<bool>,
+        keep_every: usize,
+        capacity: usize,
+    ) -> Self {
         Recorder {
             scenario: scenario.into(),
             plant,
             frictional,
-            samples: Vec::with_capacity(capacity),
+            current: None,
+            kept: Vec::with_capacity(if keep_every == 0 { 0 } else { capacity }),
+            keep_every,
+            figures: Figures::default(),
             saturated: 0,
             zero_wall_clock: false,
             plant_limits: false,
@@ -226,173 +283,268 @@ impl Recorder {
         step: &PlantStep,
     ) -> &Sample {
         self.saturated += command.saturated;
-        let mut sample = Sample::new(state, desired, command, step);
+        let index = self.figures.steps;
+        match self.current.as_mut() {
+            Some(sample) => sample.fill(state, desired, command, step),
+            None => self.current = Some(Sample::new(state, desired, command, step)),
+        }
+        let sample = self.current.as_mut().expect("filled above");
         if self.zero_wall_clock {
             sample.solve_time = 0.0;
         }
-        self.samples.push(sample);
-        self.samples.last().expect("just pushed")
+        self.figures.add(sample, &self.frictional);
+        if self.keep_every > 0 && index % self.keep_every == 0 {
+            self.kept.push(sample.clone());
+        }
+        sample
     }
 
-    /// The samples so far.
+    /// The samples kept so far.
     pub fn samples(&self) -> &[Sample] {
-        &self.samples
+        &self.kept
     }
 
     /// The summary of a run of `duration` (s) that took `wall` seconds and dropped the object
-    /// at `dropped_at`; and the samples.
+    /// at `dropped_at`; and the kept samples.
     pub fn finish(
         self,
         duration: f64,
         wall: f64,
         dropped_at: Option<f64>,
     ) -> (Summary, Vec<Sample>) {
-        let summary = summarise(&self, duration, wall, dropped_at);
-        (summary, self.samples)
+        let summary = self.summarise(duration, wall, dropped_at);
+        (summary, self.kept)
+    }
+
+    fn summarise(&self, duration: f64, wall: f64, dropped_at: Option<f64>) -> Summary {
+        let f = &self.figures;
+        // Errors are judged after the transient, or over the whole run when it is shorter —
+        // or ended, by a drop, within the transient (the errors up to the drop, not none).
+        let end = dropped_at.unwrap_or(duration).min(duration);
+        let settled = if end > TRANSIENT { &f.settled } else { &f.all };
+        let rms = |sum_sq: f64| (sum_sq / settled.count.max(1) as f64).sqrt();
+        let last = self.current.as_ref();
+        let max_slip = last.map_or(0.0, |s| {
+            s.contacts
+                .iter()
+                .map(|c| c.slip_distance)
+                .fold(0.0, f64::max)
+        });
+        let max_slip_settled = match (last, &settled.start_slip) {
+            (Some(end), Some(start)) => end
+                .contacts
+                .iter()
+                .zip(start)
+                .map(|(e, s)| e.slip_distance - s)
+                .fold(0.0, f64::max),
+            _ => 0.0,
+        };
+        let contact_losses = last.map_or(0, |s| s.contacts.iter().map(|c| c.losses).sum());
+        let frictional = self.frictional.iter().any(|&x| x);
+        // Forces outside a cone (possible only where the plant does not clamp friction) or
+        // motion evidence (sliding, lost contacts, a drop: what a frictional engine shows).
+        let forces_slip = frictional
+            && (f.max_utilisation > 1.0 + 1e-9 || f.min_normal_force.is_some_and(|m| m < -1e-9));
+        let motion_slip = max_slip > 1e-3 || contact_losses > 0 || dropped_at.is_some();
+        let non_optimal_steps = f.non_optimal_by_status.values().sum();
+        Summary {
+            scenario: self.scenario.clone(),
+            steps: f.steps,
+            simulated_time: duration,
+            rms_position_error: rms(settled.position_sq),
+            max_position_error: settled.position_max,
+            rms_orientation_error: rms(settled.orientation_sq),
+            max_orientation_error: settled.orientation_max,
+            max_friction_utilisation: f.max_utilisation,
+            min_normal_force: f.min_normal_force.unwrap_or(0.0),
+            max_planned_actual_difference: settled.planned_actual_max,
+            max_force_balance_error: f.force_balance_max,
+            max_joint_torque: f.joint_torque_max,
+            solver_p50_us: f.solve_times.percentile(0.5) * 1e6,
+            solver_p99_us: f.solve_times.percentile(0.99) * 1e6,
+            real_time_factor: if wall > 0.0 {
+                duration / wall
+            } else {
+                f64::INFINITY
+            },
+            non_optimal_steps,
+            would_slip: forces_slip || motion_slip,
+            saturated_torques: self.saturated,
+            plant: self.plant.name().into(),
+            max_slip,
+            max_slip_settled,
+            contact_losses,
+            dropped_at,
+            held_ticks: f.held,
+            margin_relaxed_ticks: f.margin_relaxed,
+            ill_conditioned_ticks: f.ill_conditioned,
+            max_planned_torque_use: f.torque_use_max,
+            plant_saturated_torques: self.plant_limits.then_some(f.plant_saturated),
+            estimated_mass: None,
+            estimated_com: None,
+            pulling_steps: f.pulling,
+            non_optimal_by_status: f.non_optimal_by_status.clone(),
+            max_unproducible_force: f.unproducible_force_max,
+            max_unproducible_moment: f.unproducible_moment_max,
+        }
     }
 }
 
-fn summarise(rec: &Recorder, duration: f64, wall: f64, dropped_at: Option<f64>) -> Summary {
-    let samples = &rec.samples;
-    // Errors are judged after the transient (1 s), or over the whole run when it is shorter —
-    // or ended, by a drop, within the first second (the errors up to the drop, not none).
-    let end = dropped_at.unwrap_or(duration).min(duration);
-    let transient = if end > 1.0 { 1.0 } else { 0.0 };
-    let settled: Vec<&Sample> = samples.iter().filter(|s| s.t >= transient).collect();
-    let rms = |f: &dyn Fn(&Sample) -> f64| {
-        (settled.iter().map(|s| f(s).powi(2)).sum::<f64>() / settled.len().max(1) as f64).sqrt()
-    };
-    let max = |f: &dyn Fn(&Sample) -> f64| settled.iter().map(|s| f(s)).fold(0.0, f64::max);
-    let mut times: Vec<f64> = samples.iter().map(|s| s.solve_time * 1e6).collect();
-    times.sort_by(f64::total_cmp);
-    let pct = |p: f64| {
-        times
-            .get(((times.len() as f64 - 1.0) * p).round() as usize)
-            .copied()
-            .unwrap_or(0.0)
-    };
-    // Friction and normal force only where they mean something (not on rigid grasps).
-    let frictional_index: Vec<usize> = (0..rec.frictional.len())
-        .filter(|&j| rec.frictional[j])
-        .collect();
-    let max_util = samples
-        .iter()
-        .flat_map(|s| {
-            frictional_index
-                .iter()
-                .map(|&j| s.contacts[j].friction_utilisation)
-        })
-        .fold(0.0, f64::max);
-    let min_fn = samples
-        .iter()
-        .flat_map(|s| frictional_index.iter().map(|&j| s.contacts[j].normal_force))
-        .fold(f64::INFINITY, f64::min);
-    let diff = settled
-        .iter()
-        .flat_map(|s| {
-            s.planned
-                .iter()
-                .zip(&s.contacts)
-                .map(|(a, b)| (a - b.force).fixed_rows::<3>(0).norm())
-        })
-        .fold(0.0, f64::max);
-    let balance = samples
-        .iter()
-        .filter(|s| s.status.is_optimal())
-        .map(|s| {
-            (s.planned
+/// The summary's accumulators over every recorded sample.
+#[derive(Default)]
+struct Figures {
+    steps: usize,
+    /// Every sample, and those at or after [`TRANSIENT`] (the summary picks one at the end,
+    /// when it knows whether the run outlasted the transient).
+    all: Window,
+    settled: Window,
+    max_utilisation: f64,
+    min_normal_force: Option<f64>,
+    force_balance_max: f64,
+    joint_torque_max: f64,
+    non_optimal_by_status: BTreeMap<String, usize>,
+    held: usize,
+    margin_relaxed: usize,
+    ill_conditioned: usize,
+    torque_use_max: f64,
+    plant_saturated: usize,
+    pulling: usize,
+    unproducible_force_max: f64,
+    unproducible_moment_max: f64,
+    solve_times: TimeHistogram,
+}
+
+/// Tracking figures over a window of the run.
+#[derive(Default)]
+struct Window {
+    count: usize,
+    position_sq: f64,
+    position_max: f64,
+    orientation_sq: f64,
+    orientation_max: f64,
+    planned_actual_max: f64,
+    /// Each contact's slip distance at the window's first sample.
+    start_slip: Option<Vec<f64>>,
+}
+
+impl Window {
+    fn add(&mut self, s: &Sample) {
+        self.count += 1;
+        self.position_sq += s.position_error.powi(2);
+        self.position_max = self.position_max.max(s.position_error);
+        self.orientation_sq += s.orientation_error.powi(2);
+        self.orientation_max = self.orientation_max.max(s.orientation_error);
+        for (planned, measured) in s.planned.iter().zip(&s.contacts) {
+            let d = (planned - measured.force).fixed_rows::<3>(0).norm();
+            self.planned_actual_max = self.planned_actual_max.max(d);
+        }
+        if self.start_slip.is_none() {
+            self.start_slip = Some(s.contacts.iter().map(|c| c.slip_distance).collect());
+        }
+    }
+}
+
+impl Figures {
+    fn add(&mut self, s: &Sample, frictional: &[bool]) {
+        self.steps += 1;
+        self.all.add(s);
+        if s.t >= TRANSIENT {
+            self.settled.add(s);
+        }
+        // Friction and normal force only where they mean something (not on rigid grasps).
+        let mut pulling = false;
+        for (c, _) in s.contacts.iter().zip(frictional).filter(|(_, &f)| f) {
+            self.max_utilisation = self.max_utilisation.max(c.friction_utilisation);
+            let min = self.min_normal_force.get_or_insert(c.normal_force);
+            *min = min.min(c.normal_force);
+            pulling |= c.friction_utilisation == crate::plant::PULLING;
+        }
+        self.pulling += usize::from(pulling);
+        if s.status.is_optimal() {
+            let planned: Vector3<f64> = s
+                .planned
                 .iter()
                 .map(|f| f.fixed_rows::<3>(0).into_owned())
-                .sum::<Vector3<f64>>()
-                - s.wrench.fixed_rows::<3>(0))
-            .norm()
-        })
-        .fold(0.0, f64::max);
-    let last = samples.last();
-    let max_slip = last.map_or(0.0, |s| {
-        s.contacts
-            .iter()
-            .map(|c| c.slip_distance)
-            .fold(0.0, f64::max)
-    });
-    let max_slip_settled = match (last, settled.first()) {
-        (Some(end), Some(start)) => end
-            .contacts
-            .iter()
-            .zip(&start.contacts)
-            .map(|(e, s)| e.slip_distance - s.slip_distance)
-            .fold(0.0, f64::max),
-        _ => 0.0,
-    };
-    let contact_losses = last.map_or(0, |s| s.contacts.iter().map(|c| c.losses).sum());
-    let frictional = !frictional_index.is_empty();
-    // Forces outside a cone (possible only where the plant does not clamp friction) or motion
-    // evidence (sliding, lost contacts, a drop: what a frictional engine shows).
-    let forces_slip = frictional && (max_util > 1.0 + 1e-9 || min_fn < -1e-9);
-    let motion_slip = max_slip > 1e-3 || contact_losses > 0 || dropped_at.is_some();
-    Summary {
-        scenario: rec.scenario.clone(),
-        steps: samples.len(),
-        simulated_time: duration,
-        rms_position_error: rms(&|s| s.position_error),
-        max_position_error: max(&|s| s.position_error),
-        rms_orientation_error: rms(&|s| s.orientation_error),
-        max_orientation_error: max(&|s| s.orientation_error),
-        max_friction_utilisation: max_util,
-        min_normal_force: if min_fn.is_finite() { min_fn } else { 0.0 },
-        max_planned_actual_difference: diff,
-        max_force_balance_error: balance,
-        max_joint_torque: samples
-            .iter()
-            .flat_map(|s| s.torques.iter().flatten().map(|x| x.abs()))
-            .fold(0.0, f64::max),
-        solver_p50_us: pct(0.5),
-        solver_p99_us: pct(0.99),
-        real_time_factor: if wall > 0.0 {
-            duration / wall
+                .sum();
+            let imbalance = (planned - s.wrench.fixed_rows::<3>(0)).norm();
+            self.force_balance_max = self.force_balance_max.max(imbalance);
         } else {
-            f64::INFINITY
-        },
-        non_optimal_steps: samples.iter().filter(|s| !s.status.is_optimal()).count(),
-        would_slip: forces_slip || motion_slip,
-        saturated_torques: rec.saturated,
-        plant: rec.plant.name().into(),
-        max_slip,
-        max_slip_settled,
-        contact_losses,
-        dropped_at,
-        held_ticks: samples.iter().filter(|s| s.held).count(),
-        margin_relaxed_ticks: samples.iter().filter(|s| s.margin_relaxed).count(),
-        ill_conditioned_ticks: samples.iter().filter(|s| s.ill_conditioned).count(),
-        max_planned_torque_use: samples.iter().map(|s| s.torque_use).fold(0.0, f64::max),
-        plant_saturated_torques: rec
-            .plant_limits
-            .then(|| samples.iter().map(|s| s.plant_saturated).sum()),
-        estimated_mass: None,
-        estimated_com: None,
-        pulling_steps: samples
-            .iter()
-            .filter(|s| {
-                frictional_index
-                    .iter()
-                    .any(|&j| s.contacts[j].friction_utilisation == crate::plant::PULLING)
-            })
-            .count(),
-        non_optimal_by_status: samples.iter().filter(|s| !s.status.is_optimal()).fold(
-            BTreeMap::new(),
-            |mut by, s| {
-                *by.entry(s.status.name().to_string()).or_insert(0) += 1;
-                by
-            },
-        ),
-        max_unproducible_force: samples
-            .iter()
-            .map(|s| s.unproducible.fixed_rows::<3>(0).norm())
-            .fold(0.0, f64::max),
-        max_unproducible_moment: samples
-            .iter()
-            .map(|s| s.unproducible.fixed_rows::<3>(3).norm())
-            .fold(0.0, f64::max),
+            *self
+                .non_optimal_by_status
+                .entry(s.status.name().to_string())
+                .or_insert(0) += 1;
+        }
+        for x in s.torques.iter().flatten() {
+            self.joint_torque_max = self.joint_torque_max.max(x.abs());
+        }
+        self.held += usize::from(s.held);
+        self.margin_relaxed += usize::from(s.margin_relaxed);
+        self.ill_conditioned += usize::from(s.ill_conditioned);
+        self.torque_use_max = self.torque_use_max.max(s.torque_use);
+        self.plant_saturated += s.plant_saturated;
+        self.unproducible_force_max = self
+            .unproducible_force_max
+            .max(s.unproducible.fixed_rows::<3>(0).norm());
+        self.unproducible_moment_max = self
+            .unproducible_moment_max
+            .max(s.unproducible.fixed_rows::<3>(3).norm());
+        self.solve_times.add(s.solve_time);
+    }
+}
+
+/// Solve times in logarithmic bins, 0.2 % wide, from 1 ns to 100 s (a time below 1 ns — the
+/// zeros of a reproducible run — counts as 0): percentiles within 0.1 % in 100 kB, whatever the
+/// number of samples.
+struct TimeHistogram {
+    /// `bins[0]`: below [`TimeHistogram::FLOOR`]; `bins[k]`: [FLOOR·RATIO^(k−1), FLOOR·RATIO^k).
+    bins: Vec<u64>,
+    count: u64,
+}
+
+impl TimeHistogram {
+    const FLOOR: f64 = 1e-9;
+    const RATIO: f64 = 1.002;
+    /// ln(100 s / 1 ns) / ln(1.002) ≈ 12,677 bins, and the one below the floor.
+    const BINS: usize = 12_679;
+
+    fn add(&mut self, seconds: f64) {
+        let k = if seconds < Self::FLOOR || seconds.is_nan() {
+            0
+        } else {
+            let k = ((seconds / Self::FLOOR).ln() / Self::RATIO.ln()).floor() as usize + 1;
+            k.min(Self::BINS - 1)
+        };
+        self.bins[k] += 1;
+        self.count += 1;
+    }
+
+    /// The `p`-quantile as the sorted samples' element at index round((count − 1)·p), as
+    /// the geometric centre of its bin (0 for the bin below the floor).
+    fn percentile(&self, p: f64) -> f64 {
+        if self.count == 0 {
+            return 0.0;
+        }
+        let rank = ((self.count - 1) as f64 * p).round() as u64;
+        let mut seen = 0;
+        for (k, &n) in self.bins.iter().enumerate() {
+            seen += n;
+            if seen > rank {
+                if k == 0 {
+                    return 0.0;
+                }
+                return Self::FLOOR * Self::RATIO.powf(k as f64 - 0.5);
+            }
+        }
+        unreachable!("the rank is below the count")
+    }
+}
+
+impl Default for TimeHistogram {
+    fn default() -> Self {
+        TimeHistogram {
+            bins: vec![0; Self::BINS],
+            count: 0,
+        }
     }
 }
 
@@ -437,4 +589,38 @@ pub fn summary_table(s: &Summary) -> String {
         let _ = writeln!(out, "{k:<48} {v}");
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::TimeHistogram;
+    use rand::{RngExt, SeedableRng};
+
+    /// The histogram's percentiles against the sorted samples' (the definition it replaces):
+    /// within its 0.1 % half-bin, for log-spread times, a few ties and the zeros of a
+    /// reproducible run.
+    #[test]
+    fn time_percentiles_match_the_sorted_samples_within_a_half_bin() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for count in [1usize, 2, 3, 10, 999, 20_000] {
+            let mut times: Vec<f64> = (0..count)
+                .map(|k| match k % 17 {
+                    0 => 0.0,
+                    1 => 2.5e-6,
+                    _ => 10f64.powf(rng.random_range(-8.0..-2.0)),
+                })
+                .collect();
+            let mut histogram = TimeHistogram::default();
+            times.iter().for_each(|&t| histogram.add(t));
+            times.sort_by(f64::total_cmp);
+            for p in [0.0, 0.01, 0.5, 0.9, 0.99, 1.0] {
+                let exact = times[((count - 1) as f64 * p).round() as usize];
+                let binned = histogram.percentile(p);
+                assert!(
+                    (binned - exact).abs() <= 1.001e-3 * exact,
+                    "{count} samples, p = {p}: {binned} against {exact}"
+                );
+            }
+        }
+    }
 }

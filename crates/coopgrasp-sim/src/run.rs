@@ -1,9 +1,11 @@
 //! The run loop — controller → plant → recorder at the scenario's time step, with the MCAP
 //! log written as it goes — and the `check` walk along the trajectory without simulating.
+use std::sync::atomic::Ordering::Relaxed;
 use std::time::Instant;
 
 use crate::build::{describe, describe_plant, BuildError};
 use crate::controller::{Controller, Unreachable};
+use crate::output::csv::CsvSeries;
 use crate::output::{LogError, LoggedMessage, McapLog};
 use crate::plant::{self, PlantError};
 use crate::record::{Recorder, Sample, Summary};
@@ -91,23 +93,143 @@ impl RunError {
 }
 
 /// How to run.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct RunOptions {
     /// Simulated duration (default: the scenario's).
     pub duration: Option<f64>,
     /// Write an MCAP log here.
     pub mcap: Option<std::path::PathBuf>,
+    /// Stream the CSV series of every step (`object.csv`, `forces.csv`, `joints.csv`) into
+    /// this directory as the run goes.
+    pub csv: Option<std::path::PathBuf>,
+    /// Keep every `keep_every`-th step's sample in [`RunResult::samples`] (default 1: all;
+    /// 0: none). The summary is computed from every step either way, and a run that keeps
+    /// none takes memory that does not grow with its duration.
+    pub keep_every: usize,
     /// Log rate (Hz; default: the scenario's `logging.rate`).
     pub log_rate: Option<f64>,
     /// Write 0 for wall-clock quantities (solve times, the real-time factor) so that logs are
     /// byte-identical.
     pub reproducible: bool,
-    /// Show a progress bar on stderr.
-    pub progress: bool,
+    /// How the run shows its progress.
+    pub progress: Progress,
     /// Keep the logged messages in memory ([`RunResult::messages`]), at the log rate.
     pub collect: bool,
     /// Set to stop the run early ([`RunError::Interrupted`]); checked every 100 steps.
     pub cancel: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions {
+            duration: None,
+            mcap: None,
+            csv: None,
+            keep_every: 1,
+            log_rate: None,
+            reproducible: false,
+            progress: Progress::Off,
+            collect: false,
+            cancel: None,
+        }
+    }
+}
+
+/// How a run shows its progress.
+#[derive(Debug, Clone, Default)]
+pub enum Progress {
+    /// Not at all.
+    #[default]
+    Off,
+    /// On standard error: a bar where it is a terminal, otherwise a line at every tenth of
+    /// the run (a log file or a CI job shows where a long run is).
+    Stderr,
+    /// Into a counter the caller reads and shows (the Python binding does, on `sys.stderr`).
+    Counter(std::sync::Arc<ProgressCounter>),
+}
+
+/// Steps done out of the run's total, updated every 100 steps.
+#[derive(Debug, Default)]
+pub struct ProgressCounter {
+    /// Steps simulated so far.
+    pub done: std::sync::atomic::AtomicUsize,
+    /// Steps the run will take (0 until the run has started).
+    pub total: std::sync::atomic::AtomicUsize,
+}
+
+/// Shows a run's progress as [`Progress`] asks.
+enum Shown {
+    Off,
+    Bar(indicatif::ProgressBar),
+    Lines {
+        steps: usize,
+        dt: f64,
+        next_tenth: usize,
+        wall: Instant,
+    },
+    Counter(std::sync::Arc<ProgressCounter>),
+}
+
+impl Shown {
+    fn new(progress: &Progress, steps: usize, dt: f64) -> Self {
+        use std::io::IsTerminal;
+        match progress {
+            Progress::Off => Shown::Off,
+            Progress::Stderr if std::io::stderr().is_terminal() => {
+                let bar = indicatif::ProgressBar::new(steps as u64);
+                bar.set_style(
+                    indicatif::ProgressStyle::with_template(
+                        "{bar:40} {pos}/{len} steps ({eta} left)",
+                    )
+                    .expect("valid template"),
+                );
+                Shown::Bar(bar)
+            }
+            Progress::Stderr => Shown::Lines {
+                steps,
+                dt,
+                next_tenth: 1,
+                wall: Instant::now(),
+            },
+            Progress::Counter(counter) => {
+                counter.total.store(steps, Relaxed);
+                counter.done.store(0, Relaxed);
+                Shown::Counter(counter.clone())
+            }
+        }
+    }
+
+    /// `step` steps are done (called every 100 steps and at the end).
+    fn update(&mut self, step: usize) {
+        match self {
+            Shown::Off => {}
+            Shown::Bar(bar) => bar.set_position(step as u64),
+            Shown::Lines {
+                steps,
+                dt,
+                next_tenth,
+                wall,
+            } => {
+                while *next_tenth <= 10 && step * 10 >= *next_tenth * *steps {
+                    eprintln!(
+                        "progress: {:>3} % ({:.3} of {:.3} s simulated, {:.1} s wall)",
+                        *next_tenth * 10,
+                        step as f64 * *dt,
+                        *steps as f64 * *dt,
+                        wall.elapsed().as_secs_f64()
+                    );
+                    *next_tenth += 1;
+                }
+            }
+            Shown::Counter(counter) => counter.done.store(step, Relaxed),
+        }
+    }
+
+    fn finish(self) {
+        if let Shown::Bar(bar) = self {
+            bar.finish_and_clear();
+        }
+    }
 }
 
 /// Runs the scenario on its plant for `duration` (default: the scenario's).
@@ -147,7 +269,13 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
         .iter()
         .map(|a| a.contact_model.is_frictional())
         .collect();
-    let mut recorder = Recorder::new(&scenario.name, plant.kind(), frictional, steps + 1);
+    let mut recorder = Recorder::new(
+        &scenario.name,
+        plant.kind(),
+        frictional,
+        options.keep_every,
+        steps / options.keep_every.max(1) + 1,
+    );
     // Wall-clock quantities are recorded as 0 so that logs are byte-identical.
     recorder.zero_wall_clock = options.reproducible;
     recorder.plant_limits = scenario.plant.effort_limit.is_some();
@@ -162,33 +290,24 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
     };
     let log_rate = options.log_rate.unwrap_or(scenario.logging.rate.0);
     let log_every = ((1.0 / log_rate) / dt).round().max(1.0) as usize;
-    let bar = if options.progress {
-        let b = indicatif::ProgressBar::new(steps as u64);
-        b.set_style(
-            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} steps ({eta} left)")
-                .expect("valid template"),
-        );
-        b
-    } else {
-        indicatif::ProgressBar::hidden()
+    let mut csv = match &options.csv {
+        Some(dir) => Some(CsvSeries::create(dir).map_err(|e| csv_error(dir, e))?),
+        None => None,
     };
+    let mut shown = Shown::new(&options.progress, steps, dt);
     // The state at the start of the step (the plant's, read before it steps), and what the
     // controller measures of it.
     let mut state: State = plant.state().clone();
     let mut sensor = Sensor::new(&scenario.sensing, dt, &state);
     sensor.measure(&state, &plant.last().contacts);
     let wall = Instant::now();
+    let mut done = 0;
     for step in 0..steps {
-        if step % 1000 == 0 {
-            bar.set_position(step as u64);
-        }
-        if step % 100 == 0
-            && options
-                .cancel
-                .as_ref()
-                .is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed))
-        {
-            return Err(RunError::Interrupted { t: state.t });
+        if step % 100 == 0 {
+            shown.update(step);
+            if options.cancel.as_ref().is_some_and(|c| c.load(Relaxed)) {
+                return Err(RunError::Interrupted { t: state.t });
+            }
         }
         let command = controller.tick_measured(sensor.last());
         if let Some(error) = command.error.clone() {
@@ -204,7 +323,11 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
                 log.log(sample)?;
             }
         }
+        if let (Some(csv), Some(dir)) = (csv.as_mut(), &options.csv) {
+            csv.write(sample).map_err(|e| csv_error(dir, e))?;
+        }
         let dropped = sample.position_error > drop_distance;
+        done = step + 1;
         state.copy_from(plant.state());
         sensor.measure(&state, &plant.last().contacts);
         if dropped {
@@ -212,8 +335,12 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
             break;
         }
     }
-    bar.finish_and_clear();
+    shown.update(done);
+    shown.finish();
     let wall = wall.elapsed().as_secs_f64();
+    if let (Some(csv), Some(dir)) = (csv, &options.csv) {
+        csv.finish().map_err(|e| csv_error(dir, e))?;
+    }
     let (mut summary, samples) = recorder.finish(duration, wall, dropped_at);
     if scenario.controller.estimates_mass() {
         summary.estimated_mass = Some(controller.object_mass());
@@ -232,6 +359,14 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
         summary,
         messages,
     })
+}
+
+/// A CSV series could not be written into `dir`.
+fn csv_error(dir: &std::path::Path, e: std::io::Error) -> RunError {
+    RunError::Log(LogError::Io(std::io::Error::new(
+        e.kind(),
+        format!("CSV series in {}: {e}", dir.display()),
+    )))
 }
 
 /// What `check` found along the trajectory.

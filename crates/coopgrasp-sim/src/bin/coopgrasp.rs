@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use coopgrasp_sim::build::describe;
 use coopgrasp_sim::controller::Controller;
-use coopgrasp_sim::output::write_outputs;
+use coopgrasp_sim::output::csv::write_summary;
 use coopgrasp_sim::record::summary_table;
 use coopgrasp_sim::run::{self, FailureKind, RunError};
 use coopgrasp_sim::scenario::{PlantKind, Scenario};
@@ -152,12 +152,16 @@ fn main() -> ExitCode {
                     }
                 }
             }
+            // The CSV series are streamed and no sample is kept: the memory a run takes does
+            // not grow with its duration.
             let options = run::RunOptions {
                 duration,
                 mcap: Some(out.join("run.mcap")),
+                csv: Some(out.clone()),
+                keep_every: 0,
                 log_rate: None,
                 reproducible,
-                progress: true,
+                progress: run::Progress::Stderr,
                 ..Default::default()
             };
             let result = match run::run_with(&s, &options) {
@@ -165,7 +169,7 @@ fn main() -> ExitCode {
                 Err(e) => return failure(e),
             };
             print!("{}", summary_table(&result.summary));
-            if let Err(e) = write_outputs(&result.summary, &result.samples, &out) {
+            if let Err(e) = write_summary(&result.summary, &out) {
                 eprintln!("error: writing the outputs into {}: {e}", out.display());
                 return ExitCode::from(3);
             }
