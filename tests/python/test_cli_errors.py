@@ -58,3 +58,20 @@ def test_bad_scenarios_exit_2_naming_the_line(tmp_path, old, new, message):
         r = cli(*command)
         assert r.returncode == 2, (command, r.returncode, r.stderr)
         assert message in r.stderr and f"{path}:" in r.stderr and "panicked" not in r.stderr, r.stderr
+
+
+def test_a_generated_campaign_of_bad_scenarios_never_crashes_hangs_or_fails_internally():
+    """1,000 cases of `scripts/cli_campaign.py` (seed 1): shipped scenarios with one or two
+    generated mutations through check, run, distribute and export. Every outcome is an exit 2
+    with an `error:` line, or a read (0 or a physical 1); none is a crash, a hang, an internal
+    error or an exit 2 without a message (docs/reliability.md: 5,000 cases of seed 2)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("cli_campaign", ROOT / "scripts" / "cli_campaign.py")
+    campaign = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(campaign)
+    report = campaign.campaign(1000, seed=1, workers=2, timeout=60)
+    assert not report["failures"], [(f["mutation"], f["args"], f["exit"], f["stderr"][-300:]) for f in report["failures"]]
+    assert set(report["by_outcome"]) == {"typed", "read"}
+    # Both classes are exercised: the generator reaches valid scenarios as well as bad ones.
+    assert report["by_outcome"]["read"] > 100 and report["by_outcome"]["typed"] > 700, report["by_outcome"]

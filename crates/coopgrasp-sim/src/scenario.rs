@@ -420,6 +420,74 @@ fn zero() -> Finite {
     Finite(0.0)
 }
 
+/// The largest coordinate, rate and acceleration a trajectory may reach (m or rad, per second,
+/// per second squared): far beyond any robot's task, and far enough below f64's range that
+/// inverse kinematics and the object's wrench stay finite.
+pub const MAX_MOTION: f64 = 1e6;
+
+impl Trajectory {
+    /// Checks that no coordinate's value, rate or acceleration can pass [`MAX_MOTION`] within
+    /// `duration`, from bounds on the coefficients (|a| + |b| + |c|·T, |b ω| + |c|, |b| ω²) or
+    /// on the minimum-jerk segments (|Δ|, 1.875 |Δ| / T, 5.78 |Δ| / T²); the error names the
+    /// key and what passes the limit.
+    pub fn check_bounds(&self, duration: f64) -> Result<(), (&'static str, String)> {
+        let too_large = |what: &str, name: &str, value: f64| {
+            (!(value <= MAX_MOTION)).then(|| {
+                format!("trajectory.{name}: the {what} reaches {value:e}, beyond the {MAX_MOTION:e} a trajectory may take")
+            })
+        };
+        let axes = [
+            ("x", Some(&self.x)),
+            ("y", Some(&self.y)),
+            ("z", Some(&self.z)),
+            ("yaw", self.yaw.as_ref()),
+            ("pitch", self.pitch.as_ref()),
+            ("roll", self.roll.as_ref()),
+        ];
+        for (name, c) in axes {
+            let Some(c) = c else { continue };
+            let (a, b, w, rate) = (c.a.0.abs(), c.b.0.abs(), c.omega.0.abs(), c.c.0.abs());
+            let found = too_large("value", name, a + b + rate * duration)
+                .or_else(|| too_large("rate", name, b * w + rate))
+                .or_else(|| too_large("acceleration", name, b * w * w));
+            if let Some(message) = found {
+                return Err((name, message));
+            }
+        }
+        let names = ["x", "y", "z", "yaw", "pitch", "roll"];
+        let value = |p: &Waypoint, k: usize| {
+            if k < 3 {
+                p.position[k].0
+            } else {
+                p.rpy[k - 3].0
+            }
+        };
+        for (i, p) in self.waypoints.iter().enumerate() {
+            for (k, name) in names.iter().enumerate() {
+                let step = match i.checked_sub(1) {
+                    Some(h) => {
+                        let previous = &self.waypoints[h];
+                        Some((
+                            (value(p, k) - value(previous, k)).abs(),
+                            p.t.0 - previous.t.0,
+                        ))
+                    }
+                    None => None,
+                };
+                let found = too_large("value", name, value(p, k).abs()).or_else(|| {
+                    let (delta, span) = step?;
+                    too_large("rate", name, 1.875 * delta / span)
+                        .or_else(|| too_large("acceleration", name, 5.78 * delta / (span * span)))
+                });
+                if let Some(message) = found {
+                    return Err(("waypoints", format!("waypoint {}: {message}", i + 1)));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 impl Coordinate {
     /// Value, first and second derivatives at `t`.
     pub fn eval(&self, t: f64) -> [f64; 3] {
@@ -785,11 +853,26 @@ impl Scenario {
     /// Reads and validates a scenario file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+        let bytes = std::fs::read(path).map_err(|e| ScenarioError {
             file: path.to_path_buf(),
             line: 0,
             column: 0,
             message: format!("cannot read scenario: {e}"),
+        })?;
+        let text = String::from_utf8(bytes).map_err(|e| {
+            // Where the first byte that is not UTF-8 is, as the parser's errors say it.
+            let valid = &e.as_bytes()[..e.utf8_error().valid_up_to()];
+            let valid = std::str::from_utf8(valid).expect("valid up to here");
+            let (line, column) = position_of(valid, valid.len());
+            ScenarioError {
+                file: path.to_path_buf(),
+                line,
+                column,
+                message: format!(
+                    "byte {} is not UTF-8 text (a TOML file is UTF-8)",
+                    valid.len()
+                ),
+            }
         })?;
         let mut s = Self::from_toml_str(&text, path)?;
         // URDF paths are relative to the scenario file.
@@ -877,6 +960,46 @@ impl Scenario {
                 "[controller]",
                 "give either omega_n (and xi) or both kp and kv".into(),
             ));
+        }
+        // Gains a loop at dt cannot realise (k_v·dt > 2 makes even the damping term alone
+        // overshoot each step): beyond them the computed torques grow without bound and the
+        // arithmetic overflows (found by scripts/cli_campaign.py: ξ = 1e30).
+        let dt = scenario.simulation.dt.0;
+        let (kp, kv) = c.gains();
+        let gains = [
+            ("kv", "k_v·dt", kv * dt, 2.0),
+            ("kp", "k_p·dt²", kp * dt * dt, 1.0),
+            (
+                "ki",
+                "k_i·dt³",
+                c.integral_gain().unwrap_or(0.0) * dt.powi(3),
+                1.0,
+            ),
+            (
+                "force_feedback",
+                "k_f·dt",
+                c.force_feedback_gain().unwrap_or(0.0) * dt,
+                2.0,
+            ),
+        ];
+        for (key, what, value, limit) in gains {
+            if !(value <= limit) {
+                let key = if c.omega_n.is_some() && matches!(key, "kp" | "kv") {
+                    "omega_n"
+                } else {
+                    key
+                };
+                return Err(err(
+                    key,
+                    format!("controller gains: {what} = {value:e} exceeds {limit}: a loop at dt = {dt} s cannot realise gains this high"),
+                ));
+            }
+        }
+        if let Err((key, message)) = scenario
+            .trajectory
+            .check_bounds(scenario.simulation.duration.0)
+        {
+            return Err(err(key, message));
         }
         if scenario
             .controller

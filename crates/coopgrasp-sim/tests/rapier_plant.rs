@@ -253,3 +253,85 @@ fn balance(name: &str, force_tolerance: f64, moment_tolerance: f64) {
     // semi-implicit, so this is looser for point contacts.
     assert!(worst_m < moment_tolerance, "{name}: {worst_m}");
 }
+
+/// The contact forces Rapier reports, read from the arms' side: each arm's commanded torques
+/// less the core's inverse dynamics of its own measured motion, τ − RNEA(q, q̇, Δq̇/dt) = Jᵀ w,
+/// give the wrench w its tool applies — from the joints, through the core's RNEA (checked
+/// against Pinocchio) and Jacobian, independently of how the plant reads contact impulses and
+/// of the object's motion. For point contacts the moment part is free of torque (compared:
+/// the force); for rigid grasps all six rows are compared. Measured over 1 s after the first
+/// 10 ms (docs/reliability.md), asserted at 1.5×: three supports 1.12e-3 N of 6.54 N; two
+/// rigid grasps 3.0e-3 N of 5.0 N and 5.2e-4 N·m of 0.148 N·m (grasp moments read twice too
+/// large would be 0.15 N·m off).
+#[test]
+fn arm_side_wrenches_agree_with_the_measured_contact_forces() {
+    for (name, force_tolerance, moment_tolerance) in [
+        ("paper_three_supports.toml", 1.7e-3, 1e-12),
+        ("paper_two_robots.toml", 4.5e-3, 7.8e-4),
+    ] {
+        arm_side(name, force_tolerance, moment_tolerance);
+    }
+}
+
+fn arm_side(name: &str, force_tolerance: f64, moment_tolerance: f64) {
+    let s = common::on_rapier(name);
+    let (system, mut controller, mut state) = common::set_up(&s);
+    let dt = s.simulation.dt.0;
+    let mut plant = RapierPlant::new(
+        &system,
+        &s.rapier,
+        dt,
+        ideal(&system),
+        &state,
+        Scene::WithObject,
+    )
+    .unwrap();
+    let mut data: Vec<Data> = system.arms.iter().map(|a| Data::new(&a.model)).collect();
+    let (mut worst_f, mut worst_m, mut scale_f, mut scale_m) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for step in 0..1000 {
+        let cmd = controller.tick(&state);
+        let measured = plant.step(&cmd.torques, dt).unwrap().contacts.clone();
+        let next = plant.state().clone();
+        for (j, arm) in system.arms.iter().enumerate() {
+            let n = arm.model.nq();
+            let a: Vec<f64> = (0..n)
+                .map(|k| (next.v[j][k] - state.v[j][k]) / dt)
+                .collect();
+            let free = core_::rnea(&arm.model, &mut data[j], &state.q[j], &state.v[j], &a)
+                .unwrap()
+                .to_vec();
+            core_::jacobian(&arm.model, &mut data[j], &state.q[j]).unwrap();
+            let jt = nalgebra::DMatrix::from_fn(n, 6, |r, c| data[j].jacobian[(c, r)]);
+            let residual =
+                nalgebra::DVector::from_iterator(n, (0..n).map(|k| cmd.torques[j][k] - free[k]));
+            let rigid = !arm.contact_model.is_frictional();
+            // τ − RNEA = Jᵀ w; for a point contact w = [f; 0], least squares over the joints.
+            let w = if rigid {
+                jt.clone()
+                    .lu()
+                    .solve(&residual)
+                    .expect("a 6-joint arm's Jacobian away from singularities")
+            } else {
+                let jf = jt.columns(0, 3).into_owned();
+                let f = (jf.transpose() * &jf)
+                    .lu()
+                    .solve(&(jf.transpose() * &residual))
+                    .unwrap();
+                nalgebra::DVector::from_iterator(6, f.iter().copied().chain([0.0; 3]))
+            };
+            if step > 10 {
+                let c = &measured[j].force;
+                worst_f = worst_f.max((w.rows(0, 3) - c.fixed_rows::<3>(0)).norm());
+                scale_f = scale_f.max(c.fixed_rows::<3>(0).norm());
+                if rigid {
+                    worst_m = worst_m.max((w.rows(3, 3) - c.fixed_rows::<3>(3)).norm());
+                    scale_m = scale_m.max(c.fixed_rows::<3>(3).norm());
+                }
+            }
+        }
+        state = next;
+    }
+    eprintln!("{name}: arm-side force {worst_f:.3e} N of {scale_f:.2} N; moment {worst_m:.3e} N·m of {scale_m:.3} N·m");
+    assert!(worst_f < force_tolerance, "{name}: {worst_f}");
+    assert!(worst_m < moment_tolerance, "{name}: {worst_m}");
+}

@@ -351,3 +351,72 @@ fn check_reports_how_close_the_arms_come_to_a_singularity() {
         "{sigma} at {t} for {robot}"
     );
 }
+
+/// What `scripts/cli_campaign.py` found: finite numbers whose arithmetic overflows are scenario
+/// errors naming the key and the limit, not a controller failure reported as an internal error
+/// (exit 3): gains a loop at dt cannot realise (ξ = 1e30), and a trajectory whose value, rate
+/// or acceleration passes 1e6 (an amplitude of 1e308 m; a waypoint 1 ns after the last).
+#[test]
+fn gains_and_trajectories_beyond_computation_are_scenario_errors() {
+    let good = coopgrasp_sim::scenario::DEFAULT_SCENARIO;
+    let e = error_of(&good.replace("xi = 1.0", "xi = 1e30"));
+    assert!(
+        e.contains("controller gains: k_v·dt = 4e28 exceeds 2: a loop at dt = 0.001 s"),
+        "{e}"
+    );
+    // The limit is where it says: ω_n = 900 (k_v·dt = 1.8, k_p·dt² = 0.81) is accepted, 1100
+    // (k_v·dt = 2.2) is not.
+    assert!(Scenario::from_toml_str(
+        &good.replace("omega_n = 20.0", "omega_n = 900.0"),
+        Path::new("t.toml")
+    )
+    .is_ok());
+    let e = error_of(&good.replace("omega_n = 20.0", "omega_n = 1100.0"));
+    assert!(e.contains("k_v·dt = 2.2"), "{e}");
+    let e = error_of(&good.replace(
+        "z = { a = 1.2, b = 0.05, omega = 2.0 }",
+        "z = { a = 1.2, b = 1e308, omega = 2.0 }",
+    ));
+    assert!(
+        e.contains("trajectory.z: the value reaches 1e308, beyond the 1e6 a trajectory may take"),
+        "{e}"
+    );
+    let e = error_of(&good.replace(
+        "z = { a = 1.2, b = 0.05, omega = 2.0 }",
+        "z = { a = 1.2, b = 0.05, omega = 1e4 }",
+    ));
+    assert!(
+        e.contains("trajectory.z: the acceleration reaches 5e6"),
+        "{e}"
+    );
+    let waypoints = r#"
+[[trajectory.waypoints]]
+t = 0.0
+position = [0.0, 0.0, 1.2]
+[[trajectory.waypoints]]
+t = 1e-9
+position = [0.0, 0.0, 1.3]
+"#;
+    let text = good.replace("[controller]", &format!("{waypoints}\n[controller]"));
+    let e = error_of(&text);
+    assert!(
+        e.contains("waypoint 2: trajectory.z: the rate reaches"),
+        "{e}"
+    );
+}
+
+/// A scenario file that is not UTF-8 is an error naming the line and column of its first bad
+/// byte.
+#[test]
+fn a_file_that_is_not_utf8_names_its_first_bad_byte() {
+    let dir = std::env::temp_dir().join(format!("coopgrasp-utf8-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("bad.toml");
+    std::fs::write(&path, b"version = 1\nname = \"\xff\"\n").unwrap();
+    let e = Scenario::load(&path).unwrap_err().to_string();
+    assert!(
+        e.ends_with("bad.toml:2:9: byte 20 is not UTF-8 text (a TOML file is UTF-8)"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
