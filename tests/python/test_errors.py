@@ -168,3 +168,22 @@ def test_a_panic_is_an_internal_error_not_a_panic_exception():
         _panic_for_test("caught")
     except Exception as e:  # noqa: BLE001 - the point: an ordinary Exception
         assert isinstance(e, cg.CoopgraspError)
+
+
+def test_issue_15_leftovers_are_errors():
+    """A rigid grasp's μ < 0 (unused, but a mistake) and a run shorter than one step (an empty
+    run that ended with success) were accepted; the batch and the single call agree on f_min
+    and on a huge μ."""
+    positions = np.array([[0.15, 0, -0.1], [-0.075, 0.13, -0.1], [-0.075, -0.13, -0.1]])
+    wrench = np.array([0, 0, 19.62, 0, 0, 0.0])
+    with pytest.raises(cg.ModelError, match=r"mu must be non-negative and finite \(a rigid grasp does not use it\)"):
+        cg.distribute(positions, wrench, mu=[-0.5] * 3, model="rigid")
+    with pytest.raises(cg.CoopgraspError, match="shorter than one step, dt = 0.001 s"):
+        cg.run(cg.Scenario.default(), duration=1e-4)
+    for f_min in (-1.0, np.nan):
+        with pytest.raises(cg.ModelError, match="f_min must be non-negative and finite"):
+            cg.distribute(positions, wrench, mu=[0.5] * 3, f_min=f_min)
+        with pytest.raises(cg.ModelError, match="f_min must be non-negative and finite"):
+            cg.distribute_batch(positions, wrench[None], mu=[0.5] * 3, f_min=f_min)
+    single = cg.distribute(positions, wrench, mu=[1e300] * 3).status
+    assert cg.distribute_batch(positions, wrench[None], mu=[1e300] * 3)[0] == [single]

@@ -333,6 +333,14 @@ impl Grasp {
                     "friction coefficient mu must be positive and finite",
                 ));
             }
+            // A rigid grasp does not use μ, but a negative or non-finite one is a mistake in
+            // the input all the same (it used to be accepted silently).
+            if !c.model.is_frictional() && !(c.mu >= 0.0 && c.mu.is_finite()) {
+                return Err(bad(
+                    i,
+                    "friction coefficient mu must be non-negative and finite (a rigid grasp does not use it)",
+                ));
+            }
             if let ContactModel::SoftFinger { torsion } = c.model {
                 if !(torsion >= 0.0 && torsion.is_finite()) {
                     return Err(bad(

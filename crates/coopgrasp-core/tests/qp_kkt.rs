@@ -1,7 +1,44 @@
-//! Property tests: the active-set QP's result satisfies the KKT conditions, and warm starts give
-//! the same answer as cold starts.
+//! Property tests: the active-set QP's result satisfies the KKT conditions, an `Infeasible`
+//! verdict is confirmed by Clarabel on the whole problem and its conflict list is a certificate
+//! (those constraints alone are infeasible, by Clarabel), and warm starts give the same answer
+//! as cold starts.
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
 use coopgrasp_core::qp::{QpStatus, QpWorkspace};
 use proptest::prelude::*;
+
+/// Clarabel's verdict on {x : c_r·x ≥ b_r for r in `rows`} (an LP with a zero objective, in
+/// Clarabel's own form −C x + s = −b, s ≥ 0): `true` when it finds a feasible point, `false`
+/// when it proves infeasibility.
+fn clarabel_feasible(rows: &[usize], n: usize, c: &[f64], b: &[f64]) -> bool {
+    let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
+    for (i, &r) in rows.iter().enumerate() {
+        for k in 0..n {
+            if c[r * n + k] != 0.0 {
+                ai.push(i);
+                aj.push(k);
+                av.push(-c[r * n + k]);
+            }
+        }
+    }
+    let a = CscMatrix::new_from_triplets(rows.len(), n, ai, aj, av);
+    let p = CscMatrix::new_from_triplets(n, n, vec![], vec![], vec![]);
+    let rhs: Vec<f64> = rows.iter().map(|&r| -b[r]).collect();
+    let cones = [SupportedConeT::NonnegativeConeT(rows.len())];
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .build()
+        .unwrap();
+    let mut lp = DefaultSolver::new(&p, &vec![0.0; n], &a, &rhs, &cones, settings).unwrap();
+    lp.solve();
+    match lp.solution.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => true,
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => false,
+        other => panic!("Clarabel gave no verdict: {other:?}"),
+    }
+}
 
 fn problem() -> impl Strategy<Value = (usize, usize, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)> {
     (1usize..10, 0usize..25).prop_flat_map(|(n, m)| {
@@ -43,9 +80,7 @@ proptest! {
         // Keep H before it is factorised.
         let h: Vec<Vec<f64>> = (0..n).map(|i| w.h[i][..n].to_vec()).collect();
         let status = w.solve(false);
-        // b ≤ 1 and c·0 = 0 ≥ b is not guaranteed, so some problems are infeasible; those must
-        // come with a certificate, checked by a small LP-free argument: Clarabel is the judge
-        // in tests/force_distribution.rs; here we only require a non-empty conflict.
+        // b ≤ 1 and c·0 = 0 ≥ b is not guaranteed, so some problems are infeasible.
         match status {
             QpStatus::Optimal => {
                 let x = &w.x[..n];
@@ -62,7 +97,16 @@ proptest! {
                     prop_assert!((hx + g[i] - ctl).abs() <= 1e-7 * scale, "stationarity {i}: {}", hx + g[i] - ctl);
                 }
             }
-            QpStatus::Infeasible => prop_assert!(!w.conflict().is_empty()),
+            QpStatus::Infeasible => {
+                let all: Vec<usize> = (0..m).collect();
+                prop_assert!(!clarabel_feasible(&all, n, &c, &b), "Clarabel finds the problem feasible");
+                let conflict = w.conflict().to_vec();
+                prop_assert!(!conflict.is_empty());
+                prop_assert!(
+                    !clarabel_feasible(&conflict, n, &c, &b),
+                    "the conflict {conflict:?} is not a certificate: Clarabel finds those rows feasible"
+                );
+            }
             other => prop_assert!(false, "unexpected {other:?}"),
         }
     }
@@ -71,9 +115,9 @@ proptest! {
     fn warm_start_gives_the_cold_answer((n, m, l, g, c, b) in problem(), shift in proptest::collection::vec(-0.05..0.05f64, 10)) {
         let mut w = Box::new(QpWorkspace::new(n, m).unwrap());
         load(&mut w, n, m, &l, &g, &c, &b);
-        if w.solve(false) != QpStatus::Optimal {
-            return Ok(());
-        }
+        // Only problems with an optimum have a warm start to give: the others are rejected and
+        // replaced, so that 400 warm starts are tested (proptest fails past 1024 rejections).
+        prop_assume!(w.solve(false) == QpStatus::Optimal);
         // A slightly different problem, as along a trajectory.
         let g2: Vec<f64> = g.iter().zip(shift.iter().cycle()).map(|(a, s)| a + s).collect();
         load(&mut w, n, m, &l, &g2, &c, &b);

@@ -798,12 +798,17 @@ pub const MIN_DT: f64 = 1e-6;
 /// The most steps one run may take (a run records every step: bounded work and memory).
 pub const MAX_STEPS: f64 = 1e8;
 
-/// Checks that `dt` and `duration` give a bounded run: `dt ≥ MIN_DT` and `duration / dt ≤
-/// MAX_STEPS`, with the limit in the message.
+/// Checks that `dt` and `duration` give a bounded run that is not empty: `dt ≥ MIN_DT`, at
+/// least one step and `duration / dt ≤ MAX_STEPS`, with the limit in the message.
 pub fn check_steps(dt: f64, duration: f64) -> Result<(), String> {
     if dt < MIN_DT {
         return Err(format!(
             "dt = {dt:?} s is below the smallest supported step, {MIN_DT:?} s"
+        ));
+    }
+    if !((duration / dt).round() >= 1.0) {
+        return Err(format!(
+            "duration {duration:?} s is shorter than one step, dt = {dt:?} s: the run would be empty"
         ));
     }
     if duration / dt > MAX_STEPS {

@@ -159,6 +159,11 @@ fn two_robot_rigid_grasps_on_rapier() {
         sum.max_planned_actual_difference
     );
     assert_eq!(sum.dropped_at, None);
+    // The grasp moments too (all six rows of a rigid grasp), after the first second; measured
+    // 3.6e-3 N·m of 0.15 N·m (docs/reliability.md), asserted at 1.5×.
+    let moment = common::max_planned_actual_moment_difference(&r.samples, 1.0);
+    eprintln!("planned vs measured grasp moment: {moment:.2e} N·m");
+    assert!(moment < 5.5e-3, "{moment}");
 }
 
 /// μ too low for the trajectory: `check` flags it before the run, and in Rapier the object

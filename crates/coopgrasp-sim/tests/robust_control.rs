@@ -309,6 +309,12 @@ fn run_size_is_bounded() {
     let s = common::scenario("paper_three_supports.toml");
     let e = run(&s, Some(1e9)).err().expect("too long").to_string();
     assert!(e.contains("more than the 1e8 a run may take"), "{e}");
+    // Shorter than one step: an empty run used to end with exit 0 and no samples.
+    let e = run(&s, Some(1e-4)).err().expect("empty").to_string();
+    assert!(
+        e.contains("duration 0.0001 s is shorter than one step, dt = 0.001 s"),
+        "{e}"
+    );
     assert_eq!(
         run_with(
             &s,

@@ -58,6 +58,10 @@ fn two_rigid_grasps_track() {
         r.summary.max_planned_actual_difference
     );
     assert!(r.summary.max_position_error < 6e-8, "{:?}", r.summary);
+    // All six rows of a rigid grasp: measured 4.3e-6 N·m (docs/reliability.md), at 1.5×.
+    let moment = common::max_planned_actual_moment_difference(&r.samples, 1.0);
+    eprintln!("two rigid grasps, model plant: planned vs actual grasp moment {moment:.2e} N·m");
+    assert!(moment < 6.5e-6, "{moment}");
     assert!(r.summary.max_orientation_error < 6e-8, "{:?}", r.summary);
     // Two rigid grasps leave an internal wrench the plant settles by its own dynamics: planned
     // and actual agree to 3.4e-5 N of ~5 N.

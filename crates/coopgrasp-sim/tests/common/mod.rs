@@ -176,3 +176,17 @@ pub fn max_joint_difference(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
         .map(|(x, y)| (x - y).abs())
         .fold(0.0, f64::max)
 }
+
+/// Largest |planned − measured| grasp moment (the last three rows of each contact's wrench)
+/// over the samples from `after` seconds on (N·m).
+pub fn max_planned_actual_moment_difference(
+    samples: &[coopgrasp_sim::record::Sample],
+    after: f64,
+) -> f64 {
+    samples
+        .iter()
+        .filter(|s| s.t >= after)
+        .flat_map(|s| s.planned.iter().zip(&s.contacts))
+        .map(|(p, c)| (p - c.force).fixed_rows::<3>(3).norm())
+        .fold(0.0, f64::max)
+}
