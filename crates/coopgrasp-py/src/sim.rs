@@ -70,8 +70,9 @@ fn run_error(py: Python<'_>, e: &RunError) -> PyErr {
         RunError::Unreachable(u) => unreachable_error(py, u),
         RunError::Plant(p) => plant_error(py, p),
         RunError::Options(_) => raise(py, "ScenarioError", e.to_string()),
-        // A non-finite value reaching the log is a diverged simulation, not an I/O problem.
-        RunError::Log(LogError::NonFinite { .. }) => raise(py, "SimulationError", e.to_string()),
+        // The plants report a diverged state and the controller a failed tick before anything
+        // is logged: a non-finite value that still reaches the log is a bug (issue #15).
+        RunError::Log(LogError::NonFinite { .. }) => internal(py, e.to_string()),
         RunError::Log(_) => raise(py, "LogError", e.to_string()),
         RunError::Controller { .. } => internal(py, e.to_string()),
         RunError::Interrupted { .. } => {

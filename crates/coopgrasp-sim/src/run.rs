@@ -83,8 +83,10 @@ impl RunError {
             }
             RunError::Plant(PlantError::Diverged { .. }) => FailureKind::Physical,
             RunError::Plant(PlantError::Internal { .. }) => FailureKind::Internal,
-            // A non-finite value reaching the log is a diverged simulation, not an I/O problem.
-            RunError::Log(LogError::NonFinite { .. }) => FailureKind::Physical,
+            // The plants report a diverged state (Physical) and the controller a failed tick
+            // before anything is logged: a non-finite value that still reaches the log is a
+            // bug, not a physical failure (it used to exit 1).
+            RunError::Log(LogError::NonFinite { .. }) => FailureKind::Internal,
             RunError::Log(_) => FailureKind::Internal,
             RunError::Controller { .. } => FailureKind::Internal,
             RunError::Interrupted { .. } => FailureKind::Interrupted,
@@ -463,4 +465,22 @@ pub fn check(scenario: &Scenario) -> Result<CheckReport, RunError> {
         }
     }
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{FailureKind, RunError};
+    use crate::output::LogError;
+
+    /// The CLI's exit code follows the kind: a NaN that gets past the plant's and the
+    /// controller's checks into the log is an internal error (exit 3), not a physical one.
+    #[test]
+    fn a_non_finite_logged_value_is_internal() {
+        let e = RunError::Log(LogError::NonFinite {
+            topic: "/object".into(),
+            field: "pose.position.x".into(),
+            t: 1.0,
+        });
+        assert_eq!(e.kind(), FailureKind::Internal);
+    }
 }
