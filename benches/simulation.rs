@@ -1,7 +1,8 @@
 //! Controller and plant benchmarks: `control/tick/<scenario>` (one full controller tick:
 //! object wrench, force distribution, computed torque for every arm) and
 //! `sim/model_plant/<scenario>` (one 1 ms step: tick + closed-chain RK4 step; its real-time
-//! factor is 1 ms divided by the time per iteration); `sim/rapier_plant/<scenario>` (one 1 ms
+//! factor is 1 ms divided by the time per iteration), `sim/model_step/<scenario>` (the model
+//! plant's step alone, torques held, restarted every 200 steps); `sim/rapier_plant/<scenario>` (one 1 ms
 //! step on the Rapier plant: tick + Rapier step + state read-back) and
 //! `sim/rapier_step/<scenario>` (the Rapier step alone, torques held).
 //! Every plant is driven through the `Plant` trait, as the run loop drives it.
@@ -46,6 +47,21 @@ fn bench(c: &mut Criterion) {
                 }
                 s.copy_from(model.state());
                 s.t
+            })
+        });
+        // The plant's step alone under the first tick's torques, held (the object is carried
+        // for a while); back to the initial state every 200 steps.
+        let held = controller.tick(&state).torques.clone();
+        model.reset(&state).unwrap();
+        let mut k = 0;
+        c.bench_function(&format!("sim/model_step/{name}"), |b| {
+            b.iter(|| {
+                model.step(&held, dt).unwrap();
+                k += 1;
+                if k % 200 == 0 {
+                    model.reset(&state).unwrap();
+                }
+                model.state().t
             })
         });
         // A fresh Rapier scene at the initial state (the benchmarks restart it now and then).

@@ -143,7 +143,9 @@ def test_log_errors(tmp_path):
 
 def test_simulation_error_on_divergence():
     d = cg.Scenario.default().to_dict()
-    d["controller"] = {"kp": 1e12, "kv": 1e6}
+    # Within the scenario's gain bounds (k_v·dt = 1.9 ≤ 2, k_p·dt² = 0.9 ≤ 1; beyond them the
+    # scenario is refused), but the discrete loop is unstable: the arms diverge in 19 ms.
+    d["controller"] = {"kp": 9e5, "kv": 1900.0}
     with pytest.raises(cg.SimulationError, match="plant diverged|non-finite"):
         cg.run(cg.Scenario.from_dict(d), duration=1.0)
 

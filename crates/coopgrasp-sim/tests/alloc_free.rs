@@ -1,15 +1,21 @@
-//! Proves the controller tick and the plant seam allocate nothing after set-up: a counting
-//! global allocator.
+//! Proves the controller tick and the model plant's step allocate nothing after set-up: a
+//! counting global allocator.
 mod common;
 #[path = "../../coopgrasp-core/tests/support/counting_alloc.rs"]
 mod counting_alloc;
 use counting_alloc::ALLOCATIONS;
 use std::sync::atomic::Ordering;
 
+/// Point contacts, rigid grasps, soft fingers (the UR5s) and 7-joint arms (the Pandas).
 #[test]
-fn controller_tick_does_not_allocate() {
+fn controller_tick_and_model_plant_step_do_not_allocate() {
     use coopgrasp_sim::plant::{Actuation, ModelPlant, Plant, Scene};
-    for name in ["paper_three_supports.toml", "paper_two_robots.toml"] {
+    for name in [
+        "paper_three_supports.toml",
+        "paper_two_robots.toml",
+        "dual_ur5_box.toml",
+        "dual_panda_tray.toml",
+    ] {
         let scenario = common::scenario(name);
         let (description, mut controller, mut state) = common::set_up(&scenario);
         let dt = scenario.simulation.dt.0;
@@ -28,17 +34,22 @@ fn controller_tick_does_not_allocate() {
         )
         .unwrap();
         controller.tick(&state); // the first tick sizes the mid-step buffer
-        let mut counted = 0;
+        let (mut ticks, mut steps) = (0, 0);
         for _ in 0..20 {
             let before = ALLOCATIONS.load(Ordering::SeqCst);
             controller.tick(&state);
-            counted += ALLOCATIONS.load(Ordering::SeqCst) - before;
-            // The model plant's step (heap algebra) is not counted here.
+            let between = ALLOCATIONS.load(Ordering::SeqCst);
             plant.step(&controller.command().torques, dt).unwrap();
             state.copy_from(plant.state());
+            ticks += between - before;
+            steps += ALLOCATIONS.load(Ordering::SeqCst) - between;
         }
         let cmd = controller.command();
-        assert_eq!(counted, 0, "{name}: {counted} allocations in 20 ticks");
+        assert_eq!(ticks, 0, "{name}: {ticks} allocations in 20 ticks");
+        assert_eq!(
+            steps, 0,
+            "{name}: {steps} allocations in 20 model-plant steps"
+        );
         assert!(
             cmd.distribution.status.is_optimal(),
             "{name}: {}",
@@ -49,8 +60,8 @@ fn controller_tick_does_not_allocate() {
 
 /// The measured path of the run loop — the sensor (delay ring, noise, a motion-capture rate)
 /// and the robust controller's tick from a measurement (estimate with the joint observer and the
-/// pose filter, integral action, force loop, mass and centre-of-mass estimates) — allocates nothing after the first tick (the model plant's step, heap
-/// algebra, is not counted).
+/// pose filter, integral action, force loop, mass and centre-of-mass estimates) and the model
+/// plant's step with noisy actuation and joint friction allocate nothing after the first tick.
 #[test]
 fn measured_tick_and_sensor_do_not_allocate() {
     use coopgrasp_sim::plant::{build, Scene};
@@ -75,12 +86,15 @@ fn measured_tick_and_sensor_do_not_allocate() {
     controller.tick_measured(sensor.last()); // sizes the estimate and the mid-step buffer
     let mut counted = 0;
     for _ in 0..50 {
-        plant.step(&controller.command().torques, dt).unwrap();
         let before = ALLOCATIONS.load(Ordering::SeqCst);
+        plant.step(&controller.command().torques, dt).unwrap();
         let step = plant.last();
         sensor.measure(&step.state, &step.contacts);
         controller.tick_measured(sensor.last());
         counted += ALLOCATIONS.load(Ordering::SeqCst) - before;
     }
-    assert_eq!(counted, 0, "{counted} allocations in 50 measured ticks");
+    assert_eq!(
+        counted, 0,
+        "{counted} allocations in 50 measured ticks and plant steps"
+    );
 }
