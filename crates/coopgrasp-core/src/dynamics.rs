@@ -43,6 +43,12 @@ fn rnea_forward(
     gravity: bool,
 ) {
     fk_unchecked(model, data, q);
+    rnea_forward_placed(model, data, v, a, gravity);
+}
+
+/// [`rnea_forward`] from the placements of the last forward-kinematics pass.
+#[inline(always)]
+fn rnea_forward_placed(model: &Model, data: &mut Data, v: &[f64], a: Option<&[f64]>, gravity: bool) {
     let base_acc = Motion {
         linear: if gravity {
             -model.gravity
@@ -166,6 +172,33 @@ pub fn gravity_torques<'d>(
     rnea_forward(model, data, q, &zeros[..n], None, true);
     rnea_backward(model, data);
     Ok(&data.tau[..n])
+}
+
+/// What a constrained-dynamics step needs at (q, v) — the tool placement (returned), the tool
+/// Jacobian (`data.jacobian`), its drift J̇q̇ (returned), the mass matrix (`data.mass_matrix`)
+/// and the nonlinear effects H(q, q̇) (`data.nle`) — from one forward-kinematics pass instead
+/// of one per algorithm (the model plant evaluates all five for every arm at every RK4
+/// stage). Each equals, bit for bit, what [`crate::forward_kinematics`],
+/// [`crate::jacobian`], [`crate::jacobian_drift`], [`crba`] and [`nonlinear_effects`] give.
+/// `q`, `v`: `nq` each.
+pub fn dynamics_terms(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    v: &[f64],
+) -> Result<(crate::Pose, Vector6<f64>), Error> {
+    let n = model.nq();
+    check_state(q, v, None, n)?;
+    fk_unchecked(model, data, q);
+    let tool = data.world_from_tool;
+    crate::kinematics::jacobian_placed(model, data);
+    let drift = crate::kinematics::drift_placed(model, data, v);
+    crba_unchecked(model, data);
+    // RNEA's forward pass overwrites the velocities and accelerations the drift left.
+    rnea_forward_placed(model, data, v, None, true);
+    rnea_backward(model, data);
+    data.nle[..n].copy_from_slice(&data.tau[..n]);
+    Ok((tool, drift))
 }
 
 /// Joint-space mass matrix `M(q)` by the composite-rigid-body algorithm, into

@@ -101,12 +101,18 @@ fn jacobian_column(model: &Model, data: &Data, j: usize, point: &Vector3<f64>) -
 pub fn jacobian(model: &Model, data: &mut Data, q: &[f64]) -> Result<(), Error> {
     check_vector("q", q, model.nq())?;
     fk_unchecked(model, data, q);
+    jacobian_placed(model, data);
+    Ok(())
+}
+
+/// The tool Jacobian from the placements of the last forward-kinematics pass.
+#[inline]
+pub(crate) fn jacobian_placed(model: &Model, data: &mut Data) {
     let point = data.world_from_tool.translation.vector;
     for j in 0..model.nq() {
         let col = jacobian_column(model, data, j, &point);
         data.jacobian.set_column(j, &col);
     }
-    Ok(())
 }
 
 /// Jacobian of a point rigidly attached to joint `body`'s frame, at `point_world` (world
@@ -147,6 +153,13 @@ pub fn jacobian_drift(
     check_vector("q", q, model.nq())?;
     check_vector("v", v, model.nq())?;
     fk_unchecked(model, data, q);
+    Ok(drift_placed(model, data, v))
+}
+
+/// J̇q̇ at the tool from the placements of the last forward-kinematics pass (fills
+/// `data.velocity` and `data.acceleration`).
+#[inline]
+pub(crate) fn drift_placed(model: &Model, data: &mut Data, v: &[f64]) -> Vector6<f64> {
     for (i, joint) in model.joints.iter().enumerate() {
         let local = &data.parent_from_joint[i];
         let s_v = joint_motion(joint.kind, v[i]);
@@ -163,14 +176,14 @@ pub fn jacobian_drift(
     }
     let n = model.nq();
     if n == 0 {
-        return Ok(Vector6::zeros());
+        return Vector6::zeros();
     }
     let vt = act_inv_motion(&model.tool, &data.velocity[n - 1]);
     let at = act_inv_motion(&model.tool, &data.acceleration[n - 1]);
     let r = data.world_from_tool.rotation.matrix();
     let lin = r * (at.linear + vt.angular.cross(&vt.linear));
     let ang = r * at.angular;
-    Ok(Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z))
+    Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
 }
 
 /// Analytic Jacobian for position + roll–pitch–yaw `[x, y, z, φ, θ, ψ]` (seed eqs. 5–7):

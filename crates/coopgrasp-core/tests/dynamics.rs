@@ -257,3 +257,30 @@ fn object_wrench_matches_newton_euler() {
         w.fixed_rows::<3>(3)
     );
 }
+
+/// `dynamics_terms` (one kinematics pass) gives, bit for bit, what the five algorithms give
+/// one by one — each checked against Pinocchio and finite differences elsewhere.
+#[test]
+fn dynamics_terms_equal_the_separate_algorithms_bit_for_bit() {
+    for_random_configurations(41, 20, |name, model, data, rng, q| {
+        let n = model.nq();
+        let v: Vec<f64> = (0..n).map(|_| rng.uniform(-2.0, 2.0)).collect();
+        let mut separate = Data::new(model);
+        let tool = cg::forward_kinematics(model, &mut separate, &q).unwrap();
+        cg::jacobian(model, &mut separate, &q).unwrap();
+        let drift = cg::jacobian_drift(model, &mut separate, &q, &v).unwrap();
+        cg::crba(model, &mut separate, &q).unwrap();
+        let nle = cg::nonlinear_effects(model, &mut separate, &q, &v).unwrap().to_vec();
+        let (tool_once, drift_once) = cg::dynamics_terms(model, data, &q, &v).unwrap();
+        assert_eq!(tool_once.to_homogeneous(), tool.to_homogeneous(), "{name}");
+        assert_eq!(drift_once, drift, "{name}");
+        assert_eq!(data.jacobian, separate.jacobian, "{name}");
+        assert_eq!(data.mass_matrix, separate.mass_matrix, "{name}");
+        assert_eq!(&data.nle[..n], &nle[..], "{name}");
+    });
+    // The same checks of its input as the algorithms it replaces.
+    let model = cg::paper_arm();
+    let mut data = Data::new(&model);
+    let e = cg::dynamics_terms(&model, &mut data, &[0.0; 5], &[0.0; 6]).unwrap_err();
+    assert!(e.to_string().contains("q: expected length 6, got 5"), "{e}");
+}

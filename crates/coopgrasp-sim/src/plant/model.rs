@@ -300,9 +300,9 @@ impl ModelPlant {
             let d = arm.constraint_dim;
             let (q, v) = (&s.q[j], &s.v[j]);
             let core_error = |e: core_::Error| diverged(format!("arm {}: {e}", j + 1));
-            let tool =
-                core_::forward_kinematics(&arm.model, &mut arm.data, q).map_err(core_error)?;
-            core_::jacobian(&arm.model, &mut arm.data, q).map_err(core_error)?;
+            // Placement, Jacobian, its drift, M and H from one kinematics pass.
+            let (tool, drift) =
+                core_::dynamics_terms(&arm.model, &mut arm.data, q, v).map_err(core_error)?;
             // A soft finger's fourth row: the tool's angular velocity about the contact normal
             // (world axes, fixed in the object).
             let normal = r * arm.object_from_tool.rotation.matrix() * Vector3::z();
@@ -317,16 +317,12 @@ impl ModelPlant {
                     };
                 }
             }
-            let drift =
-                core_::jacobian_drift(&arm.model, &mut arm.data, q, v).map_err(core_error)?;
-            core_::crba(&arm.model, &mut arm.data, q).map_err(core_error)?;
             for row in 0..n {
                 for col in 0..n {
                     a.mass[(row, col)] = arm.data.mass_matrix[(row, col)];
                 }
             }
-            let h =
-                core_::nonlinear_effects(&arm.model, &mut arm.data, q, v).map_err(core_error)?;
+            let h = &arm.data.nle[..n];
             // Applied torque, the plant's joint friction and the model's own joint damping.
             for k in 0..n {
                 let tau =
