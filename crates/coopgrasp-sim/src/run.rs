@@ -6,6 +6,7 @@ use std::time::Instant;
 use crate::build::{describe, describe_plant, BuildError};
 use crate::controller::{Controller, Unreachable};
 use crate::output::csv::CsvSeries;
+use crate::output::writer::OutputThread;
 use crate::output::{LogError, LoggedMessage, McapLog};
 use crate::plant::{self, PlantError};
 use crate::record::{Recorder, Sample, Summary};
@@ -281,7 +282,7 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
     // Wall-clock quantities are recorded as 0 so that logs are byte-identical.
     recorder.zero_wall_clock = options.reproducible;
     recorder.plant_limits = scenario.plant.effort_limit.is_some();
-    let mut log = match &options.mcap {
+    let log = match &options.mcap {
         Some(path) => Some(McapLog::create(path, scenario, &description)?),
         None => None,
     };
@@ -292,10 +293,16 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
     };
     let log_rate = options.log_rate.unwrap_or(scenario.logging.rate.0);
     let log_every = ((1.0 / log_rate) / dt).round().max(1.0) as usize;
-    let mut csv = match &options.csv {
-        Some(dir) => Some(CsvSeries::create(dir).map_err(|e| csv_error(dir, e))?),
+    let csv = match &options.csv {
+        Some(dir) => Some((
+            CsvSeries::create(dir).map_err(|e| csv_error(dir, e))?,
+            dir.clone(),
+        )),
         None => None,
     };
+    // The files are written on a thread of their own (`output::writer`).
+    let (to_mcap, to_csv) = (log.is_some(), csv.is_some());
+    let mut output = (to_mcap || to_csv).then(|| OutputThread::spawn(log, csv));
     let mut shown = Shown::new(&options.progress, steps, dt);
     // The state at the start of the step (the plant's, read before it steps), and what the
     // controller measures of it.
@@ -321,12 +328,15 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
         let command = controller.command();
         let sample = recorder.record(&state, &desired_now, command, step_result);
         if step % log_every == 0 {
-            for log in [log.as_mut(), memory.as_mut()].into_iter().flatten() {
-                log.log(sample)?;
+            if let Some(memory) = memory.as_mut() {
+                memory.log(sample)?;
             }
         }
-        if let (Some(csv), Some(dir)) = (csv.as_mut(), &options.csv) {
-            csv.write(sample).map_err(|e| csv_error(dir, e))?;
+        if let Some(output) = output.as_mut() {
+            let mcap_now = to_mcap && step % log_every == 0;
+            if mcap_now || to_csv {
+                output.send(sample, mcap_now, to_csv)?;
+            }
         }
         let dropped = sample.position_error > drop_distance;
         done = step + 1;
@@ -339,10 +349,11 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
     }
     shown.update(done);
     shown.finish();
-    let wall = wall.elapsed().as_secs_f64();
-    if let (Some(csv), Some(dir)) = (csv, &options.csv) {
-        csv.finish().map_err(|e| csv_error(dir, e))?;
+    // The wall time (and the real-time factor) includes writing the outputs.
+    if let Some(output) = output.as_mut() {
+        output.drain()?;
     }
+    let wall = wall.elapsed().as_secs_f64();
     let (mut summary, samples) = recorder.finish(duration, wall, dropped_at);
     if scenario.controller.estimates_mass() {
         summary.estimated_mass = Some(controller.object_mass());
@@ -352,8 +363,8 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
         // The summary is stored in the MCAP file: keep it byte-identical too.
         summary.real_time_factor = 0.0;
     }
-    if let Some(log) = log {
-        log.finish(&summary)?;
+    if let Some(output) = output {
+        output.finish(&summary)?;
     }
     let messages = memory.map(|m| m.into_messages()).unwrap_or_default();
     Ok(RunResult {

@@ -103,3 +103,34 @@ fn corrupt_chunks_are_errors_naming_the_offset() {
         "{e}"
     );
 }
+
+/// The outputs are written on their own thread: a write that fails there is still the run's
+/// error, naming the file's directory and the reason (here `object.csv` is /dev/full, whose
+/// writes fail with "No space left on device").
+#[cfg(target_os = "linux")]
+#[test]
+fn a_failed_write_on_the_output_thread_is_the_runs_error() {
+    let dir = std::env::temp_dir().join(format!("coopgrasp-full-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let _ = std::fs::remove_file(dir.join("object.csv"));
+    std::os::unix::fs::symlink("/dev/full", dir.join("object.csv")).unwrap();
+    let s = Scenario::default_paper();
+    let e = run_with(
+        &s,
+        &RunOptions {
+            duration: Some(2.0),
+            csv: Some(dir.clone()),
+            ..Default::default()
+        },
+    )
+    .err()
+    .expect("the CSV cannot be written");
+    let message = e.to_string();
+    assert!(
+        message.contains(&format!("CSV series in {}", dir.display()))
+            && message.contains("No space left on device"),
+        "{message}"
+    );
+    assert_eq!(e.kind(), coopgrasp_sim::run::FailureKind::Internal);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

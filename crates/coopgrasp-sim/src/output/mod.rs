@@ -1,9 +1,11 @@
 //! Writers and readers over recorded samples: the MCAP log for Foxglove ([`mcap`]), the
-//! summary and CSV series of the seed's figures ([`csv`]), and reading a log back ([`read`]).
+//! summary and CSV series of the seed's figures ([`csv`]), the thread that writes both during
+//! a run ([`writer`]), and reading a log back ([`read`]).
 pub mod csv;
 pub mod error;
 pub mod mcap;
 pub mod read;
+pub mod writer;
 
 pub use self::csv::write_outputs;
 pub use self::error::LogError;

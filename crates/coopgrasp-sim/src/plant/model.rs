@@ -570,8 +570,15 @@ impl ModelPlant {
         k.omega_dot = (k1.omega_dot + k2.omega_dot * 2.0 + k3.omega_dot * 2.0 + k4.omega_dot) / 6.0;
         let next = &mut sc.stage;
         stage_state(next, &sc.start, k, dt);
-        // Re-orthonormalise the rotation.
-        next.rotation = Rotation3::from_matrix(&next.rotation).into_inner();
+        // Re-orthonormalise the rotation (Müller's iteration, from the step start's rotation,
+        // a step away: from the identity, nalgebra's default guess, it took a tenth of a run).
+        next.rotation = Rotation3::from_matrix_eps(
+            &next.rotation,
+            f64::EPSILON,
+            0,
+            Rotation3::from_matrix_unchecked(sc.start.rotation),
+        )
+        .into_inner();
         next.t = sc.start.t + dt;
         // The forces are measured in the contact frames at the step start, as the controller
         // and the recorder see them.

@@ -1,0 +1,182 @@
+//! A run's file outputs on a thread of their own. Encoding the MCAP log (JSON, zstd) and the
+//! CSV series took as long as simulating, so the run loop hands each step's sample over a
+//! bounded channel and goes on. Samples travel in boxes that come back to be refilled: past the
+//! first [`DEPTH`] steps no sample is allocated. One writer writes in the order it receives, so
+//! the files are byte-identical to writing them in the loop.
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+
+use super::csv::CsvSeries;
+use super::{LogError, McapLog};
+use crate::record::{Sample, Summary};
+
+/// Samples in flight at most: the loop waits when the writer is this far behind.
+pub const DEPTH: usize = 256;
+
+enum Job {
+    /// Write the sample to the MCAP log (`mcap`) and/or the CSV series (`csv`).
+    Sample {
+        sample: Box<Sample>,
+        mcap: bool,
+        csv: bool,
+    },
+    /// Answer once everything before has been written.
+    Drain(SyncSender<()>),
+    /// Write the summary and close the files.
+    Finish(Box<Summary>),
+}
+
+/// The writer thread of a run's MCAP log and CSV series.
+pub struct OutputThread {
+    jobs: Option<SyncSender<Job>>,
+    empty: Receiver<Box<Sample>>,
+    failed: Arc<AtomicBool>,
+    handle: Option<JoinHandle<Result<(), LogError>>>,
+}
+
+/// A CSV series could not be written into `dir`.
+fn csv_error(dir: &std::path::Path, e: std::io::Error) -> LogError {
+    LogError::Io(std::io::Error::new(
+        e.kind(),
+        format!("CSV series in {}: {e}", dir.display()),
+    ))
+}
+
+impl OutputThread {
+    /// Starts the writer of `mcap` and of the CSV series `csv` (with its directory, for
+    /// messages).
+    pub fn spawn(mut mcap: Option<McapLog>, csv: Option<(CsvSeries, PathBuf)>) -> Self {
+        let (jobs, incoming) = sync_channel::<Job>(DEPTH);
+        let (give_back, empty) = sync_channel::<Box<Sample>>(DEPTH + 2);
+        let failed = Arc::new(AtomicBool::new(false));
+        let flag = failed.clone();
+        let handle = std::thread::Builder::new()
+            .name("coopgrasp-output".into())
+            .spawn(move || {
+                let mut csv = csv;
+                let work = || -> Result<(), LogError> {
+                    for job in incoming {
+                        match job {
+                            Job::Sample {
+                                sample,
+                                mcap: to_mcap,
+                                csv: to_csv,
+                            } => {
+                                if let (true, Some(log)) = (to_mcap, mcap.as_mut()) {
+                                    log.log(&sample)?;
+                                }
+                                if let (true, Some((series, dir))) = (to_csv, csv.as_mut()) {
+                                    series.write(&sample).map_err(|e| csv_error(dir, e))?;
+                                }
+                                // The loop may have stopped taking them back: then it is done.
+                                let _ = give_back.try_send(sample);
+                            }
+                            Job::Drain(done) => {
+                                let _ = done.send(());
+                            }
+                            Job::Finish(summary) => {
+                                if let Some((series, dir)) = csv.take() {
+                                    series.finish().map_err(|e| csv_error(&dir, e))?;
+                                }
+                                if let Some(log) = mcap.take() {
+                                    log.finish(&summary)?;
+                                }
+                                return Ok(());
+                            }
+                        }
+                    }
+                    // The run stopped early (its error is its own): the files are closed as
+                    // they are dropped, as they were when written in the loop.
+                    Ok(())
+                };
+                let result = work();
+                if result.is_err() {
+                    flag.store(true, Ordering::Release);
+                }
+                result
+            })
+            .expect("the output thread starts");
+        OutputThread {
+            jobs: Some(jobs),
+            empty,
+            failed,
+            handle: Some(handle),
+        }
+    }
+
+    /// Hands `sample` to the writer (for the MCAP log where `mcap`, the CSV series where
+    /// `csv`). Fails with the writer's error once it has failed.
+    pub fn send(&mut self, sample: &Sample, mcap: bool, csv: bool) -> Result<(), LogError> {
+        if self.failed.load(Ordering::Acquire) {
+            return Err(self.join_error());
+        }
+        let boxed = match self.empty.try_recv() {
+            Ok(mut b) => {
+                Sample::clone_from(&mut b, sample);
+                b
+            }
+            Err(TryRecvError::Empty | TryRecvError::Disconnected) => Box::new(sample.clone()),
+        };
+        let job = Job::Sample {
+            sample: boxed,
+            mcap,
+            csv,
+        };
+        match self.jobs.as_ref().map(|j| j.send(job)) {
+            Some(Ok(())) => Ok(()),
+            // The writer stopped: it failed.
+            _ => Err(self.join_error()),
+        }
+    }
+
+    /// Waits until every sample handed over so far is written (so that a run's wall time
+    /// includes its outputs); fails with the writer's error.
+    pub fn drain(&mut self) -> Result<(), LogError> {
+        let (done, wait) = sync_channel(1);
+        let sent = self.jobs.as_ref().map(|j| j.send(Job::Drain(done)));
+        match (sent, wait.recv()) {
+            (Some(Ok(())), Ok(())) if !self.failed.load(Ordering::Acquire) => Ok(()),
+            _ => Err(self.join_error()),
+        }
+    }
+
+    /// Writes `summary`, closes the files and waits for the writer.
+    pub fn finish(mut self, summary: &Summary) -> Result<(), LogError> {
+        let finish = Job::Finish(Box::new(summary.clone()));
+        if let Some(jobs) = self.jobs.take() {
+            // A failed writer has dropped its end: its error comes from the join.
+            let _ = jobs.send(finish);
+        }
+        self.join()
+    }
+
+    fn join(&mut self) -> Result<(), LogError> {
+        self.jobs = None;
+        match self.handle.take().map(JoinHandle::join) {
+            Some(Ok(result)) => result,
+            Some(Err(_)) => Err(LogError::Io(std::io::Error::other(
+                "the output thread panicked",
+            ))),
+            None => Ok(()),
+        }
+    }
+
+    fn join_error(&mut self) -> LogError {
+        match self.join() {
+            Err(e) => e,
+            Ok(()) => LogError::Io(std::io::Error::other(
+                "the output thread stopped without an error",
+            )),
+        }
+    }
+}
+
+impl Drop for OutputThread {
+    /// A run that stops early still leaves its files written up to where it stopped.
+    fn drop(&mut self) {
+        let _ = self.join();
+    }
+}
