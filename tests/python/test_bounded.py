@@ -52,3 +52,18 @@ def test_python_run_progress_writes_to_sys_stderr(capsys):
     assert "(500 of 500 steps" in lines[-1]
     cg.run(cg.Scenario.default(), duration=0.05)
     assert "coopgrasp.run" not in capsys.readouterr().err
+
+
+def test_the_summary_says_where_the_wall_time_goes(tmp_path):
+    """The end-to-end real-time factor comes with the shares of the wall time spent in the
+    ticks, the plant's steps and handing samples to the output thread, and that thread's busy
+    time (it runs beside the loop); all 0 in a reproducible run."""
+    run = cg.run(cg.Scenario.default(), duration=1.0, mcap=tmp_path / "run.mcap")
+    s = run.summary
+    shares = (s.tick_share, s.plant_share, s.output_share)
+    assert all(0.0 < x < 1.0 for x in shares) and sum(shares) <= 1.0, shares
+    assert 0.0 < s.writer_busy_share <= 1.0, s.writer_busy_share
+    assert s.plant_share > s.tick_share  # the closed-chain RK4 step costs more than a tick
+    assert cg.read_mcap(tmp_path / "run.mcap").summary == s
+    quiet = cg.run(cg.Scenario.default(), duration=0.2, reproducible=True).summary
+    assert (quiet.tick_share, quiet.plant_share, quiet.output_share, quiet.writer_busy_share) == (0.0, 0.0, 0.0, 0.0)
