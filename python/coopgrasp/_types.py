@@ -188,6 +188,10 @@ class RunSummary:
     ``max_unproducible_force`` / ``max_unproducible_moment``: the largest part of the wrench
     (N, N·m) the contacts could not produce and the controller dropped on one tick (within its
     tolerance, 1e-4 of the weight and of the weight times the grasp's size).
+    ``tick_share`` / ``plant_share`` / ``output_share``: shares of the run's wall time spent in
+    the controller's ticks, the plant's steps and handing samples to the output thread (waits
+    included); ``writer_busy_share``: that thread's busy time over the wall time (it runs beside
+    the loop). All four are 0 in reproducible runs (and in logs written before they existed).
     """
 
     scenario: str
@@ -224,6 +228,10 @@ class RunSummary:
     non_optimal_by_status: Dict[str, int]
     max_unproducible_force: float
     max_unproducible_moment: float
+    tick_share: float = 0.0
+    plant_share: float = 0.0
+    output_share: float = 0.0
+    writer_busy_share: float = 0.0
 
     @classmethod
     def _from_json(cls, d: "dict[str, Union[str, int, float, bool, None, List[float], Dict[str, int]]]") -> "RunSummary":

@@ -48,7 +48,13 @@ fn rnea_forward(
 
 /// [`rnea_forward`] from the placements of the last forward-kinematics pass.
 #[inline(always)]
-fn rnea_forward_placed(model: &Model, data: &mut Data, v: &[f64], a: Option<&[f64]>, gravity: bool) {
+fn rnea_forward_placed(
+    model: &Model,
+    data: &mut Data,
+    v: &[f64],
+    a: Option<&[f64]>,
+    gravity: bool,
+) {
     let base_acc = Motion {
         linear: if gravity {
             -model.gravity

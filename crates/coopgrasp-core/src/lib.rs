@@ -83,8 +83,8 @@ pub mod spatial;
 pub mod urdf;
 
 pub use dynamics::{
-    crba, dynamics_terms, forward_dynamics, gravity_torques, kinetic_energy, nonlinear_effects, potential_energy,
-    rnea, rnea_with_tool_wrench,
+    crba, dynamics_terms, forward_dynamics, gravity_torques, kinetic_energy, nonlinear_effects,
+    potential_energy, rnea, rnea_with_tool_wrench,
 };
 pub use error::Error;
 pub use force::{

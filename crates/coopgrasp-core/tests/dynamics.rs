@@ -270,7 +270,9 @@ fn dynamics_terms_equal_the_separate_algorithms_bit_for_bit() {
         cg::jacobian(model, &mut separate, &q).unwrap();
         let drift = cg::jacobian_drift(model, &mut separate, &q, &v).unwrap();
         cg::crba(model, &mut separate, &q).unwrap();
-        let nle = cg::nonlinear_effects(model, &mut separate, &q, &v).unwrap().to_vec();
+        let nle = cg::nonlinear_effects(model, &mut separate, &q, &v)
+            .unwrap()
+            .to_vec();
         let (tool_once, drift_once) = cg::dynamics_terms(model, data, &q, &v).unwrap();
         assert_eq!(tool_once.to_homogeneous(), tool.to_homogeneous(), "{name}");
         assert_eq!(drift_once, drift, "{name}");

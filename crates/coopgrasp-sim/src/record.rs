@@ -172,8 +172,18 @@ pub struct Summary {
     pub solver_p50_us: f64,
     /// 99th percentile.
     pub solver_p99_us: f64,
-    /// Simulated / wall time.
+    /// Simulated / wall time, end to end (the outputs written included).
     pub real_time_factor: f64,
+    /// Shares of the run's wall time spent in the controller's ticks, the plant's steps and
+    /// handing samples to the output thread (waits for it included); 0 in reproducible runs.
+    pub tick_share: f64,
+    /// See `tick_share`.
+    pub plant_share: f64,
+    /// See `tick_share`.
+    pub output_share: f64,
+    /// The output thread's busy time (encoding and writing the MCAP log and the CSV series,
+    /// beside the loop) over the run's wall time; 0 without outputs or in reproducible runs.
+    pub writer_busy_share: f64,
     /// Steps whose force distribution was not optimal.
     pub non_optimal_steps: usize,
     /// Whether the grasp slipped or would slip: actual forces outside a friction cone or
@@ -367,6 +377,10 @@ impl Recorder {
             } else {
                 f64::INFINITY
             },
+            tick_share: 0.0,
+            plant_share: 0.0,
+            output_share: 0.0,
+            writer_busy_share: 0.0,
             non_optimal_steps,
             would_slip: forces_slip || motion_slip,
             saturated_torques: self.saturated,
@@ -576,7 +590,8 @@ pub fn summary_table(s: &Summary) -> String {
         row!("estimated object mass", "{}", none_or(s.estimated_mass.map(|m| format!("{m:.4} kg")), "not estimated")),
         row!("estimated centre of mass (object frame)", "{}", none_or(s.estimated_com.map(|c| format!("[{:.4}, {:.4}, {:.4}] m", c[0], c[1], c[2])), "not estimated")),
         row!("solver time p50 / p99", "{:.1} / {:.1} µs", s.solver_p50_us, s.solver_p99_us),
-        row!("real-time factor", "{:.1}×", s.real_time_factor),
+        row!("real-time factor (end to end)", "{:.1}×", s.real_time_factor),
+        row!("wall time: tick / plant / output (writer busy)", "{:.0} % / {:.0} % / {:.0} % ({:.0} %)", 100.0 * s.tick_share, 100.0 * s.plant_share, 100.0 * s.output_share, 100.0 * s.writer_busy_share),
         row!("non-optimal distributions", "{}{}", s.non_optimal_steps, if s.non_optimal_by_status.is_empty() { String::new() } else { format!(" ({})", s.non_optimal_by_status.iter().map(|(k, n)| format!("{k} {n}")).collect::<Vec<_>>().join(", ")) }),
         row!("max unproducible wrench dropped", "{:.3e} N / {:.3e} N·m", s.max_unproducible_force, s.max_unproducible_moment),
         row!("grasp would slip / slipped", "{}", s.would_slip),

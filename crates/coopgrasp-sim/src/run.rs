@@ -311,6 +311,8 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
     sensor.measure(&state, &plant.last().contacts);
     let wall = Instant::now();
     let mut done = 0;
+    // Where the wall time goes (the summary's shares).
+    let mut shares = WallShares::default();
     for step in 0..steps {
         if step % 100 == 0 {
             shown.update(step);
@@ -318,11 +320,15 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
                 return Err(RunError::Interrupted { t: state.t });
             }
         }
+        let tick_start = Instant::now();
         let command = controller.tick_measured(sensor.last());
+        let step_start = Instant::now();
+        shares.tick += step_start - tick_start;
         if let Some(error) = command.error.clone() {
             return Err(RunError::Controller { t: state.t, error });
         }
         let step_result = plant.step(&command.torques, dt)?;
+        shares.plant += step_start.elapsed();
         // The controller aims at mid-step; the sample compares at the state's own time.
         let desired_now = controller.trajectory().at(state.t);
         let command = controller.command();
@@ -335,7 +341,9 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
         if let Some(output) = output.as_mut() {
             let mcap_now = to_mcap && step % log_every == 0;
             if mcap_now || to_csv {
+                let send_start = Instant::now();
                 output.send(sample, mcap_now, to_csv)?;
+                shares.output += send_start.elapsed();
             }
         }
         let dropped = sample.position_error > drop_distance;
@@ -350,8 +358,11 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
     shown.update(done);
     shown.finish();
     // The wall time (and the real-time factor) includes writing the outputs.
+    let mut writer_busy = 0.0;
     if let Some(output) = output.as_mut() {
-        output.drain()?;
+        let drain_start = Instant::now();
+        writer_busy = output.drain()?;
+        shares.output += drain_start.elapsed();
     }
     let wall = wall.elapsed().as_secs_f64();
     let (mut summary, samples) = recorder.finish(duration, wall, dropped_at);
@@ -362,6 +373,11 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
     if options.reproducible {
         // The summary is stored in the MCAP file: keep it byte-identical too.
         summary.real_time_factor = 0.0;
+    } else if wall > 0.0 {
+        summary.tick_share = shares.tick.as_secs_f64() / wall;
+        summary.plant_share = shares.plant.as_secs_f64() / wall;
+        summary.output_share = shares.output.as_secs_f64() / wall;
+        summary.writer_busy_share = writer_busy / wall;
     }
     if let Some(output) = output {
         output.finish(&summary)?;
@@ -372,6 +388,15 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
         summary,
         messages,
     })
+}
+
+/// Wall time spent in the controller's ticks, the plant's steps and handing samples to the
+/// output thread (waiting for it included).
+#[derive(Default)]
+struct WallShares {
+    tick: std::time::Duration,
+    plant: std::time::Duration,
+    output: std::time::Duration,
 }
 
 /// A CSV series could not be written into `dir`.

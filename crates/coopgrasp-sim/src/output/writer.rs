@@ -23,8 +23,8 @@ enum Job {
         mcap: bool,
         csv: bool,
     },
-    /// Answer once everything before has been written.
-    Drain(SyncSender<()>),
+    /// Answer, with the seconds spent writing so far, once everything before is written.
+    Drain(SyncSender<f64>),
     /// Write the summary and close the files.
     Finish(Box<Summary>),
 }
@@ -57,8 +57,10 @@ impl OutputThread {
             .name("coopgrasp-output".into())
             .spawn(move || {
                 let mut csv = csv;
+                let mut busy = std::time::Duration::ZERO;
                 let work = || -> Result<(), LogError> {
                     for job in incoming {
+                        let start = std::time::Instant::now();
                         match job {
                             Job::Sample {
                                 sample,
@@ -73,9 +75,10 @@ impl OutputThread {
                                 }
                                 // The loop may have stopped taking them back: then it is done.
                                 let _ = give_back.try_send(sample);
+                                busy += start.elapsed();
                             }
                             Job::Drain(done) => {
-                                let _ = done.send(());
+                                let _ = done.send(busy.as_secs_f64());
                             }
                             Job::Finish(summary) => {
                                 if let Some((series, dir)) = csv.take() {
@@ -133,12 +136,13 @@ impl OutputThread {
     }
 
     /// Waits until every sample handed over so far is written (so that a run's wall time
-    /// includes its outputs); fails with the writer's error.
-    pub fn drain(&mut self) -> Result<(), LogError> {
+    /// includes its outputs) and returns the seconds the writer has spent writing; fails with
+    /// the writer's error.
+    pub fn drain(&mut self) -> Result<f64, LogError> {
         let (done, wait) = sync_channel(1);
         let sent = self.jobs.as_ref().map(|j| j.send(Job::Drain(done)));
         match (sent, wait.recv()) {
-            (Some(Ok(())), Ok(())) if !self.failed.load(Ordering::Acquire) => Ok(()),
+            (Some(Ok(())), Ok(busy)) if !self.failed.load(Ordering::Acquire) => Ok(busy),
             _ => Err(self.join_error()),
         }
     }
