@@ -202,11 +202,21 @@ fn measured_forces_balance_the_object() {
     }
 }
 
-fn balance(name: &str, force_tolerance: f64, moment_tolerance: f64) {
+/// A scenario of `scenarios/` on Rapier with ideal actuation: its description, controller,
+/// initial state, plant and time step.
+fn on_rapier_with_controller(
+    name: &str,
+) -> (
+    SystemDescription,
+    coopgrasp_sim::controller::Controller,
+    State,
+    RapierPlant,
+    f64,
+) {
     let s = on_rapier(name);
-    let (system, mut controller, mut state) = common::set_up(&s);
+    let (system, controller, state) = common::set_up(&s);
     let dt = s.simulation.dt.0;
-    let mut plant = RapierPlant::new(
+    let plant = RapierPlant::new(
         &system,
         &s.rapier,
         dt,
@@ -215,6 +225,11 @@ fn balance(name: &str, force_tolerance: f64, moment_tolerance: f64) {
         Scene::WithObject,
     )
     .unwrap();
+    (system, controller, state, plant, dt)
+}
+
+fn balance(name: &str, force_tolerance: f64, moment_tolerance: f64) {
+    let (system, mut controller, mut state, mut plant, dt) = on_rapier_with_controller(name);
     let m = system.object.mass;
     let (mut worst_f, mut worst_m, mut scale, mut moment_scale) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     for step in 0..1000 {
@@ -279,18 +294,7 @@ fn arm_side_wrenches_agree_with_the_measured_contact_forces() {
 }
 
 fn arm_side(name: &str, force_tolerance: f64, moment_tolerance: f64) {
-    let s = common::on_rapier(name);
-    let (system, mut controller, mut state) = common::set_up(&s);
-    let dt = s.simulation.dt.0;
-    let mut plant = RapierPlant::new(
-        &system,
-        &s.rapier,
-        dt,
-        ideal(&system),
-        &state,
-        Scene::WithObject,
-    )
-    .unwrap();
+    let (system, mut controller, mut state, mut plant, dt) = on_rapier_with_controller(name);
     let mut data: Vec<Data> = system.arms.iter().map(|a| Data::new(&a.model)).collect();
     let (mut worst_f, mut worst_m, mut scale_f, mut scale_m) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     for step in 0..1000 {

@@ -377,22 +377,19 @@ fn gains_and_trajectories_beyond_computation_are_scenario_errors() {
     .is_ok());
     let e = error_of(&good.replace("omega_n = 20.0", "omega_n = 1100.0"));
     assert!(e.contains("k_v·dt = 2.2"), "{e}");
-    let e = error_of(&good.replace(
-        "z = { a = 1.2, b = 0.05, omega = 2.0 }",
-        "z = { a = 1.2, b = 1e308, omega = 2.0 }",
-    ));
-    assert!(
-        e.contains("trajectory.z: the value reaches 1e308, beyond the 1e6 a trajectory may take"),
-        "{e}"
-    );
-    let e = error_of(&good.replace(
-        "z = { a = 1.2, b = 0.05, omega = 2.0 }",
-        "z = { a = 1.2, b = 0.05, omega = 1e4 }",
-    ));
-    assert!(
-        e.contains("trajectory.z: the acceleration reaches 5e6"),
-        "{e}"
-    );
+    for (z, message) in [
+        (
+            "z = { a = 1.2, b = 1e308, omega = 2.0 }",
+            "trajectory.z: the value reaches 1e308, beyond the 1e6 a trajectory may take",
+        ),
+        (
+            "z = { a = 1.2, b = 0.05, omega = 1e4 }",
+            "trajectory.z: the acceleration reaches 5e6",
+        ),
+    ] {
+        let e = error_of(&good.replace("z = { a = 1.2, b = 0.05, omega = 2.0 }", z));
+        assert!(e.contains(message), "{e}");
+    }
     let waypoints = r#"
 [[trajectory.waypoints]]
 t = 0.0
