@@ -105,12 +105,25 @@ fn inverse_dynamics(
     a: Option<&[f64]>,
     tool_wrench: Option<&Vector6<f64>>,
 ) -> Result<usize, Error> {
-    let n = model.nq();
-    check_state(q, v, a, n)?;
+    check_state(q, v, a, model.nq())?;
     if let Some(tool_wrench) = tool_wrench {
         check_vector("tool_wrench", tool_wrench.as_slice(), 6)?;
     }
-    rnea_forward(model, data, q, v, a, true);
+    fk_unchecked(model, data, q);
+    inverse_dynamics_placed(model, data, v, a, tool_wrench);
+    Ok(model.nq())
+}
+
+/// RNEA's passes from the placements of the last forward-kinematics pass (inputs checked).
+fn inverse_dynamics_placed(
+    model: &Model,
+    data: &mut Data,
+    v: &[f64],
+    a: Option<&[f64]>,
+    tool_wrench: Option<&Vector6<f64>>,
+) {
+    let n = model.nq();
+    rnea_forward_placed(model, data, v, a, true);
     if let Some(tool_wrench) = tool_wrench.filter(|_| n > 0) {
         // Express the wrench in the last joint's frame, moment about its origin.
         let frame = &data.world_from_joint[n - 1];
@@ -124,7 +137,6 @@ fn inverse_dynamics(
         };
     }
     rnea_backward(model, data);
-    Ok(n)
 }
 
 /// Inverse dynamics `τ = M(q)q̈ + C(q,q̇)q̇ + g(q)`; the torques are left in `data.tau` and
@@ -151,6 +163,25 @@ pub fn rnea_with_tool_wrench<'d>(
     tool_wrench: &Vector6<f64>,
 ) -> Result<&'d [f64], Error> {
     let n = inverse_dynamics(model, data, q, v, Some(a), Some(tool_wrench))?;
+    Ok(&data.tau[..n])
+}
+
+/// [`rnea_with_tool_wrench`] from the placements of the last forward-kinematics pass (as
+/// [`crate::point_jacobian`] uses them), for a caller that has just run
+/// [`crate::forward_kinematics`] or [`crate::jacobian`] at the same `q` (the controller, once
+/// per arm and tick): the same torques, bit for bit, without a second pass. `v`, `a`: `nq`.
+pub fn rnea_with_tool_wrench_from_placements<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    v: &[f64],
+    a: &[f64],
+    tool_wrench: &Vector6<f64>,
+) -> Result<&'d [f64], Error> {
+    let n = model.nq();
+    check_vector("v", v, n)?;
+    check_vector("a", a, n)?;
+    check_vector("tool_wrench", tool_wrench.as_slice(), 6)?;
+    inverse_dynamics_placed(model, data, v, Some(a), Some(tool_wrench));
     Ok(&data.tau[..n])
 }
 

@@ -156,6 +156,19 @@ pub fn jacobian_drift(
     Ok(drift_placed(model, data, v))
 }
 
+/// [`jacobian_drift`] from the placements of the last forward-kinematics pass (as
+/// [`point_jacobian`] uses them), for a caller that has just run [`forward_kinematics`] or
+/// [`jacobian`] at the same `q`: the same numbers, bit for bit, without a second pass. `v`:
+/// `nq`.
+pub fn jacobian_drift_from_placements(
+    model: &Model,
+    data: &mut Data,
+    v: &[f64],
+) -> Result<Vector6<f64>, Error> {
+    check_vector("v", v, model.nq())?;
+    Ok(drift_placed(model, data, v))
+}
+
 /// J̇q̇ at the tool from the placements of the last forward-kinematics pass (fills
 /// `data.velocity` and `data.acceleration`).
 #[inline]

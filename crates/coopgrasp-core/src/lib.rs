@@ -84,7 +84,7 @@ pub mod urdf;
 
 pub use dynamics::{
     crba, dynamics_terms, forward_dynamics, gravity_torques, kinetic_energy, nonlinear_effects,
-    potential_energy, rnea, rnea_with_tool_wrench,
+    potential_energy, rnea, rnea_with_tool_wrench, rnea_with_tool_wrench_from_placements,
 };
 pub use error::Error;
 pub use force::{
@@ -100,7 +100,8 @@ pub use ik::{
 };
 pub use ik_method::{ik, IkMethod};
 pub use kinematics::{
-    analytic_jacobian_rpy, forward_kinematics, jacobian, jacobian_drift, point_jacobian,
+    analytic_jacobian_rpy, forward_kinematics, jacobian, jacobian_drift,
+    jacobian_drift_from_placements, point_jacobian,
 };
 pub use mdh::{MdhBuilder, MdhJoint};
 pub use model::{Data, Joint, JointKind, JointLimits, Model, MAX_DOF};

@@ -286,3 +286,38 @@ fn dynamics_terms_equal_the_separate_algorithms_bit_for_bit() {
     let e = cg::dynamics_terms(&model, &mut data, &[0.0; 5], &[0.0; 6]).unwrap_err();
     assert!(e.to_string().contains("q: expected length 6, got 5"), "{e}");
 }
+
+/// The `_from_placements` variants (the controller's: one kinematics pass per arm and tick)
+/// give, bit for bit, what the full algorithms give after a `jacobian` at the same q.
+#[test]
+fn from_placements_variants_equal_the_full_algorithms_bit_for_bit() {
+    for_random_configurations(43, 20, |name, model, data, rng, q| {
+        let n = model.nq();
+        let v: Vec<f64> = (0..n).map(|_| rng.uniform(-2.0, 2.0)).collect();
+        let a: Vec<f64> = (0..n).map(|_| rng.uniform(-5.0, 5.0)).collect();
+        let w = Vector6::from_fn(|_, _| rng.uniform(-10.0, 10.0));
+        let mut full = Data::new(model);
+        let drift = cg::jacobian_drift(model, &mut full, &q, &v).unwrap();
+        let tau = cg::rnea_with_tool_wrench(model, &mut full, &q, &v, &a, &w)
+            .unwrap()
+            .to_vec();
+        cg::jacobian(model, data, &q).unwrap();
+        let drift_placed = cg::jacobian_drift_from_placements(model, data, &v).unwrap();
+        let tau_placed = cg::rnea_with_tool_wrench_from_placements(model, data, &v, &a, &w)
+            .unwrap()
+            .to_vec();
+        assert_eq!(drift_placed, drift, "{name}");
+        assert_eq!(tau_placed, tau, "{name}");
+    });
+    let model = cg::paper_arm();
+    let mut data = Data::new(&model);
+    let e = cg::rnea_with_tool_wrench_from_placements(
+        &model,
+        &mut data,
+        &[0.0; 6],
+        &[0.0; 5],
+        &Vector6::zeros(),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("a: expected length 6, got 5"), "{e}");
+}

@@ -1028,7 +1028,7 @@ impl Controller {
             let mut vq = SVector::<f64, MAX_DOF>::zeros();
             vq.as_mut_slice()[..n].copy_from_slice(v);
             let twist = jac * vq;
-            let drift = match core_::jacobian_drift(&arm.model, &mut arm.data, q, v) {
+            let drift = match core_::jacobian_drift_from_placements(&arm.model, &mut arm.data, v) {
                 Ok(d) => d,
                 Err(e) => {
                     self.command.error.get_or_insert(e);
@@ -1090,10 +1090,11 @@ impl Controller {
                     applied[k] += c[k];
                 }
             }
-            let tau = match core_::rnea_with_tool_wrench(
+            // The placements are still those of `distribute`'s Jacobian at `q` (the drift reads
+            // them and writes only velocities and accelerations).
+            let tau = match core_::rnea_with_tool_wrench_from_placements(
                 &arm.model,
                 &mut arm.data,
-                q,
                 v,
                 &qdd.as_slice()[..n],
                 &applied,
