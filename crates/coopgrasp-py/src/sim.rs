@@ -447,15 +447,11 @@ pub fn _run<'py>(
         let description = describe(&s).map_err(|e| build_error(py, &e))?;
         let cancel = Arc::new(AtomicBool::new(false));
         let counter = progress.then(|| Arc::new(ProgressCounter::default()));
-        // As `run_with` strides its log (RunOptions::log_rate = None: the scenario's rate):
-        // only the logged samples are kept.
-        let log_every = ((1.0 / s.logging.rate.0) / s.simulation.dt.0)
-            .round()
-            .max(1.0) as usize;
+        // Only the logged samples are kept (RunOptions::log_rate = None: the scenario's rate).
         let options = RunOptions {
             duration,
             mcap,
-            keep_every: log_every,
+            keep_every: coopgrasp_sim::run::log_stride(&s, None),
             reproducible,
             progress: counter.clone().map_or(Progress::Off, Progress::Counter),
             cancel: Some(cancel.clone()),

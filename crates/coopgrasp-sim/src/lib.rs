@@ -6,7 +6,7 @@
 //! trait ([`plant::model`], the closed chain; [`plant::rapier`], frictional contacts) → what the
 //! controller may measure of it ([`sensing`]) and, beside, the recorded samples and summary
 //! ([`record`]) → the writers ([`output`]: MCAP, CSV, read-back).
-//! [`run`] is the loop that connects them, and `check`.
+//! [`run`] is the loop that connects them (showing its [`progress`]), and `check`.
 //!
 //! ## Example
 //! ```
@@ -25,6 +25,7 @@ pub mod controller;
 pub mod geometry;
 pub mod output;
 pub mod plant;
+pub mod progress;
 pub mod record;
 pub mod run;
 pub mod scenario;

@@ -174,16 +174,6 @@ pub struct Summary {
     pub solver_p99_us: f64,
     /// Simulated / wall time, end to end (the outputs written included).
     pub real_time_factor: f64,
-    /// Shares of the run's wall time spent in the controller's ticks, the plant's steps and
-    /// handing samples to the output thread (waits for it included); 0 in reproducible runs.
-    pub tick_share: f64,
-    /// See `tick_share`.
-    pub plant_share: f64,
-    /// See `tick_share`.
-    pub output_share: f64,
-    /// The output thread's busy time (encoding and writing the MCAP log and the CSV series,
-    /// beside the loop) over the run's wall time; 0 without outputs or in reproducible runs.
-    pub writer_busy_share: f64,
     /// Steps whose force distribution was not optimal.
     pub non_optimal_steps: usize,
     /// Whether the grasp slipped or would slip: actual forces outside a friction cone or
@@ -233,6 +223,17 @@ pub struct Summary {
     pub max_unproducible_force: f64,
     /// See `max_unproducible_force`.
     pub max_unproducible_moment: f64,
+    /// Shares of the run's wall time (last, so that `coopgrasp.RunSummary` reads logs written
+    /// before they existed) spent in the controller's ticks, the plant's steps and
+    /// handing samples to the output thread (waits for it included); 0 in reproducible runs.
+    pub tick_share: f64,
+    /// See `tick_share`.
+    pub plant_share: f64,
+    /// See `tick_share`.
+    pub output_share: f64,
+    /// The output thread's busy time (encoding and writing the MCAP log and the CSV series,
+    /// beside the loop) over the run's wall time; 0 without outputs or in reproducible runs.
+    pub writer_busy_share: f64,
 }
 
 /// Collects a run's figures as it goes, sample by sample, in memory that does not grow with

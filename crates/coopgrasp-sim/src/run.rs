@@ -1,5 +1,6 @@
-//! The run loop — controller → plant → recorder at the scenario's time step, with the MCAP
-//! log written as it goes — and the `check` walk along the trajectory without simulating.
+//! The run loop — controller → plant → recorder at the scenario's time step, the MCAP log and
+//! CSV series written beside it by the output thread ([`crate::output::writer`]) — and the
+//! `check` walk along the trajectory without simulating.
 use std::sync::atomic::Ordering::Relaxed;
 use std::time::Instant;
 
@@ -9,6 +10,8 @@ use crate::output::csv::CsvSeries;
 use crate::output::writer::OutputThread;
 use crate::output::{LogError, LoggedMessage, McapLog};
 use crate::plant::{self, PlantError};
+use crate::progress::Shown;
+pub use crate::progress::{Progress, ProgressCounter};
 use crate::record::{Recorder, Sample, Summary};
 use crate::scenario::Scenario;
 use crate::sensing::Sensor;
@@ -138,101 +141,11 @@ impl Default for RunOptions {
     }
 }
 
-/// How a run shows its progress.
-#[derive(Debug, Clone, Default)]
-pub enum Progress {
-    /// Not at all.
-    #[default]
-    Off,
-    /// On standard error: a bar where it is a terminal, otherwise a line at every tenth of
-    /// the run (a log file or a CI job shows where a long run is).
-    Stderr,
-    /// Into a counter the caller reads and shows (the Python binding does, on `sys.stderr`).
-    Counter(std::sync::Arc<ProgressCounter>),
-}
-
-/// Steps done out of the run's total, updated every 100 steps.
-#[derive(Debug, Default)]
-pub struct ProgressCounter {
-    /// Steps simulated so far.
-    pub done: std::sync::atomic::AtomicUsize,
-    /// Steps the run will take (0 until the run has started).
-    pub total: std::sync::atomic::AtomicUsize,
-}
-
-/// Shows a run's progress as [`Progress`] asks.
-enum Shown {
-    Off,
-    Bar(indicatif::ProgressBar),
-    Lines {
-        steps: usize,
-        dt: f64,
-        next_tenth: usize,
-        wall: Instant,
-    },
-    Counter(std::sync::Arc<ProgressCounter>),
-}
-
-impl Shown {
-    fn new(progress: &Progress, steps: usize, dt: f64) -> Self {
-        use std::io::IsTerminal;
-        match progress {
-            Progress::Off => Shown::Off,
-            Progress::Stderr if std::io::stderr().is_terminal() => {
-                let bar = indicatif::ProgressBar::new(steps as u64);
-                bar.set_style(
-                    indicatif::ProgressStyle::with_template(
-                        "{bar:40} {pos}/{len} steps ({eta} left)",
-                    )
-                    .expect("valid template"),
-                );
-                Shown::Bar(bar)
-            }
-            Progress::Stderr => Shown::Lines {
-                steps,
-                dt,
-                next_tenth: 1,
-                wall: Instant::now(),
-            },
-            Progress::Counter(counter) => {
-                counter.total.store(steps, Relaxed);
-                counter.done.store(0, Relaxed);
-                Shown::Counter(counter.clone())
-            }
-        }
-    }
-
-    /// `step` steps are done (called every 100 steps and at the end).
-    fn update(&mut self, step: usize) {
-        match self {
-            Shown::Off => {}
-            Shown::Bar(bar) => bar.set_position(step as u64),
-            Shown::Lines {
-                steps,
-                dt,
-                next_tenth,
-                wall,
-            } => {
-                while *next_tenth <= 10 && step * 10 >= *next_tenth * *steps {
-                    eprintln!(
-                        "progress: {:>3} % ({:.3} of {:.3} s simulated, {:.1} s wall)",
-                        *next_tenth * 10,
-                        step as f64 * *dt,
-                        *steps as f64 * *dt,
-                        wall.elapsed().as_secs_f64()
-                    );
-                    *next_tenth += 1;
-                }
-            }
-            Shown::Counter(counter) => counter.done.store(step, Relaxed),
-        }
-    }
-
-    fn finish(self) {
-        if let Shown::Bar(bar) = self {
-            bar.finish_and_clear();
-        }
-    }
+/// Every how many steps a run logs (and `cg.run` keeps) a sample: the step closest to
+/// 1 / `log_rate` (default: the scenario's `logging.rate`), at least 1.
+pub fn log_stride(scenario: &Scenario, log_rate: Option<f64>) -> usize {
+    let rate = log_rate.unwrap_or(scenario.logging.rate.0);
+    ((1.0 / rate) / scenario.simulation.dt.0).round().max(1.0) as usize
 }
 
 /// Runs the scenario on its plant for `duration` (default: the scenario's).
@@ -291,8 +204,7 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
     } else {
         None
     };
-    let log_rate = options.log_rate.unwrap_or(scenario.logging.rate.0);
-    let log_every = ((1.0 / log_rate) / dt).round().max(1.0) as usize;
+    let log_every = log_stride(scenario, options.log_rate);
     let csv = match &options.csv {
         Some(dir) => Some((
             CsvSeries::create(dir).map_err(|e| csv_error(dir, e))?,
