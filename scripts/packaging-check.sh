@@ -16,6 +16,13 @@ trap 'rm -rf "$work"' EXIT
 echo "-- cargo publish --dry-run (coopgrasp-core, coopgrasp-sim, coopgrasp)"
 # The index answers `cargo info` where it can be reached (this mirror has no search API).
 if cargo info nalgebra@0.35 >/dev/null 2>"$work/search.err"; then
+    # Cargo verifies each packaged crate against the others through a local overlay registry
+    # whose crates it extracts into $CARGO_HOME/registry/src/ — and it reuses an extraction
+    # that is already there, whatever it holds: a copy left by an earlier dry run from a
+    # checkout at the same path was verified instead of this tree (an earlier session's core, without
+    # `dynamics_terms`). None of these crates is on crates.io, so the copies are ours to remove.
+    rm -rf "${CARGO_HOME:-$HOME/.cargo}"/registry/src/*/coopgrasp-core-* \
+        "${CARGO_HOME:-$HOME/.cargo}"/registry/src/*/coopgrasp-sim-*
     cargo publish --dry-run --workspace --exclude coopgrasp-py --allow-dirty
 else
     echo "SKIPPED: crates.io cannot be reached: $(tr '\n' ' ' <"$work/search.err")"
