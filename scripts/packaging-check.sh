@@ -21,8 +21,11 @@ if cargo info nalgebra@0.35 >/dev/null 2>"$work/search.err"; then
     # that is already there, whatever it holds: a copy left by an earlier dry run from a
     # checkout at the same path was verified instead of this tree (an earlier session's core, without
     # `dynamics_terms`). None of these crates is on crates.io, so the copies are ours to remove.
+    # And what it built from such a copy stays in the target directory (a registry crate is
+    # never rebuilt for the same version): clean both crates' artifacts too.
     rm -rf "${CARGO_HOME:-$HOME/.cargo}"/registry/src/*/coopgrasp-core-* \
         "${CARGO_HOME:-$HOME/.cargo}"/registry/src/*/coopgrasp-sim-*
+    cargo clean -q -p coopgrasp-core -p coopgrasp-sim
     cargo publish --dry-run --workspace --exclude coopgrasp-py --allow-dirty
 else
     echo "SKIPPED: crates.io cannot be reached: $(tr '\n' ' ' <"$work/search.err")"
