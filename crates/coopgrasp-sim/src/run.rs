@@ -7,7 +7,7 @@ use std::time::Instant;
 use crate::build::{describe, describe_plant, BuildError};
 use crate::controller::{Controller, Unreachable};
 use crate::output::csv::CsvSeries;
-use crate::output::writer::OutputThread;
+use crate::output::writer::{csv_error, OutputThread};
 use crate::output::{LogError, LoggedMessage, McapLog};
 use crate::plant::{self, PlantError};
 use crate::progress::Shown;
@@ -214,7 +214,10 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
     };
     // The files are written on a thread of their own (`output::writer`).
     let (to_mcap, to_csv) = (log.is_some(), csv.is_some());
-    let mut output = (to_mcap || to_csv).then(|| OutputThread::spawn(log, csv));
+    let mut output = match to_mcap || to_csv {
+        true => Some(OutputThread::spawn(log, csv)?),
+        false => None,
+    };
     let mut shown = Shown::new(&options.progress, steps, dt);
     // The state at the start of the step (the plant's, read before it steps), and what the
     // controller measures of it.
@@ -309,14 +312,6 @@ struct WallShares {
     tick: std::time::Duration,
     plant: std::time::Duration,
     output: std::time::Duration,
-}
-
-/// A CSV series could not be written into `dir`.
-fn csv_error(dir: &std::path::Path, e: std::io::Error) -> RunError {
-    RunError::Log(LogError::Io(std::io::Error::new(
-        e.kind(),
-        format!("CSV series in {}: {e}", dir.display()),
-    )))
 }
 
 /// What `check` found along the trajectory.

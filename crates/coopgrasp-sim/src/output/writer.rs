@@ -37,8 +37,8 @@ pub struct OutputThread {
     handle: Option<JoinHandle<Result<(), LogError>>>,
 }
 
-/// A CSV series could not be written into `dir`.
-fn csv_error(dir: &std::path::Path, e: std::io::Error) -> LogError {
+/// A CSV series could not be written into `dir` (or created there).
+pub(crate) fn csv_error(dir: &std::path::Path, e: std::io::Error) -> LogError {
     LogError::Io(std::io::Error::new(
         e.kind(),
         format!("CSV series in {}: {e}", dir.display()),
@@ -47,8 +47,11 @@ fn csv_error(dir: &std::path::Path, e: std::io::Error) -> LogError {
 
 impl OutputThread {
     /// Starts the writer of `mcap` and of the CSV series `csv` (with its directory, for
-    /// messages).
-    pub fn spawn(mut mcap: Option<McapLog>, csv: Option<(CsvSeries, PathBuf)>) -> Self {
+    /// messages); fails where the system cannot start a thread.
+    pub fn spawn(
+        mut mcap: Option<McapLog>,
+        csv: Option<(CsvSeries, PathBuf)>,
+    ) -> Result<Self, LogError> {
         let (jobs, incoming) = sync_channel::<Job>(DEPTH);
         let (give_back, empty) = sync_channel::<Box<Sample>>(DEPTH + 2);
         let failed = Arc::new(AtomicBool::new(false));
@@ -101,13 +104,18 @@ impl OutputThread {
                 }
                 result
             })
-            .expect("the output thread starts");
-        OutputThread {
+            .map_err(|e| {
+                LogError::Io(std::io::Error::new(
+                    e.kind(),
+                    format!("cannot start the output thread: {e}"),
+                ))
+            })?;
+        Ok(OutputThread {
             jobs: Some(jobs),
             empty,
             failed,
             handle: Some(handle),
-        }
+        })
     }
 
     /// Hands `sample` to the writer (for the MCAP log where `mcap`, the CSV series where
