@@ -395,6 +395,17 @@ pub struct Waypoint {
     pub rpy: [Finite; 3],
 }
 
+impl Waypoint {
+    /// Coordinate `k` of (x, y, z, yaw, pitch, roll).
+    pub fn coordinate(&self, k: usize) -> f64 {
+        if k < 3 {
+            self.position[k].0
+        } else {
+            self.rpy[k - 3].0
+        }
+    }
+}
+
 /// One coordinate `a + b·sin(ω t + φ) + c·t` (the paper's form).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -455,26 +466,19 @@ impl Trajectory {
             }
         }
         let names = ["x", "y", "z", "yaw", "pitch", "roll"];
-        let value = |p: &Waypoint, k: usize| {
-            if k < 3 {
-                p.position[k].0
-            } else {
-                p.rpy[k - 3].0
-            }
-        };
         for (i, p) in self.waypoints.iter().enumerate() {
             for (k, name) in names.iter().enumerate() {
                 let step = match i.checked_sub(1) {
                     Some(h) => {
                         let previous = &self.waypoints[h];
                         Some((
-                            (value(p, k) - value(previous, k)).abs(),
+                            (p.coordinate(k) - previous.coordinate(k)).abs(),
                             p.t.0 - previous.t.0,
                         ))
                     }
                     None => None,
                 };
-                let found = too_large("value", name, value(p, k).abs()).or_else(|| {
+                let found = too_large("value", name, p.coordinate(k).abs()).or_else(|| {
                     let (delta, span) = step?;
                     too_large("rate", name, 1.875 * delta / span)
                         .or_else(|| too_large("acceleration", name, 5.78 * delta / (span * span)))

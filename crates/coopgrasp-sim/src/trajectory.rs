@@ -32,18 +32,11 @@ fn eval(c: &Option<Coordinate>, t: f64) -> [f64; 3] {
 /// coordinates (x, y, z, yaw, pitch, roll), at rest at every waypoint.
 fn min_jerk(w: &[Waypoint], t: f64) -> [[f64; 3]; 6] {
     let mut out = [[0.0; 3]; 6];
-    let value = |p: &Waypoint, k: usize| {
-        if k < 3 {
-            p.position[k].0
-        } else {
-            p.rpy[k - 3].0
-        }
-    };
     let last = w.len() - 1;
     let i = w.windows(2).position(|p| t < p[1].t.0).unwrap_or(last);
     if i >= last {
         for (k, o) in out.iter_mut().enumerate() {
-            *o = [value(&w[last], k), 0.0, 0.0];
+            *o = [w[last].coordinate(k), 0.0, 0.0];
         }
         return out;
     }
@@ -54,8 +47,8 @@ fn min_jerk(w: &[Waypoint], t: f64) -> [[f64; 3]; 6] {
     let dh = (30.0 * s.powi(2) - 60.0 * s.powi(3) + 30.0 * s.powi(4)) / span;
     let ddh = (60.0 * s - 180.0 * s.powi(2) + 120.0 * s.powi(3)) / (span * span);
     for (k, o) in out.iter_mut().enumerate() {
-        let d = value(b, k) - value(a, k);
-        *o = [value(a, k) + d * h, d * dh, d * ddh];
+        let d = b.coordinate(k) - a.coordinate(k);
+        *o = [a.coordinate(k) + d * h, d * dh, d * ddh];
     }
     out
 }
