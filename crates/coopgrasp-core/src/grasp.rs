@@ -619,8 +619,22 @@ impl Grasp {
             return (SMatrix::identity(), Vector6::zeros());
         }
         let mut map = SMatrix::<f64, MAX_DOF, 6>::zeros();
+        if self.torque_map_into(j, &mut map) {
+            self.objective_block_of_map(j, &map)
+        } else {
+            (SMatrix::identity(), Vector6::zeros())
+        }
+    }
+
+    /// [`Grasp::objective_block`] from contact `j`'s torque map, already computed by
+    /// [`Grasp::torque_map_into`] (the force solver computes each map once per robot state).
+    pub fn objective_block_of_map(
+        &self,
+        j: usize,
+        map: &SMatrix<f64, MAX_DOF, 6>,
+    ) -> (SMatrix<f64, 6, 6>, Vector6<f64>) {
         match &self.robots[j] {
-            Some(robot) if self.torque_map_into(j, &mut map) => {
+            Some(robot) if !self.identity_objective => {
                 // Only the contact's dim × dim block is non-zero (symmetric).
                 let d = self.contacts[j].model.dim();
                 let mut q = SMatrix::<f64, 6, 6>::zeros();

@@ -446,10 +446,12 @@ fn cached_reduction_gives_the_fresh_answer() {
     }
 }
 
-/// The prepared path (`ForceProblem`: validated and reduced once, the Jacobians, τ̂ and the
-/// wrench changed per tick) gives what a fresh solver gives on the same grasp, tick by tick, for
-/// the active set and the exact cone; a bad robot state is an error that leaves the
-/// problem as it was.
+/// The prepared path (`ForceProblem`: validated and reduced once, the Jacobians and τ̂ changed
+/// every third tick, the wrench every tick) gives what a fresh solver gives on the same grasp,
+/// tick by tick, for the active set, the exact cone and the paper's method; on the ticks where
+/// the robot state is unchanged it reuses its torque rows, Hessian and objective, and gives
+/// bit for bit what a twin that is handed the same state every tick (and so rebuilds them)
+/// gives; a bad robot state is an error that leaves the problem as it was.
 #[test]
 fn prepared_problem_gives_the_fresh_answer_on_changing_jacobians_and_wrenches() {
     let mut rng = Rng::new(7);
@@ -458,11 +460,12 @@ fn prepared_problem_gives_the_fresh_answer_on_changing_jacobians_and_wrenches() 
         (3, Method::ExactCone),
         (4, Method::ActiveSet),
         (6, Method::ActiveSet),
+        (3, Method::Paper),
     ]
     .into_iter()
     .enumerate()
     {
-        let friction = if method == Method::ExactCone {
+        let friction = if method == Method::ExactCone || method == Method::Paper {
             FrictionModel::Cone
         } else {
             FrictionModel::Pyramid { facets: 4 }
@@ -470,7 +473,27 @@ fn prepared_problem_gives_the_fresh_answer_on_changing_jacobians_and_wrenches() 
         let settings = cg::Settings::builder().warm_start(false).build().unwrap();
         // A grasp that can carry its wrench (the first such draw: deterministic).
         let case = (0..1000)
-            .map(|_| random_case(&mut rng, n, ContactModel::Point, friction, true))
+            .map(|_| {
+                let mut case = random_case(&mut rng, n, ContactModel::Point, friction, true);
+                if method == Method::Paper {
+                    // The paper's setting: supports under the object, normals along z.
+                    for (j, c) in case.grasp.contacts.iter_mut().enumerate() {
+                        let a = std::f64::consts::TAU * j as f64 / 3.0 + rng.uniform(-0.3, 0.3);
+                        c.position = Vector3::new(0.3 * a.cos(), 0.3 * a.sin(), -0.1);
+                        c.rotation = Matrix3::identity();
+                    }
+                    case.grasp.f_min = 0.0;
+                    case.wrench = Vector6::new(
+                        rng.uniform(-1.0, 1.0),
+                        rng.uniform(-1.0, 1.0),
+                        rng.uniform(10.0, 30.0),
+                        rng.uniform(-0.3, 0.3),
+                        rng.uniform(-0.3, 0.3),
+                        rng.uniform(-0.1, 0.1),
+                    );
+                }
+                case
+            })
             .find(|case| {
                 let mut probe = Box::new(ForceSolver::with_settings(settings));
                 let d = probe.solve(&case.grasp, &case.wrench, method).unwrap();
@@ -479,25 +502,43 @@ fn prepared_problem_gives_the_fresh_answer_on_changing_jacobians_and_wrenches() 
             .expect("a feasible grasp among 1000 draws");
         let mut prepared =
             Box::new(cg::ForceProblem::prepare(case.grasp.clone(), method, settings).unwrap());
+        let mut rebuilt =
+            Box::new(cg::ForceProblem::prepare(case.grasp.clone(), method, settings).unwrap());
         let mut grasp = case.grasp.clone();
         let mut optimal = 0;
         for tick in 0..100 {
-            // Move every arm a little: new Jacobians and τ̂, and a new wrench.
+            // Every third tick, move every arm a little: new Jacobians and τ̂.
+            let moved = tick % 3 == 0;
             for j in 0..n {
                 let robot = grasp.robots[j].as_mut().unwrap();
+                // (drawn every tick, so that the cases see the same random stream as before)
                 for c in 0..robot.nq {
                     for r in 0..6 {
-                        robot.jacobian[(r, c)] += 0.01 * rng.uniform(-1.0, 1.0);
+                        let step = 0.01 * rng.uniform(-1.0, 1.0);
+                        if moved {
+                            robot.jacobian[(r, c)] += step;
+                        }
                     }
-                    robot.tau_hat[c] = rng.uniform(-1.0, 1.0);
+                    let hat = rng.uniform(-1.0, 1.0);
+                    if moved {
+                        robot.tau_hat[c] = hat;
+                    }
                 }
                 let (jac, hat) = (robot.jacobian, robot.tau_hat);
-                prepared.set_robot_state(j, &jac, &hat[..robot.nq]).unwrap();
+                if moved {
+                    prepared.set_robot_state(j, &jac, &hat[..robot.nq]).unwrap();
+                }
+                rebuilt.set_robot_state(j, &jac, &hat[..robot.nq]).unwrap();
             }
             let w = case.wrench * (1.0 + 0.2 * (0.1 * tick as f64).sin());
             let mut fresh = Box::new(ForceSolver::with_settings(settings));
             let want = fresh.solve(&grasp, &w, method).unwrap();
             let got = prepared.solve(&w).unwrap();
+            assert_eq!(
+                got,
+                rebuilt.solve(&w).unwrap(),
+                "case {k} tick {tick}: reused and rebuilt robot terms differ"
+            );
             // The same path but for G₀: the prepared reduction applies its cached A⁺ to W, a
             // fresh one solves the least squares (rounding apart: 1e-9, as for the solver's own
             // cache).

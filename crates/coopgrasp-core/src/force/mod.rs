@@ -39,6 +39,7 @@ mod prepared;
 pub mod problem;
 mod reduction;
 mod result;
+mod terms;
 mod verify;
 
 pub use crate::options::Method;
@@ -78,11 +79,17 @@ impl ForceSolver {
     /// Replaces the settings.
     pub fn set_settings(&mut self, settings: Settings) {
         self.settings = settings;
+        self.workspace.invalidate();
     }
 
     /// Whether to warm start (see [`Settings::warm_start`]).
     pub fn set_warm_start(&mut self, warm_start: bool) {
         self.settings = self.settings.with_warm_start(warm_start);
+    }
+
+    /// Forgets what was computed from the last robot state (the next solve rebuilds it).
+    pub(crate) fn invalidate(&mut self) {
+        self.workspace.invalidate();
     }
 
     /// Forgets the warm-start active set.
@@ -115,6 +122,8 @@ impl ForceSolver {
     ) -> Result<(), Error> {
         grasp.validate()?;
         crate::error::check_finite("wrench", wrench.as_slice())?;
+        // Any grasp may come here: nothing computed from the last one's robots is kept.
+        self.workspace.invalidate();
         self.solve_validated(grasp, wrench, method, out)
     }
 
@@ -127,7 +136,9 @@ impl ForceSolver {
         self.workspace.reduction.producible(grasp, wrench)
     }
 
-    /// The solve of a grasp and a finite wrench already checked ([`ForceProblem`]'s path).
+    /// The solve of a grasp and a finite wrench already checked ([`ForceProblem`]'s path: what
+    /// the workspace computed from the robot state is reused unless [`ForceSolver::invalidate`]
+    /// was called since).
     pub(crate) fn solve_validated(
         &mut self,
         grasp: &Grasp,
@@ -137,6 +148,7 @@ impl ForceSolver {
     ) -> Result<(), Error> {
         let scale = verify::wrench_scale(wrench);
         let ws = &mut self.workspace;
+        ws.ensure_terms(grasp);
         // Within the task's tolerance, what the contacts cannot produce is dropped: the
         // least-squares projection of W onto the range of A is distributed instead.
         let (force_tol, moment_tol) = self.settings.unproducible_tolerance();

@@ -95,6 +95,8 @@ impl ForceProblem {
             .columns_mut(0, nq)
             .copy_from(&jacobian.columns(0, nq));
         robot.tau_hat[..nq].copy_from_slice(tau_hat);
+        // The torque rows and the objective follow the new state.
+        self.solver.invalidate();
         Ok(())
     }
 

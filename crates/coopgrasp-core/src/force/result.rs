@@ -3,6 +3,7 @@
 use nalgebra::Vector6;
 
 use super::problem::{Distribution, Status};
+use super::terms::ContactTerms;
 use super::verify::tangential;
 use crate::grasp::Grasp;
 use crate::math;
@@ -10,10 +11,11 @@ use crate::math;
 /// Fills `d` with the distribution of `g` (the grasp's unknowns) with `status`, in place (it
 /// is a few kB: returning it by value cost a third of a 3-contact solve in copies); infeasible
 /// and degenerate outcomes carry no forces. `internal_force` is the norm of g's null-space
-/// part.
+/// part; `terms` are the grasp's torque maps and objective blocks.
 pub(crate) fn fill(
     d: &mut Distribution,
     grasp: &Grasp,
+    terms: &ContactTerms,
     wrench: &Vector6<f64>,
     g: &[f64],
     status: Status,
@@ -27,7 +29,6 @@ pub(crate) fn fill(
         return;
     }
     let mut objective = 0.0;
-    let mut map = nalgebra::SMatrix::<f64, { crate::MAX_DOF }, 6>::zeros();
     for j in 0..n {
         let off = grasp.offset(j);
         let dim = grasp.contacts[j].model.dim();
@@ -55,7 +56,7 @@ pub(crate) fn fill(
                 0.0
             };
         }
-        if let (Some(robot), true) = (&grasp.robots[j], grasp.torque_map_into(j, &mut map)) {
+        if let (Some(robot), Some(map)) = (&grasp.robots[j], terms.map(j)) {
             for joint in 0..robot.nq {
                 let tau: f64 = (0..dim).map(|k| map[(joint, k)] * g[off + k]).sum();
                 d.torques[j][joint] = tau;
@@ -67,7 +68,7 @@ pub(crate) fn fill(
                 d.torque_utilisation[j][joint] = math::abs(total) / robot.tau_max[joint];
             }
         }
-        let (q, p) = grasp.objective_block(j);
+        let (q, p) = &terms.blocks[j];
         for a in 0..dim {
             objective += p[a] * g[off + a];
             for bb in 0..dim {

@@ -1,7 +1,7 @@
 //! Independent verification of a result: re-evaluates every linear constraint of the grasp (and
 //! the exact cone with `FrictionModel::Cone`) at the forces a method returns, so that forces
 //! breaking a constraint are never reported as a solution.
-use crate::grasp::{ConstraintId, FrictionModel, Grasp};
+use crate::grasp::{ConstraintId, FrictionModel, Grasp, LocalConstraint};
 use crate::math;
 
 /// The scale that relative tolerances multiply: `1 + |W|`.
@@ -18,6 +18,33 @@ pub fn most_violated(
     tolerance: f64,
     scale: f64,
 ) -> Option<(ConstraintId, f64)> {
+    worst_violation(grasp, g, tolerance, scale, |each| {
+        grasp.for_each_linear_constraint(each)
+    })
+}
+
+/// [`most_violated`] with the grasp's linear constraints already listed (`constraints`, as
+/// [`Grasp::for_each_linear_constraint`] gives them for the current robot state): a prepared
+/// problem does not recompute the torque rows to verify a result.
+pub(crate) fn most_violated_among(
+    grasp: &Grasp,
+    constraints: &[LocalConstraint],
+    g: &[f64],
+    tolerance: f64,
+    scale: f64,
+) -> Option<(ConstraintId, f64)> {
+    worst_violation(grasp, g, tolerance, scale, |each| {
+        constraints.iter().for_each(|c| each(*c))
+    })
+}
+
+fn worst_violation(
+    grasp: &Grasp,
+    g: &[f64],
+    tolerance: f64,
+    scale: f64,
+    linear_constraints: impl FnOnce(&mut dyn FnMut(LocalConstraint)),
+) -> Option<(ConstraintId, f64)> {
     let mut worst: Option<(ConstraintId, f64)> = None;
     let tol = tolerance * scale;
     let mut consider = |id: ConstraintId, v: f64| {
@@ -25,7 +52,7 @@ pub fn most_violated(
             worst = Some((id, v));
         }
     };
-    grasp.for_each_linear_constraint(|c| {
+    linear_constraints(&mut |c: LocalConstraint| {
         let off = grasp.offset(c.contact);
         let dim = grasp.contacts[c.contact].model.dim();
         let lhs: f64 = (0..dim).map(|k| c.coeffs[k] * g[off + k]).sum();

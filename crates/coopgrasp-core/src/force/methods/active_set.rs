@@ -1,6 +1,12 @@
 //! `Method::ActiveSet`: the dual active-set QP ([`crate::qp`]) on the null-space-reduced
 //! problem G = G₀ + Z x with the linear (pyramid) friction constraints. The reduced QP
 //! ([`ReducedQp`]) is shared with the exact-cone method, which appends cutting planes to it.
+//!
+//! Set-up and solve are split: the constraint list, the reduced Hessian H = Zᵀ Q Z and the
+//! reduced rows −a·Z depend on the geometry and the robot state only, so they are built once
+//! per robot state ([`ReducedQp::prepared`]); per wrench only the gradient Zᵀ(Q G₀ + p), the
+//! bounds −(b − a·G₀) and the QP itself are computed. Both paths do the same arithmetic in the
+//! same order, so a prepared solve is bit-identical to a fresh one.
 use arrayvec::ArrayVec;
 
 use super::{ForceMethod, Outcome, Problem, Workspace};
@@ -8,6 +14,7 @@ use crate::error::Error;
 use crate::force::problem::{Distribution, NotApplicable, SolverFailure, Status};
 use crate::force::verify::most_violated;
 use crate::grasp::{FrictionModel, LocalConstraint, MAX_CONTACTS, MAX_UNKNOWNS};
+use crate::options::Method;
 use crate::qp::{QpStatus, QpWorkspace, QP_MAX_CONSTRAINTS};
 
 /// The QP in the null-space coordinates x and the constraints it was built from.
@@ -20,6 +27,13 @@ pub(crate) struct ReducedQp {
     h_saved: [[f64; MAX_UNKNOWNS]; MAX_UNKNOWNS],
     /// The grasp's constraints, in the order of the QP's rows.
     pub(crate) constraints: ArrayVec<LocalConstraint, QP_MAX_CONSTRAINTS>,
+    /// The method whose constraints, Hessian and rows (the first `prepared_len` of them) are
+    /// built for the current robot state; `None` when they must be rebuilt.
+    pub(crate) prepared: Option<Method>,
+    /// Constraints that belong to the prepared problem (later ones are a solve's cutting planes).
+    pub(crate) prepared_len: usize,
+    /// The regularisation added to Q's diagonal when H was built.
+    reg: f64,
 }
 
 impl ReducedQp {
@@ -29,6 +43,31 @@ impl ReducedQp {
             qz: [[0.0; MAX_UNKNOWNS]; MAX_UNKNOWNS],
             h_saved: [[0.0; MAX_UNKNOWNS]; MAX_UNKNOWNS],
             constraints: ArrayVec::new(),
+            prepared: None,
+            prepared_len: 0,
+            reg: 0.0,
+        }
+    }
+
+    /// Marks the prepared problem stale (a new robot state, another grasp).
+    pub(crate) fn invalidate(&mut self) {
+        self.prepared = None;
+    }
+
+    /// Marks the constraints loaded so far, with the Hessian and rows built from them, as the
+    /// prepared problem of `method`.
+    pub(crate) fn mark_prepared(&mut self, method: Method) {
+        self.prepared = Some(method);
+        self.prepared_len = self.constraints.len();
+    }
+
+    /// Whether `method`'s problem is prepared; if so, drops a previous solve's cutting planes.
+    pub(crate) fn take_prepared(&mut self, method: Method) -> bool {
+        if self.prepared == Some(method) {
+            self.constraints.truncate(self.prepared_len);
+            true
+        } else {
+            false
         }
     }
 
@@ -72,8 +111,66 @@ impl ReducedQp {
     }
 }
 
-/// Builds the reduced QP (Hessian, gradient, all rows) for the loaded constraints and solves it.
-pub(crate) fn solve_reduced(
+/// The wrench-independent part of the reduced QP: H = Zᵀ (Q + reg I) Z and the rows −a·Z of
+/// every loaded constraint (for `nz > 0`).
+pub(crate) fn prepare_reduced(p: &Problem<'_>, ws: &mut Workspace) -> Result<(), Error> {
+    let grasp = p.grasp;
+    let m = grasp.unknowns();
+    let nz = ws.reduction.nz;
+    let Workspace {
+        reduction,
+        reduced_qp: rq,
+        terms,
+        ..
+    } = ws;
+    let nc = rq.constraints.len();
+    rq.qp.resize(nz, nc)?;
+    let qz = &mut rq.qz; // Q Z, m × nz
+    for row in qz.iter_mut().take(m) {
+        row[..nz].fill(0.0);
+    }
+    let mut trace = 0.0;
+    for j in 0..grasp.contacts.len() {
+        trace += (0..grasp.contacts[j].model.dim())
+            .map(|k| terms.blocks[j].0[(k, k)])
+            .sum::<f64>();
+    }
+    let reg = p.settings.regularization() * (1.0 + trace / m as f64);
+    rq.reg = reg;
+    for j in 0..grasp.contacts.len() {
+        let q = &terms.blocks[j].0;
+        let off = grasp.offset(j);
+        let d = grasp.contacts[j].model.dim();
+        for a in 0..d {
+            for b in 0..d {
+                let qab = q[(a, b)] + if a == b { reg } else { 0.0 };
+                for col in 0..nz {
+                    qz[off + a][col] += qab * reduction.z[off + b][col];
+                }
+            }
+        }
+    }
+    for r in 0..nz {
+        rq.h_saved[r][..nz].fill(0.0);
+    }
+    for i in 0..m {
+        let zi = &reduction.z[i];
+        let qzi = &qz[i];
+        for r in 0..nz {
+            let zir = zi[r];
+            let hr = &mut rq.h_saved[r];
+            for c in 0..nz {
+                hr[c] += zir * qzi[c];
+            }
+        }
+    }
+    reduce_row_coefficients(p, ws, 0);
+    Ok(())
+}
+
+/// Solves the reduced QP prepared by [`prepare_reduced`] for the current G₀ (the gradient and
+/// the bounds are the only wrench-dependent parts).
+pub(crate) fn solve_prepared(
     p: &Problem<'_>,
     ws: &mut Workspace,
     warm: bool,
@@ -96,28 +193,14 @@ pub(crate) fn solve_reduced(
     let Workspace {
         reduction,
         reduced_qp: rq,
+        terms,
         ..
     } = ws;
-    let nc = rq.constraints.len();
-    rq.qp.resize(nz, nc)?;
-    // Reduced Hessian and gradient: H = Zᵀ Q Z, g = Zᵀ (Q G₀ + p).
+    // Gradient g = Zᵀ (Q G₀ + p), Q with the Hessian's regularisation.
+    let reg = rq.reg;
     let mut qg0p = [0.0; MAX_UNKNOWNS];
-    let qz = &mut rq.qz; // Q Z, m × nz
-    for row in qz.iter_mut().take(m) {
-        row[..nz].fill(0.0);
-    }
-    // Each contact's objective block once (it costs Bᵀ J diag(w) Jᵀ B).
-    let mut blocks = [(nalgebra::Matrix6::zeros(), nalgebra::Vector6::zeros()); MAX_CONTACTS];
-    let mut trace = 0.0;
     for j in 0..grasp.contacts.len() {
-        blocks[j] = grasp.objective_block(j);
-        trace += (0..grasp.contacts[j].model.dim())
-            .map(|k| blocks[j].0[(k, k)])
-            .sum::<f64>();
-    }
-    let reg = p.settings.regularization() * (1.0 + trace / m as f64);
-    for j in 0..grasp.contacts.len() {
-        let (q, pj) = &blocks[j];
+        let (q, pj) = &terms.blocks[j];
         let off = grasp.offset(j);
         let d = grasp.contacts[j].model.dim();
         for a in 0..d {
@@ -125,67 +208,81 @@ pub(crate) fn solve_reduced(
             for b in 0..d {
                 let qab = q[(a, b)] + if a == b { reg } else { 0.0 };
                 s += qab * reduction.g0[off + b];
-                for col in 0..nz {
-                    qz[off + a][col] += qab * reduction.z[off + b][col];
-                }
             }
             qg0p[off + a] = s;
         }
     }
-    for r in 0..nz {
-        rq.qp.h[r][..nz].fill(0.0);
-        rq.qp.g[r] = 0.0;
-    }
+    rq.qp.g[..nz].fill(0.0);
     for i in 0..m {
         let zi = &reduction.z[i];
-        let qzi = &qz[i];
         for r in 0..nz {
-            let zir = zi[r];
-            let hr = &mut rq.qp.h[r];
-            for c in 0..nz {
-                hr[c] += zir * qzi[c];
-            }
-            rq.qp.g[r] += zir * qg0p[i];
+            rq.qp.g[r] += zi[r] * qg0p[i];
         }
     }
-    for r in 0..nz {
-        rq.h_saved[r][..nz].copy_from_slice(&rq.qp.h[r][..nz]);
-    }
-    reduce_rows(p, ws, 0);
+    reduce_bounds(p, ws, 0);
     run_qp(p, ws, warm, out)
+}
+
+/// Per contact, the offset of its unknowns in G and their number.
+fn offsets_and_dims(p: &Problem<'_>) -> ([usize; MAX_CONTACTS], [usize; MAX_CONTACTS]) {
+    // offset() is a sum over the contacts before: computed once.
+    let mut offsets = [0usize; MAX_CONTACTS];
+    let mut dims = [0usize; MAX_CONTACTS];
+    let mut off = 0;
+    for (j, c) in p.grasp.contacts.iter().enumerate() {
+        offsets[j] = off;
+        dims[j] = c.model.dim();
+        off += dims[j];
+    }
+    (offsets, dims)
 }
 
 /// Reduces constraints `from..` into QP rows: `a·g_j ≤ b` → `(−a Z_j) x ≥ −(b − a·G₀_j)`.
 pub(crate) fn reduce_rows(p: &Problem<'_>, ws: &mut Workspace, from: usize) {
-    let grasp = p.grasp;
+    reduce_row_coefficients(p, ws, from);
+    reduce_bounds(p, ws, from);
+}
+
+/// The rows `−a Z_j` of constraints `from..` (independent of the wrench).
+fn reduce_row_coefficients(p: &Problem<'_>, ws: &mut Workspace, from: usize) {
+    let (offsets, dims) = offsets_and_dims(p);
     let Workspace {
         reduction,
         reduced_qp: rq,
         ..
     } = ws;
     let nz = reduction.nz;
-    // Offsets and sizes once (offset() is a sum over the contacts before).
-    let mut offsets = [0usize; MAX_CONTACTS];
-    let mut dims = [0usize; MAX_CONTACTS];
-    let mut off = 0;
-    for (j, c) in grasp.contacts.iter().enumerate() {
-        offsets[j] = off;
-        dims[j] = c.model.dim();
-        off += dims[j];
-    }
     let constraints = &rq.constraints[from.min(rq.constraints.len())..];
     let rows = &mut rq.qp.c[from..from + constraints.len()];
-    let bounds = &mut rq.qp.b[from..from + constraints.len()];
-    for ((con, row), bound) in constraints.iter().zip(rows).zip(bounds) {
+    for (con, row) in constraints.iter().zip(rows) {
         let (off, d) = (offsets[con.contact], dims[con.contact]);
         let row = &mut row[..nz];
         row.fill(0.0);
-        let mut ag0 = 0.0;
         for (k, &a) in con.coeffs[..d].iter().enumerate() {
             if a != 0.0 {
                 for (r, &z) in row.iter_mut().zip(&reduction.z[off + k][..nz]) {
                     *r -= a * z;
                 }
+            }
+        }
+    }
+}
+
+/// The bounds `−(b − a·G₀_j)` of constraints `from..` (they follow the wrench through G₀).
+fn reduce_bounds(p: &Problem<'_>, ws: &mut Workspace, from: usize) {
+    let (offsets, dims) = offsets_and_dims(p);
+    let Workspace {
+        reduction,
+        reduced_qp: rq,
+        ..
+    } = ws;
+    let constraints = &rq.constraints[from.min(rq.constraints.len())..];
+    let bounds = &mut rq.qp.b[from..from + constraints.len()];
+    for (con, bound) in constraints.iter().zip(bounds) {
+        let (off, d) = (offsets[con.contact], dims[con.contact]);
+        let mut ag0 = 0.0;
+        for (k, &a) in con.coeffs[..d].iter().enumerate() {
+            if a != 0.0 {
                 ag0 += a * reduction.g0[off + k];
             }
         }
@@ -270,7 +367,13 @@ impl ForceMethod for ActiveSet {
             out.reset(n, status);
             return Ok(());
         }
-        ws.reduced_qp.load_constraints(p)?;
-        solve_reduced(p, ws, p.settings.warm_start(), out)
+        if !ws.reduced_qp.take_prepared(Method::ActiveSet) {
+            ws.reduced_qp.load_constraints(p)?;
+            if ws.reduction.nz > 0 {
+                prepare_reduced(p, ws)?;
+            }
+            ws.reduced_qp.mark_prepared(Method::ActiveSet);
+        }
+        solve_prepared(p, ws, p.settings.warm_start(), out)
     }
 }

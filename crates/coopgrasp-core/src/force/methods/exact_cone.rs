@@ -2,12 +2,13 @@
 //! planes `u·f_t ≤ μ f_z` (an outer approximation), starting with 8 per contact, plus one cut at
 //! the violating direction per violated cone per round, warm started from the previous round's
 //! active set, until every cone holds to 1e-10 relative.
-use super::active_set::{reduce_rows, resume_qp, solve_reduced};
+use super::active_set::{prepare_reduced, reduce_rows, resume_qp, solve_prepared};
 use super::{ForceMethod, Outcome, Problem, Workspace};
 use crate::force::problem::{Distribution, NotApplicable, Status};
 use crate::force::verify::tangential;
 use crate::grasp::{ConstraintId, ContactModel, LocalConstraint};
 use crate::math;
+use crate::options::Method;
 
 /// Initial tangent planes per cone.
 const INITIAL_CUTS: usize = 8;
@@ -47,24 +48,33 @@ impl ForceMethod for ExactCone {
             out.reset(grasp.contacts.len(), status);
             return Ok(());
         }
-        ws.reduced_qp.load_constraints(p)?;
-        // Drop any pyramid facets: the cone replaces them.
-        ws.reduced_qp
-            .constraints
-            .retain(|c| !matches!(c.id, ConstraintId::Friction { .. }));
-        let mut directions = [(0.0, 0.0); INITIAL_CUTS];
-        for (i, d) in directions.iter_mut().enumerate() {
-            let (s, co) =
-                math::sin_cos(2.0 * core::f64::consts::PI * i as f64 / INITIAL_CUTS as f64);
-            *d = (co, s);
-        }
-        for (j, c) in grasp.contacts.iter().enumerate() {
-            if !c.model.is_frictional() {
-                continue;
+        // The base rows and the initial tangent planes are the prepared problem; a previous
+        // solve's cuts are dropped (cold) — every solve refines from the same start.
+        let prepared = ws.reduced_qp.take_prepared(Method::ExactCone);
+        if !prepared {
+            ws.reduced_qp.load_constraints(p)?;
+            // Drop any pyramid facets: the cone replaces them.
+            ws.reduced_qp
+                .constraints
+                .retain(|c| !matches!(c.id, ConstraintId::Friction { .. }));
+            let mut directions = [(0.0, 0.0); INITIAL_CUTS];
+            for (i, d) in directions.iter_mut().enumerate() {
+                let (s, co) =
+                    math::sin_cos(2.0 * core::f64::consts::PI * i as f64 / INITIAL_CUTS as f64);
+                *d = (co, s);
             }
-            for (i, &(co, s)) in directions.iter().enumerate() {
-                ws.reduced_qp.push_constraint(cut(j, c.mu, co, s, i))?;
+            for (j, c) in grasp.contacts.iter().enumerate() {
+                if !c.model.is_frictional() {
+                    continue;
+                }
+                for (i, &(co, s)) in directions.iter().enumerate() {
+                    ws.reduced_qp.push_constraint(cut(j, c.mu, co, s, i))?;
+                }
             }
+            if ws.reduction.nz > 0 {
+                prepare_reduced(p, ws)?;
+            }
+            ws.reduced_qp.mark_prepared(Method::ExactCone);
         }
         let mut total_iterations = 0;
         let mut reduced = 0;
@@ -73,7 +83,7 @@ impl ForceMethod for ExactCone {
             // start from the previous active set (H, Z and the other rows are unchanged).
             let warm = p.settings.warm_start() || round > 0;
             if round == 0 || ws.reduction.nz == 0 {
-                solve_reduced(p, ws, warm, out)?;
+                solve_prepared(p, ws, warm, out)?;
             } else {
                 reduce_rows(p, ws, reduced);
                 resume_qp(p, ws, out)?;

@@ -6,6 +6,7 @@ use nalgebra::Vector6;
 
 use super::problem::{Distribution, Settings, SolverFailure, Status};
 use super::reduction::{Reduction, ReductionError};
+use super::terms::ContactTerms;
 use crate::error::Error;
 use crate::grasp::{Grasp, MAX_UNKNOWNS};
 
@@ -25,10 +26,17 @@ pub(crate) struct Problem<'a> {
     pub(crate) scale: f64,
 }
 
-/// The state the methods share between calls (warm starts, the cached reduction).
+/// The state the methods share between calls (warm starts, the cached reduction, the terms of
+/// the robot state and the reduced QP built from them).
 #[derive(Clone)]
 pub(crate) struct Workspace {
     pub(crate) reduction: Reduction,
+    /// Torque maps and objective blocks of the robot state being solved (valid while
+    /// `terms_valid`).
+    pub(crate) terms: ContactTerms,
+    /// Whether `terms` (and the reduced QP's prepared rows) belong to the grasp being solved:
+    /// only [`crate::ForceProblem`] keeps them between solves, until a robot state changes.
+    pub(crate) terms_valid: bool,
     pub(crate) reduced_qp: active_set::ReducedQp,
     /// The paper method's reduction buffers.
     pub(crate) paper: paper::Scratch,
@@ -40,9 +48,26 @@ impl Workspace {
     pub(crate) fn new() -> Self {
         Workspace {
             reduction: Reduction::new(),
+            terms: ContactTerms::new(),
+            terms_valid: false,
             reduced_qp: active_set::ReducedQp::new(),
             paper: paper::Scratch::new(),
             g: [0.0; MAX_UNKNOWNS],
+        }
+    }
+
+    /// Forgets everything computed from the robot state (the terms and the reduced QP's rows):
+    /// the next solve rebuilds them.
+    pub(crate) fn invalidate(&mut self) {
+        self.terms_valid = false;
+        self.reduced_qp.invalidate();
+    }
+
+    /// Computes the terms of `grasp`'s robot state unless they are still valid.
+    pub(crate) fn ensure_terms(&mut self, grasp: &Grasp) {
+        if !self.terms_valid {
+            self.terms.compute(grasp);
+            self.terms_valid = true;
         }
     }
 
@@ -81,6 +106,7 @@ impl Workspace {
         super::result::fill(
             out,
             p.grasp,
+            &self.terms,
             p.wrench,
             g,
             status,

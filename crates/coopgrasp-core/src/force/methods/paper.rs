@@ -15,14 +15,17 @@
 //! Premises (F_Z > 0, |k_xz| < μ, point contacts with normals along the object z axis, a
 //! non-empty interval) are checked and a failed one is reported as `NotApplicable`; forces
 //! breaking a constraint are never returned.
+use super::active_set::ReducedQp;
 use super::{ForceMethod, Outcome, Problem, Workspace};
 use crate::error::Error;
 use crate::force::problem::{Distribution, NotApplicable, SolverFailure, Status};
-use crate::force::verify::most_violated;
+use crate::force::terms::ContactTerms;
+use crate::force::verify::{most_violated, most_violated_among};
 use crate::grasp::{ContactModel, MAX_CONTACTS, MAX_UNKNOWNS};
 use crate::linalg;
 use crate::math;
-use crate::qp::{QpStatus, QpWorkspace, QP_MAX_CONSTRAINTS};
+use crate::options::Method;
+use crate::qp::{QpStatus, QP_MAX_CONSTRAINTS};
 
 /// The paper's method.
 pub(crate) struct Paper;
@@ -33,10 +36,11 @@ impl ForceMethod for Paper {
         let Workspace {
             paper,
             reduced_qp,
+            terms,
             g,
             ..
         } = ws;
-        match solve(p, paper, reduced_qp.qp_mut(), g)? {
+        match solve(p, paper, reduced_qp, terms, g)? {
             Ok(iterations) => ws.distribution(p, Status::Optimal, iterations, false, out),
             Err(r) => out.reset(n, r),
         }
@@ -64,12 +68,14 @@ impl Scratch {
 }
 
 /// Fills `g_out` and returns the iterations, or the status of a method that does not apply.
-/// `qp` (the workspace's, not one on the stack) is used when more than one design variable is
-/// left.
+/// `reduced` holds the grasp's constraint list (for the verification) and the QP workspace (the
+/// workspace's, not one on the stack) used when more than one design variable is left; `terms`
+/// the torque maps and objective blocks.
 fn solve(
     problem: &Problem<'_>,
     scratch: &mut Scratch,
-    qp: &mut QpWorkspace,
+    reduced: &mut ReducedQp,
+    terms: &ContactTerms,
     g_out: &mut [f64; MAX_UNKNOWNS],
 ) -> Result<Result<usize, Status>, Error> {
     let (grasp, wrench) = (problem.grasp, problem.wrench);
@@ -149,12 +155,11 @@ fn solve(
     // Each as (contact, coefficients on (f_y, f_z), bound).
     let mut rows: arrayvec::ArrayVec<(usize, [f64; 2], f64), QP_MAX_CONSTRAINTS> =
         arrayvec::ArrayVec::new();
-    let mut map = nalgebra::SMatrix::<f64, { crate::MAX_DOF }, 6>::zeros();
     for j in 0..n {
         rows.push((j, [1.0, -mu_star[j]], 0.0));
         rows.push((j, [-1.0, -mu_star[j]], 0.0));
         rows.push((j, [0.0, -1.0], -grasp.f_min));
-        if let (Some(robot), true) = (&grasp.robots[j], grasp.torque_map_into(j, &mut map)) {
+        if let (Some(robot), Some(map)) = (&grasp.robots[j], terms.map(j)) {
             let r = grasp.contacts[j].rotation;
             for joint in 0..robot.nq {
                 if !robot.tau_max[joint].is_finite() {
@@ -189,7 +194,7 @@ fn solve(
     let mut qu = [[[0.0; 2]; 2]; MAX_CONTACTS];
     let mut pu = [[0.0; 2]; MAX_CONTACTS];
     for j in 0..n {
-        let (q, p) = grasp.objective_block(j);
+        let (q, p) = &terms.blocks[j];
         let rt = grasp.contacts[j].rotation.transpose();
         // Columns of T_j (contact frame): ∂g/∂f_y = Rᵀ e_y, ∂g/∂f_z = Rᵀ (k e_x + e_z).
         let ty = rt * nalgebra::Vector3::y();
@@ -267,6 +272,7 @@ fn solve(
         iterations = 1;
     } else if nz > 1 {
         // More design variables than the paper's one: the same reduced QP, by the active set.
+        let qp = reduced.qp_mut();
         qp.resize(nz, rows.len())?;
         // The active-set method's warm start does not survive this problem.
         qp.clear_warm_start();
@@ -316,7 +322,19 @@ fn solve(
     }
     to_g(&u, &mut g);
     // Never return forces that break a constraint of the grasp as given.
-    if let Some((constraint, violation)) = most_violated(grasp, &g[..3 * n], tolerance, scale) {
+    // The grasp's constraint list, kept while the robot state is unchanged, is the prepared
+    // problem (one beyond the QP's capacity is checked constraint by constraint instead).
+    let listed = reduced.take_prepared(Method::Paper)
+        || (reduced.load_constraints(problem).is_ok() && {
+            reduced.mark_prepared(Method::Paper);
+            true
+        });
+    let violated = if listed {
+        most_violated_among(grasp, &reduced.constraints, &g[..3 * n], tolerance, scale)
+    } else {
+        most_violated(grasp, &g[..3 * n], tolerance, scale)
+    };
+    if let Some((constraint, violation)) = violated {
         return not_applicable(NotApplicable::ConstraintViolated {
             constraint,
             violation,
