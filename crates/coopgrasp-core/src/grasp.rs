@@ -432,15 +432,49 @@ impl Grasp {
         a
     }
 
+    /// Column `k` of [`Grasp::contact_wrench_map`] (`[f; m]` at the contact point per unit of
+    /// unknown `k`), without building the 6 × 6 map.
+    #[inline]
+    pub fn contact_wrench_column(&self, j: usize, k: usize) -> Vector6<f64> {
+        let c = &self.contacts[j];
+        let r = &c.rotation;
+        let (force, moment) = match (c.model, k) {
+            (_, 0..=2) => (r.column(k).into_owned(), Vector3::zeros()),
+            (ContactModel::SoftFinger { .. } | ContactModel::SoftFingerCoupled { .. }, 3) => {
+                (Vector3::zeros(), r.column(2).into_owned())
+            }
+            (ContactModel::Rigid, 3..=5) => (Vector3::zeros(), r.column(k - 3).into_owned()),
+            _ => (Vector3::zeros(), Vector3::zeros()),
+        };
+        Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z)
+    }
+
+    /// Column `k` of [`Grasp::grasp_block`] (the object wrench about the centre of mass per unit
+    /// of unknown `k`), without building the block; the same arithmetic, so the same bits.
+    #[inline]
+    pub fn grasp_column(&self, j: usize, k: usize) -> Vector6<f64> {
+        let b = self.contact_wrench_column(j, k);
+        let p = &self.contacts[j].position;
+        let f = Vector3::new(b[0], b[1], b[2]);
+        // skew(p)·f written out: the block's product sums the same two non-zero terms.
+        let pf = Vector3::new(
+            -p.z * f.y + p.y * f.z,
+            p.z * f.x + -p.x * f.z,
+            -p.y * f.x + p.x * f.y,
+        );
+        Vector6::new(b[0], b[1], b[2], pf.x + b[3], pf.y + b[4], pf.z + b[5])
+    }
+
     /// The object wrench `A·G` of a stacked unknown vector `g`.
     pub fn wrench_of(&self, g: &[f64]) -> Vector6<f64> {
         let mut w = Vector6::zeros();
+        let mut off = 0;
         for j in 0..self.contacts.len() {
-            let a = self.grasp_block(j);
-            let off = self.offset(j);
-            for k in 0..self.contacts[j].model.dim() {
-                w += a.column(k) * g[off + k];
+            let dim = self.contacts[j].model.dim();
+            for k in 0..dim {
+                w += self.grasp_column(j, k) * g[off + k];
             }
+            off += dim;
         }
         w
     }

@@ -262,6 +262,11 @@ impl QpWorkspace {
                     }
                     let s = self.slack(i);
                     self.s[i] = s;
+                    if s >= 0.0 {
+                        // Satisfied: its scaled slack is ≥ 0 and cannot be the worst (< 0);
+                        // skipping the division saves most of a scan.
+                        continue;
+                    }
                     // Scale-aware violation test.
                     let scaled = s / (1.0 + math::abs(self.b[i]));
                     if scaled < worst {

@@ -685,3 +685,45 @@ fn a_negligible_unproducible_moment_is_projected_away_and_reported() {
         .build();
     assert!(bad.unwrap_err().to_string().contains("unproducible_force"));
 }
+
+/// The column accessors the solver's hot path uses (`grasp_column`, `contact_wrench_column`)
+/// are the columns of the full blocks, bit for bit, for every contact model.
+#[test]
+fn grasp_columns_are_the_blocks_columns() {
+    let mut rng = Rng::new(11);
+    for model in [
+        ContactModel::Point,
+        ContactModel::SoftFinger { torsion: 0.02 },
+        ContactModel::SoftFingerCoupled { torsion: 0.02 },
+        ContactModel::Rigid,
+    ] {
+        for _ in 0..50 {
+            let case = random_case(
+                &mut rng,
+                4,
+                model,
+                FrictionModel::Pyramid { facets: 4 },
+                false,
+            );
+            let g = &case.grasp;
+            let mut unknowns = vec![0.0; g.unknowns()];
+            for x in unknowns.iter_mut() {
+                *x = rng.uniform(-5.0, 5.0);
+            }
+            let mut by_blocks = Vector6::zeros();
+            for j in 0..g.contacts.len() {
+                let (a, b) = (g.grasp_block(j), g.contact_wrench_map(j));
+                for k in 0..g.contacts[j].model.dim() {
+                    assert_eq!(g.grasp_column(j, k), a.column(k).into_owned(), "{model:?}");
+                    assert_eq!(
+                        g.contact_wrench_column(j, k),
+                        b.column(k).into_owned(),
+                        "{model:?}"
+                    );
+                    by_blocks += a.column(k) * unknowns[g.offset(j) + k];
+                }
+            }
+            assert_eq!(g.wrench_of(&unknowns), by_blocks, "{model:?}");
+        }
+    }
+}

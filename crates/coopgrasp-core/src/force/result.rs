@@ -34,10 +34,9 @@ pub(crate) fn fill(
         let dim = grasp.contacts[j].model.dim();
         let c = &grasp.contacts[j];
         d.contact_forces[j][..dim].copy_from_slice(&g[off..off + dim]);
-        let b = grasp.contact_wrench_map(j);
         let mut w = Vector6::zeros();
         for k in 0..dim {
-            w += b.column(k) * g[off + k];
+            w += grasp.contact_wrench_column(j, k) * g[off + k];
         }
         d.forces[j] = w;
         if c.model.is_frictional() {

@@ -126,14 +126,30 @@ fn solve(
         et[2 * j + 1][5] = 0.0;
     }
     let rhs = [fy, fz, wrench[3], wrench[4], wrench[5], 0.0];
-    // The wrench changes k, so nothing of this reduction is reused: no pseudo-inverse.
-    let nz = match linalg::null_space_qr(et, m, 5, &rhs, z, u0, None) {
-        Ok(e) => e.nullity,
-        Err(f) => {
-            return Ok(Err(Status::SolverFailed {
-                reason: SolverFailure::ReductionNotPositiveDefinite { index: f.index },
-            }))
+    // The wrench changes k, so nothing of this reduction is reused. Three contacts (the
+    // paper's case: 5 equations, 6 unknowns) by Gauss–Jordan elimination, a few hundred flops;
+    // other counts, or a rank below 5, by the orthonormal QR reduction (no pseudo-inverse).
+    let line = if m == 6 {
+        line_of_solutions(et, &rhs)
+    } else {
+        None
+    };
+    let nz = match line {
+        Some((particular, direction)) => {
+            u0[..6].copy_from_slice(&particular);
+            for (i, row) in z.iter_mut().take(6).enumerate() {
+                row[0] = direction[i];
+            }
+            1
         }
+        None => match linalg::null_space_qr(et, m, 5, &rhs, z, u0, None) {
+            Ok(e) => e.nullity,
+            Err(f) => {
+                return Ok(Err(Status::SolverFailed {
+                    reason: SolverFailure::ReductionNotPositiveDefinite { index: f.index },
+                }))
+            }
+        },
     };
     let to_g = |u: &[f64], g: &mut [f64; MAX_UNKNOWNS]| {
         for (j, c) in grasp.contacts.iter().enumerate() {
@@ -217,7 +233,10 @@ fn solve(
     let mut iterations = 0;
     if nz == 1 {
         // Eqs. 27–29: u = u₀ + N x, minimise a₀x² + a₁x on [b₁, b₂].
-        let nvec: [f64; MAX_UNKNOWNS] = core::array::from_fn(|i| z[i][0]);
+        let mut nvec = [0.0; MAX_UNKNOWNS];
+        for (v, row) in nvec.iter_mut().zip(z.iter()).take(m) {
+            *v = row[0];
+        }
         let (mut a0, mut a1) = (0.0, 0.0);
         for j in 0..n {
             let (nj, uj) = ([nvec[2 * j], nvec[2 * j + 1]], [u0[2 * j], u0[2 * j + 1]]);
@@ -342,4 +361,69 @@ fn solve(
     }
     g_out[..3 * n].copy_from_slice(&g[..3 * n]);
     Ok(Ok(iterations))
+}
+
+/// The solutions of the paper's five equations (eqs. 16–26: F_Y, F_Z and the moment, in the six
+/// unknowns (f_y, f_z) of three contacts, `et` holding the equations as columns) as a line
+/// u = u₀ + x N: Gauss–Jordan elimination with complete pivoting; N has unit norm. `None` when
+/// the system's rank is below 5 (the QR reduction then finds the larger null space).
+fn line_of_solutions(
+    et: &[[f64; 6]; MAX_UNKNOWNS],
+    rhs: &[f64; 6],
+) -> Option<([f64; 6], [f64; 6])> {
+    // a[r] = equation r: coefficients of the six unknowns, then the right-hand side.
+    let mut a = [[0.0; 7]; 5];
+    let mut largest: f64 = 0.0;
+    for (r, row) in a.iter_mut().enumerate() {
+        for c in 0..6 {
+            row[c] = et[c][r];
+            largest = largest.max(math::abs(row[c]));
+        }
+        row[6] = rhs[r];
+    }
+    let mut pivot_column = [0usize; 5];
+    let mut used = [false; 6];
+    for r in 0..5 {
+        let (mut best, mut bi, mut bc) = (0.0, r, 0);
+        for (i, row) in a.iter().enumerate().skip(r) {
+            for c in (0..6).filter(|&c| !used[c]) {
+                if math::abs(row[c]) > best {
+                    (best, bi, bc) = (math::abs(row[c]), i, c);
+                }
+            }
+        }
+        if !(best > 1e-12 * largest) {
+            return None;
+        }
+        a.swap(r, bi);
+        used[bc] = true;
+        pivot_column[r] = bc;
+        let inv = 1.0 / a[r][bc];
+        for v in a[r].iter_mut() {
+            *v *= inv;
+        }
+        let pivot_row = a[r];
+        for (i, row) in a.iter_mut().enumerate() {
+            if i != r {
+                let f = row[bc];
+                if f != 0.0 {
+                    for (v, &p) in row.iter_mut().zip(&pivot_row) {
+                        *v -= f * p;
+                    }
+                }
+            }
+        }
+    }
+    let free = used.iter().position(|&u| !u)?;
+    let (mut particular, mut direction) = ([0.0; 6], [0.0; 6]);
+    direction[free] = 1.0;
+    for (r, &c) in pivot_column.iter().enumerate() {
+        particular[c] = a[r][6];
+        direction[c] = -a[r][free];
+    }
+    let norm = math::sqrt(direction.iter().map(|d| d * d).sum::<f64>());
+    for d in direction.iter_mut() {
+        *d /= norm;
+    }
+    Some((particular, direction))
 }
