@@ -3,7 +3,9 @@
 //! Clarabel and the minimum-norm reference, on the same problems in one run. Each id times the
 //! per-tick solve of a prepared `ForceProblem` (validated and reduced once); beside them
 //! `force_distribution/unprepared_active_set/<n>` (`ForceSolver::solve_into`, validating every
-//! call) and `force_distribution/prepare/<n>` (the set-up).
+//! call), `force_distribution/prepare/<n>` (the set-up) and
+//! `force_distribution/{active_set,paper}_moving/<n>` (new robot Jacobians before every solve:
+//! a controller's tick, where the robot-state terms cannot be reused).
 //!
 //! Problems: n = 3 is the paper's setting (three supports, normals along the object z axis);
 //! n = 2, 4, 6 are squeezing grasps on the side faces. Every contact's robot has a random 6-joint
@@ -106,6 +108,33 @@ fn bench(c: &mut Criterion) {
             c.bench_function(&format!("force_distribution/{name}/{n}"), |b| {
                 b.iter(|| prepared.solve(black_box(&w)).unwrap().objective)
             });
+            if name == "active_set" || name == "paper" {
+                // What a controller pays per tick: the arms moved, so each robot's Jacobian is
+                // set anew (the torque rows, the objective and the reduced Hessian are rebuilt)
+                // before the solve. Two states alternate, so nothing is reused.
+                let moved: Vec<_> = (0..2)
+                    .map(|s| {
+                        let mut g = g.clone();
+                        for robot in g.robots.iter_mut().flatten() {
+                            robot.jacobian *= 1.0 + 0.01 * s as f64;
+                        }
+                        g
+                    })
+                    .collect();
+                let mut tick = 0;
+                c.bench_function(&format!("force_distribution/{name}_moving/{n}"), |b| {
+                    b.iter(|| {
+                        tick ^= 1;
+                        for (j, robot) in moved[tick].robots.iter().enumerate() {
+                            let robot = robot.as_ref().unwrap();
+                            prepared
+                                .set_robot_state(j, &robot.jacobian, &robot.tau_hat[..robot.nq])
+                                .unwrap();
+                        }
+                        prepared.solve(black_box(&w)).unwrap().objective
+                    })
+                });
+            }
             if name == "active_set" {
                 // The same solve through `ForceSolver` (validation every call), into a
                 // preallocated result.

@@ -606,41 +606,55 @@ impl Grasp {
             }
             if let (Some(robot), true) = (&self.robots[j], self.torque_map_into(j, &mut map)) {
                 for joint in 0..robot.nq {
-                    let limit = robot.tau_max[joint];
-                    if !limit.is_finite() {
+                    if !robot.tau_max[joint].is_finite() {
                         continue;
                     }
-                    let hat = if robot.limit_total_torque {
-                        robot.tau_hat[joint]
-                    } else {
-                        0.0
-                    };
-                    let mut row = [0.0; 6];
-                    for (k, r) in row.iter_mut().enumerate() {
-                        *r = map[(joint, k)];
+                    for upper in [true, false] {
+                        f(Self::torque_constraint(j, robot, joint, upper, &map));
                     }
-                    f(LocalConstraint {
-                        id: ConstraintId::Torque {
-                            contact: j,
-                            joint,
-                            upper: true,
-                        },
-                        contact: j,
-                        coeffs: row,
-                        bound: limit - hat,
-                    });
-                    let neg = row.map(|x| -x);
-                    f(LocalConstraint {
-                        id: ConstraintId::Torque {
-                            contact: j,
-                            joint,
-                            upper: false,
-                        },
-                        contact: j,
-                        coeffs: neg,
-                        bound: limit + hat,
-                    });
                 }
+            }
+        }
+    }
+
+    /// The torque limit of `joint` of the robot at contact `j` (`robot`, its torque map `map`),
+    /// upper (`τ ≤ τ_max`) or lower: `±map[joint]·g_j ≤ τ_max ∓ τ̂` (τ̂ only with
+    /// `limit_total_torque`), as [`Grasp::for_each_linear_constraint`] lists it.
+    pub(crate) fn torque_constraint(
+        j: usize,
+        robot: &RobotTerms,
+        joint: usize,
+        upper: bool,
+        map: &SMatrix<f64, MAX_DOF, 6>,
+    ) -> LocalConstraint {
+        let limit = robot.tau_max[joint];
+        let hat = if robot.limit_total_torque {
+            robot.tau_hat[joint]
+        } else {
+            0.0
+        };
+        let mut row = [0.0; 6];
+        for (k, r) in row.iter_mut().enumerate() {
+            *r = map[(joint, k)];
+        }
+        let id = ConstraintId::Torque {
+            contact: j,
+            joint,
+            upper,
+        };
+        if upper {
+            LocalConstraint {
+                id,
+                contact: j,
+                coeffs: row,
+                bound: limit - hat,
+            }
+        } else {
+            LocalConstraint {
+                id,
+                contact: j,
+                coeffs: row.map(|x| -x),
+                bound: limit + hat,
             }
         }
     }

@@ -448,19 +448,25 @@ fn cached_reduction_gives_the_fresh_answer() {
 
 /// The prepared path (`ForceProblem`: validated and reduced once, the Jacobians and τ̂ changed
 /// every third tick, the wrench every tick) gives what a fresh solver gives on the same grasp,
-/// tick by tick, for the active set, the exact cone and the paper's method; on the ticks where
-/// the robot state is unchanged it reuses its torque rows, Hessian and objective, and gives
-/// bit for bit what a twin that is handed the same state every tick (and so rebuilds them)
-/// gives; a bad robot state is an error that leaves the problem as it was.
+/// tick by tick, for the active set, the exact cone and the paper's method; reusing its rows,
+/// Hessian and objective while the robot state is unchanged and refreshing only the torque
+/// rows and the Hessian when it changes, it gives bit for bit what a twin prepared from scratch
+/// for each tick's grasp gives; a bad robot state is an error that leaves the problem as it
+/// was.
 #[test]
 fn prepared_problem_gives_the_fresh_answer_on_changing_jacobians_and_wrenches() {
     let mut rng = Rng::new(7);
-    for (k, (n, method)) in [
-        (3, Method::ActiveSet),
-        (3, Method::ExactCone),
-        (4, Method::ActiveSet),
-        (6, Method::ActiveSet),
-        (3, Method::Paper),
+    // The last three cases have torque limits just below what the optimum needs, so that the
+    // torque rows (the part refreshed when the robot state changes) are active.
+    for (k, (n, method, torque_limited)) in [
+        (3, Method::ActiveSet, false),
+        (3, Method::ExactCone, false),
+        (4, Method::ActiveSet, false),
+        (6, Method::ActiveSet, false),
+        (3, Method::Paper, false),
+        (3, Method::ActiveSet, true),
+        (6, Method::ActiveSet, true),
+        (3, Method::ExactCone, true),
     ]
     .into_iter()
     .enumerate()
@@ -494,6 +500,29 @@ fn prepared_problem_gives_the_fresh_answer_on_changing_jacobians_and_wrenches() 
                 }
                 case
             })
+            .filter_map(|mut case| {
+                if torque_limited {
+                    // Limits on Jᵀf alone (τ̂ is redrawn as the arms move), 2 % below the
+                    // torques the unlimited optimum needs.
+                    for robot in case.grasp.robots.iter_mut().flatten() {
+                        robot.limit_total_torque = false;
+                    }
+                    let mut probe = Box::new(ForceSolver::with_settings(settings));
+                    let d = probe.solve(&case.grasp, &case.wrench, method).unwrap();
+                    if !d.status.is_optimal() {
+                        return None;
+                    }
+                    let peak = (0..n)
+                        .flat_map(|j| d.torque_utilisation[j][..6].to_vec())
+                        .fold(0.0, f64::max);
+                    for robot in case.grasp.robots.iter_mut().flatten() {
+                        for limit in robot.tau_max[..robot.nq].iter_mut() {
+                            *limit *= 0.98 * peak;
+                        }
+                    }
+                }
+                Some(case)
+            })
             .find(|case| {
                 let mut probe = Box::new(ForceSolver::with_settings(settings));
                 let d = probe.solve(&case.grasp, &case.wrench, method).unwrap();
@@ -502,8 +531,7 @@ fn prepared_problem_gives_the_fresh_answer_on_changing_jacobians_and_wrenches() 
             .expect("a feasible grasp among 1000 draws");
         let mut prepared =
             Box::new(cg::ForceProblem::prepare(case.grasp.clone(), method, settings).unwrap());
-        let mut rebuilt =
-            Box::new(cg::ForceProblem::prepare(case.grasp.clone(), method, settings).unwrap());
+        let mut at_a_torque_limit = 0;
         let mut grasp = case.grasp.clone();
         let mut optimal = 0;
         for tick in 0..100 {
@@ -514,13 +542,16 @@ fn prepared_problem_gives_the_fresh_answer_on_changing_jacobians_and_wrenches() 
                 // (drawn every tick, so that the cases see the same random stream as before)
                 for c in 0..robot.nq {
                     for r in 0..6 {
-                        let step = 0.01 * rng.uniform(-1.0, 1.0);
+                        let step =
+                            if torque_limited { 0.002 } else { 0.01 } * rng.uniform(-1.0, 1.0);
                         if moved {
                             robot.jacobian[(r, c)] += step;
                         }
                     }
                     let hat = rng.uniform(-1.0, 1.0);
-                    if moved {
+                    // (τ̂ enters the objective: where the limits are tight it is kept, so that
+                    // the optimum stays at them)
+                    if moved && !torque_limited {
                         robot.tau_hat[c] = hat;
                     }
                 }
@@ -528,9 +559,13 @@ fn prepared_problem_gives_the_fresh_answer_on_changing_jacobians_and_wrenches() 
                 if moved {
                     prepared.set_robot_state(j, &jac, &hat[..robot.nq]).unwrap();
                 }
-                rebuilt.set_robot_state(j, &jac, &hat[..robot.nq]).unwrap();
             }
-            let w = case.wrench * (1.0 + 0.2 * (0.1 * tick as f64).sin());
+            // A twin prepared from scratch for this tick's grasp builds every row anew.
+            let mut rebuilt =
+                Box::new(cg::ForceProblem::prepare(grasp.clone(), method, settings).unwrap());
+            // (smaller swings where the torque limits are tight, so that most ticks stay feasible)
+            let swing = if torque_limited { 0.03 } else { 0.2 };
+            let w = case.wrench * (1.0 + swing * (0.1 * tick as f64).sin());
             let mut fresh = Box::new(ForceSolver::with_settings(settings));
             let want = fresh.solve(&grasp, &w, method).unwrap();
             let got = prepared.solve(&w).unwrap();
@@ -560,11 +595,25 @@ fn prepared_problem_gives_the_fresh_answer_on_changing_jacobians_and_wrenches() 
                 );
             }
             optimal += usize::from(got.status.is_optimal());
+            at_a_torque_limit += usize::from(
+                got.status.is_optimal()
+                    && (0..n).any(|j| {
+                        got.torque_utilisation[j][..6]
+                            .iter()
+                            .any(|&u| u > 1.0 - 1e-9)
+                    }),
+            );
         }
         assert!(
             optimal > 50,
             "case {k}: only {optimal} optimal ticks: the comparison is weak"
         );
+        if torque_limited {
+            assert!(
+                at_a_torque_limit > 50,
+                "case {k}: only {at_a_torque_limit} optimal ticks at a torque limit"
+            );
+        }
     }
     // A bad state is refused, naming it, and changes nothing.
     let case = random_case(

@@ -87,9 +87,10 @@ impl ForceSolver {
         self.settings = self.settings.with_warm_start(warm_start);
     }
 
-    /// Forgets what was computed from the last robot state (the next solve rebuilds it).
-    pub(crate) fn invalidate(&mut self) {
-        self.workspace.invalidate();
+    /// Forgets what was computed from the robots' Jacobians and τ̂ (the next solve refreshes
+    /// it; what depends on the geometry alone is kept).
+    pub(crate) fn invalidate_robot_state(&mut self) {
+        self.workspace.invalidate_robot_state();
     }
 
     /// Forgets the warm-start active set.

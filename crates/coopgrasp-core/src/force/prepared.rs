@@ -96,7 +96,7 @@ impl ForceProblem {
             .copy_from(&jacobian.columns(0, nq));
         robot.tau_hat[..nq].copy_from_slice(tau_hat);
         // The torque rows and the objective follow the new state.
-        self.solver.invalidate();
+        self.solver.invalidate_robot_state();
         Ok(())
     }
 

@@ -12,8 +12,11 @@ use arrayvec::ArrayVec;
 use super::{ForceMethod, Outcome, Problem, Workspace};
 use crate::error::Error;
 use crate::force::problem::{Distribution, NotApplicable, SolverFailure, Status};
+use crate::force::terms::ContactTerms;
 use crate::force::verify::most_violated;
-use crate::grasp::{FrictionModel, LocalConstraint, MAX_CONTACTS, MAX_UNKNOWNS};
+use crate::grasp::{
+    ConstraintId, FrictionModel, Grasp, LocalConstraint, MAX_CONTACTS, MAX_UNKNOWNS,
+};
 use crate::options::Method;
 use crate::qp::{QpStatus, QpWorkspace, QP_MAX_CONSTRAINTS};
 
@@ -32,6 +35,9 @@ pub(crate) struct ReducedQp {
     pub(crate) prepared: Option<Method>,
     /// Constraints that belong to the prepared problem (later ones are a solve's cutting planes).
     pub(crate) prepared_len: usize,
+    /// Whether the robot state changed since the prepared problem was built: its torque rows
+    /// and Hessian must be refreshed (the friction, unilateral and torsion rows stay).
+    pub(crate) robot_rows_stale: bool,
     /// The regularisation added to Q's diagonal when H was built.
     reg: f64,
 }
@@ -45,13 +51,41 @@ impl ReducedQp {
             constraints: ArrayVec::new(),
             prepared: None,
             prepared_len: 0,
+            robot_rows_stale: false,
             reg: 0.0,
         }
     }
 
-    /// Marks the prepared problem stale (a new robot state, another grasp).
+    /// Marks the prepared problem stale (another grasp, other settings): rebuilt whole.
     pub(crate) fn invalidate(&mut self) {
         self.prepared = None;
+    }
+
+    /// Marks the prepared problem's torque rows and Hessian stale (a new robot state).
+    pub(crate) fn invalidate_robot_state(&mut self) {
+        self.robot_rows_stale = true;
+    }
+
+    /// Recomputes the listed torque-limit constraints from the current torque maps.
+    pub(crate) fn refresh_torque_constraints(&mut self, grasp: &Grasp, terms: &ContactTerms) {
+        for c in self.constraints.iter_mut() {
+            if let ConstraintId::Torque {
+                contact,
+                joint,
+                upper,
+            } = c.id
+            {
+                if let Some(robot) = grasp.robots[contact].as_ref() {
+                    *c = Grasp::torque_constraint(
+                        contact,
+                        robot,
+                        joint,
+                        upper,
+                        &terms.maps[contact],
+                    );
+                }
+            }
+        }
     }
 
     /// Marks the constraints loaded so far, with the Hessian and rows built from them, as the
@@ -59,6 +93,7 @@ impl ReducedQp {
     pub(crate) fn mark_prepared(&mut self, method: Method) {
         self.prepared = Some(method);
         self.prepared_len = self.constraints.len();
+        self.robot_rows_stale = false;
     }
 
     /// Whether `method`'s problem is prepared; if so, drops a previous solve's cutting planes.
@@ -114,6 +149,35 @@ impl ReducedQp {
 /// The wrench-independent part of the reduced QP: H = Zᵀ (Q + reg I) Z and the rows −a·Z of
 /// every loaded constraint (for `nz > 0`).
 pub(crate) fn prepare_reduced(p: &Problem<'_>, ws: &mut Workspace) -> Result<(), Error> {
+    prepare_hessian(p, ws)?;
+    reduce_row_coefficients(p, ws, 0, |_| true);
+    Ok(())
+}
+
+/// Whether `method`'s reduced problem is prepared, after bringing it to the current robot
+/// state if that changed (torque constraints, their rows and H recomputed; the other rows
+/// kept); false when it must be built.
+pub(crate) fn reuse_prepared(
+    p: &Problem<'_>,
+    ws: &mut Workspace,
+    method: Method,
+) -> Result<bool, Error> {
+    if !ws.reduced_qp.take_prepared(method) {
+        return Ok(false);
+    }
+    if ws.reduced_qp.robot_rows_stale {
+        ws.reduced_qp.refresh_torque_constraints(p.grasp, &ws.terms);
+        if ws.reduction.nz > 0 {
+            prepare_hessian(p, ws)?;
+            reduce_row_coefficients(p, ws, 0, |c| matches!(c.id, ConstraintId::Torque { .. }));
+        }
+        ws.reduced_qp.robot_rows_stale = false;
+    }
+    Ok(true)
+}
+
+/// H = Zᵀ (Q + reg I) Z (and Q Z), for `nz > 0`.
+fn prepare_hessian(p: &Problem<'_>, ws: &mut Workspace) -> Result<(), Error> {
     let grasp = p.grasp;
     let m = grasp.unknowns();
     let nz = ws.reduction.nz;
@@ -164,7 +228,6 @@ pub(crate) fn prepare_reduced(p: &Problem<'_>, ws: &mut Workspace) -> Result<(),
             }
         }
     }
-    reduce_row_coefficients(p, ws, 0);
     Ok(())
 }
 
@@ -239,12 +302,17 @@ fn offsets_and_dims(p: &Problem<'_>) -> ([usize; MAX_CONTACTS], [usize; MAX_CONT
 
 /// Reduces constraints `from..` into QP rows: `a·g_j ≤ b` → `(−a Z_j) x ≥ −(b − a·G₀_j)`.
 pub(crate) fn reduce_rows(p: &Problem<'_>, ws: &mut Workspace, from: usize) {
-    reduce_row_coefficients(p, ws, from);
+    reduce_row_coefficients(p, ws, from, |_| true);
     reduce_bounds(p, ws, from);
 }
 
-/// The rows `−a Z_j` of constraints `from..` (independent of the wrench).
-fn reduce_row_coefficients(p: &Problem<'_>, ws: &mut Workspace, from: usize) {
+/// The rows `−a Z_j` of constraints `from..` that `which` selects (independent of the wrench).
+fn reduce_row_coefficients(
+    p: &Problem<'_>,
+    ws: &mut Workspace,
+    from: usize,
+    which: impl Fn(&LocalConstraint) -> bool,
+) {
     let (offsets, dims) = offsets_and_dims(p);
     let Workspace {
         reduction,
@@ -254,7 +322,7 @@ fn reduce_row_coefficients(p: &Problem<'_>, ws: &mut Workspace, from: usize) {
     let nz = reduction.nz;
     let constraints = &rq.constraints[from.min(rq.constraints.len())..];
     let rows = &mut rq.qp.c[from..from + constraints.len()];
-    for (con, row) in constraints.iter().zip(rows) {
+    for (con, row) in constraints.iter().zip(rows).filter(|(c, _)| which(c)) {
         let (off, d) = (offsets[con.contact], dims[con.contact]);
         let row = &mut row[..nz];
         row.fill(0.0);
@@ -367,7 +435,7 @@ impl ForceMethod for ActiveSet {
             out.reset(n, status);
             return Ok(());
         }
-        if !ws.reduced_qp.take_prepared(Method::ActiveSet) {
+        if !reuse_prepared(p, ws, Method::ActiveSet)? {
             ws.reduced_qp.load_constraints(p)?;
             if ws.reduction.nz > 0 {
                 prepare_reduced(p, ws)?;

@@ -2,7 +2,7 @@
 //! planes `u·f_t ≤ μ f_z` (an outer approximation), starting with 8 per contact, plus one cut at
 //! the violating direction per violated cone per round, warm started from the previous round's
 //! active set, until every cone holds to 1e-10 relative.
-use super::active_set::{prepare_reduced, reduce_rows, resume_qp, solve_prepared};
+use super::active_set::{prepare_reduced, reduce_rows, resume_qp, reuse_prepared, solve_prepared};
 use super::{ForceMethod, Outcome, Problem, Workspace};
 use crate::force::problem::{Distribution, NotApplicable, Status};
 use crate::force::verify::tangential;
@@ -50,8 +50,7 @@ impl ForceMethod for ExactCone {
         }
         // The base rows and the initial tangent planes are the prepared problem; a previous
         // solve's cuts are dropped (cold) — every solve refines from the same start.
-        let prepared = ws.reduced_qp.take_prepared(Method::ExactCone);
-        if !prepared {
+        if !reuse_prepared(p, ws, Method::ExactCone)? {
             ws.reduced_qp.load_constraints(p)?;
             // Drop any pyramid facets: the cone replaces them.
             ws.reduced_qp

@@ -63,6 +63,13 @@ impl Workspace {
         self.reduced_qp.invalidate();
     }
 
+    /// Forgets the terms of the robot state and marks the reduced QP's torque rows stale (the
+    /// rows of the geometry stay): a robot's Jacobian or τ̂ changed.
+    pub(crate) fn invalidate_robot_state(&mut self) {
+        self.terms_valid = false;
+        self.reduced_qp.invalidate_robot_state();
+    }
+
     /// Computes the terms of `grasp`'s robot state unless they are still valid.
     pub(crate) fn ensure_terms(&mut self, grasp: &Grasp) {
         if !self.terms_valid {

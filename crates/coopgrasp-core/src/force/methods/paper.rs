@@ -343,7 +343,12 @@ fn solve(
     // Never return forces that break a constraint of the grasp as given.
     // The grasp's constraint list, kept while the robot state is unchanged, is the prepared
     // problem (one beyond the QP's capacity is checked constraint by constraint instead).
-    let listed = reduced.take_prepared(Method::Paper)
+    let reused = reduced.take_prepared(Method::Paper);
+    if reused && reduced.robot_rows_stale {
+        reduced.refresh_torque_constraints(grasp, terms);
+        reduced.robot_rows_stale = false;
+    }
+    let listed = reused
         || (reduced.load_constraints(problem).is_ok() && {
             reduced.mark_prepared(Method::Paper);
             true
