@@ -22,7 +22,8 @@
 //! reduced once per contact geometry, then solved per tick.
 //!
 //! Modules: [`problem`] (settings, status, result type), `reduction` (the shared null-space
-//! reduction), `verify` (independent constraint check of a result), `result` (filling a
+//! reduction), `terms` (the torque maps and objective blocks of a robot state, computed once
+//! per state), `verify` (independent constraint check of a result), `result` (filling a
 //! [`Distribution`]) and `methods` (one module per method). [`ForceSolver`] validates the input
 //! and dispatches; it owns the workspaces the methods share (warm starts, the cached reduction).
 //!

@@ -3,8 +3,12 @@
 //! `prepare` validates the whole grasp once and factorises the equilibrium's null-space
 //! reduction (Z and A⁺, constant in the object frame while the arms move); per tick only what
 //! changes is given and checked: the wrench (finite), and each robot's Jacobian and τ̂ through
-//! [`ForceProblem::set_robot_state`] (finite; the torque rows are then rebuilt in the reduced
-//! space from the cached Z — no re-reduction). The result is filled in place and borrowed.
+//! [`ForceProblem::set_robot_state`] (finite). What depends on the robot state — torque maps,
+//! objective blocks, the constraint list, the reduced Hessian and rows — is kept between solves
+//! until a state is set; then only the torque rows and the Hessian are recomputed, in the
+//! reduced space from the cached Z (no re-reduction; the friction, unilateral and torsion rows
+//! stay). Per wrench: G₀ = A⁺W, the gradient, the bounds and the QP. A prepared solve is
+//! bit-identical to one prepared from scratch. The result is filled in place and borrowed.
 use nalgebra::{SMatrix, Vector6};
 
 use super::problem::{Distribution, Settings, Status};
