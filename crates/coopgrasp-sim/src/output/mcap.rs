@@ -951,3 +951,59 @@ fn arm_frames(arm: &ArmDescription, q: &[f64]) -> (Vec<Frame>, Frame) {
         .collect();
     (frames, tool)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A non-finite number stops the write with the topic and the field's path; a string that
+    /// holds the word `null` (which triggers the search) is not one.
+    #[test]
+    fn a_non_finite_number_is_an_error_naming_its_field() {
+        let mut out = Output {
+            sink: Sink::Memory(Vec::new()),
+            channels: BTreeMap::new(),
+            sequence: 0,
+            bytes: Vec::new(),
+        };
+        #[derive(Serialize)]
+        struct Message<'a> {
+            contacts: [PoseInFrame<'a>; 2],
+            robot: &'a str,
+        }
+        let at = |y: f64| PoseInFrame {
+            frame_id: "world",
+            pose: pose(&Vector3::new(0.0, y, 0.0), &Matrix3::identity()),
+            timestamp: stamp(0.5),
+        };
+        out.write(
+            "/x",
+            0.5,
+            &Message {
+                contacts: [at(1.0), at(2.0)],
+                robot: "nullarm",
+            },
+        )
+        .unwrap();
+        match out.write(
+            "/x",
+            0.5,
+            &Message {
+                contacts: [at(1.0), at(f64::NAN)],
+                robot: "a",
+            },
+        ) {
+            Err(LogError::NonFinite { topic, field, t }) => {
+                assert_eq!(
+                    (topic.as_str(), field.as_str(), t),
+                    ("/x", "contacts[1].pose.position.y", 0.5)
+                )
+            }
+            other => panic!("expected a non-finite error, got {other:?}"),
+        }
+        let Sink::Memory(messages) = &out.sink else {
+            unreachable!()
+        };
+        assert_eq!(messages.len(), 1, "the bad message is not written");
+    }
+}
