@@ -52,6 +52,12 @@ pub struct QpWorkspace {
     /// Lagrange multipliers (≥ 0), by constraint index.
     pub lambda: [f64; QP_MAX_CONSTRAINTS],
     j: [[f64; QP_MAX_VARS]; QP_MAX_VARS],
+    /// J = L⁻ᵀ of the last factorisation, before any constraint changed it.
+    j0: [[f64; QP_MAX_VARS]; QP_MAX_VARS],
+    /// Counts factorisations (and size changes): names the factor in `j0`.
+    generation: u64,
+    /// Whether `j0` holds the factor of `generation` (false after a failed factorisation).
+    factor_valid: bool,
     r: [[f64; QP_MAX_VARS]; QP_MAX_VARS],
     d: [f64; QP_MAX_VARS],
     z: [f64; QP_MAX_VARS],
@@ -87,6 +93,9 @@ impl QpWorkspace {
             x: [0.0; QP_MAX_VARS],
             lambda: [0.0; QP_MAX_CONSTRAINTS],
             j: [[0.0; QP_MAX_VARS]; QP_MAX_VARS],
+            j0: [[0.0; QP_MAX_VARS]; QP_MAX_VARS],
+            generation: 0,
+            factor_valid: false,
             r: [[0.0; QP_MAX_VARS]; QP_MAX_VARS],
             d: [0.0; QP_MAX_VARS],
             z: [0.0; QP_MAX_VARS],
@@ -128,6 +137,10 @@ impl QpWorkspace {
         if n != self.n || m < self.m {
             self.n_previous = 0;
         }
+        if n != self.n {
+            // The kept factor is of another size.
+            self.generation += 1;
+        }
         self.n = n;
         self.m = m;
         Ok(())
@@ -159,14 +172,10 @@ impl QpWorkspace {
     /// `warm = true` the constraints active at the previous solution are tried first.
     pub fn solve(&mut self, warm: bool) -> QpStatus {
         let n = self.n;
-        let m = self.m;
-        self.iterations = 0;
-        self.n_conflict = 0;
-        for i in 0..m {
-            self.lambda[i] = 0.0;
-            self.is_active[i] = false;
-            self.excluded[i] = false;
-        }
+        self.reset_state();
+        // A new factor, valid once it is complete.
+        self.generation += 1;
+        self.factor_valid = false;
         // Cholesky H = L Lᵀ (lower triangle of h holds L).
         let mut trace_h = 0.0;
         for i in 0..n {
@@ -191,6 +200,50 @@ impl QpWorkspace {
                 self.j[row][col] = s / self.h[row][row];
             }
         }
+        for row in 0..n {
+            self.j0[row][..n].copy_from_slice(&self.j[row][..n]);
+        }
+        self.factor_valid = true;
+        self.start(warm)
+    }
+
+    /// The factor of the last [`QpWorkspace::solve`] (its Hessian): pass it to
+    /// [`QpWorkspace::solve_with_factor`] while the Hessian is unchanged (it refuses a factor
+    /// that failed or was replaced).
+    pub fn factor(&self) -> u64 {
+        self.generation
+    }
+
+    /// [`QpWorkspace::solve`] with the Hessian factorised by an earlier solve, named by
+    /// `factor` ([`QpWorkspace::factor`]): `h` is not read, only `g`, `c`, `b` are new. `None`
+    /// (nothing done) when that factor is no longer the workspace's (another Hessian was
+    /// factorised since, or the size changed).
+    pub fn solve_with_factor(&mut self, factor: u64, warm: bool) -> Option<QpStatus> {
+        if factor != self.generation || !self.factor_valid {
+            return None;
+        }
+        let n = self.n;
+        self.reset_state();
+        for row in 0..n {
+            self.j[row][..n].copy_from_slice(&self.j0[row][..n]);
+        }
+        Some(self.start(warm))
+    }
+
+    /// Clears the multipliers and flags of a new solve.
+    fn reset_state(&mut self) {
+        self.iterations = 0;
+        self.n_conflict = 0;
+        for i in 0..self.m {
+            self.lambda[i] = 0.0;
+            self.is_active[i] = false;
+            self.excluded[i] = false;
+        }
+    }
+
+    /// From J = L⁻ᵀ: the unconstrained minimum, then the active-set iterations.
+    fn start(&mut self, warm: bool) -> QpStatus {
+        let n = self.n;
         // Unconstrained minimum x = −H⁻¹ g = −J Jᵀ g.
         for i in 0..n {
             let mut s = 0.0;

@@ -40,6 +40,8 @@ pub(crate) struct ReducedQp {
     pub(crate) robot_rows_stale: bool,
     /// The regularisation added to Q's diagonal when H was built.
     reg: f64,
+    /// The QP's factor of H (`h_saved`), while H is unchanged ([`QpWorkspace::factor`]).
+    factor: Option<u64>,
 }
 
 impl ReducedQp {
@@ -53,6 +55,7 @@ impl ReducedQp {
             prepared_len: 0,
             robot_rows_stale: false,
             reg: 0.0,
+            factor: None,
         }
     }
 
@@ -201,6 +204,7 @@ fn prepare_hessian(p: &Problem<'_>, ws: &mut Workspace) -> Result<(), Error> {
     }
     let reg = p.settings.regularization() * (1.0 + trace / m as f64);
     rq.reg = reg;
+    rq.factor = None;
     for j in 0..grasp.contacts.len() {
         let q = &terms.blocks[j].0;
         let off = grasp.offset(j);
@@ -380,10 +384,19 @@ fn run_qp(
     let nz = ws.reduction.nz;
     let rq = &mut ws.reduced_qp;
     rq.qp.resize(nz, rq.constraints.len())?;
-    for r in 0..nz {
-        rq.qp.h[r][..nz].copy_from_slice(&rq.h_saved[r][..nz]);
-    }
-    let status = rq.qp.solve(warm);
+    // H is factorised once per Hessian (the same bits as factorising it anew each solve).
+    let reused = rq.factor.and_then(|f| rq.qp.solve_with_factor(f, warm));
+    let status = match reused {
+        Some(status) => status,
+        None => {
+            for r in 0..nz {
+                rq.qp.h[r][..nz].copy_from_slice(&rq.h_saved[r][..nz]);
+            }
+            let status = rq.qp.solve(warm);
+            rq.factor = (status != QpStatus::NotConvex).then(|| rq.qp.factor());
+            status
+        }
+    };
     qp_outcome(p, ws, status, out);
     Ok(())
 }
