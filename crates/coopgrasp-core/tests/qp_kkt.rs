@@ -132,4 +132,26 @@ proptest! {
             }
         }
     }
+
+    /// A kept factor gives, bit for bit, what factorising the same Hessian again gives, for new
+    /// g and b; a factor that was replaced (another Hessian factorised since) is refused.
+    #[test]
+    fn a_kept_factor_gives_the_fresh_answer((n, m, l, g, c, b) in problem(), shift in proptest::collection::vec(-0.5..0.5f64, 10)) {
+        let mut w = Box::new(QpWorkspace::new(n, m).unwrap());
+        load(&mut w, n, m, &l, &g, &c, &b);
+        let first = w.solve(false);
+        prop_assume!(first != QpStatus::NotConvex);
+        let factor = w.factor();
+        let g2: Vec<f64> = g.iter().zip(shift.iter().cycle()).map(|(a, s)| a + s).collect();
+        let b2: Vec<f64> = b.iter().zip(shift.iter().cycle()).map(|(a, s)| a - s).collect();
+        load(&mut w, n, m, &l, &g2, &c, &b2);
+        let kept = w.solve_with_factor(factor, false).expect("the factor is still the workspace's");
+        let (xk, lk) = (w.x[..n].to_vec(), w.lambda[..m].to_vec());
+        load(&mut w, n, m, &l, &g2, &c, &b2);
+        let fresh = w.solve(false);
+        prop_assert_eq!(kept, fresh);
+        prop_assert_eq!(&xk[..], &w.x[..n]);
+        prop_assert_eq!(&lk[..], &w.lambda[..m]);
+        prop_assert!(w.solve_with_factor(factor, false).is_none(), "a replaced factor is refused");
+    }
 }
