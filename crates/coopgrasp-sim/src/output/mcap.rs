@@ -16,6 +16,11 @@
 //! Foxglove; this keeps logs reproducible byte for byte). Frame ids have no leading slash. A
 //! non-finite number is never written: it stops the run with the topic and field. The file is
 //! flushed every simulated second, so a killed run loses at most its last second.
+//!
+//! Messages are typed records (`#[derive(Serialize)]`, fields in alphabetical order: the bytes
+//! of the `serde_json::Value` encoding they replaced) serialised into one reused buffer; scene
+//! and frame lists are reused between samples. Chunks are zstd level 1 (the writer thread is
+//! what a logged run waits for).
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
