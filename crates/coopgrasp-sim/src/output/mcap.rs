@@ -18,8 +18,10 @@
 //! flushed every simulated second, so a killed run loses at most its last second.
 //!
 //! Messages are typed records (`#[derive(Serialize)]`, fields in alphabetical order: the bytes
-//! of the `serde_json::Value` encoding they replaced) serialised into one reused buffer; scene
-//! and frame lists are reused between samples. Chunks are zstd level 1 (the writer thread is
+//! of the `serde_json::Value` encoding they replaced) serialised into one reused buffer; the
+//! scene's primitive lists and the frames' placements are reused between samples (the small
+//! per-message record lists that borrow names are still built per sample, on the writer
+//! thread). Chunks are zstd level 1 (the writer thread is
 //! what a logged run waits for).
 use std::collections::BTreeMap;
 use std::fs::File;
