@@ -524,8 +524,8 @@ fn push3(out: &mut Vec<f64>, v: &Vector3<f64>) {
 }
 
 fn push_quaternion(out: &mut Vec<f64>, r: &Matrix3<f64>) -> Vector3<f64> {
-    // As the MCAP writer (`output::mcap`) computes them.
-    let q = UnitQuaternion::from_matrix(r);
+    // As the MCAP writer computes them.
+    let q = coopgrasp_sim::output::mcap::log_quaternion(r);
     out.extend_from_slice(&[q.i, q.j, q.k, q.w]);
     rpy_of_quaternion(q.i, q.j, q.k, q.w)
 }

@@ -203,11 +203,16 @@ struct Quat {
     z: f64,
 }
 
+/// The quaternion the log writes for the rotation `r` (what `coopgrasp.run`'s arrays must
+/// match bit for bit): the closed-form conversion (Shepperd), as `r` is a rotation to rounding
+/// (kinematics, the plants' re-orthonormalised state); `from_matrix` would first
+/// re-orthonormalise it by an iteration started at the identity, a sixth of the writer's time.
+pub fn log_quaternion(r: &Matrix3<f64>) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(*r))
+}
+
 fn quat(r: &Matrix3<f64>) -> Quat {
-    // The closed-form conversion (Shepperd): `r` is a rotation to rounding (kinematics, the
-    // plants' re-orthonormalised state); `from_matrix` would first re-orthonormalise it by an
-    // iteration started at the identity, a sixth of the writer's time.
-    let q = UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(*r));
+    let q = log_quaternion(r);
     Quat {
         w: q.w,
         x: q.i,
