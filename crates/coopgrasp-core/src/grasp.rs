@@ -401,6 +401,20 @@ impl Grasp {
         self.contacts.iter().map(|c| c.model.dim()).sum()
     }
 
+    /// Per contact, the offset of its unknowns in G and their number (for loops over many
+    /// constraints: [`Grasp::offset`] sums over the contacts before).
+    pub(crate) fn offsets_and_dims(&self) -> ([usize; MAX_CONTACTS], [usize; MAX_CONTACTS]) {
+        let mut offsets = [0usize; MAX_CONTACTS];
+        let mut dims = [0usize; MAX_CONTACTS];
+        let mut off = 0;
+        for (j, c) in self.contacts.iter().enumerate() {
+            offsets[j] = off;
+            dims[j] = c.model.dim();
+            off += dims[j];
+        }
+        (offsets, dims)
+    }
+
     /// Offset of contact `j`'s unknowns in G.
     pub fn offset(&self, j: usize) -> usize {
         self.contacts[..j].iter().map(|c| c.model.dim()).sum()

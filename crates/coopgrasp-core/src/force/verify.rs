@@ -1,7 +1,7 @@
 //! Independent verification of a result: re-evaluates every linear constraint of the grasp (and
 //! the exact cone with `FrictionModel::Cone`) at the forces a method returns, so that forces
 //! breaking a constraint are never reported as a solution.
-use crate::grasp::{ConstraintId, FrictionModel, Grasp, LocalConstraint, MAX_CONTACTS};
+use crate::grasp::{ConstraintId, FrictionModel, Grasp, LocalConstraint};
 use crate::math;
 
 /// The scale that relative tolerances multiply: `1 + |W|`.
@@ -52,14 +52,7 @@ fn worst_violation(
             worst = Some((id, v));
         }
     };
-    // Offsets once (`Grasp::offset` sums over the contacts before).
-    let mut offsets = [0usize; MAX_CONTACTS];
-    let mut dims = [0usize; MAX_CONTACTS];
-    let mut off = 0;
-    for (j, c) in grasp.contacts.iter().enumerate() {
-        (offsets[j], dims[j]) = (off, c.model.dim());
-        off += dims[j];
-    }
+    let (offsets, dims) = grasp.offsets_and_dims();
     linear_constraints(&mut |c: LocalConstraint| {
         let (off, dim) = (offsets[c.contact], dims[c.contact]);
         let lhs: f64 = (0..dim).map(|k| c.coeffs[k] * g[off + k]).sum();

@@ -14,9 +14,7 @@ use crate::error::Error;
 use crate::force::problem::{Distribution, NotApplicable, SolverFailure, Status};
 use crate::force::terms::ContactTerms;
 use crate::force::verify::most_violated;
-use crate::grasp::{
-    ConstraintId, FrictionModel, Grasp, LocalConstraint, MAX_CONTACTS, MAX_UNKNOWNS,
-};
+use crate::grasp::{ConstraintId, FrictionModel, Grasp, LocalConstraint, MAX_UNKNOWNS};
 use crate::options::Method;
 use crate::qp::{QpStatus, QpWorkspace, QP_MAX_CONSTRAINTS};
 
@@ -290,20 +288,6 @@ pub(crate) fn solve_prepared(
     run_qp(p, ws, warm, out)
 }
 
-/// Per contact, the offset of its unknowns in G and their number.
-fn offsets_and_dims(p: &Problem<'_>) -> ([usize; MAX_CONTACTS], [usize; MAX_CONTACTS]) {
-    // offset() is a sum over the contacts before: computed once.
-    let mut offsets = [0usize; MAX_CONTACTS];
-    let mut dims = [0usize; MAX_CONTACTS];
-    let mut off = 0;
-    for (j, c) in p.grasp.contacts.iter().enumerate() {
-        offsets[j] = off;
-        dims[j] = c.model.dim();
-        off += dims[j];
-    }
-    (offsets, dims)
-}
-
 /// Reduces constraints `from..` into QP rows: `a·g_j ≤ b` → `(−a Z_j) x ≥ −(b − a·G₀_j)`.
 pub(crate) fn reduce_rows(p: &Problem<'_>, ws: &mut Workspace, from: usize) {
     reduce_row_coefficients(p, ws, from, |_| true);
@@ -317,7 +301,7 @@ fn reduce_row_coefficients(
     from: usize,
     which: impl Fn(&LocalConstraint) -> bool,
 ) {
-    let (offsets, dims) = offsets_and_dims(p);
+    let (offsets, dims) = p.grasp.offsets_and_dims();
     let Workspace {
         reduction,
         reduced_qp: rq,
@@ -342,7 +326,7 @@ fn reduce_row_coefficients(
 
 /// The bounds `−(b − a·G₀_j)` of constraints `from..` (they follow the wrench through G₀).
 fn reduce_bounds(p: &Problem<'_>, ws: &mut Workspace, from: usize) {
-    let (offsets, dims) = offsets_and_dims(p);
+    let (offsets, dims) = p.grasp.offsets_and_dims();
     let Workspace {
         reduction,
         reduced_qp: rq,
