@@ -27,8 +27,10 @@ fn clarabel_feasible(rows: &[usize], n: usize, c: &[f64], b: &[f64]) -> bool {
     let p = CscMatrix::new_from_triplets(n, n, vec![], vec![], vec![]);
     let rhs: Vec<f64> = rows.iter().map(|&r| -b[r]).collect();
     let cones = [SupportedConeT::NonnegativeConeT(rows.len())];
+    // (a nearly degenerate LP can need more than the default 200 iterations for its verdict)
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
+        .max_iter(5000)
         .build()
         .unwrap();
     let mut lp = DefaultSolver::new(&p, &vec![0.0; n], &a, &rhs, &cones, settings).unwrap();
