@@ -9,7 +9,7 @@ use nalgebra::Vector6;
 use crate::error::{check_vector, Error};
 use crate::kinematics::{fk_unchecked, joint_motion};
 use crate::linalg;
-use crate::model::{Data, JointKind, Model};
+use crate::model::{DataOf, JointKind, Model};
 use crate::spatial::{act_force, act_inv_motion, Force, Inertia, Motion};
 
 #[inline(always)]
@@ -34,9 +34,9 @@ fn check_state(q: &[f64], v: &[f64], a: Option<&[f64]>, n: usize) -> Result<(), 
     Ok(())
 }
 
-fn rnea_forward(
+fn rnea_forward<const D: usize>(
     model: &Model,
-    data: &mut Data,
+    data: &mut DataOf<D>,
     q: &[f64],
     v: &[f64],
     a: Option<&[f64]>,
@@ -48,9 +48,9 @@ fn rnea_forward(
 
 /// [`rnea_forward`] from the placements of the last forward-kinematics pass.
 #[inline(always)]
-fn rnea_forward_placed(
+fn rnea_forward_placed<const D: usize>(
     model: &Model,
-    data: &mut Data,
+    data: &mut DataOf<D>,
     v: &[f64],
     a: Option<&[f64]>,
     gravity: bool,
@@ -83,7 +83,7 @@ fn rnea_forward_placed(
 }
 
 #[inline(always)]
-fn rnea_backward(model: &Model, data: &mut Data) {
+fn rnea_backward<const D: usize>(model: &Model, data: &mut DataOf<D>) {
     for i in (0..model.nq()).rev() {
         let joint = &model.joints[i];
         data.tau[i] = s_dot_force(joint.kind, &data.force[i]);
@@ -97,9 +97,9 @@ fn rnea_backward(model: &Model, data: &mut Data) {
 /// The checked RNEA behind [`rnea`], [`rnea_with_tool_wrench`] and [`nonlinear_effects`]:
 /// checks `q`, `v`, `a` (q̈ = 0 if `None`) and the tool wrench, then leaves the torques in
 /// `data.tau`; returns `nq`.
-fn inverse_dynamics(
+fn inverse_dynamics<const D: usize>(
     model: &Model,
-    data: &mut Data,
+    data: &mut DataOf<D>,
     q: &[f64],
     v: &[f64],
     a: Option<&[f64]>,
@@ -115,9 +115,9 @@ fn inverse_dynamics(
 }
 
 /// RNEA's passes from the placements of the last forward-kinematics pass (inputs checked).
-fn inverse_dynamics_placed(
+fn inverse_dynamics_placed<const D: usize>(
     model: &Model,
-    data: &mut Data,
+    data: &mut DataOf<D>,
     v: &[f64],
     a: Option<&[f64]>,
     tool_wrench: Option<&Vector6<f64>>,
@@ -141,27 +141,29 @@ fn inverse_dynamics_placed(
 
 /// Inverse dynamics `τ = M(q)q̈ + C(q,q̇)q̇ + g(q)`; the torques are left in `data.tau` and
 /// returned as a slice.
-pub fn rnea<'d>(
+pub fn rnea<'d, const D: usize>(
     model: &Model,
-    data: &'d mut Data,
+    data: &'d mut DataOf<D>,
     q: &[f64],
     v: &[f64],
     a: &[f64],
 ) -> Result<&'d [f64], Error> {
+    data.check_capacity(model)?;
     let n = inverse_dynamics(model, data, q, v, Some(a), None)?;
     Ok(&data.tau[..n])
 }
 
 /// Inverse dynamics with the tool applying the wrench `tool_wrench = [f; n]` (world axes, moment
 /// about the tool origin) to its environment: `τ = M q̈ + H + Jᵀ f` (seed eq. 30).
-pub fn rnea_with_tool_wrench<'d>(
+pub fn rnea_with_tool_wrench<'d, const D: usize>(
     model: &Model,
-    data: &'d mut Data,
+    data: &'d mut DataOf<D>,
     q: &[f64],
     v: &[f64],
     a: &[f64],
     tool_wrench: &Vector6<f64>,
 ) -> Result<&'d [f64], Error> {
+    data.check_capacity(model)?;
     let n = inverse_dynamics(model, data, q, v, Some(a), Some(tool_wrench))?;
     Ok(&data.tau[..n])
 }
@@ -170,13 +172,14 @@ pub fn rnea_with_tool_wrench<'d>(
 /// [`crate::point_jacobian`] uses them), for a caller that has just run
 /// [`crate::forward_kinematics`] or [`crate::jacobian`] at the same `q` (the controller, once
 /// per arm and tick): the same torques, bit for bit, without a second pass. `v`, `a`: `nq`.
-pub fn rnea_with_tool_wrench_from_placements<'d>(
+pub fn rnea_with_tool_wrench_from_placements<'d, const D: usize>(
     model: &Model,
-    data: &'d mut Data,
+    data: &'d mut DataOf<D>,
     v: &[f64],
     a: &[f64],
     tool_wrench: &Vector6<f64>,
 ) -> Result<&'d [f64], Error> {
+    data.check_capacity(model)?;
     let n = model.nq();
     check_vector("v", v, n)?;
     check_vector("a", a, n)?;
@@ -186,26 +189,28 @@ pub fn rnea_with_tool_wrench_from_placements<'d>(
 }
 
 /// Nonlinear effects `H(q, q̇) = C(q, q̇)q̇ + g(q)` (RNEA with q̈ = 0), in `data.nle`.
-pub fn nonlinear_effects<'d>(
+pub fn nonlinear_effects<'d, const D: usize>(
     model: &Model,
-    data: &'d mut Data,
+    data: &'d mut DataOf<D>,
     q: &[f64],
     v: &[f64],
 ) -> Result<&'d [f64], Error> {
+    data.check_capacity(model)?;
     let n = inverse_dynamics(model, data, q, v, None, None)?;
     data.nle[..n].copy_from_slice(&data.tau[..n]);
     Ok(&data.nle[..n])
 }
 
 /// Gravity torques `g(q)` (RNEA with q̇ = q̈ = 0), in `data.tau`.
-pub fn gravity_torques<'d>(
+pub fn gravity_torques<'d, const D: usize>(
     model: &Model,
-    data: &'d mut Data,
+    data: &'d mut DataOf<D>,
     q: &[f64],
 ) -> Result<&'d [f64], Error> {
+    data.check_capacity(model)?;
     let n = model.nq();
     check_vector("q", q, n)?;
-    let zeros = [0.0; crate::MAX_DOF];
+    let zeros = [0.0; D];
     rnea_forward(model, data, q, &zeros[..n], None, true);
     rnea_backward(model, data);
     Ok(&data.tau[..n])
@@ -218,12 +223,13 @@ pub fn gravity_torques<'d>(
 /// stage). Each equals, bit for bit, what [`crate::forward_kinematics`],
 /// [`crate::jacobian`], [`crate::jacobian_drift`], [`crba`] and [`nonlinear_effects`] give.
 /// `q`, `v`: `nq` each.
-pub fn dynamics_terms(
+pub fn dynamics_terms<const D: usize>(
     model: &Model,
-    data: &mut Data,
+    data: &mut DataOf<D>,
     q: &[f64],
     v: &[f64],
 ) -> Result<(crate::Pose, Vector6<f64>), Error> {
+    data.check_capacity(model)?;
     let n = model.nq();
     check_state(q, v, None, n)?;
     fk_unchecked(model, data, q);
@@ -240,7 +246,8 @@ pub fn dynamics_terms(
 
 /// Joint-space mass matrix `M(q)` by the composite-rigid-body algorithm, into
 /// `data.mass_matrix` (both triangles filled).
-pub fn crba(model: &Model, data: &mut Data, q: &[f64]) -> Result<(), Error> {
+pub fn crba<const D: usize>(model: &Model, data: &mut DataOf<D>, q: &[f64]) -> Result<(), Error> {
+    data.check_capacity(model)?;
     let n = model.nq();
     check_vector("q", q, n)?;
     fk_unchecked(model, data, q);
@@ -269,7 +276,7 @@ fn world_motion_subspace(kind: JointKind, world_from_joint: &crate::Pose) -> Mot
 /// inertias, and `M[j,i] = S_jᵀ (I_i^c S_i)` is a 6-term dot product, instead of transforming a
 /// force up the chain for every entry.
 #[inline]
-fn crba_unchecked(model: &Model, data: &mut Data) {
+fn crba_unchecked<const D: usize>(model: &Model, data: &mut DataOf<D>) {
     let n = model.nq();
     if model.is_serial() {
         // One backward sweep with the running sum in registers.
@@ -312,13 +319,14 @@ fn crba_unchecked(model: &Model, data: &mut Data) {
 
 /// Forward dynamics `q̈ = M(q)⁻¹ (τ − H(q, q̇))`, into `data.ddq`. Returns an error if `M` is
 /// not positive definite (a massless chain).
-pub fn forward_dynamics<'d>(
+pub fn forward_dynamics<'d, const D: usize>(
     model: &Model,
-    data: &'d mut Data,
+    data: &'d mut DataOf<D>,
     q: &[f64],
     v: &[f64],
     tau: &[f64],
 ) -> Result<&'d [f64], Error> {
+    data.check_capacity(model)?;
     let n = model.nq();
     check_vector("tau", tau, n)?;
     nonlinear_effects(model, data, q, v)?;
@@ -341,7 +349,13 @@ pub fn forward_dynamics<'d>(
 }
 
 /// Kinetic energy `½ q̇ᵀ M q̇` (from body velocities).
-pub fn kinetic_energy(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) -> Result<f64, Error> {
+pub fn kinetic_energy<const D: usize>(
+    model: &Model,
+    data: &mut DataOf<D>,
+    q: &[f64],
+    v: &[f64],
+) -> Result<f64, Error> {
+    data.check_capacity(model)?;
     let n = model.nq();
     check_state(q, v, None, n)?;
     rnea_forward(model, data, q, v, None, false);
@@ -354,7 +368,12 @@ pub fn kinetic_energy(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) -> R
 }
 
 /// Potential energy `−Σ mᵢ g·cᵢ` (zero at the base origin).
-pub fn potential_energy(model: &Model, data: &mut Data, q: &[f64]) -> Result<f64, Error> {
+pub fn potential_energy<const D: usize>(
+    model: &Model,
+    data: &mut DataOf<D>,
+    q: &[f64],
+) -> Result<f64, Error> {
+    data.check_capacity(model)?;
     check_vector("q", q, model.nq())?;
     fk_unchecked(model, data, q);
     let mut e = 0.0;

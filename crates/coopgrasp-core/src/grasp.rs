@@ -134,38 +134,43 @@ impl FrictionModel {
     }
 }
 
+/// The robot terms at the default capacity ([`MAX_DOF`] joints).
+pub type RobotTerms = RobotTermsOf<MAX_DOF>;
+
 /// The robot behind a contact: its contact Jacobian and torque terms (seed eq. 11, 18).
+///
+/// Sized for robots of at most `D` joints; [`RobotTerms`] is the default ([`MAX_DOF`]).
 #[derive(Debug, Clone, PartialEq)]
-pub struct RobotTerms {
+pub struct RobotTermsOf<const D: usize> {
     /// Joints.
     pub nq: usize,
     /// Contact Jacobian, common frame: rows 0–2 the contact point's velocity, rows 3–5 the
     /// angular velocity (needed only for soft-finger and rigid contacts).
-    pub jacobian: SMatrix<f64, 6, MAX_DOF>,
+    pub jacobian: SMatrix<f64, 6, D>,
     /// Torque limits τ_max (N·m; ∞ for none).
-    pub tau_max: [f64; MAX_DOF],
+    pub tau_max: [f64; D],
     /// The robot's own dynamics torque τ̂ (gravity and inertia), for the objective and the
     /// optional total-torque limits.
-    pub tau_hat: [f64; MAX_DOF],
+    pub tau_hat: [f64; D],
     /// Diagonal weights qⱼ of the weighted-torque objective.
-    pub weights: [f64; MAX_DOF],
+    pub weights: [f64; D],
     /// Limit the total torque τ̂ + Jᵀf instead of Jᵀf alone.
     pub limit_total_torque: bool,
 }
 
-impl RobotTerms {
+impl<const D: usize> RobotTermsOf<D> {
     /// A robot with `nq` joints, a translational Jacobian `jacobian` (3 × nq, column-major
     /// slice), no torque limits, zero τ̂, unit weights.
     pub fn new(nq: usize) -> Result<Self, Error> {
-        if nq > MAX_DOF {
-            return Err(Error::TooManyJoints { max: MAX_DOF });
+        if nq > D {
+            return Err(Error::TooManyJoints { max: D });
         }
-        Ok(RobotTerms {
+        Ok(RobotTermsOf {
             nq,
             jacobian: SMatrix::zeros(),
-            tau_max: [f64::INFINITY; MAX_DOF],
-            tau_hat: [0.0; MAX_DOF],
-            weights: [1.0; MAX_DOF],
+            tau_max: [f64::INFINITY; D],
+            tau_hat: [0.0; D],
+            weights: [1.0; D],
             limit_total_torque: false,
         })
     }
@@ -260,13 +265,19 @@ pub struct LocalConstraint {
     pub bound: f64,
 }
 
+/// The grasp at the default capacity ([`MAX_CONTACTS`] contacts, [`MAX_DOF`] joints per robot).
+pub type Grasp = GraspOf<MAX_CONTACTS, MAX_DOF>;
+
 /// The force-distribution problem: a grasp, the wrench the contacts must apply, and the limits.
+///
+/// Sized for at most `C` contacts whose robots have at most `D` joints each; [`Grasp`] is the
+/// default ([`MAX_CONTACTS`], [`MAX_DOF`]), e.g. `GraspOf<3, 6>` the paper's three arms.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Grasp {
+pub struct GraspOf<const C: usize, const D: usize> {
     /// The contacts.
-    pub contacts: ArrayVec<Contact, MAX_CONTACTS>,
+    pub contacts: ArrayVec<Contact, C>,
     /// Per contact, the robot terms (Jacobian, torque limits, weights) when known.
-    pub robots: ArrayVec<Option<RobotTerms>, MAX_CONTACTS>,
+    pub robots: ArrayVec<Option<RobotTermsOf<D>>, C>,
     /// Friction representation.
     pub friction: FrictionModel,
     /// Minimum normal force (N, ≥ 0; the paper: 0).
@@ -276,7 +287,19 @@ pub struct Grasp {
     pub identity_objective: bool,
 }
 
-impl Grasp {
+impl<const C: usize, const D: usize> GraspOf<C, D> {
+    /// A grasp with no contacts (not valid for a solve), built at compile time where it is a
+    /// `static`; contacts are pushed into it, or it is the target of a `clone_from`.
+    pub const fn empty() -> Self {
+        GraspOf {
+            contacts: ArrayVec::new_const(),
+            robots: ArrayVec::new_const(),
+            friction: FrictionModel::Pyramid { facets: 4 },
+            f_min: 0.0,
+            identity_objective: false,
+        }
+    }
+
     /// A grasp with the paper's defaults (4-facet pyramid, f_min = 0) and no robots.
     pub fn new(contacts: &[Contact]) -> Result<Self, Error> {
         if contacts.is_empty() {
@@ -286,14 +309,14 @@ impl Grasp {
                 got: 0,
             });
         }
-        if contacts.len() > MAX_CONTACTS {
+        if contacts.len() > C {
             return Err(Error::Dimension {
                 what: "contacts (capacity)",
-                expected: MAX_CONTACTS,
+                expected: C,
                 got: contacts.len(),
             });
         }
-        let mut g = Grasp {
+        let mut g = GraspOf {
             contacts: contacts.iter().copied().collect(),
             robots: contacts.iter().map(|_| None).collect(),
             friction: FrictionModel::Pyramid { facets: 4 },
@@ -358,6 +381,9 @@ impl Grasp {
                 }
             }
             if let Some(robot) = &self.robots[i] {
+                if robot.nq > D {
+                    return Err(Error::TooManyJoints { max: D });
+                }
                 if robot
                     .jacobian
                     .columns(0, robot.nq)
@@ -403,9 +429,9 @@ impl Grasp {
 
     /// Per contact, the offset of its unknowns in G and their number (for loops over many
     /// constraints: [`Grasp::offset`] sums over the contacts before).
-    pub(crate) fn offsets_and_dims(&self) -> ([usize; MAX_CONTACTS], [usize; MAX_CONTACTS]) {
-        let mut offsets = [0usize; MAX_CONTACTS];
-        let mut dims = [0usize; MAX_CONTACTS];
+    pub(crate) fn offsets_and_dims(&self) -> ([usize; C], [usize; C]) {
+        let mut offsets = [0usize; C];
+        let mut dims = [0usize; C];
         let mut off = 0;
         for (j, c) in self.contacts.iter().enumerate() {
             offsets[j] = off;
@@ -496,8 +522,8 @@ impl Grasp {
     /// The joint torques `J_jᵀ B_j g_j` that contact `j`'s unknowns cost its robot (rows beyond
     /// the robot's `nq` are zero). Uses the block structure of `B_j` (≈ 10× fewer flops than the
     /// dense product, measured: it dominated the solve time).
-    pub fn torque_map(&self, j: usize) -> Option<SMatrix<f64, MAX_DOF, 6>> {
-        let mut map = SMatrix::<f64, MAX_DOF, 6>::zeros();
+    pub fn torque_map(&self, j: usize) -> Option<SMatrix<f64, D, 6>> {
+        let mut map = SMatrix::<f64, D, 6>::zeros();
         self.torque_map_into(j, &mut map).then_some(map)
     }
 
@@ -505,7 +531,7 @@ impl Grasp {
     /// beyond left as they are), false without robot terms: the hot paths fill a buffer
     /// instead of moving a 768-byte matrix.
     #[inline]
-    pub fn torque_map_into(&self, j: usize, map: &mut SMatrix<f64, MAX_DOF, 6>) -> bool {
+    pub fn torque_map_into(&self, j: usize, map: &mut SMatrix<f64, D, 6>) -> bool {
         let Some(robot) = self.robots[j].as_ref() else {
             return false;
         };
@@ -549,7 +575,7 @@ impl Grasp {
         // The facet directions are the same for every contact: computed once per call (for up
         // to 16 facets; the trigonometry was a twentieth of a 3-contact solve).
         const CACHED: usize = 16;
-        let mut map = SMatrix::<f64, MAX_DOF, 6>::zeros();
+        let mut map = SMatrix::<f64, D, 6>::zeros();
         let mut directions = [(0.0, 0.0); CACHED];
         let mut inscribed = 1.0;
         if let FrictionModel::Pyramid { facets } = self.friction {
@@ -636,10 +662,10 @@ impl Grasp {
     /// `limit_total_torque`), as [`Grasp::for_each_linear_constraint`] lists it.
     pub(crate) fn torque_constraint(
         j: usize,
-        robot: &RobotTerms,
+        robot: &RobotTermsOf<D>,
         joint: usize,
         upper: bool,
-        map: &SMatrix<f64, MAX_DOF, 6>,
+        map: &SMatrix<f64, D, 6>,
     ) -> LocalConstraint {
         let limit = robot.tau_max[joint];
         let hat = if robot.limit_total_torque {
@@ -680,7 +706,7 @@ impl Grasp {
         if self.identity_objective {
             return (SMatrix::identity(), Vector6::zeros());
         }
-        let mut map = SMatrix::<f64, MAX_DOF, 6>::zeros();
+        let mut map = SMatrix::<f64, D, 6>::zeros();
         if self.torque_map_into(j, &mut map) {
             self.objective_block_of_map(j, &map)
         } else {
@@ -693,7 +719,7 @@ impl Grasp {
     pub fn objective_block_of_map(
         &self,
         j: usize,
-        map: &SMatrix<f64, MAX_DOF, 6>,
+        map: &SMatrix<f64, D, 6>,
     ) -> (SMatrix<f64, 6, 6>, Vector6<f64>) {
         match &self.robots[j] {
             Some(robot) if !self.identity_objective => {

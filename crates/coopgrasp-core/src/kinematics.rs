@@ -6,7 +6,7 @@ use nalgebra::{Matrix3, Vector3, Vector6};
 
 use crate::error::{check_vector, Error};
 use crate::math;
-use crate::model::{Data, Joint, JointKind, Model};
+use crate::model::{DataOf, Joint, JointKind, Model};
 use crate::rpy;
 use crate::spatial::{act_inv_motion, pose, Motion, Pose};
 
@@ -46,14 +46,19 @@ pub(crate) fn joint_motion(kind: JointKind, rate: f64) -> Motion {
 
 /// Placements of every joint frame and of the tool frame: fills `data.parent_from_joint`,
 /// `data.world_from_joint` and `data.world_from_tool`, and returns `world_from_tool`.
-pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) -> Result<Pose, Error> {
+pub fn forward_kinematics<const D: usize>(
+    model: &Model,
+    data: &mut DataOf<D>,
+    q: &[f64],
+) -> Result<Pose, Error> {
+    data.check_capacity(model)?;
     check_vector("q", q, model.nq())?;
     fk_unchecked(model, data, q);
     Ok(data.world_from_tool)
 }
 
 #[inline]
-pub(crate) fn fk_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
+pub(crate) fn fk_unchecked<const D: usize>(model: &Model, data: &mut DataOf<D>, q: &[f64]) {
     for (i, joint) in model.joints.iter().enumerate() {
         let local = joint_transform(joint, q[i]);
         data.parent_from_joint[i] = local;
@@ -84,7 +89,12 @@ fn supports(model: &Model, j: usize, mut i: usize) -> bool {
 
 /// Fills column `j` of a point Jacobian for a point at `point` (world) moved by joint `i`.
 #[inline(always)]
-fn jacobian_column(model: &Model, data: &Data, j: usize, point: &Vector3<f64>) -> Vector6<f64> {
+fn jacobian_column<const D: usize>(
+    model: &Model,
+    data: &DataOf<D>,
+    j: usize,
+    point: &Vector3<f64>,
+) -> Vector6<f64> {
     let frame = &data.world_from_joint[j];
     let axis = frame.rotation.matrix().column(2).into_owned();
     match model.joints[j].kind {
@@ -98,7 +108,12 @@ fn jacobian_column(model: &Model, data: &Data, j: usize, point: &Vector3<f64>) -
 
 /// Geometric Jacobian at the tool origin (world axes, `[linear; angular]`) into `data.jacobian`.
 /// Runs forward kinematics first.
-pub fn jacobian(model: &Model, data: &mut Data, q: &[f64]) -> Result<(), Error> {
+pub fn jacobian<const D: usize>(
+    model: &Model,
+    data: &mut DataOf<D>,
+    q: &[f64],
+) -> Result<(), Error> {
+    data.check_capacity(model)?;
     check_vector("q", q, model.nq())?;
     fk_unchecked(model, data, q);
     jacobian_placed(model, data);
@@ -107,7 +122,7 @@ pub fn jacobian(model: &Model, data: &mut Data, q: &[f64]) -> Result<(), Error> 
 
 /// The tool Jacobian from the placements of the last forward-kinematics pass.
 #[inline]
-pub(crate) fn jacobian_placed(model: &Model, data: &mut Data) {
+pub(crate) fn jacobian_placed<const D: usize>(model: &Model, data: &mut DataOf<D>) {
     let point = data.world_from_tool.translation.vector;
     for j in 0..model.nq() {
         let col = jacobian_column(model, data, j, &point);
@@ -118,13 +133,14 @@ pub(crate) fn jacobian_placed(model: &Model, data: &mut Data) {
 /// Jacobian of a point rigidly attached to joint `body`'s frame, at `point_world` (world
 /// coordinates), written into `out` (6 × nq, world axes). Uses the placements of the last
 /// forward-kinematics call. Columns of joints that do not move `body` are zero.
-pub fn point_jacobian(
+pub fn point_jacobian<const D: usize>(
     model: &Model,
-    data: &Data,
+    data: &DataOf<D>,
     body: usize,
     point_world: &Vector3<f64>,
-    out: &mut nalgebra::SMatrix<f64, 6, { crate::MAX_DOF }>,
+    out: &mut nalgebra::SMatrix<f64, 6, D>,
 ) -> Result<(), Error> {
+    data.check_capacity(model)?;
     if body >= model.nq() {
         return Err(Error::Dimension {
             what: "body index",
@@ -144,12 +160,13 @@ pub fn point_jacobian(
 
 /// The drift `J̇(q, q̇)·q̇` of the tool-origin Jacobian: the tool's classical acceleration
 /// `[p̈; ω̇]` (world axes) when `q̈ = 0`.
-pub fn jacobian_drift(
+pub fn jacobian_drift<const D: usize>(
     model: &Model,
-    data: &mut Data,
+    data: &mut DataOf<D>,
     q: &[f64],
     v: &[f64],
 ) -> Result<Vector6<f64>, Error> {
+    data.check_capacity(model)?;
     check_vector("q", q, model.nq())?;
     check_vector("v", v, model.nq())?;
     fk_unchecked(model, data, q);
@@ -160,11 +177,12 @@ pub fn jacobian_drift(
 /// [`point_jacobian`] uses them), for a caller that has just run [`forward_kinematics`] or
 /// [`jacobian`] at the same `q`: the same numbers, bit for bit, without a second pass. `v`:
 /// `nq`.
-pub fn jacobian_drift_from_placements(
+pub fn jacobian_drift_from_placements<const D: usize>(
     model: &Model,
-    data: &mut Data,
+    data: &mut DataOf<D>,
     v: &[f64],
 ) -> Result<Vector6<f64>, Error> {
+    data.check_capacity(model)?;
     check_vector("v", v, model.nq())?;
     Ok(drift_placed(model, data, v))
 }
@@ -172,7 +190,11 @@ pub fn jacobian_drift_from_placements(
 /// J̇q̇ at the tool from the placements of the last forward-kinematics pass (fills
 /// `data.velocity` and `data.acceleration`).
 #[inline]
-pub(crate) fn drift_placed(model: &Model, data: &mut Data, v: &[f64]) -> Vector6<f64> {
+pub(crate) fn drift_placed<const D: usize>(
+    model: &Model,
+    data: &mut DataOf<D>,
+    v: &[f64],
+) -> Vector6<f64> {
     for (i, joint) in model.joints.iter().enumerate() {
         let local = &data.parent_from_joint[i];
         let s_v = joint_motion(joint.kind, v[i]);
@@ -203,12 +225,13 @@ pub(crate) fn drift_placed(model: &Model, data: &mut Data, v: &[f64]) -> Vector6
 /// `J_a = diag(I₃, Ω_r(φ, θ, ψ)) · J` into `data.analytic_jacobian`, with `Ω_r` from
 /// [`rpy::rpy_rates_from_angular_velocity`]. Refuses configurations within `tolerance` of the
 /// θ = ±π/2 singularity.
-pub fn analytic_jacobian_rpy(
+pub fn analytic_jacobian_rpy<const D: usize>(
     model: &Model,
-    data: &mut Data,
+    data: &mut DataOf<D>,
     q: &[f64],
     tolerance: f64,
 ) -> Result<(), Error> {
+    data.check_capacity(model)?;
     jacobian(model, data, q)?;
     let angles = rpy::rpy_from_rotation(data.world_from_tool.rotation.matrix());
     let omega: Matrix3<f64> = rpy::rpy_rates_from_angular_velocity(angles, tolerance)?;

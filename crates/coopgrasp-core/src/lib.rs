@@ -27,8 +27,24 @@
 //! ## Architecture (Pinocchio style)
 //! An immutable [`Model`] and a preallocated [`Data`] workspace; algorithms are free functions,
 //! e.g. [`rnea`]`(&model, &mut data, q, v, a)`. Every joint's parent has a smaller index, so every
-//! pass is a plain loop. Nothing in the algorithms allocates: `Data` holds fixed-capacity arrays
-//! sized by [`MAX_DOF`], which is also what makes the crate usable without an allocator.
+//! pass is a plain loop. Nothing in the algorithms allocates: `Data` holds fixed-capacity arrays,
+//! which is also what makes the crate usable without an allocator.
+//!
+//! ## Capacities
+//! Every workspace's capacity is a const parameter, so that its size follows the problem:
+//! [`DataOf`]`<D>` (joints), [`GraspOf`]`<C, D>` and [`DistributionOf`]`<C, D>` (contacts,
+//! joints per robot), [`ForceSolverOf`]`<C, D, U, R>` and [`ForceProblemOf`]`<C, D, U, R>`
+//! (also unknowns and constraint rows), [`qp::QpWorkspaceOf`]`<N, M>`. The names without `Of`
+//! are the host defaults ([`MAX_DOF`] = 16 joints, [`MAX_CONTACTS`] = 8 contacts, 48
+//! unknowns, 384 rows: a [`ForceSolver`] is ≈ 360 kB, box it); a problem beyond a capacity is
+//! an [`Error`] naming it, never a panic. For a microcontroller, e.g. three point contacts on
+//! 6-joint arms: `ForceProblemOf<3, 6, 9, 64>` (23.6 kB on a 32-bit target), `GraspOf<3, 6>`,
+//! `DataOf<6>`; their `const fn` constructors ([`ForceProblemOf::unprepared`],
+//! [`ForceSolverOf::new_const`], [`DataOf::empty`], [`GraspOf::empty`], [`Model::empty`]) build
+//! them in `static`s with no stack temporary, and the `*_into` builders
+//! ([`paper_arm_into`], [`mdh::model_from_rows_into`]) fill them in place
+//! (`examples/embedded`, `docs/embedded.md`). The arithmetic does not depend on the capacity:
+//! a small one gives the default's results bit for bit (`tests/capacity.rs`).
 //!
 //! ## Where things live
 //! - Robots: [`model`] (the immutable [`Model`], [`Data`]), the builders [`mdh`] and `urdf`,
@@ -88,11 +104,12 @@ pub use dynamics::{
 };
 pub use error::Error;
 pub use force::{
-    Distribution, ForceProblem, ForceSolver, NotApplicable, Settings, SettingsBuilder,
-    SolverFailure, Status,
+    Distribution, DistributionOf, ForceProblem, ForceProblemOf, ForceSolver, ForceSolverOf,
+    NotApplicable, Settings, SettingsBuilder, SolverFailure, Status,
 };
 pub use grasp::{
-    ConstraintId, Contact, ContactModel, FrictionModel, Grasp, RobotTerms, MAX_CONTACTS,
+    ConstraintId, Contact, ContactModel, FrictionModel, Grasp, GraspOf, RobotTerms, RobotTermsOf,
+    MAX_CONTACTS, MAX_UNKNOWNS,
 };
 pub use ik::{
     ik_dls, ik_multi_start, DampedLeastSquares, IkError, IkRequest, IkResult, IkSettings,
@@ -104,8 +121,8 @@ pub use kinematics::{
     jacobian_drift_from_placements, point_jacobian,
 };
 pub use mdh::{MdhBuilder, MdhJoint};
-pub use model::{Data, Joint, JointKind, JointLimits, Model, MAX_DOF};
+pub use model::{Data, DataOf, Joint, JointKind, JointLimits, Model, MAX_DOF};
 pub use object::{object_wrench, RigidObject};
 pub use options::{ContactKind, FrictionKind, Method, UnknownName};
-pub use paper_arm::{paper_arm, paper_arm_at, PaperArmIk};
+pub use paper_arm::{paper_arm, paper_arm_at, paper_arm_into, PaperArmIk};
 pub use spatial::{Force, Inertia, Motion, Pose};

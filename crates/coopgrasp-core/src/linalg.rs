@@ -123,23 +123,23 @@ pub struct Elimination {
     pub nullity: usize,
 }
 
-/// Eliminates `k ≤ 6` linear equations `E g = rhs` on `m` unknowns, given `Eᵀ` in `et`
+/// Eliminates `k ≤ 6` linear equations `E g = rhs` on `m ≤ U` unknowns, given `Eᵀ` in `et`
 /// (m × k, destroyed): fills an orthonormal null-space basis `z` (m × nullity), the
 /// minimum-norm least-squares solution `g0` and, when given, the pseudo-inverse `pinv` = E⁺
 /// (m × k, so that later right-hand sides cost one product). Column-pivoted Householder QR of Eᵀ; the rank is
 /// where the pivot falls below 1e-10 of the first. The normal equations of the range part are
 /// positive definite by that rank decision; a breakdown of their Cholesky is an `Err`.
-pub fn null_space_qr(
-    et: &mut [[f64; 6]; QR_MAX_ROWS],
+pub fn null_space_qr<const U: usize>(
+    et: &mut [[f64; 6]; U],
     m: usize,
     k_eq: usize,
     rhs: &[f64; 6],
-    z: &mut [[f64; QR_MAX_ROWS]; QR_MAX_ROWS],
-    g0: &mut [f64; QR_MAX_ROWS],
-    pinv: Option<&mut [[f64; 6]; QR_MAX_ROWS]>,
+    z: &mut [[f64; U]; U],
+    g0: &mut [f64; U],
+    pinv: Option<&mut [[f64; 6]; U]>,
 ) -> Result<Elimination, NotPositiveDefinite> {
     let mut perm = [0usize, 1, 2, 3, 4, 5];
-    let mut vs = [[0.0; QR_MAX_ROWS]; 6];
+    let mut vs = [[0.0; U]; 6];
     let mut betas = [0.0; 6];
     let mut rank = 0;
     let mut r00 = 0.0;
@@ -198,7 +198,7 @@ pub fn null_space_qr(
     }
     for k in (0..rank).rev() {
         let v = &vs[k];
-        let mut w = [0.0; QR_MAX_ROWS];
+        let mut w = [0.0; U];
         let w = &mut w[..m];
         for i in k..m {
             let vi = v[i];
@@ -214,7 +214,7 @@ pub fn null_space_qr(
         }
     }
     // First `rank` columns span range(Eᵀ); the rest, null(E).
-    let mut q1 = [[0.0; 6]; QR_MAX_ROWS];
+    let mut q1 = [[0.0; 6]; U];
     for i in 0..m {
         for c in 0..rank {
             q1[i][c] = q[i][c];

@@ -177,6 +177,7 @@ pub struct MdhBuilder {
 
 impl MdhBuilder {
     /// An empty table for a robot called `robot_name`.
+    #[inline]
     pub fn new(robot_name: &str) -> Self {
         MdhBuilder {
             name: name(robot_name),
@@ -189,12 +190,20 @@ impl MdhBuilder {
         }
     }
     /// `world_from_base`: where frame 0 sits.
+    #[inline]
     pub fn base(mut self, world_from_base: Pose) -> Self {
         self.base = world_from_base;
         self
     }
     /// Appends a row.
+    #[inline]
     pub fn joint(mut self, row: MdhJoint) -> Self {
+        self.push_joint(row);
+        self
+    }
+    /// [`MdhBuilder::joint`] in place: the builder is 8.5 kB, and a chain of by-value calls
+    /// moves it once per row (on a microcontroller's stack, one copy each).
+    pub fn push_joint(&mut self, row: MdhJoint) -> &mut Self {
         if self.rows.try_push(row).is_err() {
             self.overflow = true;
         }
@@ -230,18 +239,25 @@ impl MdhBuilder {
     }
 
     /// `last_frame_from_tool`.
+    #[inline]
     pub fn tool(mut self, last_from_tool: Pose) -> Self {
+        self.set_tool(last_from_tool);
+        self
+    }
+    /// [`MdhBuilder::tool`] in place.
+    pub fn set_tool(&mut self, last_from_tool: Pose) -> &mut Self {
         self.tool = last_from_tool;
         self
     }
     /// Gravity in the base (world) frame.
+    #[inline]
     pub fn gravity(mut self, gravity: Vector3<f64>) -> Self {
         self.gravity = gravity;
         self
     }
 
-    /// Validates the table and builds the model.
-    pub fn build(self) -> Result<Model, Error> {
+    /// Validates the table and builds the model (the builder is kept: it can build again).
+    pub fn build(&self) -> Result<Model, Error> {
         if self.overflow {
             return Err(Error::TooManyJoints { max: MAX_DOF });
         }
@@ -252,47 +268,90 @@ impl MdhBuilder {
                 message: "sigma must be 0 (revolute), 1 (prismatic) or 2 (fixed)",
             });
         }
-        let mut joints: ArrayVec<Joint, MAX_DOF> = ArrayVec::new();
-        // Placement accumulated through fixed rows since the last moving joint.
-        let mut pending = self.base;
-        for (index, row) in self.rows.iter().enumerate() {
-            row.validate(index)?;
-            let frame_placement = pending * row.placement();
-            let body = Inertia::from_com(row.mass, row.com, row.inertia);
-            match row.sigma {
-                Sigma::Fixed => {
-                    // The fixed frame moves with the previous joint: merge its body there.
-                    if let Some(last) = joints.last_mut() {
-                        last.inertia = last.inertia.add(&body.transformed(&frame_placement));
-                    }
-                    pending = frame_placement;
+        model_from_rows(
+            self.name.as_str(),
+            self.base,
+            &self.rows,
+            self.tool,
+            self.gravity,
+        )
+    }
+}
+
+/// The model of a validated table's `rows` (what [`MdhBuilder::build`] does after its own
+/// checks): `world_from_base` = `base`, `last_frame_from_tool` = `tool`. Takes the rows by
+/// reference, so a fixed table (the paper arm's) builds without a builder on the stack.
+pub fn model_from_rows(
+    robot_name: &str,
+    base: Pose,
+    rows: &[MdhJoint],
+    tool: Pose,
+    gravity: Vector3<f64>,
+) -> Result<Model, Error> {
+    let mut model = Model::empty();
+    model_from_rows_into(robot_name, base, rows, tool, gravity, &mut model)?;
+    Ok(model)
+}
+
+/// [`model_from_rows`] into `model` (e.g. a `static` [`Model::empty`]): no model-sized
+/// temporary on the stack. On `Err` `model` is left with the rows read so far.
+pub fn model_from_rows_into(
+    robot_name: &str,
+    base: Pose,
+    rows: &[MdhJoint],
+    tool: Pose,
+    gravity: Vector3<f64>,
+    model: &mut Model,
+) -> Result<(), Error> {
+    if rows.len() > 2 * MAX_DOF {
+        return Err(Error::TooManyJoints { max: MAX_DOF });
+    }
+    // The joints go straight into the model (no 5 kB joint list moved into it, no model moved
+    // out of a `Result` and back: each copy is stack on a microcontroller). Every parent is
+    // the joint before, so the parent order `Model::from_joints` checks holds by construction.
+    model.name = name(robot_name);
+    model.joints.clear();
+    model.tool = Pose::identity();
+    model.tool_name = name("tool");
+    model.gravity = gravity;
+    model.base = base;
+    let joints = &mut model.joints;
+    // Placement accumulated through fixed rows since the last moving joint.
+    let mut pending = base;
+    for (index, row) in rows.iter().enumerate() {
+        row.validate(index)?;
+        let frame_placement = pending * row.placement();
+        let body = Inertia::from_com(row.mass, row.com, row.inertia);
+        match row.sigma {
+            Sigma::Fixed => {
+                // The fixed frame moves with the previous joint: merge its body there.
+                if let Some(last) = joints.last_mut() {
+                    last.inertia = last.inertia.add(&body.transformed(&frame_placement));
                 }
-                Sigma::Revolute | Sigma::Prismatic => {
-                    let parent = joints.len().checked_sub(1);
-                    let joint = Joint {
-                        name: row.name,
-                        kind: if row.sigma == Sigma::Revolute {
-                            JointKind::Revolute
-                        } else {
-                            JointKind::Prismatic
-                        },
-                        parent,
-                        placement: frame_placement,
-                        inertia: body,
-                        limits: row.limits,
-                        damping: 0.0,
-                    };
-                    joints
-                        .try_push(joint)
-                        .map_err(|_| Error::TooManyJoints { max: MAX_DOF })?;
-                    pending = Pose::identity();
-                }
+                pending = frame_placement;
+            }
+            Sigma::Revolute | Sigma::Prismatic => {
+                let parent = joints.len().checked_sub(1);
+                let joint = Joint {
+                    name: row.name,
+                    kind: if row.sigma == Sigma::Revolute {
+                        JointKind::Revolute
+                    } else {
+                        JointKind::Prismatic
+                    },
+                    parent,
+                    placement: frame_placement,
+                    inertia: body,
+                    limits: row.limits,
+                    damping: 0.0,
+                };
+                joints
+                    .try_push(joint)
+                    .map_err(|_| Error::TooManyJoints { max: MAX_DOF })?;
+                pending = Pose::identity();
             }
         }
-        let mut model =
-            Model::from_joints(self.name.as_str(), joints, pending * self.tool, "tool")?;
-        model.gravity = self.gravity;
-        model.base = self.base;
-        Ok(model)
     }
+    model.tool = pending * tool;
+    Ok(())
 }

@@ -11,7 +11,7 @@
 //! `placement` and then moved by the joint. The parent of joint `i` has a smaller index, and the
 //! frame of "no parent" is the model's base (world) frame, in which gravity is given.
 use arrayvec::{ArrayString, ArrayVec};
-use nalgebra::{SMatrix, Vector3};
+use nalgebra::{ArrayStorage, SMatrix, Vector3};
 
 use crate::spatial::{Force, Inertia, Motion, Pose};
 
@@ -114,6 +114,20 @@ impl Model {
     /// Standard gravity, z up.
     pub const DEFAULT_GRAVITY: Vector3<f64> = Vector3::new(0.0, 0.0, -9.81);
 
+    /// A model with no joints named "empty", built at compile time where it is a `static`:
+    /// the target of [`crate::mdh::model_from_rows_into`] or [`crate::paper_arm_into`]
+    /// (no model-sized stack temporary).
+    pub const fn empty() -> Self {
+        Model {
+            name: ArrayString::new_const(),
+            joints: ArrayVec::new_const(),
+            tool: POSE_IDENTITY,
+            tool_name: ArrayString::new_const(),
+            gravity: Self::DEFAULT_GRAVITY,
+            base: POSE_IDENTITY,
+        }
+    }
+
     /// Builds a model from joints already in the internal convention (z-axis joints, parents
     /// before children). Builders call this after folding fixed joints.
     pub fn from_joints(
@@ -210,7 +224,7 @@ impl Model {
     }
 }
 
-/// A `6 × nq` view of a Jacobian in the workspace ([`Data::jacobian`], [`Data::analytic_jacobian`]).
+/// A `6 × nq` view of a Jacobian in the workspace ([`DataOf::jacobian`], [`DataOf::analytic_jacobian`]).
 pub type JacobianView<'a> = nalgebra::MatrixView<
     'a,
     f64,
@@ -220,66 +234,116 @@ pub type JacobianView<'a> = nalgebra::MatrixView<
     nalgebra::Const<6>,
 >;
 
+/// The workspace at the default capacity ([`MAX_DOF`] joints).
+pub type Data = DataOf<MAX_DOF>;
+
+/// The identity placement as a constant (nalgebra's `identity()` is not `const`).
+const POSE_IDENTITY: Pose = Pose::from_parts(
+    nalgebra::Translation3 {
+        vector: nalgebra::Vector3::from_array_storage(ArrayStorage([[0.0; 3]; 1])),
+    },
+    nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_array_storage(
+        ArrayStorage([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+    )),
+);
+
 /// Preallocated workspace for the algorithms on one [`Model`].
 ///
 /// Results live here after a call: e.g. [`crate::rnea`] leaves the torques in `tau`. Only the
 /// first `nq` entries/columns of each array are meaningful.
+///
+/// Sized for models of at most `D` joints; [`Data`] is the default ([`MAX_DOF`]), `DataOf<6>`
+/// (≈ 5 kB) a six-joint arm's. Every algorithm refuses a model with more joints than `D`
+/// ([`crate::Error::TooManyJoints`]). [`DataOf::empty`] builds one at compile time (a `static`).
 #[derive(Debug, Clone)]
-pub struct Data {
+pub struct DataOf<const D: usize> {
     pub(crate) nq: usize,
     /// `parent_from_joint` at the current q.
-    pub parent_from_joint: [Pose; MAX_DOF],
+    pub parent_from_joint: [Pose; D],
     /// `world_from_joint` at the current q.
-    pub world_from_joint: [Pose; MAX_DOF],
+    pub world_from_joint: [Pose; D],
     /// `world_from_tool` at the current q.
     pub world_from_tool: Pose,
     /// Spatial velocity of each joint frame, in that frame.
-    pub velocity: [Motion; MAX_DOF],
+    pub velocity: [Motion; D],
     /// Spatial acceleration of each joint frame, in that frame (gravity included by RNEA).
-    pub acceleration: [Motion; MAX_DOF],
+    pub acceleration: [Motion; D],
     /// Spatial force transmitted by each joint, in its frame.
-    pub force: [Force; MAX_DOF],
+    pub force: [Force; D],
     /// Joint motion subspaces in world axes at the world origin (CRBA).
-    pub motion_subspace: [Motion; MAX_DOF],
+    pub motion_subspace: [Motion; D],
     /// Composite inertias (CRBA), in world axes about the world origin.
-    pub composite: [Inertia; MAX_DOF],
+    pub composite: [Inertia; D],
     /// Joint torques/forces.
-    pub tau: [f64; MAX_DOF],
+    pub tau: [f64; D],
     /// Nonlinear effects / scratch vector.
-    pub nle: [f64; MAX_DOF],
+    pub nle: [f64; D],
     /// Joint accelerations from forward dynamics.
-    pub ddq: [f64; MAX_DOF],
+    pub ddq: [f64; D],
     /// Joint-space mass matrix (full, symmetric).
-    pub mass_matrix: SMatrix<f64, MAX_DOF, MAX_DOF>,
+    pub mass_matrix: SMatrix<f64, D, D>,
     /// Cholesky factor scratch.
-    pub(crate) cholesky: SMatrix<f64, MAX_DOF, MAX_DOF>,
+    pub(crate) cholesky: SMatrix<f64, D, D>,
     /// Geometric Jacobian at the tool origin, world axes, `[linear; angular]` rows.
-    pub jacobian: SMatrix<f64, 6, MAX_DOF>,
+    pub jacobian: SMatrix<f64, 6, D>,
     /// Roll–pitch–yaw analytic Jacobian (see [`crate::analytic_jacobian_rpy`]).
-    pub analytic_jacobian: SMatrix<f64, 6, MAX_DOF>,
+    pub analytic_jacobian: SMatrix<f64, 6, D>,
 }
 
-impl Data {
-    /// Allocates (on the stack or wherever `Data` lives) the workspace for `model`.
+impl<const D: usize> DataOf<D> {
+    /// Allocates (on the stack or wherever `Data` lives) the workspace for `model`. A model
+    /// with more than `D` joints gets a workspace that every algorithm refuses (with
+    /// [`crate::Error::TooManyJoints`]); [`DataOf::for_model`] says so at once.
     pub fn new(model: &Model) -> Self {
-        Data {
-            nq: model.nq(),
-            parent_from_joint: [Pose::identity(); MAX_DOF],
-            world_from_joint: [Pose::identity(); MAX_DOF],
-            world_from_tool: Pose::identity(),
-            velocity: [Motion::ZERO; MAX_DOF],
-            acceleration: [Motion::ZERO; MAX_DOF],
-            force: [Force::ZERO; MAX_DOF],
-            motion_subspace: [Motion::ZERO; MAX_DOF],
-            composite: [Inertia::ZERO; MAX_DOF],
-            tau: [0.0; MAX_DOF],
-            nle: [0.0; MAX_DOF],
-            ddq: [0.0; MAX_DOF],
-            mass_matrix: SMatrix::zeros(),
-            cholesky: SMatrix::zeros(),
-            jacobian: SMatrix::zeros(),
-            analytic_jacobian: SMatrix::zeros(),
+        let mut data = Self::empty();
+        data.nq = model.nq();
+        data
+    }
+
+    /// [`DataOf::new`], or [`crate::Error::TooManyJoints`] when `model` has more than `D`
+    /// joints.
+    pub fn for_model(model: &Model) -> Result<Self, crate::Error> {
+        let data = Self::new(model);
+        data.check_capacity(model)?;
+        Ok(data)
+    }
+
+    /// A workspace for no model yet (`nq` = 0), as a `const fn`: a `static` needs no stack
+    /// temporary of its size. [`DataOf::set_model`] readies it for a model.
+    pub const fn empty() -> Self {
+        DataOf {
+            nq: 0,
+            parent_from_joint: [POSE_IDENTITY; D],
+            world_from_joint: [POSE_IDENTITY; D],
+            world_from_tool: POSE_IDENTITY,
+            velocity: [Motion::ZERO; D],
+            acceleration: [Motion::ZERO; D],
+            force: [Force::ZERO; D],
+            motion_subspace: [Motion::ZERO; D],
+            composite: [Inertia::ZERO; D],
+            tau: [0.0; D],
+            nle: [0.0; D],
+            ddq: [0.0; D],
+            mass_matrix: SMatrix::from_array_storage(ArrayStorage([[0.0; D]; D])),
+            cholesky: SMatrix::from_array_storage(ArrayStorage([[0.0; D]; D])),
+            jacobian: SMatrix::from_array_storage(ArrayStorage([[0.0; 6]; D])),
+            analytic_jacobian: SMatrix::from_array_storage(ArrayStorage([[0.0; 6]; D])),
         }
+    }
+
+    /// Readies the workspace for `model` (as [`DataOf::for_model`], in place).
+    pub fn set_model(&mut self, model: &Model) -> Result<(), crate::Error> {
+        self.nq = model.nq();
+        self.check_capacity(model)
+    }
+
+    /// [`crate::Error::TooManyJoints`] when `model` has more joints than this workspace holds.
+    #[inline]
+    pub(crate) fn check_capacity(&self, model: &Model) -> Result<(), crate::Error> {
+        if model.nq() > D {
+            return Err(crate::Error::TooManyJoints { max: D });
+        }
+        Ok(())
     }
 
     /// The number of joints this workspace was made for.
@@ -300,14 +364,8 @@ impl Data {
     /// The `nq × nq` mass matrix of the last CRBA call.
     pub fn mass_matrix(
         &self,
-    ) -> nalgebra::MatrixView<
-        '_,
-        f64,
-        nalgebra::Dyn,
-        nalgebra::Dyn,
-        nalgebra::U1,
-        nalgebra::Const<MAX_DOF>,
-    > {
+    ) -> nalgebra::MatrixView<'_, f64, nalgebra::Dyn, nalgebra::Dyn, nalgebra::U1, nalgebra::Const<D>>
+    {
         self.mass_matrix.view((0, 0), (self.nq, self.nq))
     }
 

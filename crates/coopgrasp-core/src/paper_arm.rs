@@ -29,7 +29,7 @@ use crate::ik::{
 };
 use crate::kinematics::fk_unchecked;
 use crate::math;
-use crate::mdh::{MdhBuilder, MdhJoint, Sigma};
+use crate::mdh::{self, MdhJoint, Sigma};
 use crate::model::{Data, JointLimits, Model};
 use crate::spatial::Pose;
 
@@ -81,6 +81,14 @@ pub fn paper_arm() -> Model {
 /// The paper arm with its base at `world_from_base` (Table 2's `d = a_j, γ = φ_j` is
 /// `Pose::from_parts(Translation3::new(a_j, 0, 0), Rz(φ_j))` in the paper's Figure 2).
 pub fn paper_arm_at(world_from_base: Pose) -> Model {
+    let mut model = Model::empty();
+    paper_arm_into(world_from_base, &mut model);
+    model
+}
+
+/// [`paper_arm_at`] into `model` (e.g. a `static` [`Model::empty`]), without a model-sized
+/// temporary on the stack.
+pub fn paper_arm_into(world_from_base: Pose, model: &mut Model) {
     let [l1, l2, _l3, l4, l5, l6] = LENGTHS;
     let l3 = LENGTHS[2];
     let diag = |i: usize| Matrix3::from_diagonal(&Vector3::from(INERTIAS[i]));
@@ -89,52 +97,47 @@ pub fn paper_arm_at(world_from_base: Pose) -> Model {
         upper,
         ..JointLimits::UNLIMITED
     };
-    let builder = MdhBuilder::new("paper_arm")
-        .base(world_from_base)
-        .joint(
-            MdhJoint::new("joint1", Sigma::Revolute)
-                .geometry(0.0, 0.0, 0.0, 0.0, 0.0, l1)
-                .body(MASSES[0], Vector3::new(0.0, 0.0, -l1 / 2.0), diag(0))
-                .limits(rev(-PI, PI)),
-        )
-        .joint(
-            // Frame 2: z₂ horizontal; the π/2 offset makes θ₂ = 0 a horizontal boom.
-            MdhJoint::new("joint2", Sigma::Revolute)
-                .geometry(0.0, 0.0, FRAC_PI_2, 0.0, FRAC_PI_2, 0.0)
-                // The boom direction z₃ is −y₂ in frame 2.
-                .body(MASSES[1], Vector3::new(0.0, -l2 / 2.0, 0.0), diag(1))
-                .limits(rev(-FRAC_PI_2, FRAC_PI_2)),
-        )
-        .joint(
-            MdhJoint::new("joint3", Sigma::Prismatic)
-                .geometry(0.0, 0.0, FRAC_PI_2, 0.0, 0.0, l2)
-                .body(MASSES[2], Vector3::new(0.0, 0.0, -l3 / 2.0), diag(2))
-                .limits(rev(0.0, 1.0)),
-        )
-        .joint(
-            MdhJoint::new("joint4", Sigma::Revolute)
-                .geometry(0.0, 0.0, 0.0, 0.0, 0.0, l4)
-                .body(MASSES[3], Vector3::new(0.0, 0.0, -l4 / 2.0), diag(3))
-                .limits(rev(-PI, PI)),
-        )
-        .joint(
-            MdhJoint::new("joint5", Sigma::Revolute)
-                .geometry(0.0, 0.0, -FRAC_PI_2, 0.0, 0.0, 0.0)
-                // The tool direction z₆ is −y₅ in frame 5.
-                .body(MASSES[4], Vector3::new(0.0, -l5 / 2.0, 0.0), diag(4))
-                .limits(rev(-PI, PI)),
-        )
-        .joint(
-            MdhJoint::new("joint6", Sigma::Revolute)
-                .geometry(0.0, 0.0, FRAC_PI_2, 0.0, 0.0, 0.0)
-                .body(MASSES[5], Vector3::new(0.0, 0.0, l5 + l6 / 2.0), diag(5))
-                .limits(rev(-PI, PI)),
-        )
-        .tool(Pose::from_parts(
-            Translation3::new(0.0, 0.0, l5 + l6),
-            Default::default(),
-        ));
-    builder.build().expect("the paper arm's table is valid")
+    // From the table's rows, without a builder: a chain of by-value builder calls moved the
+    // 8.5 kB builder once per row (58 kB of stack on a Cortex-M4, docs/embedded.md).
+    let rows = [
+        MdhJoint::new("joint1", Sigma::Revolute)
+            .geometry(0.0, 0.0, 0.0, 0.0, 0.0, l1)
+            .body(MASSES[0], Vector3::new(0.0, 0.0, -l1 / 2.0), diag(0))
+            .limits(rev(-PI, PI)),
+        // Frame 2: z₂ horizontal; the π/2 offset makes θ₂ = 0 a horizontal boom.
+        MdhJoint::new("joint2", Sigma::Revolute)
+            .geometry(0.0, 0.0, FRAC_PI_2, 0.0, FRAC_PI_2, 0.0)
+            // The boom direction z₃ is −y₂ in frame 2.
+            .body(MASSES[1], Vector3::new(0.0, -l2 / 2.0, 0.0), diag(1))
+            .limits(rev(-FRAC_PI_2, FRAC_PI_2)),
+        MdhJoint::new("joint3", Sigma::Prismatic)
+            .geometry(0.0, 0.0, FRAC_PI_2, 0.0, 0.0, l2)
+            .body(MASSES[2], Vector3::new(0.0, 0.0, -l3 / 2.0), diag(2))
+            .limits(rev(0.0, 1.0)),
+        MdhJoint::new("joint4", Sigma::Revolute)
+            .geometry(0.0, 0.0, 0.0, 0.0, 0.0, l4)
+            .body(MASSES[3], Vector3::new(0.0, 0.0, -l4 / 2.0), diag(3))
+            .limits(rev(-PI, PI)),
+        MdhJoint::new("joint5", Sigma::Revolute)
+            .geometry(0.0, 0.0, -FRAC_PI_2, 0.0, 0.0, 0.0)
+            // The tool direction z₆ is −y₅ in frame 5.
+            .body(MASSES[4], Vector3::new(0.0, -l5 / 2.0, 0.0), diag(4))
+            .limits(rev(-PI, PI)),
+        MdhJoint::new("joint6", Sigma::Revolute)
+            .geometry(0.0, 0.0, FRAC_PI_2, 0.0, 0.0, 0.0)
+            .body(MASSES[5], Vector3::new(0.0, 0.0, l5 + l6 / 2.0), diag(5))
+            .limits(rev(-PI, PI)),
+    ];
+    let tool = Pose::from_parts(Translation3::new(0.0, 0.0, l5 + l6), Default::default());
+    mdh::model_from_rows_into(
+        "paper_arm",
+        world_from_base,
+        &rows,
+        tool,
+        Model::DEFAULT_GRAVITY,
+        model,
+    )
+    .expect("the paper arm's table is valid");
 }
 
 impl PaperArmGeometry {

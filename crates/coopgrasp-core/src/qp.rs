@@ -21,12 +21,16 @@ pub const QP_MAX_VARS: usize = 48;
 /// Most inequality constraints.
 pub const QP_MAX_CONSTRAINTS: usize = 384;
 
-/// The outcome of [`QpWorkspace::solve`].
+/// The workspace at the default capacity ([`QP_MAX_VARS`] variables, [`QP_MAX_CONSTRAINTS`]
+/// constraints).
+pub type QpWorkspace = QpWorkspaceOf<QP_MAX_VARS, QP_MAX_CONSTRAINTS>;
+
+/// The outcome of [`QpWorkspaceOf::solve`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum QpStatus {
     /// Optimal to working precision.
     Optimal,
-    /// No feasible point: the constraints listed by [`QpWorkspace::conflict`] are incompatible.
+    /// No feasible point: the constraints listed by [`QpWorkspaceOf::conflict`] are incompatible.
     Infeasible,
     /// The Hessian is not positive definite.
     NotConvex,
@@ -34,44 +38,51 @@ pub enum QpStatus {
     MaxIterations,
 }
 
-/// Problem data and solver state; allocate once (it is large: box it) and reuse.
+/// Problem data and solver state for at most `N` variables and `M` constraints; allocate once
+/// and reuse. [`QpWorkspace`] is the default capacity (large: box it); a small one, e.g.
+/// `QpWorkspaceOf<9, 64>` (≈ 7 kB), fits a microcontroller's static memory
+/// ([`QpWorkspaceOf::empty`] is a `const fn`).
+///
+/// The lists that hold the active set with one pending constraint (`u`, `active`, `conflict`)
+/// have `M` entries: a pending constraint is never active, so at most `min(N, M − 1) + 1 ≤ M`
+/// distinct constraints are listed (stable Rust has no `N + 1` array length for a generic `N`).
 #[derive(Clone)]
-pub struct QpWorkspace {
+pub struct QpWorkspaceOf<const N: usize, const M: usize> {
     n: usize,
     m: usize,
-    /// Hessian (row-major, leading dimension QP_MAX_VARS); overwritten by its Cholesky factor.
-    pub h: [[f64; QP_MAX_VARS]; QP_MAX_VARS],
+    /// Hessian (row-major, leading dimension N); overwritten by its Cholesky factor.
+    pub h: [[f64; N]; N],
     /// Linear term.
-    pub g: [f64; QP_MAX_VARS],
+    pub g: [f64; N],
     /// Constraint normals `cᵢ` (rows).
-    pub c: [[f64; QP_MAX_VARS]; QP_MAX_CONSTRAINTS],
+    pub c: [[f64; N]; M],
     /// Constraint bounds `bᵢ`.
-    pub b: [f64; QP_MAX_CONSTRAINTS],
+    pub b: [f64; M],
     /// Solution.
-    pub x: [f64; QP_MAX_VARS],
+    pub x: [f64; N],
     /// Lagrange multipliers (≥ 0), by constraint index.
-    pub lambda: [f64; QP_MAX_CONSTRAINTS],
-    j: [[f64; QP_MAX_VARS]; QP_MAX_VARS],
+    pub lambda: [f64; M],
+    j: [[f64; N]; N],
     /// J = L⁻ᵀ of the last factorisation, before any constraint changed it.
-    j0: [[f64; QP_MAX_VARS]; QP_MAX_VARS],
+    j0: [[f64; N]; N],
     /// Counts factorisations (and size changes): names the factor in `j0`.
     generation: u64,
     /// Whether `j0` holds the factor of `generation` (false after a failed factorisation).
     factor_valid: bool,
-    r: [[f64; QP_MAX_VARS]; QP_MAX_VARS],
-    d: [f64; QP_MAX_VARS],
-    z: [f64; QP_MAX_VARS],
-    rr: [f64; QP_MAX_VARS],
-    u: [f64; QP_MAX_VARS + 1],
-    active: [usize; QP_MAX_VARS + 1],
-    is_active: [bool; QP_MAX_CONSTRAINTS],
-    excluded: [bool; QP_MAX_CONSTRAINTS],
-    s: [f64; QP_MAX_CONSTRAINTS],
+    r: [[f64; N]; N],
+    d: [f64; N],
+    z: [f64; N],
+    rr: [f64; N],
+    u: [f64; M],
+    active: [usize; M],
+    is_active: [bool; M],
+    excluded: [bool; M],
+    s: [f64; M],
     n_active: usize,
     /// Warm start: active set of the previous solve.
-    previous: [usize; QP_MAX_VARS],
+    previous: [usize; N],
     n_previous: usize,
-    conflict: [usize; QP_MAX_VARS + 1],
+    conflict: [usize; M],
     n_conflict: usize,
     r_norm: f64,
     /// Iterations of the last solve (constraint additions + deletions).
@@ -80,56 +91,62 @@ pub struct QpWorkspace {
     pub max_iterations: usize,
 }
 
-impl QpWorkspace {
+impl<const N: usize, const M: usize> QpWorkspaceOf<N, M> {
     /// A workspace for `n` variables and `m` constraints (both within the capacities).
     pub fn new(n: usize, m: usize) -> Result<Self, crate::Error> {
-        let mut w = QpWorkspace {
-            n: 0,
-            m: 0,
-            h: [[0.0; QP_MAX_VARS]; QP_MAX_VARS],
-            g: [0.0; QP_MAX_VARS],
-            c: [[0.0; QP_MAX_VARS]; QP_MAX_CONSTRAINTS],
-            b: [0.0; QP_MAX_CONSTRAINTS],
-            x: [0.0; QP_MAX_VARS],
-            lambda: [0.0; QP_MAX_CONSTRAINTS],
-            j: [[0.0; QP_MAX_VARS]; QP_MAX_VARS],
-            j0: [[0.0; QP_MAX_VARS]; QP_MAX_VARS],
-            generation: 0,
-            factor_valid: false,
-            r: [[0.0; QP_MAX_VARS]; QP_MAX_VARS],
-            d: [0.0; QP_MAX_VARS],
-            z: [0.0; QP_MAX_VARS],
-            rr: [0.0; QP_MAX_VARS],
-            u: [0.0; QP_MAX_VARS + 1],
-            active: [0; QP_MAX_VARS + 1],
-            is_active: [false; QP_MAX_CONSTRAINTS],
-            excluded: [false; QP_MAX_CONSTRAINTS],
-            s: [0.0; QP_MAX_CONSTRAINTS],
-            n_active: 0,
-            previous: [0; QP_MAX_VARS],
-            n_previous: 0,
-            conflict: [0; QP_MAX_VARS + 1],
-            n_conflict: 0,
-            r_norm: 1.0,
-            iterations: 0,
-            max_iterations: 1000,
-        };
+        let mut w = Self::empty();
         w.resize(n, m)?;
         Ok(w)
     }
 
+    /// An empty workspace (0 variables, 0 constraints), built at compile time where it is a
+    /// `static`: no stack temporary of the workspace's size.
+    pub const fn empty() -> Self {
+        QpWorkspaceOf {
+            n: 0,
+            m: 0,
+            h: [[0.0; N]; N],
+            g: [0.0; N],
+            c: [[0.0; N]; M],
+            b: [0.0; M],
+            x: [0.0; N],
+            lambda: [0.0; M],
+            j: [[0.0; N]; N],
+            j0: [[0.0; N]; N],
+            generation: 0,
+            factor_valid: false,
+            r: [[0.0; N]; N],
+            d: [0.0; N],
+            z: [0.0; N],
+            rr: [0.0; N],
+            u: [0.0; M],
+            active: [0; M],
+            is_active: [false; M],
+            excluded: [false; M],
+            s: [0.0; M],
+            n_active: 0,
+            previous: [0; N],
+            n_previous: 0,
+            conflict: [0; M],
+            n_conflict: 0,
+            r_norm: 1.0,
+            iterations: 0,
+            max_iterations: 1000,
+        }
+    }
+
     /// Changes the problem size (keeps the arrays; clears the warm start if the size changes).
     pub fn resize(&mut self, n: usize, m: usize) -> Result<(), crate::Error> {
-        if n > QP_MAX_VARS {
+        if n > N {
             return Err(crate::Error::CapacityExceeded {
                 what: "QP variables",
-                limit: QP_MAX_VARS,
+                limit: N,
             });
         }
-        if m > QP_MAX_CONSTRAINTS {
+        if m > M {
             return Err(crate::Error::CapacityExceeded {
                 what: "QP constraints",
-                limit: QP_MAX_CONSTRAINTS,
+                limit: M,
             });
         }
         // A changed number of variables invalidates the previous active set; appended
@@ -207,15 +224,15 @@ impl QpWorkspace {
         self.start(warm)
     }
 
-    /// The factor of the last [`QpWorkspace::solve`] (its Hessian): pass it to
-    /// [`QpWorkspace::solve_with_factor`] while the Hessian is unchanged (it refuses a factor
+    /// The factor of the last [`QpWorkspaceOf::solve`] (its Hessian): pass it to
+    /// [`QpWorkspaceOf::solve_with_factor`] while the Hessian is unchanged (it refuses a factor
     /// that failed or was replaced).
     pub fn factor(&self) -> u64 {
         self.generation
     }
 
-    /// [`QpWorkspace::solve`] with the Hessian factorised by an earlier solve, named by
-    /// `factor` ([`QpWorkspace::factor`]): `h` is not read, only `g`, `c`, `b` are new. `None`
+    /// [`QpWorkspaceOf::solve`] with the Hessian factorised by an earlier solve, named by
+    /// `factor` ([`QpWorkspaceOf::factor`]): `h` is not read, only `g`, `c`, `b` are new. `None`
     /// (nothing done) when that factor is no longer the workspace's (another Hessian was
     /// factorised since, or the size changed).
     pub fn solve_with_factor(&mut self, factor: u64, warm: bool) -> Option<QpStatus> {
@@ -268,7 +285,7 @@ impl QpWorkspace {
     /// filled in `c`, `b`): the dual active-set method keeps its factorisation and active set and
     /// only adds the newly violated constraints — the cheap re-solve cutting planes need.
     pub fn resume(&mut self, new_m: usize) -> QpStatus {
-        if new_m > QP_MAX_CONSTRAINTS || new_m < self.m {
+        if new_m > M || new_m < self.m {
             return QpStatus::MaxIterations;
         }
         for i in self.m..new_m {
@@ -333,7 +350,7 @@ impl QpWorkspace {
                 }
             }
             // Step 2: add constraint ip.
-            let mut np = [0.0; QP_MAX_VARS];
+            let mut np = [0.0; N];
             np[..n].copy_from_slice(&self.c[ip][..n]);
             let q = self.n_active;
             self.u[q] = 0.0;
@@ -455,7 +472,7 @@ impl QpWorkspace {
         for k in 0..self.n_active {
             self.lambda[self.active[k]] = self.u[k];
         }
-        self.n_previous = self.n_active.min(QP_MAX_VARS);
+        self.n_previous = self.n_active.min(N);
         self.previous[..self.n_previous].copy_from_slice(&self.active[..self.n_previous]);
     }
 

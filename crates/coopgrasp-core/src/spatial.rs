@@ -21,6 +21,22 @@ pub fn pose(rotation: Matrix3<f64>, translation: Vector3<f64>) -> Pose {
     )
 }
 
+/// The 6 × 6 identity as a constant (for `const fn` constructors: nalgebra's `identity()` is not
+/// `const`).
+pub(crate) const IDENTITY6: nalgebra::Matrix6<f64> = {
+    let mut columns = [[0.0; 6]; 6];
+    let mut i = 0;
+    while i < 6 {
+        columns[i][i] = 1.0;
+        i += 1;
+    }
+    nalgebra::Matrix6::from_array_storage(nalgebra::ArrayStorage(columns))
+};
+
+/// The zero 6-vector as a constant.
+pub(crate) const ZERO6: Vector6<f64> =
+    Vector6::from_array_storage(nalgebra::ArrayStorage([[0.0; 6]; 1]));
+
 /// How far `RᵀR` may be from the identity (max-abs entry) for `R` to count as a rotation:
 /// accepts matrices rounded to about seven significant digits (float32 data, printed poses);
 /// anything further from SO(3) is refused rather than silently re-orthonormalised.

@@ -33,7 +33,9 @@
 use nalgebra::Vector6;
 
 use crate::error::Error;
-use crate::grasp::Grasp;
+use crate::grasp::{GraspOf, MAX_CONTACTS, MAX_UNKNOWNS};
+use crate::qp::QP_MAX_CONSTRAINTS;
+use crate::MAX_DOF;
 
 mod methods;
 mod prepared;
@@ -44,29 +46,49 @@ mod terms;
 mod verify;
 
 pub use crate::options::Method;
-pub use prepared::ForceProblem;
-pub use problem::{Distribution, NotApplicable, Settings, SettingsBuilder, SolverFailure, Status};
+pub use prepared::{ForceProblem, ForceProblemOf};
+pub use problem::{
+    Distribution, DistributionOf, NotApplicable, Settings, SettingsBuilder, SolverFailure, Status,
+};
 pub use verify::most_violated;
 
 use methods::{ForceMethod, Problem, Workspace};
 
-/// The reusable solver: settings and the workspaces of the reduction and the QP. Large
-/// (≈ 400 kB): box it.
+/// The solver at the default capacity: [`MAX_CONTACTS`] contacts, [`MAX_DOF`] joints per robot,
+/// [`MAX_UNKNOWNS`] unknowns, [`QP_MAX_CONSTRAINTS`] constraints. Large (≈ 300 kB): box it.
+pub type ForceSolver = ForceSolverOf<MAX_CONTACTS, MAX_DOF, MAX_UNKNOWNS, QP_MAX_CONSTRAINTS>;
+
+/// The reusable solver: settings and the workspaces of the reduction and the QP, sized for at
+/// most `C` contacts, `D` joints per robot, `U` unknowns (3 per point contact, 4 per soft
+/// finger, 6 per rigid grasp) and `R` linear constraints (per frictional contact its pyramid
+/// facets — or, for the exact cone, 8 tangent planes plus one cut per refinement round — its
+/// unilateral and torsion rows, and two per torque-limited joint). A problem beyond a capacity
+/// is an `Err` naming it. [`ForceSolver`] is the default; `ForceSolverOf<3, 6, 9, 64>` (three
+/// point contacts on 6-joint arms, ≈ 12 kB) fits a microcontroller, built at compile time by
+/// [`ForceSolverOf::new_const`] into a `static`.
 #[derive(Clone)]
-pub struct ForceSolver {
+pub struct ForceSolverOf<const C: usize, const D: usize, const U: usize, const R: usize> {
     settings: Settings,
-    workspace: Workspace,
+    workspace: Workspace<C, D, U, R>,
 }
 
-impl ForceSolver {
+impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceSolverOf<C, D, U, R> {
     /// A solver with default settings.
     pub fn new() -> Self {
         Self::with_settings(Settings::default())
     }
 
+    /// A solver with default settings, as a `const fn` (for a `static`: no stack temporary).
+    pub const fn new_const() -> Self {
+        ForceSolverOf {
+            settings: Settings::DEFAULT,
+            workspace: Workspace::new(),
+        }
+    }
+
     /// A solver with `settings` (validated when they were built).
     pub fn with_settings(settings: Settings) -> Self {
-        ForceSolver {
+        ForceSolverOf {
             settings,
             workspace: Workspace::new(),
         }
@@ -103,24 +125,24 @@ impl ForceSolver {
     /// grasp with `method`. Bad input is an `Err`; an impossible request is a `Status`.
     pub fn solve(
         &mut self,
-        grasp: &Grasp,
+        grasp: &GraspOf<C, D>,
         wrench: &Vector6<f64>,
         method: Method,
-    ) -> Result<Distribution, Error> {
-        let mut out = Distribution::unsolved(grasp.contacts.len(), Status::MaxIterations);
+    ) -> Result<DistributionOf<C, D>, Error> {
+        let mut out = DistributionOf::unsolved(grasp.contacts.len(), Status::MaxIterations);
         self.solve_into(grasp, wrench, method, &mut out)?;
         Ok(out)
     }
 
-    /// [`ForceSolver::solve`] into `out` (a few kB: filled in place, not returned by value —
+    /// [`ForceSolverOf::solve`] into `out` (a few kB: filled in place, not returned by value —
     /// what a control loop calls). On `Err` (bad input, found before any work, or a capacity
     /// exceeded on the way) `out` holds no result.
     pub fn solve_into(
         &mut self,
-        grasp: &Grasp,
+        grasp: &GraspOf<C, D>,
         wrench: &Vector6<f64>,
         method: Method,
-        out: &mut Distribution,
+        out: &mut DistributionOf<C, D>,
     ) -> Result<(), Error> {
         grasp.validate()?;
         crate::error::check_finite("wrench", wrench.as_slice())?;
@@ -129,25 +151,31 @@ impl ForceSolver {
         self.solve_validated(grasp, wrench, method, out)
     }
 
-    /// See [`ForceProblem::producible`].
+    /// See [`ForceProblemOf::producible`].
     pub(crate) fn producible(
         &mut self,
-        grasp: &Grasp,
+        grasp: &GraspOf<C, D>,
         wrench: &Vector6<f64>,
     ) -> Option<Vector6<f64>> {
         self.workspace.reduction.producible(grasp, wrench)
     }
 
     /// The solve of a grasp and a finite wrench already checked ([`ForceProblem`]'s path: what
-    /// the workspace computed from the robot state is reused unless [`ForceSolver::invalidate`]
+    /// the workspace computed from the robot state is reused unless `invalidate`
     /// was called since).
     pub(crate) fn solve_validated(
         &mut self,
-        grasp: &Grasp,
+        grasp: &GraspOf<C, D>,
         wrench: &Vector6<f64>,
         method: Method,
-        out: &mut Distribution,
+        out: &mut DistributionOf<C, D>,
     ) -> Result<(), Error> {
+        if grasp.unknowns() > U {
+            return Err(Error::CapacityExceeded {
+                what: "force-distribution unknowns",
+                limit: U,
+            });
+        }
         let scale = verify::wrench_scale(wrench);
         let ws = &mut self.workspace;
         ws.ensure_terms(grasp);
@@ -192,7 +220,9 @@ impl ForceSolver {
     }
 }
 
-impl Default for ForceSolver {
+impl<const C: usize, const D: usize, const U: usize, const R: usize> Default
+    for ForceSolverOf<C, D, U, R>
+{
     fn default() -> Self {
         Self::new()
     }

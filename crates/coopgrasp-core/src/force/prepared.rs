@@ -3,7 +3,7 @@
 //! `prepare` validates the whole grasp once and factorises the equilibrium's null-space
 //! reduction (Z and A⁺, constant in the object frame while the arms move); per tick only what
 //! changes is given and checked: the wrench (finite), and each robot's Jacobian and τ̂ through
-//! [`ForceProblem::set_robot_state`] (finite). What depends on the robot state — torque maps,
+//! [`ForceProblemOf::set_robot_state`] (finite). What depends on the robot state — torque maps,
 //! objective blocks, the constraint list, the reduced Hessian and rows — is kept between solves
 //! until a state is set; then only the torque rows and the Hessian are recomputed, in the
 //! reduced space from the cached Z (no re-reduction; the friction, unilateral and torsion rows
@@ -11,35 +11,45 @@
 //! bit-identical to one prepared from scratch. The result is filled in place and borrowed.
 use nalgebra::{SMatrix, Vector6};
 
-use super::problem::{Distribution, Settings, Status};
-use super::{ForceSolver, Method};
+use super::problem::{DistributionOf, Settings, Status};
+use super::{ForceSolverOf, Method};
 use crate::error::{check_finite, Error};
-use crate::grasp::Grasp;
+use crate::grasp::{GraspOf, MAX_CONTACTS, MAX_UNKNOWNS};
+use crate::qp::QP_MAX_CONSTRAINTS;
 use crate::MAX_DOF;
 
-/// A prepared force problem; see the module documentation. Large (it owns a [`ForceSolver`]):
-/// box it.
+/// The prepared problem at the default capacity (large: box it).
+pub type ForceProblem = ForceProblemOf<MAX_CONTACTS, MAX_DOF, MAX_UNKNOWNS, QP_MAX_CONSTRAINTS>;
+
+/// A prepared force problem; see the module documentation. It owns a
+/// [`ForceSolverOf`]`<C, D, U, R>` (see there for the capacities); [`ForceProblem`] is the
+/// default capacity. For a static without a stack temporary of its size, start from
+/// [`ForceProblemOf::unprepared`] and prepare it in place with [`ForceProblemOf::reprepare`].
 #[derive(Clone)]
-pub struct ForceProblem {
-    grasp: Grasp,
+pub struct ForceProblemOf<const C: usize, const D: usize, const U: usize, const R: usize> {
+    grasp: GraspOf<C, D>,
     method: Method,
-    solver: ForceSolver,
-    out: Distribution,
+    solver: ForceSolverOf<C, D, U, R>,
+    out: DistributionOf<C, D>,
 }
 
-impl ForceProblem {
+impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceProblemOf<C, D, U, R> {
     /// Validates `grasp` and prepares it for `method` with `settings`. Bad input (the grasp as
-    /// [`Grasp::validate`] checks it, a method whose feature is off) is an `Err`.
-    pub fn prepare(grasp: Grasp, method: Method, settings: Settings) -> Result<Self, Error> {
+    /// [`GraspOf::validate`] checks it, a method whose feature is off) is an `Err`.
+    pub fn prepare(
+        grasp: GraspOf<C, D>,
+        method: Method,
+        settings: Settings,
+    ) -> Result<Self, Error> {
         grasp.validate()?;
-        let mut solver = ForceSolver::with_settings(settings);
+        let mut solver = ForceSolverOf::with_settings(settings);
         let n = grasp.contacts.len();
-        let mut out = Distribution::unsolved(n, Status::MaxIterations);
+        let mut out = DistributionOf::unsolved(n, Status::MaxIterations);
         // A first solve factorises the reduction for this geometry (its result is discarded)
         // and refuses a method that is not built in.
         solver.solve_validated(&grasp, &Vector6::zeros(), method, &mut out)?;
         solver.reset();
-        Ok(ForceProblem {
+        Ok(ForceProblemOf {
             grasp,
             method,
             solver,
@@ -47,8 +57,44 @@ impl ForceProblem {
         })
     }
 
+    /// A problem with no grasp, built at compile time where it is a `static` (no stack
+    /// temporary of its size); [`ForceProblemOf::reprepare`] gives it one. Until then a solve
+    /// is an error.
+    pub const fn unprepared() -> Self {
+        ForceProblemOf {
+            grasp: GraspOf::empty(),
+            method: Method::ActiveSet,
+            solver: ForceSolverOf::new_const(),
+            out: DistributionOf::unsolved(0, Status::MaxIterations),
+        }
+    }
+
+    /// [`ForceProblemOf::prepare`] in place: validates `grasp`, copies it in and prepares it
+    /// for `method` with `settings`, reusing this problem's storage. On `Err` the problem is
+    /// left unprepared (a solve is an error until a successful call).
+    pub fn reprepare(
+        &mut self,
+        grasp: &GraspOf<C, D>,
+        method: Method,
+        settings: Settings,
+    ) -> Result<(), Error> {
+        self.grasp.contacts.clear();
+        self.grasp.robots.clear();
+        grasp.validate()?;
+        self.solver.set_settings(settings);
+        self.solver.reset();
+        let n = grasp.contacts.len();
+        self.out.reset(n, Status::MaxIterations);
+        self.solver
+            .solve_into(grasp, &Vector6::zeros(), method, &mut self.out)?;
+        self.solver.reset();
+        self.grasp.clone_from(grasp);
+        self.method = method;
+        Ok(())
+    }
+
     /// The grasp as prepared (with the robot states last set).
-    pub fn grasp(&self) -> &Grasp {
+    pub fn grasp(&self) -> &GraspOf<C, D> {
         &self.grasp
     }
 
@@ -57,13 +103,13 @@ impl ForceProblem {
         self.method
     }
 
-    /// Sets contact `contact`'s robot Jacobian (6 × MAX_DOF, the first `nq` columns used) and
+    /// Sets contact `contact`'s robot Jacobian (6 × D, the first `nq` columns used) and
     /// its dynamics torque τ̂ (`nq` entries); both must be finite. An error names what is wrong
     /// and leaves the problem as it was.
     pub fn set_robot_state(
         &mut self,
         contact: usize,
-        jacobian: &SMatrix<f64, 6, MAX_DOF>,
+        jacobian: &SMatrix<f64, 6, D>,
         tau_hat: &[f64],
     ) -> Result<(), Error> {
         let robot = self
@@ -129,21 +175,35 @@ impl ForceProblem {
     /// Distributes `wrench = [F; M]` (the grasp's frame, moment about its origin): the wrench
     /// is checked (finite), nothing else is re-validated. Bad input is an `Err`; an impossible
     /// request is the result's status.
-    pub fn solve(&mut self, wrench: &Vector6<f64>) -> Result<&Distribution, Error> {
+    pub fn solve(&mut self, wrench: &Vector6<f64>) -> Result<&DistributionOf<C, D>, Error> {
         check_finite("wrench", wrench.as_slice())?;
+        self.check_prepared()?;
         self.solver
             .solve_validated(&self.grasp, wrench, self.method, &mut self.out)?;
         Ok(&self.out)
     }
 
-    /// [`ForceProblem::solve`] into the caller's `out` (a controller's command buffer).
+    /// [`ForceProblemOf::solve`] into the caller's `out` (a controller's command buffer).
     pub fn solve_into(
         &mut self,
         wrench: &Vector6<f64>,
-        out: &mut Distribution,
+        out: &mut DistributionOf<C, D>,
     ) -> Result<(), Error> {
         check_finite("wrench", wrench.as_slice())?;
+        self.check_prepared()?;
         self.solver
             .solve_validated(&self.grasp, wrench, self.method, out)
+    }
+
+    /// An unprepared problem (no contacts) is an error naming what to call.
+    fn check_prepared(&self) -> Result<(), Error> {
+        if self.grasp.contacts.is_empty() {
+            return Err(Error::Dimension {
+                what: "contacts of the prepared problem (call reprepare first)",
+                expected: 1,
+                got: 0,
+            });
+        }
+        Ok(())
     }
 }

@@ -56,15 +56,20 @@ impl Settings {
     }
 }
 
+impl Settings {
+    /// The defaults, as a constant (for `const fn` constructors).
+    pub const DEFAULT: Settings = Settings {
+        warm_start: true,
+        regularization: 1e-9,
+        tolerance: 1e-9,
+        unproducible_force: 0.0,
+        unproducible_moment: 0.0,
+    };
+}
+
 impl Default for Settings {
     fn default() -> Self {
-        Settings {
-            warm_start: true,
-            regularization: 1e-9,
-            tolerance: 1e-9,
-            unproducible_force: 0.0,
-            unproducible_moment: 0.0,
-        }
+        Settings::DEFAULT
     }
 }
 
@@ -337,19 +342,25 @@ impl core::fmt::Display for Status {
     }
 }
 
+/// The distribution at the default capacity ([`MAX_CONTACTS`] contacts, [`MAX_DOF`] joints).
+pub type Distribution = DistributionOf<MAX_CONTACTS, MAX_DOF>;
+
 /// Forces, torques and diagnostics of one distribution.
+///
+/// Sized for at most `C` contacts and `D` joints per robot, like the [`crate::GraspOf`] it
+/// distributes; [`Distribution`] is the default capacity.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Distribution {
+pub struct DistributionOf<const C: usize, const D: usize> {
     /// Outcome.
     pub status: Status,
     /// Number of contacts.
     pub n_contacts: usize,
     /// Unknowns per contact in its contact frame (first `dim` entries: f, then m).
-    pub contact_forces: [[f64; 6]; MAX_CONTACTS],
+    pub contact_forces: [[f64; 6]; C],
     /// `[f; m]` per contact in the common frame (moment about the contact point).
-    pub forces: [Vector6<f64>; MAX_CONTACTS],
+    pub forces: [Vector6<f64>; C],
     /// `Jᵀ f` per robot (zero when the contact has no robot terms).
-    pub torques: [[f64; MAX_DOF]; MAX_CONTACTS],
+    pub torques: [[f64; D]; C],
     /// `pᵀG + ½GᵀQG`.
     pub objective: f64,
     /// `|A·G − W|`, W the wrench distributed (the request less [`Distribution::unproducible`]).
@@ -360,9 +371,9 @@ pub struct Distribution {
     pub unproducible: Vector6<f64>,
     /// `|f_t| / (μ f_n)` per frictional contact (0 for rigid grasps; for a coupled soft finger
     /// the use of its limit surface, `|(f_t, μ m_z/γ)| / (μ f_n)`).
-    pub friction_utilisation: [f64; MAX_CONTACTS],
+    pub friction_utilisation: [f64; C],
     /// `|τ| / τ_max` per robot joint.
-    pub torque_utilisation: [[f64; MAX_DOF]; MAX_CONTACTS],
+    pub torque_utilisation: [[f64; D]; C],
     /// Norm of the internal (null-space, wrench-free) part of G; 0 for the methods that do not
     /// work in the grasp's null space (`paper`, `clarabel`).
     pub internal_force: f64,
@@ -370,20 +381,20 @@ pub struct Distribution {
     pub iterations: usize,
 }
 
-impl Distribution {
+impl<const C: usize, const D: usize> DistributionOf<C, D> {
     /// Makes this the unsolved distribution of `n` contacts with `status` in place (what
     /// [`Distribution::unsolved`] builds), zeroing only the entries that can be non-zero: those
     /// of the first max(n, previous count) contacts.
     pub fn reset(&mut self, n: usize, status: Status) {
-        let used = n.max(self.n_contacts).min(MAX_CONTACTS);
+        let used = n.max(self.n_contacts).min(C);
         self.status = status;
         self.n_contacts = n;
         for j in 0..used {
             self.contact_forces[j] = [0.0; 6];
             self.forces[j] = Vector6::zeros();
-            self.torques[j] = [0.0; MAX_DOF];
+            self.torques[j] = [0.0; D];
             self.friction_utilisation[j] = 0.0;
-            self.torque_utilisation[j] = [0.0; MAX_DOF];
+            self.torque_utilisation[j] = [0.0; D];
         }
         self.objective = 0.0;
         self.residual = 0.0;
@@ -394,18 +405,18 @@ impl Distribution {
 
     /// Zero forces for `n` contacts with `status`: an outcome decided without forces, or a
     /// buffer to fill later (e.g. `Distribution::unsolved(n, Status::MaxIterations)`).
-    pub fn unsolved(n: usize, status: Status) -> Self {
-        Distribution {
+    pub const fn unsolved(n: usize, status: Status) -> Self {
+        DistributionOf {
             status,
             n_contacts: n,
-            contact_forces: [[0.0; 6]; MAX_CONTACTS],
-            forces: [Vector6::zeros(); MAX_CONTACTS],
-            torques: [[0.0; MAX_DOF]; MAX_CONTACTS],
+            contact_forces: [[0.0; 6]; C],
+            forces: [crate::spatial::ZERO6; C],
+            torques: [[0.0; D]; C],
             objective: 0.0,
             residual: 0.0,
-            unproducible: Vector6::zeros(),
-            friction_utilisation: [0.0; MAX_CONTACTS],
-            torque_utilisation: [[0.0; MAX_DOF]; MAX_CONTACTS],
+            unproducible: crate::spatial::ZERO6,
+            friction_utilisation: [0.0; C],
+            torque_utilisation: [[0.0; D]; C],
             internal_force: 0.0,
             iterations: 0,
         }

@@ -6,7 +6,7 @@
 use arrayvec::ArrayVec;
 use nalgebra::Vector6;
 
-use crate::grasp::{Contact, Grasp, MAX_CONTACTS, MAX_UNKNOWNS};
+use crate::grasp::{Contact, GraspOf};
 use crate::linalg::{self, NotPositiveDefinite};
 
 /// Why the equilibrium cannot be reduced.
@@ -20,37 +20,37 @@ pub(crate) enum ReductionError {
 
 /// The reduction workspace; see the module documentation.
 #[derive(Clone)]
-pub(crate) struct Reduction {
+pub(crate) struct Reduction<const C: usize, const U: usize> {
     /// Null-space basis, `z[row][col]`, m × nz.
-    pub(crate) z: [[f64; MAX_UNKNOWNS]; MAX_UNKNOWNS],
+    pub(crate) z: [[f64; U]; U],
     /// Dimension of the null space of the last reduced grasp.
     pub(crate) nz: usize,
     /// The particular solution G₀ = A⁺W.
-    pub(crate) g0: [f64; MAX_UNKNOWNS],
+    pub(crate) g0: [f64; U],
     /// Pseudo-inverse A⁺ (m × 6) of the cached contact geometry.
-    pinv: [[f64; 6]; MAX_UNKNOWNS],
+    pinv: [[f64; 6]; U],
     /// The contacts Z and A⁺ were computed for.
-    cached_geometry: ArrayVec<Contact, MAX_CONTACTS>,
+    cached_geometry: ArrayVec<Contact, C>,
     cached_nz: usize,
 }
 
-impl Reduction {
-    pub(crate) fn new() -> Self {
+impl<const C: usize, const U: usize> Reduction<C, U> {
+    pub(crate) const fn new() -> Self {
         Reduction {
-            z: [[0.0; MAX_UNKNOWNS]; MAX_UNKNOWNS],
+            z: [[0.0; U]; U],
             nz: 0,
-            g0: [0.0; MAX_UNKNOWNS],
-            pinv: [[0.0; 6]; MAX_UNKNOWNS],
-            cached_geometry: ArrayVec::new(),
+            g0: [0.0; U],
+            pinv: [[0.0; 6]; U],
+            cached_geometry: ArrayVec::new_const(),
             cached_nz: 0,
         }
     }
 
     /// Reduces `A·G = wrench` for `grasp` (reusing Z and A⁺ when the contacts are unchanged);
     /// inconsistent beyond `tolerance · scale` is [`ReductionError::Unproducible`].
-    pub(crate) fn reduce(
+    pub(crate) fn reduce<const D: usize>(
         &mut self,
-        grasp: &Grasp,
+        grasp: &GraspOf<C, D>,
         wrench: &Vector6<f64>,
         tolerance: f64,
         scale: f64,
@@ -65,7 +65,7 @@ impl Reduction {
             }
         } else {
             // Aᵀ (m × 6), row-major.
-            let mut at = [[0.0; 6]; MAX_UNKNOWNS];
+            let mut at = [[0.0; 6]; U];
             for j in 0..grasp.contacts.len() {
                 let a = grasp.grasp_block(j);
                 let off = grasp.offset(j);
@@ -101,9 +101,9 @@ impl Reduction {
 
     /// The least-squares projection A·A⁺·`wrench` of `wrench` onto what `grasp` can produce
     /// (reusing the cached A⁺); `None` only if the reduction's factorisation failed.
-    pub(crate) fn producible(
+    pub(crate) fn producible<const D: usize>(
         &mut self,
-        grasp: &Grasp,
+        grasp: &GraspOf<C, D>,
         wrench: &Vector6<f64>,
     ) -> Option<Vector6<f64>> {
         self.reduce(grasp, wrench, f64::INFINITY, 1.0).ok()?;

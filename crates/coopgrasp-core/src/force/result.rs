@@ -2,20 +2,20 @@
 //! common-frame forces, robot torques, utilisations, objective and residual.
 use nalgebra::Vector6;
 
-use super::problem::{Distribution, Status};
+use super::problem::{DistributionOf, Status};
 use super::terms::ContactTerms;
 use super::verify::tangential;
-use crate::grasp::Grasp;
+use crate::grasp::GraspOf;
 use crate::math;
 
 /// Fills `d` with the distribution of `g` (the grasp's unknowns) with `status`, in place (it
 /// is a few kB: returning it by value cost a third of a 3-contact solve in copies); infeasible
 /// and degenerate outcomes carry no forces. `internal_force` is the norm of g's null-space
 /// part; `terms` are the grasp's torque maps and objective blocks.
-pub(crate) fn fill(
-    d: &mut Distribution,
-    grasp: &Grasp,
-    terms: &ContactTerms,
+pub(crate) fn fill<const C: usize, const D: usize>(
+    d: &mut DistributionOf<C, D>,
+    grasp: &GraspOf<C, D>,
+    terms: &ContactTerms<C, D>,
     wrench: &Vector6<f64>,
     g: &[f64],
     status: Status,

@@ -1,7 +1,7 @@
 //! Independent verification of a result: re-evaluates every linear constraint of the grasp (and
 //! the exact cone with `FrictionModel::Cone`) at the forces a method returns, so that forces
 //! breaking a constraint are never reported as a solution.
-use crate::grasp::{ConstraintId, FrictionModel, Grasp, LocalConstraint};
+use crate::grasp::{ConstraintId, FrictionModel, GraspOf, LocalConstraint};
 use crate::math;
 
 /// The scale that relative tolerances multiply: `1 + |W|`.
@@ -12,8 +12,8 @@ pub(crate) fn wrench_scale(wrench: &nalgebra::Vector6<f64>) -> f64 {
 
 /// The most violated linear constraint (and the cone with `FrictionModel::Cone`) at `g`, beyond
 /// `tolerance · scale`, with its violation (in the constraint's units).
-pub fn most_violated(
-    grasp: &Grasp,
+pub fn most_violated<const C: usize, const D: usize>(
+    grasp: &GraspOf<C, D>,
     g: &[f64],
     tolerance: f64,
     scale: f64,
@@ -24,10 +24,10 @@ pub fn most_violated(
 }
 
 /// [`most_violated`] with the grasp's linear constraints already listed (`constraints`, as
-/// [`Grasp::for_each_linear_constraint`] gives them for the current robot state): a prepared
+/// [`GraspOf::for_each_linear_constraint`] gives them for the current robot state): a prepared
 /// problem does not recompute the torque rows to verify a result.
-pub(crate) fn most_violated_among(
-    grasp: &Grasp,
+pub(crate) fn most_violated_among<const C: usize, const D: usize>(
+    grasp: &GraspOf<C, D>,
     constraints: &[LocalConstraint],
     g: &[f64],
     tolerance: f64,
@@ -38,8 +38,8 @@ pub(crate) fn most_violated_among(
     })
 }
 
-fn worst_violation(
-    grasp: &Grasp,
+fn worst_violation<const C: usize, const D: usize>(
+    grasp: &GraspOf<C, D>,
     g: &[f64],
     tolerance: f64,
     scale: f64,

@@ -11,23 +11,23 @@ use arrayvec::ArrayVec;
 
 use super::{ForceMethod, Outcome, Problem, Workspace};
 use crate::error::Error;
-use crate::force::problem::{Distribution, NotApplicable, SolverFailure, Status};
+use crate::force::problem::{DistributionOf, NotApplicable, SolverFailure, Status};
 use crate::force::terms::ContactTerms;
 use crate::force::verify::most_violated;
-use crate::grasp::{ConstraintId, FrictionModel, Grasp, LocalConstraint, MAX_UNKNOWNS};
+use crate::grasp::{ConstraintId, FrictionModel, GraspOf, LocalConstraint};
 use crate::options::Method;
-use crate::qp::{QpStatus, QpWorkspace, QP_MAX_CONSTRAINTS};
+use crate::qp::{QpStatus, QpWorkspaceOf};
 
 /// The QP in the null-space coordinates x and the constraints it was built from.
 #[derive(Clone)]
-pub(crate) struct ReducedQp {
-    qp: QpWorkspace,
+pub(crate) struct ReducedQp<const U: usize, const R: usize> {
+    qp: QpWorkspaceOf<U, R>,
     /// Q Z (m × nz).
-    qz: [[f64; MAX_UNKNOWNS]; MAX_UNKNOWNS],
+    qz: [[f64; U]; U],
     /// The reduced Hessian (the QP factorises its copy in place).
-    h_saved: [[f64; MAX_UNKNOWNS]; MAX_UNKNOWNS],
+    h_saved: [[f64; U]; U],
     /// The grasp's constraints, in the order of the QP's rows.
-    pub(crate) constraints: ArrayVec<LocalConstraint, QP_MAX_CONSTRAINTS>,
+    pub(crate) constraints: ArrayVec<LocalConstraint, R>,
     /// The method whose constraints, Hessian and rows (the first `prepared_len` of them) are
     /// built for the current robot state; `None` when they must be rebuilt.
     pub(crate) prepared: Option<Method>,
@@ -42,13 +42,13 @@ pub(crate) struct ReducedQp {
     factor: Option<u64>,
 }
 
-impl ReducedQp {
-    pub(crate) fn new() -> Self {
+impl<const U: usize, const R: usize> ReducedQp<U, R> {
+    pub(crate) const fn new() -> Self {
         ReducedQp {
-            qp: QpWorkspace::new(0, 0).expect("an empty problem fits"),
-            qz: [[0.0; MAX_UNKNOWNS]; MAX_UNKNOWNS],
-            h_saved: [[0.0; MAX_UNKNOWNS]; MAX_UNKNOWNS],
-            constraints: ArrayVec::new(),
+            qp: QpWorkspaceOf::empty(),
+            qz: [[0.0; U]; U],
+            h_saved: [[0.0; U]; U],
+            constraints: ArrayVec::new_const(),
             prepared: None,
             prepared_len: 0,
             robot_rows_stale: false,
@@ -68,7 +68,11 @@ impl ReducedQp {
     }
 
     /// Recomputes the listed torque-limit constraints from the current torque maps.
-    pub(crate) fn refresh_torque_constraints(&mut self, grasp: &Grasp, terms: &ContactTerms) {
+    pub(crate) fn refresh_torque_constraints<const C: usize, const D: usize>(
+        &mut self,
+        grasp: &GraspOf<C, D>,
+        terms: &ContactTerms<C, D>,
+    ) {
         for c in self.constraints.iter_mut() {
             if let ConstraintId::Torque {
                 contact,
@@ -77,7 +81,7 @@ impl ReducedQp {
             } = c.id
             {
                 if let Some(robot) = grasp.robots[contact].as_ref() {
-                    *c = Grasp::torque_constraint(
+                    *c = GraspOf::<C, D>::torque_constraint(
                         contact,
                         robot,
                         joint,
@@ -114,12 +118,15 @@ impl ReducedQp {
 
     /// The QP workspace, for another method's reduced QP (the paper's with more than one
     /// design variable); its warm start is then cleared.
-    pub(crate) fn qp_mut(&mut self) -> &mut QpWorkspace {
+    pub(crate) fn qp_mut(&mut self) -> &mut QpWorkspaceOf<U, R> {
         &mut self.qp
     }
 
     /// Loads the grasp's linear constraints.
-    pub(crate) fn load_constraints(&mut self, p: &Problem<'_>) -> Result<(), Error> {
+    pub(crate) fn load_constraints<const C: usize, const D: usize>(
+        &mut self,
+        p: &Problem<'_, C, D>,
+    ) -> Result<(), Error> {
         self.constraints.clear();
         let mut overflow = false;
         p.grasp.for_each_linear_constraint(|c| {
@@ -130,7 +137,7 @@ impl ReducedQp {
         if overflow {
             return Err(Error::CapacityExceeded {
                 what: "force-distribution constraints",
-                limit: QP_MAX_CONSTRAINTS,
+                limit: R,
             });
         }
         Ok(())
@@ -142,14 +149,17 @@ impl ReducedQp {
             .try_push(c)
             .map_err(|_| Error::CapacityExceeded {
                 what: "force-distribution constraints",
-                limit: QP_MAX_CONSTRAINTS,
+                limit: R,
             })
     }
 }
 
 /// The wrench-independent part of the reduced QP: H = Zᵀ (Q + reg I) Z and the rows −a·Z of
 /// every loaded constraint (for `nz > 0`).
-pub(crate) fn prepare_reduced(p: &Problem<'_>, ws: &mut Workspace) -> Result<(), Error> {
+pub(crate) fn prepare_reduced<const C: usize, const D: usize, const U: usize, const R: usize>(
+    p: &Problem<'_, C, D>,
+    ws: &mut Workspace<C, D, U, R>,
+) -> Result<(), Error> {
     prepare_hessian(p, ws)?;
     reduce_row_coefficients(p, ws, 0, |_| true);
     Ok(())
@@ -158,9 +168,9 @@ pub(crate) fn prepare_reduced(p: &Problem<'_>, ws: &mut Workspace) -> Result<(),
 /// Whether `method`'s reduced problem is prepared, after bringing it to the current robot
 /// state if that changed (torque constraints, their rows and H recomputed; the other rows
 /// kept); false when it must be built.
-pub(crate) fn reuse_prepared(
-    p: &Problem<'_>,
-    ws: &mut Workspace,
+pub(crate) fn reuse_prepared<const C: usize, const D: usize, const U: usize, const R: usize>(
+    p: &Problem<'_, C, D>,
+    ws: &mut Workspace<C, D, U, R>,
     method: Method,
 ) -> Result<bool, Error> {
     if !ws.reduced_qp.take_prepared(method) {
@@ -178,7 +188,10 @@ pub(crate) fn reuse_prepared(
 }
 
 /// H = Zᵀ (Q + reg I) Z (and Q Z), for `nz > 0`.
-fn prepare_hessian(p: &Problem<'_>, ws: &mut Workspace) -> Result<(), Error> {
+fn prepare_hessian<const C: usize, const D: usize, const U: usize, const R: usize>(
+    p: &Problem<'_, C, D>,
+    ws: &mut Workspace<C, D, U, R>,
+) -> Result<(), Error> {
     let grasp = p.grasp;
     let m = grasp.unknowns();
     let nz = ws.reduction.nz;
@@ -235,11 +248,11 @@ fn prepare_hessian(p: &Problem<'_>, ws: &mut Workspace) -> Result<(), Error> {
 
 /// Solves the reduced QP prepared by [`prepare_reduced`] for the current G₀ (the gradient and
 /// the bounds are the only wrench-dependent parts).
-pub(crate) fn solve_prepared(
-    p: &Problem<'_>,
-    ws: &mut Workspace,
+pub(crate) fn solve_prepared<const C: usize, const D: usize, const U: usize, const R: usize>(
+    p: &Problem<'_, C, D>,
+    ws: &mut Workspace<C, D, U, R>,
     warm: bool,
-    out: &mut Distribution,
+    out: &mut DistributionOf<C, D>,
 ) -> Result<(), Error> {
     let grasp = p.grasp;
     let m = grasp.unknowns();
@@ -263,7 +276,7 @@ pub(crate) fn solve_prepared(
     } = ws;
     // Gradient g = Zᵀ (Q G₀ + p), Q with the Hessian's regularisation.
     let reg = rq.reg;
-    let mut qg0p = [0.0; MAX_UNKNOWNS];
+    let mut qg0p = [0.0; U];
     for j in 0..grasp.contacts.len() {
         let (q, pj) = &terms.blocks[j];
         let off = grasp.offset(j);
@@ -289,15 +302,19 @@ pub(crate) fn solve_prepared(
 }
 
 /// Reduces constraints `from..` into QP rows: `a·g_j ≤ b` → `(−a Z_j) x ≥ −(b − a·G₀_j)`.
-pub(crate) fn reduce_rows(p: &Problem<'_>, ws: &mut Workspace, from: usize) {
+pub(crate) fn reduce_rows<const C: usize, const D: usize, const U: usize, const R: usize>(
+    p: &Problem<'_, C, D>,
+    ws: &mut Workspace<C, D, U, R>,
+    from: usize,
+) {
     reduce_row_coefficients(p, ws, from, |_| true);
     reduce_bounds(p, ws, from);
 }
 
 /// The rows `−a Z_j` of constraints `from..` that `which` selects (independent of the wrench).
-fn reduce_row_coefficients(
-    p: &Problem<'_>,
-    ws: &mut Workspace,
+fn reduce_row_coefficients<const C: usize, const D: usize, const U: usize, const R: usize>(
+    p: &Problem<'_, C, D>,
+    ws: &mut Workspace<C, D, U, R>,
     from: usize,
     which: impl Fn(&LocalConstraint) -> bool,
 ) {
@@ -325,7 +342,11 @@ fn reduce_row_coefficients(
 }
 
 /// The bounds `−(b − a·G₀_j)` of constraints `from..` (they follow the wrench through G₀).
-fn reduce_bounds(p: &Problem<'_>, ws: &mut Workspace, from: usize) {
+fn reduce_bounds<const C: usize, const D: usize, const U: usize, const R: usize>(
+    p: &Problem<'_, C, D>,
+    ws: &mut Workspace<C, D, U, R>,
+    from: usize,
+) {
     let (offsets, dims) = p.grasp.offsets_and_dims();
     let Workspace {
         reduction,
@@ -347,10 +368,10 @@ fn reduce_bounds(p: &Problem<'_>, ws: &mut Workspace, from: usize) {
 }
 
 /// Continues the last QP with the constraints appended since.
-pub(crate) fn resume_qp(
-    p: &Problem<'_>,
-    ws: &mut Workspace,
-    out: &mut Distribution,
+pub(crate) fn resume_qp<const C: usize, const D: usize, const U: usize, const R: usize>(
+    p: &Problem<'_, C, D>,
+    ws: &mut Workspace<C, D, U, R>,
+    out: &mut DistributionOf<C, D>,
 ) -> Result<(), Error> {
     let rq = &mut ws.reduced_qp;
     let status = rq.qp.resume(rq.constraints.len());
@@ -359,11 +380,11 @@ pub(crate) fn resume_qp(
 }
 
 /// Solves the reduced QP whose Hessian is in `h_saved` and rows in `qp.c`, `qp.b`.
-fn run_qp(
-    p: &Problem<'_>,
-    ws: &mut Workspace,
+fn run_qp<const C: usize, const D: usize, const U: usize, const R: usize>(
+    p: &Problem<'_, C, D>,
+    ws: &mut Workspace<C, D, U, R>,
     warm: bool,
-    out: &mut Distribution,
+    out: &mut DistributionOf<C, D>,
 ) -> Result<(), Error> {
     let nz = ws.reduction.nz;
     let rq = &mut ws.reduced_qp;
@@ -385,7 +406,12 @@ fn run_qp(
     Ok(())
 }
 
-fn qp_outcome(p: &Problem<'_>, ws: &mut Workspace, status: QpStatus, out: &mut Distribution) {
+fn qp_outcome<const C: usize, const D: usize, const U: usize, const R: usize>(
+    p: &Problem<'_, C, D>,
+    ws: &mut Workspace<C, D, U, R>,
+    status: QpStatus,
+    out: &mut DistributionOf<C, D>,
+) {
     let m = p.grasp.unknowns();
     let nz = ws.reduction.nz;
     let rq = &ws.reduced_qp;
@@ -418,8 +444,15 @@ fn qp_outcome(p: &Problem<'_>, ws: &mut Workspace, status: QpStatus, out: &mut D
 /// The active-set method on the pyramid.
 pub(crate) struct ActiveSet;
 
-impl ForceMethod for ActiveSet {
-    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace, out: &mut Distribution) -> Outcome {
+impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod<C, D, U, R>
+    for ActiveSet
+{
+    fn solve(
+        &mut self,
+        p: &Problem<'_, C, D>,
+        ws: &mut Workspace<C, D, U, R>,
+        out: &mut DistributionOf<C, D>,
+    ) -> Outcome {
         let n = p.grasp.contacts.len();
         if p.grasp.friction == FrictionModel::Cone {
             out.reset(

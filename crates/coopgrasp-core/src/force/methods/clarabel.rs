@@ -4,7 +4,7 @@
 use std::vec::Vec;
 
 use super::{ForceMethod, Outcome, Problem, Workspace};
-use crate::force::problem::{Distribution, SolverFailure, Status};
+use crate::force::problem::{DistributionOf, SolverFailure, Status};
 use crate::grasp::{ConstraintId, ContactModel, FrictionModel};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -14,15 +14,25 @@ use clarabel::solver::{
 /// Clarabel's interior-point method.
 pub(crate) struct Clarabel;
 
-impl ForceMethod for Clarabel {
-    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace, out: &mut Distribution) -> Outcome {
+impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod<C, D, U, R>
+    for Clarabel
+{
+    fn solve(
+        &mut self,
+        p: &Problem<'_, C, D>,
+        ws: &mut Workspace<C, D, U, R>,
+        out: &mut DistributionOf<C, D>,
+    ) -> Outcome {
         // Clarabel allocates anyway: its result is built by value and moved in.
         *out = solve(p, ws);
         Ok(())
     }
 }
 
-fn solve(problem: &Problem<'_>, ws: &mut Workspace) -> Distribution {
+fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
+    problem: &Problem<'_, C, D>,
+    ws: &mut Workspace<C, D, U, R>,
+) -> DistributionOf<C, D> {
     let (grasp, wrench) = (problem.grasp, problem.wrench);
     let m = grasp.unknowns();
     let n = grasp.contacts.len();
@@ -149,7 +159,7 @@ fn solve(problem: &Problem<'_>, ws: &mut Workspace) -> Distribution {
     let mut ipm = match DefaultSolver::new(&p, &q, &a, &b, &cones, settings) {
         Ok(s) => s,
         Err(_) => {
-            return Distribution::unsolved(
+            return DistributionOf::unsolved(
                 n,
                 Status::SolverFailed {
                     reason: SolverFailure::ClarabelSetup,
@@ -162,7 +172,7 @@ fn solve(problem: &Problem<'_>, ws: &mut Workspace) -> Distribution {
     match sol.status {
         SolverStatus::Solved | SolverStatus::AlmostSolved => {
             ws.g[..m].copy_from_slice(&sol.x[..m]);
-            let mut d = Distribution::unsolved(n, Status::Optimal);
+            let mut d = DistributionOf::unsolved(n, Status::Optimal);
             ws.distribution(
                 problem,
                 Status::Optimal,
@@ -191,10 +201,10 @@ fn solve(problem: &Problem<'_>, ws: &mut Workspace) -> Distribution {
                     let _ = conflict.try_push(ConstraintId::FrictionCone { contact: j });
                 }
             }
-            Distribution::unsolved(n, Status::Infeasible { conflict })
+            DistributionOf::unsolved(n, Status::Infeasible { conflict })
         }
-        SolverStatus::MaxIterations => Distribution::unsolved(n, Status::MaxIterations),
-        other => Distribution::unsolved(
+        SolverStatus::MaxIterations => DistributionOf::unsolved(n, Status::MaxIterations),
+        other => DistributionOf::unsolved(
             n,
             Status::SolverFailed {
                 reason: SolverFailure::Clarabel(clarabel_status_name(other)),

@@ -4,7 +4,7 @@
 //! active set, until every cone holds to 1e-10 relative.
 use super::active_set::{prepare_reduced, reduce_rows, resume_qp, reuse_prepared, solve_prepared};
 use super::{ForceMethod, Outcome, Problem, Workspace};
-use crate::force::problem::{Distribution, NotApplicable, Status};
+use crate::force::problem::{DistributionOf, NotApplicable, Status};
 use crate::force::verify::tangential;
 use crate::grasp::{ConstraintId, ContactModel, LocalConstraint};
 use crate::math;
@@ -30,8 +30,15 @@ fn cut(contact: usize, mu: f64, ux: f64, uy: f64, facet: usize) -> LocalConstrai
 /// The cutting-plane method.
 pub(crate) struct ExactCone;
 
-impl ForceMethod for ExactCone {
-    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace, out: &mut Distribution) -> Outcome {
+impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod<C, D, U, R>
+    for ExactCone
+{
+    fn solve(
+        &mut self,
+        p: &Problem<'_, C, D>,
+        ws: &mut Workspace<C, D, U, R>,
+        out: &mut DistributionOf<C, D>,
+    ) -> Outcome {
         let grasp = p.grasp;
         if let Some(contact) = grasp
             .contacts

@@ -2,14 +2,21 @@
 //! constraints; a violated constraint makes the method not applicable (the forces are still
 //! reported, for comparison).
 use super::{ForceMethod, Outcome, Problem, Workspace};
-use crate::force::problem::{Distribution, NotApplicable, Status};
+use crate::force::problem::{DistributionOf, NotApplicable, Status};
 use crate::force::verify::most_violated;
 
 /// The minimum-norm reference.
 pub(crate) struct MinNorm;
 
-impl ForceMethod for MinNorm {
-    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace, out: &mut Distribution) -> Outcome {
+impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod<C, D, U, R>
+    for MinNorm
+{
+    fn solve(
+        &mut self,
+        p: &Problem<'_, C, D>,
+        ws: &mut Workspace<C, D, U, R>,
+        out: &mut DistributionOf<C, D>,
+    ) -> Outcome {
         if let Err(status) = ws.reduce(p) {
             out.reset(p.grasp.contacts.len(), status);
             return Ok(());

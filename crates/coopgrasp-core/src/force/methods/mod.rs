@@ -4,11 +4,11 @@
 //! [`super::ForceSolver`], which only validates the input and dispatches.
 use nalgebra::Vector6;
 
-use super::problem::{Distribution, Settings, SolverFailure, Status};
+use super::problem::{DistributionOf, Settings, SolverFailure, Status};
 use super::reduction::{Reduction, ReductionError};
 use super::terms::ContactTerms;
 use crate::error::Error;
-use crate::grasp::{Grasp, MAX_UNKNOWNS};
+use crate::grasp::GraspOf;
 
 pub(crate) mod active_set;
 #[cfg(feature = "clarabel")]
@@ -18,8 +18,8 @@ pub(crate) mod min_norm;
 pub(crate) mod paper;
 
 /// A validated problem: the grasp (already checked), a finite wrench, the settings.
-pub(crate) struct Problem<'a> {
-    pub(crate) grasp: &'a Grasp,
+pub(crate) struct Problem<'a, const C: usize, const D: usize> {
+    pub(crate) grasp: &'a GraspOf<C, D>,
     pub(crate) wrench: &'a Vector6<f64>,
     pub(crate) settings: &'a Settings,
     /// `1 + |W|`, the scale of relative tolerances.
@@ -29,30 +29,30 @@ pub(crate) struct Problem<'a> {
 /// The state the methods share between calls (warm starts, the cached reduction, the terms of
 /// the robot state and the reduced QP built from them).
 #[derive(Clone)]
-pub(crate) struct Workspace {
-    pub(crate) reduction: Reduction,
+pub(crate) struct Workspace<const C: usize, const D: usize, const U: usize, const R: usize> {
+    pub(crate) reduction: Reduction<C, U>,
     /// Torque maps and objective blocks of the robot state being solved (valid while
     /// `terms_valid`).
-    pub(crate) terms: ContactTerms,
+    pub(crate) terms: ContactTerms<C, D>,
     /// Whether `terms` (and the reduced QP's prepared rows) belong to the grasp being solved:
     /// only [`crate::ForceProblem`] keeps them between solves, until a robot state changes.
     pub(crate) terms_valid: bool,
-    pub(crate) reduced_qp: active_set::ReducedQp,
+    pub(crate) reduced_qp: active_set::ReducedQp<U, R>,
     /// The paper method's reduction buffers.
-    pub(crate) paper: paper::Scratch,
+    pub(crate) paper: paper::Scratch<U>,
     /// The unknowns G of the last solution.
-    pub(crate) g: [f64; MAX_UNKNOWNS],
+    pub(crate) g: [f64; U],
 }
 
-impl Workspace {
-    pub(crate) fn new() -> Self {
+impl<const C: usize, const D: usize, const U: usize, const R: usize> Workspace<C, D, U, R> {
+    pub(crate) const fn new() -> Self {
         Workspace {
             reduction: Reduction::new(),
             terms: ContactTerms::new(),
             terms_valid: false,
             reduced_qp: active_set::ReducedQp::new(),
             paper: paper::Scratch::new(),
-            g: [0.0; MAX_UNKNOWNS],
+            g: [0.0; U],
         }
     }
 
@@ -71,7 +71,7 @@ impl Workspace {
     }
 
     /// Computes the terms of `grasp`'s robot state unless they are still valid.
-    pub(crate) fn ensure_terms(&mut self, grasp: &Grasp) {
+    pub(crate) fn ensure_terms(&mut self, grasp: &GraspOf<C, D>) {
         if !self.terms_valid {
             self.terms.compute(grasp);
             self.terms_valid = true;
@@ -80,7 +80,7 @@ impl Workspace {
 
     /// Reduces the equilibrium; an inconsistent wrench or a failed factorisation is the status
     /// to return instead.
-    pub(crate) fn reduce(&mut self, p: &Problem<'_>) -> Result<(), Status> {
+    pub(crate) fn reduce(&mut self, p: &Problem<'_, C, D>) -> Result<(), Status> {
         self.reduction
             .reduce(p.grasp, p.wrench, p.settings.tolerance(), p.scale)
             .map_err(|e| match e {
@@ -97,11 +97,11 @@ impl Workspace {
     /// null-space part is measured: only for methods that work in the reduction's null space).
     pub(crate) fn distribution(
         &self,
-        p: &Problem<'_>,
+        p: &Problem<'_, C, D>,
         status: Status,
         iterations: usize,
         internal: bool,
-        out: &mut Distribution,
+        out: &mut DistributionOf<C, D>,
     ) {
         let m = p.grasp.unknowns();
         let g = &self.g[..m];
@@ -127,7 +127,12 @@ impl Workspace {
 pub(crate) type Outcome = Result<(), Error>;
 
 /// One force-distribution method.
-pub(crate) trait ForceMethod {
+pub(crate) trait ForceMethod<const C: usize, const D: usize, const U: usize, const R: usize> {
     /// Solves `p` using (and updating) the shared workspace, into `out`.
-    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace, out: &mut Distribution) -> Outcome;
+    fn solve(
+        &mut self,
+        p: &Problem<'_, C, D>,
+        ws: &mut Workspace<C, D, U, R>,
+        out: &mut DistributionOf<C, D>,
+    ) -> Outcome;
 }

@@ -18,20 +18,27 @@
 use super::active_set::ReducedQp;
 use super::{ForceMethod, Outcome, Problem, Workspace};
 use crate::error::Error;
-use crate::force::problem::{Distribution, NotApplicable, SolverFailure, Status};
+use crate::force::problem::{DistributionOf, NotApplicable, SolverFailure, Status};
 use crate::force::terms::ContactTerms;
 use crate::force::verify::{most_violated, most_violated_among};
-use crate::grasp::{ContactModel, MAX_CONTACTS, MAX_UNKNOWNS};
+use crate::grasp::ContactModel;
 use crate::linalg;
 use crate::math;
 use crate::options::Method;
-use crate::qp::{QpStatus, QP_MAX_CONSTRAINTS};
+use crate::qp::QpStatus;
 
 /// The paper's method.
 pub(crate) struct Paper;
 
-impl ForceMethod for Paper {
-    fn solve(&mut self, p: &Problem<'_>, ws: &mut Workspace, out: &mut Distribution) -> Outcome {
+impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod<C, D, U, R>
+    for Paper
+{
+    fn solve(
+        &mut self,
+        p: &Problem<'_, C, D>,
+        ws: &mut Workspace<C, D, U, R>,
+        out: &mut DistributionOf<C, D>,
+    ) -> Outcome {
         let n = p.grasp.contacts.len();
         let Workspace {
             paper,
@@ -51,18 +58,18 @@ impl ForceMethod for Paper {
 /// The reduction's buffers, kept between calls (zeroing them each call cost a seventh of a
 /// 3-contact solve; the QR writes every entry it reads).
 #[derive(Clone)]
-pub(crate) struct Scratch {
-    et: [[f64; 6]; MAX_UNKNOWNS],
-    z: [[f64; MAX_UNKNOWNS]; MAX_UNKNOWNS],
-    u0: [f64; MAX_UNKNOWNS],
+pub(crate) struct Scratch<const U: usize> {
+    et: [[f64; 6]; U],
+    z: [[f64; U]; U],
+    u0: [f64; U],
 }
 
-impl Scratch {
-    pub(crate) fn new() -> Self {
+impl<const U: usize> Scratch<U> {
+    pub(crate) const fn new() -> Self {
         Scratch {
-            et: [[0.0; 6]; MAX_UNKNOWNS],
-            z: [[0.0; MAX_UNKNOWNS]; MAX_UNKNOWNS],
-            u0: [0.0; MAX_UNKNOWNS],
+            et: [[0.0; 6]; U],
+            z: [[0.0; U]; U],
+            u0: [0.0; U],
         }
     }
 }
@@ -71,12 +78,12 @@ impl Scratch {
 /// `reduced` holds the grasp's constraint list (for the verification) and the QP workspace (the
 /// workspace's, not one on the stack) used when more than one design variable is left; `terms`
 /// the torque maps and objective blocks.
-fn solve(
-    problem: &Problem<'_>,
-    scratch: &mut Scratch,
-    reduced: &mut ReducedQp,
-    terms: &ContactTerms,
-    g_out: &mut [f64; MAX_UNKNOWNS],
+fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
+    problem: &Problem<'_, C, D>,
+    scratch: &mut Scratch<U>,
+    reduced: &mut ReducedQp<U, R>,
+    terms: &ContactTerms<C, D>,
+    g_out: &mut [f64; U],
 ) -> Result<Result<usize, Status>, Error> {
     let (grasp, wrench) = (problem.grasp, problem.wrench);
     let not_applicable = |r: NotApplicable| Ok(Err(Status::NotApplicable(r)));
@@ -100,7 +107,7 @@ fn solve(
         return not_applicable(NotApplicable::NonPositiveVerticalForce { fz });
     }
     let k = fx / fz;
-    let mut mu_star = [0.0; MAX_CONTACTS];
+    let mut mu_star = [0.0; C];
     for (j, c) in grasp.contacts.iter().enumerate() {
         if math::abs(k) >= c.mu {
             return not_applicable(NotApplicable::RatioExceedsFriction { ratio: k, mu: c.mu });
@@ -151,14 +158,14 @@ fn solve(
             }
         },
     };
-    let to_g = |u: &[f64], g: &mut [f64; MAX_UNKNOWNS]| {
+    let to_g = |u: &[f64], g: &mut [f64; U]| {
         for (j, c) in grasp.contacts.iter().enumerate() {
             let f = nalgebra::Vector3::new(k * u[2 * j + 1], u[2 * j], u[2 * j + 1]);
             let fc = c.rotation.transpose() * f;
             g[3 * j..3 * j + 3].copy_from_slice(fc.as_slice());
         }
     };
-    let mut g = [0.0; MAX_UNKNOWNS];
+    let mut g = [0.0; U];
     to_g(&u0[..], &mut g);
     let (scale, tolerance) = (problem.scale, problem.settings.tolerance());
     let missing = wrench - grasp.wrench_of(&g[..3 * n]);
@@ -169,8 +176,7 @@ fn solve(
     }
     // Constraints on u, "c·u ≤ d" (eq. 21/28): |f_y| ≤ μ* f_z, f_z ≥ f_min, torque limits.
     // Each as (contact, coefficients on (f_y, f_z), bound).
-    let mut rows: arrayvec::ArrayVec<(usize, [f64; 2], f64), QP_MAX_CONSTRAINTS> =
-        arrayvec::ArrayVec::new();
+    let mut rows: arrayvec::ArrayVec<(usize, [f64; 2], f64), R> = arrayvec::ArrayVec::new();
     for j in 0..n {
         rows.push((j, [1.0, -mu_star[j]], 0.0));
         rows.push((j, [-1.0, -mu_star[j]], 0.0));
@@ -200,15 +206,15 @@ fn solve(
                 {
                     return Err(Error::CapacityExceeded {
                         what: "paper method constraints",
-                        limit: QP_MAX_CONSTRAINTS,
+                        limit: R,
                     });
                 }
             }
         }
     }
     // Objective in u: G = T u (contact frame), Q_u = Tᵀ Q T, p_u = Tᵀ p (block per contact).
-    let mut qu = [[[0.0; 2]; 2]; MAX_CONTACTS];
-    let mut pu = [[0.0; 2]; MAX_CONTACTS];
+    let mut qu = [[[0.0; 2]; 2]; C];
+    let mut pu = [[0.0; 2]; C];
     for j in 0..n {
         let (q, p) = &terms.blocks[j];
         let rt = grasp.contacts[j].rotation.transpose();
@@ -233,7 +239,7 @@ fn solve(
     let mut iterations = 0;
     if nz == 1 {
         // Eqs. 27–29: u = u₀ + N x, minimise a₀x² + a₁x on [b₁, b₂].
-        let mut nvec = [0.0; MAX_UNKNOWNS];
+        let mut nvec = [0.0; U];
         for (v, row) in nvec.iter_mut().zip(z.iter()).take(m) {
             *v = row[0];
         }
@@ -372,8 +378,8 @@ fn solve(
 /// unknowns (f_y, f_z) of three contacts, `et` holding the equations as columns) as a line
 /// u = u₀ + x N: Gauss–Jordan elimination with complete pivoting; N has unit norm. `None` when
 /// the system's rank is below 5 (the QR reduction then finds the larger null space).
-fn line_of_solutions(
-    et: &[[f64; 6]; MAX_UNKNOWNS],
+fn line_of_solutions<const U: usize>(
+    et: &[[f64; 6]; U],
     rhs: &[f64; 6],
 ) -> Option<([f64; 6], [f64; 6])> {
     // a[r] = equation r: coefficients of the six unknowns, then the right-hand side.
