@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The whole test suite (Rust and Python). Installs what it needs: the no_std target, and a
+# The whole test suite (Rust and Python). Installs what it needs: the no_std target, QEMU
+# (Debian's qemu-system-arm, for the embedded example under scripts/embedded.py), and a
 # virtual environment in .venv with maturin, numpy, pytest, Pinocchio, example-robot-data, cvxpy,
 # the sweep extra (Dask, pandas, pyarrow), and the third-party MCAP checker pymcap-cli and
 # foxglove-sdk (whose layout types check the shipped Foxglove layout), and hypothesis; then the
@@ -13,6 +14,18 @@ cargo test --workspace --exclude coopgrasp-py
 echo "== Rust: no_std build of coopgrasp-core"
 rustup target add thumbv7em-none-eabihf
 cargo build -p coopgrasp-core --no-default-features --features libm --target thumbv7em-none-eabihf
+
+echo "== Embedded: the core on a Cortex-M4F and a Cortex-M7 under QEMU (scripts/embedded.py)"
+if ! command -v qemu-system-arm >/dev/null; then
+    # Debian's qemu-system-arm (QEMU 7.2); without root or a package mirror the check is
+    # skipped with the reason printed by scripts/embedded.py.
+    if command -v apt-get >/dev/null && [ "$(id -u)" = 0 ]; then
+        apt-get install -y -q --no-install-recommends qemu-system-arm >/dev/null \
+            || { apt-get update -q >/dev/null && apt-get install -y -q --no-install-recommends qemu-system-arm >/dev/null; } \
+            || echo "could not install qemu-system-arm"
+    fi
+fi
+python3 scripts/embedded.py
 
 echo "== Rust: benchmarks compile"
 cargo bench --no-run
