@@ -1,5 +1,6 @@
 //! Force-distribution benchmarks: `force_distribution/<method>/<n>` for the paper's method,
-//! the active set (cold and warm along a slowly varying wrench sequence), the exact cone,
+//! the active set (cold and warm along a slowly varying wrench sequence), the exact cone (cold,
+//! and warm along the same sequence: `exact_cone_warm/<n>`, starting from the last solve's cuts),
 //! Clarabel and the minimum-norm reference, on the same problems in one run. Each id times the
 //! per-tick solve of a prepared `ForceProblem` (validated and reduced once); beside them
 //! `force_distribution/unprepared_active_set/<n>` (`ForceSolver::solve_into`, validating every
@@ -171,6 +172,21 @@ fn bench(c: &mut Criterion) {
             b.iter(|| {
                 k = (k + 1) % sequence.len();
                 prepared.solve(black_box(&sequence[k])).unwrap().objective
+            })
+        });
+        // The exact cone along the same sequence, warm: each solve starts from the cuts active
+        // at the last one (and the last active set).
+        let mut prepared_cone = Box::new(
+            ForceProblem::prepare(cone.clone(), Method::ExactCone, Settings::default()).unwrap(),
+        );
+        let mut k = 0;
+        c.bench_function(&format!("force_distribution/exact_cone_warm/{n}"), |b| {
+            b.iter(|| {
+                k = (k + 1) % sequence.len();
+                prepared_cone
+                    .solve(black_box(&sequence[k]))
+                    .unwrap()
+                    .objective
             })
         });
     }

@@ -111,4 +111,31 @@ fn force_distribution_does_not_allocate() {
             after - before
         );
     }
+    // A prepared exact cone, warm: the carried cuts and the new Jacobians allocate nothing.
+    grasp.friction = cg::FrictionModel::Cone;
+    let mut prepared = Box::new(
+        cg::ForceProblem::prepare(
+            grasp.clone(),
+            cg::Method::ExactCone,
+            cg::Settings::default(),
+        )
+        .unwrap(),
+    );
+    prepared.solve(&w).unwrap();
+    let jacobian = grasp.robots[0].as_ref().unwrap().jacobian;
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    for k in 0..10 {
+        prepared
+            .set_robot_state(0, &(jacobian * (1.0 + 0.01 * k as f64)), &[0.0; 6])
+            .unwrap();
+        let d = prepared.solve(&(w * (1.0 + 0.01 * k as f64))).unwrap();
+        assert!(d.status.is_optimal(), "warm exact cone: {}", d.status);
+    }
+    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    assert_eq!(
+        after - before,
+        0,
+        "warm exact cone: {} allocations",
+        after - before
+    );
 }

@@ -776,3 +776,82 @@ fn grasp_columns_are_the_blocks_columns() {
         }
     }
 }
+
+/// The exact cone warm started along a slowly varying wrench (the cuts active at the last
+/// solution carried over): every result meets the cones and equilibrium by the independent
+/// check, agrees with Clarabel as closely as the cold solve does on the 1200 random grasps, and
+/// the carried cuts save refinement rounds (a mutant that drops them fails the last assertion).
+#[test]
+fn warm_cutting_planes_along_a_trajectory_agree_with_clarabel_and_save_rounds() {
+    let mut rng = Rng::new(23);
+    for n in [3usize, 4, 6] {
+        let case = (0..1000)
+            .map(|_| random_case(&mut rng, n, ContactModel::Point, FrictionModel::Cone, true))
+            .find(|case| {
+                let mut probe = Box::new(ForceSolver::new());
+                probe
+                    .solve(&case.grasp, &case.wrench, Method::ExactCone)
+                    .unwrap()
+                    .status
+                    .is_optimal()
+            })
+            .expect("a feasible grasp");
+        let warm_settings = cg::Settings::default();
+        assert!(warm_settings.warm_start());
+        let cold_settings = cg::Settings::builder().warm_start(false).build().unwrap();
+        let mut warm = Box::new(
+            cg::ForceProblem::prepare(case.grasp.clone(), Method::ExactCone, warm_settings)
+                .unwrap(),
+        );
+        let mut cold = Box::new(
+            cg::ForceProblem::prepare(case.grasp.clone(), Method::ExactCone, cold_settings)
+                .unwrap(),
+        );
+        let mut reference = Box::new(ForceSolver::new());
+        let (mut warm_iterations, mut cold_iterations, mut worst_rel) = (0, 0, 0.0f64);
+        for k in 0..200 {
+            // 1 kHz samples of a slow motion: 2 % of the wrench, period 1 s.
+            let t = k as f64 * 1e-3;
+            let s = 1.0 + 0.02 * (std::f64::consts::TAU * t).sin();
+            let wrench = Vector6::from_fn(|i, _| {
+                case.wrench[i] * s + 0.01 * case.wrench.norm() * (t * (i + 1) as f64).cos()
+            });
+            let ticked = Case {
+                grasp: case.grasp.clone(),
+                wrench,
+            };
+            let label = format!("n={n} tick {k}");
+            let w = warm.solve(&wrench).unwrap().clone();
+            let c = cold.solve(&wrench).unwrap().clone();
+            let r = reference
+                .solve(&case.grasp, &wrench, Method::Clarabel)
+                .unwrap();
+            assert!(
+                w.status.is_optimal() && c.status.is_optimal(),
+                "{label}: {} / {}",
+                w.status,
+                c.status
+            );
+            assert!(r.status.is_optimal(), "{label}: clarabel {}", r.status);
+            check(&ticked, &w, 1e-8, true);
+            let rel = (w.objective - r.objective).abs() / r.objective.abs().max(1.0);
+            worst_rel = worst_rel.max(rel);
+            assert!(
+                rel < 1e-6,
+                "{label}: warm {} vs clarabel {} (rel {rel:e})",
+                w.objective,
+                r.objective
+            );
+            warm_iterations += w.iterations;
+            cold_iterations += c.iterations;
+        }
+        eprintln!(
+            "n={n}: QP iterations over 200 ticks warm {warm_iterations}, cold {cold_iterations}; worst relative objective gap to Clarabel {worst_rel:e}"
+        );
+        // Measured: 2.5–3.9× fewer (docs/benchmarks.md); without the carried cuts, equal.
+        assert!(
+            2 * warm_iterations < cold_iterations,
+            "n={n}: warm {warm_iterations} vs cold {cold_iterations}"
+        );
+    }
+}

@@ -38,9 +38,16 @@ pub(crate) struct ReducedQp<const U: usize, const R: usize> {
     pub(crate) robot_rows_stale: bool,
     /// The regularisation added to Q's diagonal when H was built.
     reg: f64,
-    /// The QP's factor of H (`h_saved`), while H is unchanged ([`QpWorkspace::factor`]).
+    /// The QP's factor of H (`h_saved`), while H is unchanged ([`QpWorkspaceOf::factor`]).
     factor: Option<u64>,
+    /// The exact cone's cutting planes active at the last solution, `(contact, [ux, uy])`:
+    /// with warm start the next solve begins with them (a tangent plane of a cone is valid for
+    /// every wrench, so the outer approximation stays outer); cleared with the warm start.
+    pub(crate) warm_cuts: ArrayVec<(usize, [f64; 2]), MAX_WARM_CUTS>,
 }
+
+/// Most cutting planes carried from one exact-cone solve to the next.
+pub(crate) const MAX_WARM_CUTS: usize = 16;
 
 impl<const U: usize, const R: usize> ReducedQp<U, R> {
     pub(crate) const fn new() -> Self {
@@ -54,6 +61,7 @@ impl<const U: usize, const R: usize> ReducedQp<U, R> {
             robot_rows_stale: false,
             reg: 0.0,
             factor: None,
+            warm_cuts: ArrayVec::new_const(),
         }
     }
 
@@ -96,6 +104,7 @@ impl<const U: usize, const R: usize> ReducedQp<U, R> {
     /// Marks the constraints loaded so far, with the Hessian and rows built from them, as the
     /// prepared problem of `method`.
     pub(crate) fn mark_prepared(&mut self, method: Method) {
+        self.warm_cuts.clear();
         self.prepared = Some(method);
         self.prepared_len = self.constraints.len();
         self.robot_rows_stale = false;
@@ -111,9 +120,28 @@ impl<const U: usize, const R: usize> ReducedQp<U, R> {
         }
     }
 
-    /// Forgets the warm-start active set.
+    /// Forgets the warm-start active set (and the exact cone's carried cuts).
     pub(crate) fn clear_warm_start(&mut self) {
         self.qp.clear_warm_start();
+        self.warm_cuts.clear();
+    }
+
+    /// Keeps the cutting planes (constraints from `first_cut` on) active at the last QP
+    /// solution as the next warm solve's `warm_cuts` (at most [`MAX_WARM_CUTS`]).
+    pub(crate) fn keep_active_cuts(&mut self, first_cut: usize) {
+        self.warm_cuts.clear();
+        for &i in self.qp.active_set() {
+            let Some(c) = self.constraints.get(i).filter(|_| i >= first_cut) else {
+                continue;
+            };
+            if self
+                .warm_cuts
+                .try_push((c.contact, [c.coeffs[0], c.coeffs[1]]))
+                .is_err()
+            {
+                break;
+            }
+        }
     }
 
     /// The QP workspace, for another method's reduced QP (the paper's with more than one

@@ -2,6 +2,12 @@
 //! planes `u·f_t ≤ μ f_z` (an outer approximation), starting with 8 per contact, plus one cut at
 //! the violating direction per violated cone per round, warm started from the previous round's
 //! active set, until every cone holds to 1e-10 relative.
+//!
+//! With warm start ([`crate::Settings::warm_start`]) a solve also begins with the cuts active
+//! at the previous solution (at most 16): a tangent plane of a friction cone holds for every
+//! wrench, so the approximation stays an outer one and the result is verified the same way; along
+//! a slowly varying wrench the cone is then met in one or two rounds instead of a dozen. Cold
+//! solves start from the same 8 planes every time (bit-identical to a fresh solve).
 use super::active_set::{prepare_reduced, reduce_rows, resume_qp, reuse_prepared, solve_prepared};
 use super::{ForceMethod, Outcome, Problem, Workspace};
 use crate::force::problem::{DistributionOf, NotApplicable, Status};
@@ -56,7 +62,8 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod
             return Ok(());
         }
         // The base rows and the initial tangent planes are the prepared problem; a previous
-        // solve's cuts are dropped (cold) — every solve refines from the same start.
+        // solve's cuts are dropped — cold, every solve refines from the same start; warm, the
+        // ones active at its solution come back below.
         if !reuse_prepared(p, ws, Method::ExactCone)? {
             ws.reduced_qp.load_constraints(p)?;
             // Drop any pyramid facets: the cone replaces them.
@@ -81,6 +88,22 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod
                 prepare_reduced(p, ws)?;
             }
             ws.reduced_qp.mark_prepared(Method::ExactCone);
+        }
+        // Warm: the cuts active at the last solution, after the prepared rows.
+        let prepared_len = ws.reduced_qp.constraints.len();
+        if p.settings.warm_start() {
+            let warm = ws.reduced_qp.warm_cuts.clone();
+            for (contact, [ux, uy]) in warm {
+                let facet = ws.reduced_qp.constraints.len();
+                let mu = grasp.contacts[contact].mu;
+                ws.reduced_qp
+                    .push_constraint(cut(contact, mu, ux, uy, facet))?;
+            }
+            if ws.reduction.nz > 0 {
+                reduce_rows(p, ws, prepared_len);
+            }
+        } else {
+            ws.reduced_qp.warm_cuts.clear();
         }
         let mut total_iterations = 0;
         let mut reduced = 0;
@@ -125,6 +148,9 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod
             }
             if !violated {
                 out.iterations = total_iterations;
+                if p.settings.warm_start() {
+                    ws.reduced_qp.keep_active_cuts(prepared_len);
+                }
                 return Ok(());
             }
         }
