@@ -291,3 +291,39 @@ fn small_capacities_are_small() {
     // And the default is what it was: the capacities are a choice, not a change.
     assert!(size_of::<ForceSolver>() > 300 * 1024);
 }
+
+/// The heap constructors build the default capacity (≈ 365 kB) without a stack temporary of
+/// its size, even unoptimised: prepared and solved in a thread with a 256 kB stack (built on
+/// the stack and boxed, a debug build nests several copies: ≈ 2 MB). They give the results of
+/// `prepare` and `ForceSolver::new` bit for bit.
+#[test]
+fn boxed_constructors_need_no_stack_of_the_problems_size() {
+    let mut rng = common::Rng::new(9);
+    let mut big = Grasp::new(&contacts()).unwrap();
+    let mut small = SmallGrasp::new(&contacts()).unwrap();
+    fill_robots(&mut rng, &mut big, &mut small, 12.0);
+    let w = Vector6::new(0.3, -0.2, 19.6, 0.1, -0.05, 0.02);
+    let expected = ForceProblem::prepare(big.clone(), Method::ActiveSet, Settings::default())
+        .unwrap()
+        .solve(&w)
+        .unwrap()
+        .clone();
+    let expected_solver = Box::new(ForceSolver::new())
+        .solve(&big, &w, Method::ActiveSet)
+        .unwrap();
+    let (boxed_problem, boxed_solver) = std::thread::Builder::new()
+        .stack_size(256 * 1024)
+        .spawn(move || {
+            let mut problem =
+                ForceProblem::prepare_boxed(&big, Method::ActiveSet, Settings::default()).unwrap();
+            let from_problem = problem.solve(&w).unwrap().clone();
+            let mut solver = ForceSolver::boxed();
+            let from_solver = solver.solve(&big, &w, Method::ActiveSet).unwrap();
+            (from_problem, from_solver)
+        })
+        .unwrap()
+        .join()
+        .expect("no stack overflow");
+    assert_same("prepare_boxed", &expected, &boxed_problem);
+    assert_same("ForceSolver::boxed", &expected_solver, &boxed_solver);
+}

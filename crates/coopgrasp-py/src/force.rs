@@ -409,12 +409,9 @@ impl PyForceProblem {
                 .warm_start(false)
                 .build()
                 .map_err(|e| raise(py, "ModelError", e.to_string()))?;
-            let problem = ForceProblem::prepare(meta.grasp.clone(), meta.method, cold)
+            let problem = ForceProblem::prepare_boxed(&meta.grasp, meta.method, cold)
                 .map_err(|e| raise(py, "ModelError", e.to_string()))?;
-            Ok(PyForceProblem {
-                problem: Box::new(problem),
-                meta,
-            })
+            Ok(PyForceProblem { problem, meta })
         })
     }
 
@@ -567,7 +564,7 @@ pub fn distribute(
 thread_local! {
     /// One solver per thread for `distribute`, allocated once (it is large), reused across calls.
     static SOLVER: std::cell::RefCell<Box<core_::ForceSolver>> =
-        std::cell::RefCell::new(Box::new(core_::ForceSolver::new()));
+        std::cell::RefCell::new(core_::ForceSolver::boxed());
 }
 
 /// Batch form: a `ForceProblem` solved for `wrenches` (N, 6) → (statuses, forces (N, n, 3),

@@ -362,11 +362,8 @@ impl Controller {
             )
             .build()
             .map_err(grasp_error)?;
-        let prepare = |g: &Grasp| {
-            ForceProblem::prepare(g.clone(), method, settings)
-                .map(Box::new)
-                .map_err(grasp_error)
-        };
+        let prepare =
+            |g: &Grasp| ForceProblem::prepare_boxed(g, method, settings).map_err(grasp_error);
         let problem = prepare(&grasp)?;
         let full_problem = full_cones.as_ref().map(prepare).transpose()?;
         let (kp, kv) = scenario.controller.gains();
@@ -414,7 +411,7 @@ impl Controller {
             kv,
             method,
             grasp,
-            solver: Box::new(ForceSolver::new()),
+            solver: ForceSolver::boxed(),
             command,
             mid: None,
             last_qdd: vec![SVector::zeros(); n],

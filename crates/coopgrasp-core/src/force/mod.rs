@@ -88,11 +88,30 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceSolver
 
     /// A solver with `settings` (validated when they were built).
     pub fn with_settings(settings: Settings) -> Self {
-        ForceSolverOf {
-            settings,
-            workspace: Workspace::new(),
+        // The empty solver as a compile-time constant, copied once: built at run time, an
+        // unoptimised build nests a temporary of each part's size in each constructor's frame
+        // (≈ 2 MB of stack for the default capacity, a test thread's whole stack).
+        let mut solver = const { Self::new_const() };
+        solver.settings = settings;
+        solver
+    }
+
+    /// A solver with default settings on the heap (feature `alloc`), copied from a compile-time
+    /// constant: no stack temporary of its size, even in an unoptimised build.
+    #[cfg(feature = "alloc")]
+    pub fn boxed() -> alloc::boxed::Box<Self> {
+        let mut boxed = alloc::boxed::Box::<Self>::new_uninit();
+        // SAFETY: `EMPTY` is a valid `Self`; its bitwise copy is a valid owned value (the
+        // constant itself is never dropped), written whole before `assume_init`.
+        unsafe {
+            core::ptr::copy_nonoverlapping(Self::EMPTY, boxed.as_mut_ptr(), 1);
+            boxed.assume_init()
         }
     }
+
+    /// The solver of [`ForceSolverOf::new_const`] as a constant (what `boxed` copies).
+    #[cfg(feature = "alloc")]
+    const EMPTY: &'static Self = &Self::new_const();
 
     /// The settings.
     pub fn settings(&self) -> &Settings {

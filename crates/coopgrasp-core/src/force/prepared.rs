@@ -195,6 +195,37 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceProble
             .solve_validated(&self.grasp, wrench, self.method, out)
     }
 
+    /// [`ForceProblemOf::prepare`] on the heap (feature `alloc`), with no stack temporary of the
+    /// problem's size even in an unoptimised build (the default capacity is ≈ 365 kB: built on
+    /// the stack and moved into a box, a debug build's frames nest several copies of it).
+    #[cfg(feature = "alloc")]
+    pub fn prepare_boxed(
+        grasp: &GraspOf<C, D>,
+        method: Method,
+        settings: Settings,
+    ) -> Result<alloc::boxed::Box<Self>, Error> {
+        let mut problem = Self::boxed_unprepared();
+        problem.reprepare(grasp, method, settings)?;
+        Ok(problem)
+    }
+
+    /// [`ForceProblemOf::unprepared`] on the heap, copied from a compile-time constant (no stack
+    /// temporary).
+    #[cfg(feature = "alloc")]
+    pub fn boxed_unprepared() -> alloc::boxed::Box<Self> {
+        let mut boxed = alloc::boxed::Box::<Self>::new_uninit();
+        // SAFETY: `UNPREPARED` is a valid `Self`; its bitwise copy is a valid owned value (the
+        // constant itself is never dropped), written whole before `assume_init`.
+        unsafe {
+            core::ptr::copy_nonoverlapping(Self::UNPREPARED, boxed.as_mut_ptr(), 1);
+            boxed.assume_init()
+        }
+    }
+
+    /// The unprepared problem as a constant (what [`ForceProblemOf::boxed_unprepared`] copies).
+    #[cfg(feature = "alloc")]
+    const UNPREPARED: &'static Self = &Self::unprepared();
+
     /// An unprepared problem (no contacts) is an error naming what to call.
     fn check_prepared(&self) -> Result<(), Error> {
         if self.grasp.contacts.is_empty() {
