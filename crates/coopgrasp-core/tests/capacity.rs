@@ -308,9 +308,8 @@ fn boxed_constructors_need_no_stack_of_the_problems_size() {
         .solve(&w)
         .unwrap()
         .clone();
-    let expected_solver = Box::new(ForceSolver::new())
-        .solve(&big, &w, Method::ActiveSet)
-        .unwrap();
+    let mut stack_solver = Box::new(ForceSolver::new());
+    let expected_solver = stack_solver.solve(&big, &w, Method::ActiveSet).unwrap();
     let (boxed_problem, boxed_solver) = std::thread::Builder::new()
         .stack_size(256 * 1024)
         .spawn(move || {

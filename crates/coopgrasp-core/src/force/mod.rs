@@ -88,12 +88,10 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceSolver
 
     /// A solver with `settings` (validated when they were built).
     pub fn with_settings(settings: Settings) -> Self {
-        // The empty solver as a compile-time constant, copied once: built at run time, an
-        // unoptimised build nests a temporary of each part's size in each constructor's frame
-        // (≈ 2 MB of stack for the default capacity, a test thread's whole stack).
-        let mut solver = const { Self::new_const() };
-        solver.settings = settings;
-        solver
+        ForceSolverOf {
+            settings,
+            workspace: Workspace::new(),
+        }
     }
 
     /// A solver with default settings on the heap (feature `alloc`), copied from a compile-time
@@ -101,15 +99,26 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceSolver
     #[cfg(feature = "alloc")]
     pub fn boxed() -> alloc::boxed::Box<Self> {
         let mut boxed = alloc::boxed::Box::<Self>::new_uninit();
-        // SAFETY: `EMPTY` is a valid `Self`; its bitwise copy is a valid owned value (the
-        // constant itself is never dropped), written whole before `assume_init`.
+        // SAFETY: `write_empty` writes a whole valid `Self` before `assume_init`.
         unsafe {
-            core::ptr::copy_nonoverlapping(Self::EMPTY, boxed.as_mut_ptr(), 1);
+            Self::write_empty(boxed.as_mut_ptr());
             boxed.assume_init()
         }
     }
 
-    /// The solver of [`ForceSolverOf::new_const`] as a constant (what `boxed` copies).
+    /// Writes [`ForceSolverOf::new_const`]'s solver to `dst` by copying one compile-time
+    /// constant (the only copy of it in the binary: ≈ 360 kB at the default capacity).
+    ///
+    /// # Safety
+    /// `dst` must be valid for writes and aligned; what it held is overwritten, not dropped.
+    #[cfg(feature = "alloc")]
+    pub(crate) unsafe fn write_empty(dst: *mut Self) {
+        // SAFETY: `EMPTY` is a valid `Self`, and its bitwise copy a valid owned value (the
+        // constant itself is never dropped); the caller vouches for `dst`.
+        unsafe { core::ptr::copy_nonoverlapping(Self::EMPTY, dst, 1) }
+    }
+
+    /// The solver of [`ForceSolverOf::new_const`] as a constant (what `write_empty` copies).
     #[cfg(feature = "alloc")]
     const EMPTY: &'static Self = &Self::new_const();
 

@@ -209,22 +209,24 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceProble
         Ok(problem)
     }
 
-    /// [`ForceProblemOf::unprepared`] on the heap, copied from a compile-time constant (no stack
-    /// temporary).
+    /// [`ForceProblemOf::unprepared`] on the heap, field by field (the solver copied from its
+    /// compile-time constant): no stack temporary of the problem's size.
     #[cfg(feature = "alloc")]
     pub fn boxed_unprepared() -> alloc::boxed::Box<Self> {
         let mut boxed = alloc::boxed::Box::<Self>::new_uninit();
-        // SAFETY: `UNPREPARED` is a valid `Self`; its bitwise copy is a valid owned value (the
-        // constant itself is never dropped), written whole before `assume_init`.
+        let p = boxed.as_mut_ptr();
+        // SAFETY: every field of the allocation is written once with a valid value (the grasp,
+        // method and result by value — a few kB — and the solver by `write_empty`) before
+        // `assume_init`; `addr_of_mut!` takes the fields' places without reading them.
         unsafe {
-            core::ptr::copy_nonoverlapping(Self::UNPREPARED, boxed.as_mut_ptr(), 1);
+            core::ptr::addr_of_mut!((*p).grasp).write(GraspOf::empty());
+            core::ptr::addr_of_mut!((*p).method).write(Method::ActiveSet);
+            ForceSolverOf::write_empty(core::ptr::addr_of_mut!((*p).solver));
+            core::ptr::addr_of_mut!((*p).out)
+                .write(DistributionOf::unsolved(0, Status::MaxIterations));
             boxed.assume_init()
         }
     }
-
-    /// The unprepared problem as a constant (what [`ForceProblemOf::boxed_unprepared`] copies).
-    #[cfg(feature = "alloc")]
-    const UNPREPARED: &'static Self = &Self::unprepared();
 
     /// An unprepared problem (no contacts) is an error naming what to call.
     fn check_prepared(&self) -> Result<(), Error> {
