@@ -296,7 +296,8 @@ impl<const D: usize> DataOf<D> {
     /// [`crate::Error::TooManyJoints`]); [`DataOf::for_model`] says so at once.
     pub fn new(model: &Model) -> Self {
         let mut data = Self::empty();
-        data.nq = model.nq();
+        // At most `D`: the accessors (`tau()`, `jacobian()`, …) slice by it.
+        data.nq = model.nq().min(D);
         data
     }
 
@@ -333,8 +334,9 @@ impl<const D: usize> DataOf<D> {
 
     /// Readies the workspace for `model` (as [`DataOf::for_model`], in place).
     pub fn set_model(&mut self, model: &Model) -> Result<(), crate::Error> {
+        self.check_capacity(model)?;
         self.nq = model.nq();
-        self.check_capacity(model)
+        Ok(())
     }
 
     /// [`crate::Error::TooManyJoints`] when `model` has more joints than this workspace holds.

@@ -149,11 +149,15 @@ fn an_in_place_prepared_problem_equals_a_prepared_one() {
         ForceProblem::prepare(big.clone(), Method::ActiveSet, Settings::default()).unwrap(),
     );
     let mut in_place: Box<ForceProblemOf<3, 6, 9, 64>> = Box::new(ForceProblemOf::unprepared());
-    // Unprepared: a typed error, not a panic or a zero result.
+    // Unprepared: a typed error, not a panic or a zero result; so is preparing no contacts.
     let err = in_place
         .solve(&Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.0))
         .unwrap_err();
     assert!(err.to_string().contains("reprepare"), "{err}");
+    let err = in_place
+        .reprepare(&SmallGrasp::empty(), Method::ActiveSet, Settings::default())
+        .unwrap_err();
+    assert!(err.to_string().contains("contacts"), "{err}");
     in_place
         .reprepare(&small, Method::ActiveSet, Settings::default())
         .unwrap();
@@ -225,6 +229,12 @@ fn a_problem_beyond_a_capacity_is_an_error_naming_it() {
         Err(cg::Error::TooManyJoints { max: 6 })
     ));
     let mut data = DataOf::<6>::new(&panda);
+    // The accessors stay within the capacity (no panic before or after a refused call).
+    assert_eq!(data.tau().len(), 6);
+    assert!(matches!(
+        data.set_model(&panda),
+        Err(cg::Error::TooManyJoints { max: 6 })
+    ));
     let q = [0.1; 7];
     assert!(matches!(
         cg::rnea(&panda, &mut data, &q, &q, &q),

@@ -80,6 +80,13 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceProble
     ) -> Result<(), Error> {
         self.grasp.contacts.clear();
         self.grasp.robots.clear();
+        if grasp.contacts.is_empty() {
+            return Err(Error::Dimension {
+                what: "contacts (at least one)",
+                expected: 1,
+                got: 0,
+            });
+        }
         grasp.validate()?;
         self.solver.set_settings(settings);
         self.solver.reset();
