@@ -207,6 +207,20 @@ fn a_problem_beyond_a_capacity_is_an_error_naming_it() {
         matches!(err, cg::Error::CapacityExceeded { limit: 48, .. }),
         "{err}"
     );
+    // Rows too few even for the friction rows: every method says so.
+    let mut tiny = Box::new(ForceSolverOf::<3, 6, 9, 8>::new());
+    for (method, friction) in [
+        (Method::ActiveSet, FrictionModel::Pyramid { facets: 4 }),
+        (Method::ExactCone, FrictionModel::Cone),
+        (Method::Paper, FrictionModel::Cone),
+    ] {
+        small.friction = friction;
+        let err = tiny.solve(&small, &w, method).unwrap_err();
+        assert!(
+            matches!(err, cg::Error::CapacityExceeded { limit: 8, .. }),
+            "{method}: {err}"
+        );
+    }
     // Unknowns: a rigid grasp has 6 per contact; 9 are too few for two.
     let rigid: Vec<Contact> = contacts()
         .into_iter()

@@ -178,9 +178,16 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
     // Each as (contact, coefficients on (f_y, f_z), bound).
     let mut rows: arrayvec::ArrayVec<(usize, [f64; 2], f64), R> = arrayvec::ArrayVec::new();
     for j in 0..n {
-        rows.push((j, [1.0, -mu_star[j]], 0.0));
-        rows.push((j, [-1.0, -mu_star[j]], 0.0));
-        rows.push((j, [0.0, -1.0], -grasp.f_min));
+        for row in [
+            (j, [1.0, -mu_star[j]], 0.0),
+            (j, [-1.0, -mu_star[j]], 0.0),
+            (j, [0.0, -1.0], -grasp.f_min),
+        ] {
+            rows.try_push(row).map_err(|_| Error::CapacityExceeded {
+                what: "paper method constraints",
+                limit: R,
+            })?;
+        }
         if let (Some(robot), Some(map)) = (&grasp.robots[j], terms.map(j)) {
             let r = grasp.contacts[j].rotation;
             for joint in 0..robot.nq {
