@@ -87,7 +87,7 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceProble
                 got: 0,
             });
         }
-        grasp.validate()?;
+        // `solve_into` validates the grasp (and refuses a disabled method) before any work.
         self.solver.set_settings(settings);
         self.solver.reset();
         let n = grasp.contacts.len();
