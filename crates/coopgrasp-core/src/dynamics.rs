@@ -10,10 +10,11 @@ use crate::error::{check_vector, Error};
 use crate::kinematics::{fk_unchecked, joint_motion};
 use crate::linalg;
 use crate::model::{DataOf, JointKind, Model};
+use crate::scalar::Real;
 use crate::spatial::{act_force, act_inv_motion, Force, Inertia, Motion};
 
 #[inline(always)]
-fn s_dot_force(kind: JointKind, f: &Force) -> f64 {
+fn s_dot_force<T: Real>(kind: JointKind, f: &Force<T>) -> T {
     match kind {
         JointKind::Revolute => f.angular.z,
         JointKind::Prismatic => f.linear.z,
@@ -25,7 +26,7 @@ fn s_dot_force(kind: JointKind, f: &Force) -> f64 {
 #[inline(always)]
 /// Checks the state `q`, `v` (and the accelerations `a`, where given) against the model's `n`,
 /// in that order.
-fn check_state(q: &[f64], v: &[f64], a: Option<&[f64]>, n: usize) -> Result<(), Error> {
+fn check_state<T: Real>(q: &[T], v: &[T], a: Option<&[T]>, n: usize) -> Result<(), Error> {
     check_vector("q", q, n)?;
     check_vector("v", v, n)?;
     if let Some(a) = a {
@@ -34,12 +35,12 @@ fn check_state(q: &[f64], v: &[f64], a: Option<&[f64]>, n: usize) -> Result<(), 
     Ok(())
 }
 
-fn rnea_forward<const D: usize>(
-    model: &Model,
-    data: &mut DataOf<D>,
-    q: &[f64],
-    v: &[f64],
-    a: Option<&[f64]>,
+fn rnea_forward<const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &mut DataOf<D, T>,
+    q: &[T],
+    v: &[T],
+    a: Option<&[T]>,
     gravity: bool,
 ) {
     fk_unchecked(model, data, q);
@@ -48,11 +49,11 @@ fn rnea_forward<const D: usize>(
 
 /// [`rnea_forward`] from the placements of the last forward-kinematics pass.
 #[inline(always)]
-fn rnea_forward_placed<const D: usize>(
-    model: &Model,
-    data: &mut DataOf<D>,
-    v: &[f64],
-    a: Option<&[f64]>,
+fn rnea_forward_placed<const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &mut DataOf<D, T>,
+    v: &[T],
+    a: Option<&[T]>,
     gravity: bool,
 ) {
     let base_acc = Motion {
@@ -66,7 +67,7 @@ fn rnea_forward_placed<const D: usize>(
     for (i, joint) in model.joints.iter().enumerate() {
         let local = &data.parent_from_joint[i];
         let s_v = joint_motion(joint.kind, v[i]);
-        let s_a = joint_motion(joint.kind, a.map_or(0.0, |a| a[i]));
+        let s_a = joint_motion(joint.kind, a.map_or(T::ZERO, |a| a[i]));
         let (vel, acc) = match joint.parent {
             Some(p) => {
                 let vel = act_inv_motion(local, &data.velocity[p]) + s_v;
@@ -83,7 +84,7 @@ fn rnea_forward_placed<const D: usize>(
 }
 
 #[inline(always)]
-fn rnea_backward<const D: usize>(model: &Model, data: &mut DataOf<D>) {
+fn rnea_backward<const D: usize, T: Real>(model: &Model<T>, data: &mut DataOf<D, T>) {
     for i in (0..model.nq()).rev() {
         let joint = &model.joints[i];
         data.tau[i] = s_dot_force(joint.kind, &data.force[i]);
@@ -97,13 +98,13 @@ fn rnea_backward<const D: usize>(model: &Model, data: &mut DataOf<D>) {
 /// The checked RNEA behind [`rnea`], [`rnea_with_tool_wrench`] and [`nonlinear_effects`]:
 /// checks `q`, `v`, `a` (q̈ = 0 if `None`) and the tool wrench, then leaves the torques in
 /// `data.tau`; returns `nq`.
-fn inverse_dynamics<const D: usize>(
-    model: &Model,
-    data: &mut DataOf<D>,
-    q: &[f64],
-    v: &[f64],
-    a: Option<&[f64]>,
-    tool_wrench: Option<&Vector6<f64>>,
+fn inverse_dynamics<const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &mut DataOf<D, T>,
+    q: &[T],
+    v: &[T],
+    a: Option<&[T]>,
+    tool_wrench: Option<&Vector6<T>>,
 ) -> Result<usize, Error> {
     check_state(q, v, a, model.nq())?;
     if let Some(tool_wrench) = tool_wrench {
@@ -115,12 +116,12 @@ fn inverse_dynamics<const D: usize>(
 }
 
 /// RNEA's passes from the placements of the last forward-kinematics pass (inputs checked).
-fn inverse_dynamics_placed<const D: usize>(
-    model: &Model,
-    data: &mut DataOf<D>,
-    v: &[f64],
-    a: Option<&[f64]>,
-    tool_wrench: Option<&Vector6<f64>>,
+fn inverse_dynamics_placed<const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &mut DataOf<D, T>,
+    v: &[T],
+    a: Option<&[T]>,
+    tool_wrench: Option<&Vector6<T>>,
 ) {
     let n = model.nq();
     rnea_forward_placed(model, data, v, a, true);
@@ -141,13 +142,13 @@ fn inverse_dynamics_placed<const D: usize>(
 
 /// Inverse dynamics `τ = M(q)q̈ + C(q,q̇)q̇ + g(q)`; the torques are left in `data.tau` and
 /// returned as a slice.
-pub fn rnea<'d, const D: usize>(
-    model: &Model,
-    data: &'d mut DataOf<D>,
-    q: &[f64],
-    v: &[f64],
-    a: &[f64],
-) -> Result<&'d [f64], Error> {
+pub fn rnea<'d, const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &'d mut DataOf<D, T>,
+    q: &[T],
+    v: &[T],
+    a: &[T],
+) -> Result<&'d [T], Error> {
     data.check_capacity(model)?;
     let n = inverse_dynamics(model, data, q, v, Some(a), None)?;
     Ok(&data.tau[..n])
@@ -155,14 +156,14 @@ pub fn rnea<'d, const D: usize>(
 
 /// Inverse dynamics with the tool applying the wrench `tool_wrench = [f; n]` (world axes, moment
 /// about the tool origin) to its environment: `τ = M q̈ + H + Jᵀ f` (seed eq. 30).
-pub fn rnea_with_tool_wrench<'d, const D: usize>(
-    model: &Model,
-    data: &'d mut DataOf<D>,
-    q: &[f64],
-    v: &[f64],
-    a: &[f64],
-    tool_wrench: &Vector6<f64>,
-) -> Result<&'d [f64], Error> {
+pub fn rnea_with_tool_wrench<'d, const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &'d mut DataOf<D, T>,
+    q: &[T],
+    v: &[T],
+    a: &[T],
+    tool_wrench: &Vector6<T>,
+) -> Result<&'d [T], Error> {
     data.check_capacity(model)?;
     let n = inverse_dynamics(model, data, q, v, Some(a), Some(tool_wrench))?;
     Ok(&data.tau[..n])
@@ -172,13 +173,13 @@ pub fn rnea_with_tool_wrench<'d, const D: usize>(
 /// [`crate::point_jacobian`] uses them), for a caller that has just run
 /// [`crate::forward_kinematics`] or [`crate::jacobian`] at the same `q` (the controller, once
 /// per arm and tick): the same torques, bit for bit, without a second pass. `v`, `a`: `nq`.
-pub fn rnea_with_tool_wrench_from_placements<'d, const D: usize>(
-    model: &Model,
-    data: &'d mut DataOf<D>,
-    v: &[f64],
-    a: &[f64],
-    tool_wrench: &Vector6<f64>,
-) -> Result<&'d [f64], Error> {
+pub fn rnea_with_tool_wrench_from_placements<'d, const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &'d mut DataOf<D, T>,
+    v: &[T],
+    a: &[T],
+    tool_wrench: &Vector6<T>,
+) -> Result<&'d [T], Error> {
     data.check_capacity(model)?;
     let n = model.nq();
     check_vector("v", v, n)?;
@@ -189,12 +190,12 @@ pub fn rnea_with_tool_wrench_from_placements<'d, const D: usize>(
 }
 
 /// Nonlinear effects `H(q, q̇) = C(q, q̇)q̇ + g(q)` (RNEA with q̈ = 0), in `data.nle`.
-pub fn nonlinear_effects<'d, const D: usize>(
-    model: &Model,
-    data: &'d mut DataOf<D>,
-    q: &[f64],
-    v: &[f64],
-) -> Result<&'d [f64], Error> {
+pub fn nonlinear_effects<'d, const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &'d mut DataOf<D, T>,
+    q: &[T],
+    v: &[T],
+) -> Result<&'d [T], Error> {
     data.check_capacity(model)?;
     let n = inverse_dynamics(model, data, q, v, None, None)?;
     data.nle[..n].copy_from_slice(&data.tau[..n]);
@@ -202,15 +203,15 @@ pub fn nonlinear_effects<'d, const D: usize>(
 }
 
 /// Gravity torques `g(q)` (RNEA with q̇ = q̈ = 0), in `data.tau`.
-pub fn gravity_torques<'d, const D: usize>(
-    model: &Model,
-    data: &'d mut DataOf<D>,
-    q: &[f64],
-) -> Result<&'d [f64], Error> {
+pub fn gravity_torques<'d, const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &'d mut DataOf<D, T>,
+    q: &[T],
+) -> Result<&'d [T], Error> {
     data.check_capacity(model)?;
     let n = model.nq();
     check_vector("q", q, n)?;
-    let zeros = [0.0; D];
+    let zeros = [T::ZERO; D];
     rnea_forward(model, data, q, &zeros[..n], None, true);
     rnea_backward(model, data);
     Ok(&data.tau[..n])
@@ -223,12 +224,12 @@ pub fn gravity_torques<'d, const D: usize>(
 /// stage). Each equals, bit for bit, what [`crate::forward_kinematics`],
 /// [`crate::jacobian`], [`crate::jacobian_drift`], [`crba`] and [`nonlinear_effects`] give.
 /// `q`, `v`: `nq` each.
-pub fn dynamics_terms<const D: usize>(
-    model: &Model,
-    data: &mut DataOf<D>,
-    q: &[f64],
-    v: &[f64],
-) -> Result<(crate::Pose, Vector6<f64>), Error> {
+pub fn dynamics_terms<const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &mut DataOf<D, T>,
+    q: &[T],
+    v: &[T],
+) -> Result<(crate::Pose<T>, Vector6<T>), Error> {
     data.check_capacity(model)?;
     let n = model.nq();
     check_state(q, v, None, n)?;
@@ -246,7 +247,11 @@ pub fn dynamics_terms<const D: usize>(
 
 /// Joint-space mass matrix `M(q)` by the composite-rigid-body algorithm, into
 /// `data.mass_matrix` (both triangles filled).
-pub fn crba<const D: usize>(model: &Model, data: &mut DataOf<D>, q: &[f64]) -> Result<(), Error> {
+pub fn crba<const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &mut DataOf<D, T>,
+    q: &[T],
+) -> Result<(), Error> {
     data.check_capacity(model)?;
     let n = model.nq();
     check_vector("q", q, n)?;
@@ -258,7 +263,7 @@ pub fn crba<const D: usize>(model: &Model, data: &mut DataOf<D>, q: &[f64]) -> R
 /// The joint's motion subspace in world axes, referred to the world origin: `[p × a; a]` for a
 /// revolute joint with axis `a` through `p`, `[a; 0]` for a prismatic joint.
 #[inline(always)]
-fn world_motion_subspace(kind: JointKind, world_from_joint: &crate::Pose) -> Motion {
+fn world_motion_subspace<T: Real>(kind: JointKind, world_from_joint: &crate::Pose<T>) -> Motion<T> {
     let axis = world_from_joint.rotation.matrix().column(2).into_owned();
     match kind {
         JointKind::Revolute => Motion {
@@ -276,7 +281,7 @@ fn world_motion_subspace(kind: JointKind, world_from_joint: &crate::Pose) -> Mot
 /// inertias, and `M[j,i] = S_jᵀ (I_i^c S_i)` is a 6-term dot product, instead of transforming a
 /// force up the chain for every entry.
 #[inline]
-fn crba_unchecked<const D: usize>(model: &Model, data: &mut DataOf<D>) {
+fn crba_unchecked<const D: usize, T: Real>(model: &Model<T>, data: &mut DataOf<D, T>) {
     let n = model.nq();
     if model.is_serial() {
         // One backward sweep with the running sum in registers.
@@ -319,13 +324,13 @@ fn crba_unchecked<const D: usize>(model: &Model, data: &mut DataOf<D>) {
 
 /// Forward dynamics `q̈ = M(q)⁻¹ (τ − H(q, q̇))`, into `data.ddq`. Returns an error if `M` is
 /// not positive definite (a massless chain).
-pub fn forward_dynamics<'d, const D: usize>(
-    model: &Model,
-    data: &'d mut DataOf<D>,
-    q: &[f64],
-    v: &[f64],
-    tau: &[f64],
-) -> Result<&'d [f64], Error> {
+pub fn forward_dynamics<'d, const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &'d mut DataOf<D, T>,
+    q: &[T],
+    v: &[T],
+    tau: &[T],
+) -> Result<&'d [T], Error> {
     data.check_capacity(model)?;
     let n = model.nq();
     check_vector("tau", tau, n)?;
@@ -342,41 +347,41 @@ pub fn forward_dynamics<'d, const D: usize>(
             data.cholesky[(i, j)] = data.mass_matrix[(i, j)];
         }
     }
-    linalg::cholesky_in_place(&mut data.cholesky, n, 0.0)
+    linalg::cholesky_in_place(&mut data.cholesky, n, T::ZERO)
         .map_err(|e| e.into_error("mass matrix (a massless subchain?)"))?;
     linalg::cholesky_solve_in_place(&data.cholesky, n, &mut data.ddq[..n]);
     Ok(&data.ddq[..n])
 }
 
 /// Kinetic energy `½ q̇ᵀ M q̇` (from body velocities).
-pub fn kinetic_energy<const D: usize>(
-    model: &Model,
-    data: &mut DataOf<D>,
-    q: &[f64],
-    v: &[f64],
-) -> Result<f64, Error> {
+pub fn kinetic_energy<const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &mut DataOf<D, T>,
+    q: &[T],
+    v: &[T],
+) -> Result<T, Error> {
     data.check_capacity(model)?;
     let n = model.nq();
     check_state(q, v, None, n)?;
     rnea_forward(model, data, q, v, None, false);
-    let mut e = 0.0;
+    let mut e = T::ZERO;
     for i in 0..n {
         let vel = &data.velocity[i];
-        e += 0.5 * vel.dot(&model.joints[i].inertia.mul_motion(vel));
+        e += T::lit(0.5) * vel.dot(&model.joints[i].inertia.mul_motion(vel));
     }
     Ok(e)
 }
 
 /// Potential energy `−Σ mᵢ g·cᵢ` (zero at the base origin).
-pub fn potential_energy<const D: usize>(
-    model: &Model,
-    data: &mut DataOf<D>,
-    q: &[f64],
-) -> Result<f64, Error> {
+pub fn potential_energy<const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &mut DataOf<D, T>,
+    q: &[T],
+) -> Result<T, Error> {
     data.check_capacity(model)?;
     check_vector("q", q, model.nq())?;
     fk_unchecked(model, data, q);
-    let mut e = 0.0;
+    let mut e = T::ZERO;
     for (i, joint) in model.joints.iter().enumerate() {
         let frame = &data.world_from_joint[i];
         let h_world = frame.rotation.matrix() * joint.inertia.first_moment

@@ -158,7 +158,11 @@ impl core::fmt::Display for RotationDefect {
 
 /// Checks that `x` has length `expected` and only finite entries.
 #[inline]
-pub fn check_vector(what: &'static str, x: &[f64], expected: usize) -> Result<(), Error> {
+pub fn check_vector<T: crate::scalar::Real>(
+    what: &'static str,
+    x: &[T],
+    expected: usize,
+) -> Result<(), Error> {
     if x.len() != expected {
         return Err(Error::Dimension {
             what,
@@ -171,10 +175,14 @@ pub fn check_vector(what: &'static str, x: &[f64], expected: usize) -> Result<()
 
 /// Checks that every entry of `x` is finite.
 #[inline]
-pub fn check_finite(what: &'static str, x: &[f64]) -> Result<(), Error> {
+pub fn check_finite<T: crate::scalar::Real>(what: &'static str, x: &[T]) -> Result<(), Error> {
     for (index, &value) in x.iter().enumerate() {
         if !value.is_finite() {
-            return Err(Error::NonFinite { what, index, value });
+            return Err(Error::NonFinite {
+                what,
+                index,
+                value: value.to_f64(),
+            });
         }
     }
     Ok(())

@@ -17,6 +17,7 @@ use nalgebra::{Matrix3, SMatrix, Vector3, Vector6};
 use crate::error::Error;
 use crate::model::MAX_DOF;
 use crate::options::{ContactKind, FrictionKind};
+use crate::scalar::Real;
 
 /// Most contacts in one grasp.
 pub const MAX_CONTACTS: usize = 8;
@@ -25,7 +26,7 @@ pub const MAX_UNKNOWNS: usize = 6 * MAX_CONTACTS;
 
 /// How a contact transmits force.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum ContactModel {
+pub enum ContactModel<T: Real = f64> {
     /// Point contact with Coulomb friction: a force, no moment.
     Point,
     /// Soft finger: a force plus a torsional moment about the normal, |m_z| ≤ γ·f_z beside
@@ -33,7 +34,7 @@ pub enum ContactModel {
     /// bounded on its own).
     SoftFinger {
         /// Torsional friction coefficient γ (m).
-        torsion: f64,
+        torsion: T,
     },
     /// Soft finger whose tangential and torsional friction share one limit surface, as a real
     /// (elliptic) contact patch: (|f_t|/μ)² + (m_z/γ)² ≤ f_z², γ > 0. The pyramid linearises it
@@ -41,13 +42,13 @@ pub enum ContactModel {
     /// second-order cone is Clarabel's.
     SoftFingerCoupled {
         /// Torsional friction coefficient γ (m), > 0.
-        torsion: f64,
+        torsion: T,
     },
     /// Rigid (welded) grasp: any force and moment, bilateral.
     Rigid,
 }
 
-impl ContactModel {
+impl<T: Real> ContactModel<T> {
     /// Number of unknowns.
     pub fn dim(&self) -> usize {
         match self {
@@ -61,7 +62,7 @@ impl ContactModel {
         !matches!(self, ContactModel::Rigid)
     }
     /// The model of `kind`; `torsion` (γ, m) is used by the soft finger only.
-    pub fn from_kind(kind: ContactKind, torsion: f64) -> Self {
+    pub fn from_kind(kind: ContactKind, torsion: T) -> Self {
         match kind {
             ContactKind::Point => ContactModel::Point,
             ContactKind::Soft => ContactModel::SoftFinger { torsion },
@@ -71,7 +72,7 @@ impl ContactModel {
     }
     /// Torsional friction γ of either soft finger (m); `None` for point contacts and rigid
     /// grasps.
-    pub fn torsion(&self) -> Option<f64> {
+    pub fn torsion(&self) -> Option<T> {
         match *self {
             ContactModel::SoftFinger { torsion } | ContactModel::SoftFingerCoupled { torsion } => {
                 Some(torsion)
@@ -93,15 +94,15 @@ impl ContactModel {
 
 /// One contact between a robot and the object.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Contact {
+pub struct Contact<T: Real = f64> {
     /// Contact point relative to the object's centre of mass, common frame (m).
-    pub position: Vector3<f64>,
+    pub position: Vector3<T>,
     /// `common_from_contact`: columns are the contact frame's axes; z is the inward normal.
-    pub rotation: Matrix3<f64>,
+    pub rotation: Matrix3<T>,
     /// Contact model.
-    pub model: ContactModel,
+    pub model: ContactModel<T>,
     /// Coulomb friction coefficient μ (> 0; ignored by rigid grasps).
-    pub mu: f64,
+    pub mu: T,
 }
 
 /// How the friction cone |f_t| ≤ μ f_z is represented.
@@ -135,30 +136,30 @@ impl FrictionModel {
 }
 
 /// The robot terms at the default capacity ([`MAX_DOF`] joints).
-pub type RobotTerms = RobotTermsOf<MAX_DOF>;
+pub type RobotTerms<T = f64> = RobotTermsOf<MAX_DOF, T>;
 
 /// The robot behind a contact: its contact Jacobian and torque terms (seed eq. 11, 18).
 ///
 /// Sized for robots of at most `D` joints; [`RobotTerms`] is the default ([`MAX_DOF`]).
 #[derive(Debug, Clone, PartialEq)]
-pub struct RobotTermsOf<const D: usize> {
+pub struct RobotTermsOf<const D: usize, T: Real = f64> {
     /// Joints.
     pub nq: usize,
     /// Contact Jacobian, common frame: rows 0–2 the contact point's velocity, rows 3–5 the
     /// angular velocity (needed only for soft-finger and rigid contacts).
-    pub jacobian: SMatrix<f64, 6, D>,
+    pub jacobian: SMatrix<T, 6, D>,
     /// Torque limits τ_max (N·m; ∞ for none).
-    pub tau_max: [f64; D],
+    pub tau_max: [T; D],
     /// The robot's own dynamics torque τ̂ (gravity and inertia), for the objective and the
     /// optional total-torque limits.
-    pub tau_hat: [f64; D],
+    pub tau_hat: [T; D],
     /// Diagonal weights qⱼ of the weighted-torque objective.
-    pub weights: [f64; D],
+    pub weights: [T; D],
     /// Limit the total torque τ̂ + Jᵀf instead of Jᵀf alone.
     pub limit_total_torque: bool,
 }
 
-impl<const D: usize> RobotTermsOf<D> {
+impl<const D: usize, T: Real> RobotTermsOf<D, T> {
     /// A robot with `nq` joints, a translational Jacobian `jacobian` (3 × nq, column-major
     /// slice), no torque limits, zero τ̂, unit weights.
     pub fn new(nq: usize) -> Result<Self, Error> {
@@ -168,9 +169,9 @@ impl<const D: usize> RobotTermsOf<D> {
         Ok(RobotTermsOf {
             nq,
             jacobian: SMatrix::zeros(),
-            tau_max: [f64::INFINITY; D],
-            tau_hat: [0.0; D],
-            weights: [1.0; D],
+            tau_max: [T::INFINITY; D],
+            tau_hat: [T::ZERO; D],
+            weights: [T::ONE; D],
             limit_total_torque: false,
         })
     }
@@ -254,40 +255,40 @@ impl core::fmt::Display for ConstraintId {
 
 /// A linear constraint local to one contact: `coeffs · g_j ≤ bound`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LocalConstraint {
+pub struct LocalConstraint<T: Real = f64> {
     /// Which one.
     pub id: ConstraintId,
     /// Contact whose unknowns it involves.
     pub contact: usize,
     /// Coefficients on that contact's unknowns (first `dim` used).
-    pub coeffs: [f64; 6],
+    pub coeffs: [T; 6],
     /// Right-hand side.
-    pub bound: f64,
+    pub bound: T,
 }
 
 /// The grasp at the default capacity ([`MAX_CONTACTS`] contacts, [`MAX_DOF`] joints per robot).
-pub type Grasp = GraspOf<MAX_CONTACTS, MAX_DOF>;
+pub type Grasp<T = f64> = GraspOf<MAX_CONTACTS, MAX_DOF, T>;
 
 /// The force-distribution problem: a grasp, the wrench the contacts must apply, and the limits.
 ///
 /// Sized for at most `C` contacts whose robots have at most `D` joints each; [`Grasp`] is the
 /// default ([`MAX_CONTACTS`], [`MAX_DOF`]), e.g. `GraspOf<3, 6>` the paper's three arms.
 #[derive(Debug, Clone, PartialEq)]
-pub struct GraspOf<const C: usize, const D: usize> {
+pub struct GraspOf<const C: usize, const D: usize, T: Real = f64> {
     /// The contacts.
-    pub contacts: ArrayVec<Contact, C>,
+    pub contacts: ArrayVec<Contact<T>, C>,
     /// Per contact, the robot terms (Jacobian, torque limits, weights) when known.
-    pub robots: ArrayVec<Option<RobotTermsOf<D>>, C>,
+    pub robots: ArrayVec<Option<RobotTermsOf<D, T>>, C>,
     /// Friction representation.
     pub friction: FrictionModel,
     /// Minimum normal force (N, ≥ 0; the paper: 0).
-    pub f_min: f64,
+    pub f_min: T,
     /// Use Q = I, p = 0 even when robot terms are present (the paper's simulation: torque
     /// limits, but no torque weighting).
     pub identity_objective: bool,
 }
 
-impl<const C: usize, const D: usize> GraspOf<C, D> {
+impl<const C: usize, const D: usize, T: Real> GraspOf<C, D, T> {
     /// A grasp with no contacts (not valid for a solve), built at compile time where it is a
     /// `static`; contacts are pushed into it, or it is the target of a `clone_from`.
     pub const fn empty() -> Self {
@@ -295,13 +296,13 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
             contacts: ArrayVec::new_const(),
             robots: ArrayVec::new_const(),
             friction: FrictionModel::Pyramid { facets: 4 },
-            f_min: 0.0,
+            f_min: T::ZERO,
             identity_objective: false,
         }
     }
 
     /// A grasp with the paper's defaults (4-facet pyramid, f_min = 0) and no robots.
-    pub fn new(contacts: &[Contact]) -> Result<Self, Error> {
+    pub fn new(contacts: &[Contact<T>]) -> Result<Self, Error> {
         if contacts.is_empty() {
             return Err(Error::Dimension {
                 what: "contacts (at least one)",
@@ -320,7 +321,7 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
             contacts: contacts.iter().copied().collect(),
             robots: contacts.iter().map(|_| None).collect(),
             friction: FrictionModel::Pyramid { facets: 4 },
-            f_min: 0.0,
+            f_min: T::ZERO,
             identity_objective: false,
         };
         g.friction = FrictionModel::Pyramid { facets: 4 };
@@ -350,7 +351,7 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
                     "rotation must be a proper rotation matrix (orthonormal, det +1, finite)",
                 )
             })?;
-            if c.model.is_frictional() && !(c.mu > 0.0 && c.mu.is_finite()) {
+            if c.model.is_frictional() && !(c.mu > T::ZERO && c.mu.is_finite()) {
                 return Err(bad(
                     i,
                     "friction coefficient mu must be positive and finite",
@@ -358,14 +359,14 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
             }
             // A rigid grasp does not use μ, but a negative or non-finite one is a mistake in
             // the input all the same (it used to be accepted silently).
-            if !c.model.is_frictional() && !(c.mu >= 0.0 && c.mu.is_finite()) {
+            if !c.model.is_frictional() && !(c.mu >= T::ZERO && c.mu.is_finite()) {
                 return Err(bad(
                     i,
                     "friction coefficient mu must be non-negative and finite (a rigid grasp does not use it)",
                 ));
             }
             if let ContactModel::SoftFinger { torsion } = c.model {
-                if !(torsion >= 0.0 && torsion.is_finite()) {
+                if !(torsion >= T::ZERO && torsion.is_finite()) {
                     return Err(bad(
                         i,
                         "torsional friction coefficient must be non-negative and finite",
@@ -373,7 +374,7 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
                 }
             }
             if let ContactModel::SoftFingerCoupled { torsion } = c.model {
-                if !(torsion > 0.0 && torsion.is_finite()) {
+                if !(torsion > T::ZERO && torsion.is_finite()) {
                     return Err(bad(
                         i,
                         "a coupled soft finger's torsional friction coefficient must be positive and finite",
@@ -393,7 +394,7 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
                 {
                     return Err(bad(i, "robot Jacobian and tau_hat must be finite"));
                 }
-                if robot.tau_max[..robot.nq].iter().any(|x| !(*x > 0.0)) {
+                if robot.tau_max[..robot.nq].iter().any(|x| !(*x > T::ZERO)) {
                     return Err(bad(
                         i,
                         "torque limits must be positive (use infinity for none)",
@@ -401,13 +402,13 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
                 }
                 if robot.weights[..robot.nq]
                     .iter()
-                    .any(|x| !(*x >= 0.0 && x.is_finite()))
+                    .any(|x| !(*x >= T::ZERO && x.is_finite()))
                 {
                     return Err(bad(i, "weights must be non-negative and finite"));
                 }
             }
         }
-        if !(self.f_min >= 0.0 && self.f_min.is_finite()) {
+        if !(self.f_min >= T::ZERO && self.f_min.is_finite()) {
             return Err(Error::InvalidGrasp {
                 message: "f_min must be non-negative and finite",
             });
@@ -447,9 +448,9 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
     }
 
     /// `B_j`: contact-frame unknowns → `[f; m]` at the contact point, common frame (6 × dim).
-    pub fn contact_wrench_map(&self, j: usize) -> SMatrix<f64, 6, 6> {
+    pub fn contact_wrench_map(&self, j: usize) -> SMatrix<T, 6, 6> {
         let c = &self.contacts[j];
-        let mut b = SMatrix::<f64, 6, 6>::zeros();
+        let mut b = SMatrix::<T, 6, 6>::zeros();
         b.fixed_view_mut::<3, 3>(0, 0).copy_from(&c.rotation);
         match c.model {
             ContactModel::Point => {}
@@ -463,7 +464,7 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
 
     /// Grasp-matrix block `A_j` (6 × dim, seed eq. 9 generalised): the object wrench about the
     /// centre of mass produced by contact `j`'s unknowns.
-    pub fn grasp_block(&self, j: usize) -> SMatrix<f64, 6, 6> {
+    pub fn grasp_block(&self, j: usize) -> SMatrix<T, 6, 6> {
         let b = self.contact_wrench_map(j);
         let p = crate::spatial::skew(&self.contacts[j].position);
         let mut a = b;
@@ -475,7 +476,7 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
     /// Column `k` of [`Grasp::contact_wrench_map`] (`[f; m]` at the contact point per unit of
     /// unknown `k`), without building the 6 × 6 map.
     #[inline]
-    pub fn contact_wrench_column(&self, j: usize, k: usize) -> Vector6<f64> {
+    pub fn contact_wrench_column(&self, j: usize, k: usize) -> Vector6<T> {
         let c = &self.contacts[j];
         let r = &c.rotation;
         let (force, moment) = match (c.model, k) {
@@ -492,7 +493,7 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
     /// Column `k` of [`Grasp::grasp_block`] (the object wrench about the centre of mass per unit
     /// of unknown `k`), without building the block; the same arithmetic, so the same bits.
     #[inline]
-    pub fn grasp_column(&self, j: usize, k: usize) -> Vector6<f64> {
+    pub fn grasp_column(&self, j: usize, k: usize) -> Vector6<T> {
         let b = self.contact_wrench_column(j, k);
         let p = &self.contacts[j].position;
         let f = Vector3::new(b[0], b[1], b[2]);
@@ -506,7 +507,7 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
     }
 
     /// The object wrench `A·G` of a stacked unknown vector `g`.
-    pub fn wrench_of(&self, g: &[f64]) -> Vector6<f64> {
+    pub fn wrench_of(&self, g: &[T]) -> Vector6<T> {
         let mut w = Vector6::zeros();
         let mut off = 0;
         for j in 0..self.contacts.len() {
@@ -522,8 +523,8 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
     /// The joint torques `J_jᵀ B_j g_j` that contact `j`'s unknowns cost its robot (rows beyond
     /// the robot's `nq` are zero). Uses the block structure of `B_j` (≈ 10× fewer flops than the
     /// dense product, measured: it dominated the solve time).
-    pub fn torque_map(&self, j: usize) -> Option<SMatrix<f64, D, 6>> {
-        let mut map = SMatrix::<f64, D, 6>::zeros();
+    pub fn torque_map(&self, j: usize) -> Option<SMatrix<T, D, 6>> {
+        let mut map = SMatrix::<T, D, 6>::zeros();
         self.torque_map_into(j, &mut map).then_some(map)
     }
 
@@ -531,7 +532,7 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
     /// beyond left as they are), false without robot terms: the hot paths fill a buffer
     /// instead of moving a 768-byte matrix.
     #[inline]
-    pub fn torque_map_into(&self, j: usize, map: &mut SMatrix<f64, D, 6>) -> bool {
+    pub fn torque_map_into(&self, j: usize, map: &mut SMatrix<T, D, 6>) -> bool {
         let Some(robot) = self.robots[j].as_ref() else {
             return false;
         };
@@ -550,9 +551,9 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
             map[(k, 0)] = f.x;
             map[(k, 1)] = f.y;
             map[(k, 2)] = f.z;
-            map[(k, 3)] = 0.0;
-            map[(k, 4)] = 0.0;
-            map[(k, 5)] = 0.0;
+            map[(k, 3)] = T::ZERO;
+            map[(k, 4)] = T::ZERO;
+            map[(k, 5)] = T::ZERO;
             match c.model {
                 ContactModel::Point => {}
                 ContactModel::SoftFinger { .. } | ContactModel::SoftFingerCoupled { .. } => {
@@ -571,24 +572,24 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
 
     /// Every linear constraint (pyramid facets, unilateral, torsion, torque limits), in order.
     /// With `FrictionModel::Cone` the friction rows are left out (the cone is not linear).
-    pub fn for_each_linear_constraint(&self, mut f: impl FnMut(LocalConstraint)) {
+    pub fn for_each_linear_constraint(&self, mut f: impl FnMut(LocalConstraint<T>)) {
         // The facet directions are the same for every contact: computed once per call (for up
         // to 16 facets; the trigonometry was a twentieth of a 3-contact solve).
         const CACHED: usize = 16;
-        let mut map = SMatrix::<f64, D, 6>::zeros();
-        let mut directions = [(0.0, 0.0); CACHED];
-        let mut inscribed = 1.0;
+        let mut map = SMatrix::<T, D, 6>::zeros();
+        let mut directions = [(T::ZERO, T::ZERO); CACHED];
+        let mut inscribed = T::ONE;
         if let FrictionModel::Pyramid { facets } = self.friction {
-            let k = facets as f64;
-            inscribed = crate::math::cos(core::f64::consts::PI / k);
+            let k = T::lit(facets as f64);
+            inscribed = crate::math::cos(T::pi() / k);
             for (i, d) in directions.iter_mut().enumerate().take(facets) {
-                *d = crate::math::sin_cos(2.0 * core::f64::consts::PI * i as f64 / k);
+                *d = crate::math::sin_cos(T::lit(2.0) * T::pi() * T::lit(i as f64) / k);
             }
         }
         for (j, c) in self.contacts.iter().enumerate() {
             if c.model.is_frictional() {
                 if let FrictionModel::Pyramid { facets } = self.friction {
-                    let k = facets as f64;
+                    let k = T::lit(facets as f64);
                     let mu_eff = c.mu * inscribed;
                     // A coupled soft finger's facets also carry the torsion, with either sign:
                     // t_k·f_t + σ (μ'/γ) m_z ≤ μ' f_z (2k facets, numbered k·(σ < 0) + i).
@@ -596,17 +597,17 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
                         ContactModel::SoftFingerCoupled { torsion } => Some(mu_eff / torsion),
                         _ => None,
                     };
-                    let signs: &[f64] = if coupling.is_some() {
-                        &[1.0, -1.0]
+                    let signs: &[T] = if coupling.is_some() {
+                        &[T::ONE, -T::ONE]
                     } else {
-                        &[0.0]
+                        &[T::ZERO]
                     };
                     for (half, sign) in signs.iter().enumerate() {
                         for i in 0..facets {
                             let (s, co) = if i < CACHED {
                                 directions[i]
                             } else {
-                                crate::math::sin_cos(2.0 * core::f64::consts::PI * i as f64 / k)
+                                crate::math::sin_cos(T::lit(2.0) * T::pi() * T::lit(i as f64) / k)
                             };
                             f(LocalConstraint {
                                 id: ConstraintId::Friction {
@@ -614,8 +615,15 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
                                     facet: half * facets + i,
                                 },
                                 contact: j,
-                                coeffs: [co, s, -mu_eff, sign * coupling.unwrap_or(0.0), 0.0, 0.0],
-                                bound: 0.0,
+                                coeffs: [
+                                    co,
+                                    s,
+                                    -mu_eff,
+                                    *sign * coupling.unwrap_or(T::ZERO),
+                                    T::ZERO,
+                                    T::ZERO,
+                                ],
+                                bound: T::ZERO,
                             });
                         }
                     }
@@ -623,7 +631,7 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
                 f(LocalConstraint {
                     id: ConstraintId::Unilateral { contact: j },
                     contact: j,
-                    coeffs: [0.0, 0.0, -1.0, 0.0, 0.0, 0.0],
+                    coeffs: [T::ZERO, T::ZERO, -T::ONE, T::ZERO, T::ZERO, T::ZERO],
                     bound: -self.f_min,
                 });
                 // Both soft fingers bound the torsion by γ f_z (for the coupled one it is the
@@ -631,15 +639,15 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
                 // leaves the facets out — sees it).
                 if let Some(torsion) = c.model.torsion() {
                     for positive in [true, false] {
-                        let sign = if positive { 1.0 } else { -1.0 };
+                        let sign = if positive { T::ONE } else { -T::ONE };
                         f(LocalConstraint {
                             id: ConstraintId::Torsion {
                                 contact: j,
                                 positive,
                             },
                             contact: j,
-                            coeffs: [0.0, 0.0, -torsion, sign, 0.0, 0.0],
-                            bound: 0.0,
+                            coeffs: [T::ZERO, T::ZERO, -torsion, sign, T::ZERO, T::ZERO],
+                            bound: T::ZERO,
                         });
                     }
                 }
@@ -662,18 +670,18 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
     /// `limit_total_torque`), as [`Grasp::for_each_linear_constraint`] lists it.
     pub(crate) fn torque_constraint(
         j: usize,
-        robot: &RobotTermsOf<D>,
+        robot: &RobotTermsOf<D, T>,
         joint: usize,
         upper: bool,
-        map: &SMatrix<f64, D, 6>,
-    ) -> LocalConstraint {
+        map: &SMatrix<T, D, 6>,
+    ) -> LocalConstraint<T> {
         let limit = robot.tau_max[joint];
         let hat = if robot.limit_total_torque {
             robot.tau_hat[joint]
         } else {
-            0.0
+            T::ZERO
         };
-        let mut row = [0.0; 6];
+        let mut row = [T::ZERO; 6];
         for (k, r) in row.iter_mut().enumerate() {
             *r = map[(joint, k)];
         }
@@ -702,11 +710,11 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
     /// The objective's block for contact `j`: `(Q_j, p_j)` in contact-frame unknowns. With robot
     /// terms: `Q_j = Bᵀ J diag(w) Jᵀ B`, `p_j = Bᵀ J diag(w) τ̂` (seed eq. 18); without: `Q = I`,
     /// `p = 0` (the paper's simulation).
-    pub fn objective_block(&self, j: usize) -> (SMatrix<f64, 6, 6>, Vector6<f64>) {
+    pub fn objective_block(&self, j: usize) -> (SMatrix<T, 6, 6>, Vector6<T>) {
         if self.identity_objective {
             return (SMatrix::identity(), Vector6::zeros());
         }
-        let mut map = SMatrix::<f64, D, 6>::zeros();
+        let mut map = SMatrix::<T, D, 6>::zeros();
         if self.torque_map_into(j, &mut map) {
             self.objective_block_of_map(j, &map)
         } else {
@@ -719,13 +727,13 @@ impl<const C: usize, const D: usize> GraspOf<C, D> {
     pub fn objective_block_of_map(
         &self,
         j: usize,
-        map: &SMatrix<f64, D, 6>,
-    ) -> (SMatrix<f64, 6, 6>, Vector6<f64>) {
+        map: &SMatrix<T, D, 6>,
+    ) -> (SMatrix<T, 6, 6>, Vector6<T>) {
         match &self.robots[j] {
             Some(robot) if !self.identity_objective => {
                 // Only the contact's dim × dim block is non-zero (symmetric).
                 let d = self.contacts[j].model.dim();
-                let mut q = SMatrix::<f64, 6, 6>::zeros();
+                let mut q = SMatrix::<T, 6, 6>::zeros();
                 let mut p = Vector6::zeros();
                 for joint in 0..robot.nq {
                     let w = robot.weights[joint];

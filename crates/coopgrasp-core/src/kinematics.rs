@@ -8,11 +8,12 @@ use crate::error::{check_vector, Error};
 use crate::math;
 use crate::model::{DataOf, Joint, JointKind, Model};
 use crate::rpy;
+use crate::scalar::Real;
 use crate::spatial::{act_inv_motion, pose, Motion, Pose};
 
 /// `parent_from_joint` at position `q`: the constant placement followed by `Rz(q)` or `Tz(q)`.
 #[inline(always)]
-pub(crate) fn joint_transform(joint: &Joint, q: f64) -> Pose {
+pub(crate) fn joint_transform<T: Real>(joint: &Joint<T>, q: T) -> Pose<T> {
     let r = joint.placement.rotation.matrix();
     let t = joint.placement.translation.vector;
     match joint.kind {
@@ -31,14 +32,14 @@ pub(crate) fn joint_transform(joint: &Joint, q: f64) -> Pose {
 
 /// The joint's motion subspace applied to a rate: `S·q̇` in the joint's own frame.
 #[inline(always)]
-pub(crate) fn joint_motion(kind: JointKind, rate: f64) -> Motion {
+pub(crate) fn joint_motion<T: Real>(kind: JointKind, rate: T) -> Motion<T> {
     match kind {
         JointKind::Revolute => Motion {
             linear: Vector3::zeros(),
-            angular: Vector3::new(0.0, 0.0, rate),
+            angular: Vector3::new(T::ZERO, T::ZERO, rate),
         },
         JointKind::Prismatic => Motion {
-            linear: Vector3::new(0.0, 0.0, rate),
+            linear: Vector3::new(T::ZERO, T::ZERO, rate),
             angular: Vector3::zeros(),
         },
     }
@@ -46,11 +47,11 @@ pub(crate) fn joint_motion(kind: JointKind, rate: f64) -> Motion {
 
 /// Placements of every joint frame and of the tool frame: fills `data.parent_from_joint`,
 /// `data.world_from_joint` and `data.world_from_tool`, and returns `world_from_tool`.
-pub fn forward_kinematics<const D: usize>(
-    model: &Model,
-    data: &mut DataOf<D>,
-    q: &[f64],
-) -> Result<Pose, Error> {
+pub fn forward_kinematics<const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &mut DataOf<D, T>,
+    q: &[T],
+) -> Result<Pose<T>, Error> {
     data.check_capacity(model)?;
     check_vector("q", q, model.nq())?;
     fk_unchecked(model, data, q);
@@ -58,7 +59,11 @@ pub fn forward_kinematics<const D: usize>(
 }
 
 #[inline]
-pub(crate) fn fk_unchecked<const D: usize>(model: &Model, data: &mut DataOf<D>, q: &[f64]) {
+pub(crate) fn fk_unchecked<const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &mut DataOf<D, T>,
+    q: &[T],
+) {
     for (i, joint) in model.joints.iter().enumerate() {
         let local = joint_transform(joint, q[i]);
         data.parent_from_joint[i] = local;
@@ -75,7 +80,7 @@ pub(crate) fn fk_unchecked<const D: usize>(model: &Model, data: &mut DataOf<D>, 
 
 /// Whether joint `j` lies on the path from the base to joint `i` (serial chains: `j ≤ i`).
 #[inline]
-fn supports(model: &Model, j: usize, mut i: usize) -> bool {
+fn supports<T: Real>(model: &Model<T>, j: usize, mut i: usize) -> bool {
     loop {
         if i == j {
             return true;
@@ -89,12 +94,12 @@ fn supports(model: &Model, j: usize, mut i: usize) -> bool {
 
 /// Fills column `j` of a point Jacobian for a point at `point` (world) moved by joint `i`.
 #[inline(always)]
-fn jacobian_column<const D: usize>(
-    model: &Model,
-    data: &DataOf<D>,
+fn jacobian_column<const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &DataOf<D, T>,
     j: usize,
-    point: &Vector3<f64>,
-) -> Vector6<f64> {
+    point: &Vector3<T>,
+) -> Vector6<T> {
     let frame = &data.world_from_joint[j];
     let axis = frame.rotation.matrix().column(2).into_owned();
     match model.joints[j].kind {
@@ -102,16 +107,16 @@ fn jacobian_column<const D: usize>(
             let lin = axis.cross(&(point - frame.translation.vector));
             Vector6::new(lin.x, lin.y, lin.z, axis.x, axis.y, axis.z)
         }
-        JointKind::Prismatic => Vector6::new(axis.x, axis.y, axis.z, 0.0, 0.0, 0.0),
+        JointKind::Prismatic => Vector6::new(axis.x, axis.y, axis.z, T::ZERO, T::ZERO, T::ZERO),
     }
 }
 
 /// Geometric Jacobian at the tool origin (world axes, `[linear; angular]`) into `data.jacobian`.
 /// Runs forward kinematics first.
-pub fn jacobian<const D: usize>(
-    model: &Model,
-    data: &mut DataOf<D>,
-    q: &[f64],
+pub fn jacobian<const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &mut DataOf<D, T>,
+    q: &[T],
 ) -> Result<(), Error> {
     data.check_capacity(model)?;
     check_vector("q", q, model.nq())?;
@@ -122,7 +127,7 @@ pub fn jacobian<const D: usize>(
 
 /// The tool Jacobian from the placements of the last forward-kinematics pass.
 #[inline]
-pub(crate) fn jacobian_placed<const D: usize>(model: &Model, data: &mut DataOf<D>) {
+pub(crate) fn jacobian_placed<const D: usize, T: Real>(model: &Model<T>, data: &mut DataOf<D, T>) {
     let point = data.world_from_tool.translation.vector;
     for j in 0..model.nq() {
         let col = jacobian_column(model, data, j, &point);
@@ -133,12 +138,12 @@ pub(crate) fn jacobian_placed<const D: usize>(model: &Model, data: &mut DataOf<D
 /// Jacobian of a point rigidly attached to joint `body`'s frame, at `point_world` (world
 /// coordinates), written into `out` (6 × nq, world axes). Uses the placements of the last
 /// forward-kinematics call. Columns of joints that do not move `body` are zero.
-pub fn point_jacobian<const D: usize>(
-    model: &Model,
-    data: &DataOf<D>,
+pub fn point_jacobian<const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &DataOf<D, T>,
     body: usize,
-    point_world: &Vector3<f64>,
-    out: &mut nalgebra::SMatrix<f64, 6, D>,
+    point_world: &Vector3<T>,
+    out: &mut nalgebra::SMatrix<T, 6, D>,
 ) -> Result<(), Error> {
     data.check_capacity(model)?;
     if body >= model.nq() {
@@ -160,12 +165,12 @@ pub fn point_jacobian<const D: usize>(
 
 /// The drift `J̇(q, q̇)·q̇` of the tool-origin Jacobian: the tool's classical acceleration
 /// `[p̈; ω̇]` (world axes) when `q̈ = 0`.
-pub fn jacobian_drift<const D: usize>(
-    model: &Model,
-    data: &mut DataOf<D>,
-    q: &[f64],
-    v: &[f64],
-) -> Result<Vector6<f64>, Error> {
+pub fn jacobian_drift<const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &mut DataOf<D, T>,
+    q: &[T],
+    v: &[T],
+) -> Result<Vector6<T>, Error> {
     data.check_capacity(model)?;
     check_vector("q", q, model.nq())?;
     check_vector("v", v, model.nq())?;
@@ -177,11 +182,11 @@ pub fn jacobian_drift<const D: usize>(
 /// [`point_jacobian`] uses them), for a caller that has just run [`forward_kinematics`] or
 /// [`jacobian`] at the same `q`: the same numbers, bit for bit, without a second pass. `v`:
 /// `nq`.
-pub fn jacobian_drift_from_placements<const D: usize>(
-    model: &Model,
-    data: &mut DataOf<D>,
-    v: &[f64],
-) -> Result<Vector6<f64>, Error> {
+pub fn jacobian_drift_from_placements<const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &mut DataOf<D, T>,
+    v: &[T],
+) -> Result<Vector6<T>, Error> {
     data.check_capacity(model)?;
     check_vector("v", v, model.nq())?;
     Ok(drift_placed(model, data, v))
@@ -190,11 +195,11 @@ pub fn jacobian_drift_from_placements<const D: usize>(
 /// J̇q̇ at the tool from the placements of the last forward-kinematics pass (fills
 /// `data.velocity` and `data.acceleration`).
 #[inline]
-pub(crate) fn drift_placed<const D: usize>(
-    model: &Model,
-    data: &mut DataOf<D>,
-    v: &[f64],
-) -> Vector6<f64> {
+pub(crate) fn drift_placed<const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &mut DataOf<D, T>,
+    v: &[T],
+) -> Vector6<T> {
     for (i, joint) in model.joints.iter().enumerate() {
         let local = &data.parent_from_joint[i];
         let s_v = joint_motion(joint.kind, v[i]);
@@ -225,16 +230,16 @@ pub(crate) fn drift_placed<const D: usize>(
 /// `J_a = diag(I₃, Ω_r(φ, θ, ψ)) · J` into `data.analytic_jacobian`, with `Ω_r` from
 /// [`rpy::rpy_rates_from_angular_velocity`]. Refuses configurations within `tolerance` of the
 /// θ = ±π/2 singularity.
-pub fn analytic_jacobian_rpy<const D: usize>(
-    model: &Model,
-    data: &mut DataOf<D>,
-    q: &[f64],
-    tolerance: f64,
+pub fn analytic_jacobian_rpy<const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &mut DataOf<D, T>,
+    q: &[T],
+    tolerance: T,
 ) -> Result<(), Error> {
     data.check_capacity(model)?;
     jacobian(model, data, q)?;
     let angles = rpy::rpy_from_rotation(data.world_from_tool.rotation.matrix());
-    let omega: Matrix3<f64> = rpy::rpy_rates_from_angular_velocity(angles, tolerance)?;
+    let omega: Matrix3<T> = rpy::rpy_rates_from_angular_velocity(angles, tolerance)?;
     for j in 0..model.nq() {
         let col = data.jacobian.column(j);
         let ang = omega * Vector3::new(col[3], col[4], col[5]);

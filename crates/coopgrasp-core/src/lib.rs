@@ -46,6 +46,14 @@
 //! (`examples/embedded`, `docs/embedded.md`). The arithmetic does not depend on the capacity:
 //! a small one gives the default's results bit for bit (`tests/capacity.rs`).
 //!
+//! ## Scalar
+//! Every model, workspace and algorithm is generic over its scalar `T: `[`Real`] — `f64` (the
+//! default type argument: `Model` is `Model<f64>`) or `f32` (a microcontroller's
+//! single-precision FPU): `Model<f32>`, `DataOf<6, f32>`, `ForceProblemOf<3, 6, 9, 64, f32>`.
+//! Tolerances follow the scalar ([`scalar`]); the `f64` results are bit for bit those of the
+//! core before it was generic, and `tests/scalar.rs` bounds how far `f32` strays from them. URDF
+//! loading, inverse kinematics and the Clarabel reference stay `f64` (Clarabel converts).
+//!
 //! ## Where things live
 //! - Robots: [`model`] (the immutable [`Model`], [`Data`]), the builders [`mdh`] and `urdf`,
 //!   the paper arm [`mod@paper_arm`] (model and its closed-form IK, [`PaperArmIk`]).
@@ -56,6 +64,7 @@
 //!   (the dual active-set QP).
 //! - Shared foundations: [`spatial`] (spatial algebra, the one rotation check), [`linalg`]
 //!   (the one Cholesky, the null-space QR), [`math`] (float functions with and without std),
+//!   [`scalar`] (the scalar trait [`Real`] and its tolerances),
 //!   [`options`] (the named options [`Method`], [`FrictionKind`], [`ContactKind`]), [`error`].
 //!
 //! ## Features
@@ -94,6 +103,7 @@ pub mod options;
 pub mod paper_arm;
 pub mod qp;
 pub mod rpy;
+pub mod scalar;
 pub mod spatial;
 #[cfg(feature = "urdf")]
 pub mod urdf;
@@ -125,4 +135,5 @@ pub use model::{Data, DataOf, Joint, JointKind, JointLimits, Model, MAX_DOF};
 pub use object::{object_wrench, RigidObject};
 pub use options::{ContactKind, FrictionKind, Method, UnknownName};
 pub use paper_arm::{paper_arm, paper_arm_at, paper_arm_into, PaperArmIk};
+pub use scalar::Real;
 pub use spatial::{Force, Inertia, Motion, Pose};

@@ -9,33 +9,34 @@
 use nalgebra::SMatrix;
 
 use crate::math;
+use crate::scalar::Real;
 
 /// Element access to the leading block of a fixed-capacity square matrix.
-pub trait Square {
+pub trait Square<T: Real> {
     /// Entry (i, j).
-    fn at(&self, i: usize, j: usize) -> f64;
+    fn at(&self, i: usize, j: usize) -> T;
     /// Sets entry (i, j).
-    fn set(&mut self, i: usize, j: usize, value: f64);
+    fn set(&mut self, i: usize, j: usize, value: T);
 }
 
-impl<const R: usize, const C: usize> Square for [[f64; C]; R] {
+impl<const R: usize, const C: usize, T: Real> Square<T> for [[T; C]; R] {
     #[inline(always)]
-    fn at(&self, i: usize, j: usize) -> f64 {
+    fn at(&self, i: usize, j: usize) -> T {
         self[i][j]
     }
     #[inline(always)]
-    fn set(&mut self, i: usize, j: usize, value: f64) {
+    fn set(&mut self, i: usize, j: usize, value: T) {
         self[i][j] = value;
     }
 }
 
-impl<const N: usize> Square for SMatrix<f64, N, N> {
+impl<const N: usize, T: Real> Square<T> for SMatrix<T, N, N> {
     #[inline(always)]
-    fn at(&self, i: usize, j: usize) -> f64 {
+    fn at(&self, i: usize, j: usize) -> T {
         self[(i, j)]
     }
     #[inline(always)]
-    fn set(&mut self, i: usize, j: usize, value: f64) {
+    fn set(&mut self, i: usize, j: usize, value: T) {
         self[(i, j)] = value;
     }
 }
@@ -43,11 +44,11 @@ impl<const N: usize> Square for SMatrix<f64, N, N> {
 /// The factorisation broke down: pivot `index` (the diagonal entry before its square root) was
 /// not above the threshold given to [`cholesky_in_place`].
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct NotPositiveDefinite {
+pub struct NotPositiveDefinite<T: Real = f64> {
     /// The row/column where it broke down.
     pub index: usize,
     /// The pivot found there.
-    pub pivot: f64,
+    pub pivot: T,
 }
 
 impl NotPositiveDefinite {
@@ -66,10 +67,10 @@ impl NotPositiveDefinite {
 /// greater than `min_pivot` (0 for "positive definite"; a positive value also refuses nearly
 /// singular matrices). A NaN pivot fails too.
 #[inline]
-pub fn cholesky_in_place<M: Square>(
+pub fn cholesky_in_place<M: Square<T>, T: Real>(
     a: &mut M,
     n: usize,
-    min_pivot: f64,
+    min_pivot: T,
 ) -> Result<(), NotPositiveDefinite> {
     for k in 0..n {
         let mut d = a.at(k, k);
@@ -77,7 +78,10 @@ pub fn cholesky_in_place<M: Square>(
             d -= a.at(k, p) * a.at(k, p);
         }
         if !(d > min_pivot) {
-            return Err(NotPositiveDefinite { index: k, pivot: d });
+            return Err(NotPositiveDefinite {
+                index: k,
+                pivot: d.to_f64(),
+            });
         }
         let l = math::sqrt(d);
         a.set(k, k, l);
@@ -94,7 +98,7 @@ pub fn cholesky_in_place<M: Square>(
 
 /// Solves `L Lᵀ x = b` in place (`x` holds `b` on entry), with `L` from [`cholesky_in_place`].
 #[inline]
-pub fn cholesky_solve_in_place<M: Square>(l: &M, n: usize, x: &mut [f64]) {
+pub fn cholesky_solve_in_place<M: Square<T>, T: Real>(l: &M, n: usize, x: &mut [T]) {
     for i in 0..n {
         let mut s = x[i];
         for k in 0..i {
@@ -129,25 +133,27 @@ pub struct Elimination {
 /// (m × k, so that later right-hand sides cost one product). Column-pivoted Householder QR of Eᵀ; the rank is
 /// where the pivot falls below 1e-10 of the first. The normal equations of the range part are
 /// positive definite by that rank decision; a breakdown of their Cholesky is an `Err`.
-pub fn null_space_qr<const U: usize>(
-    et: &mut [[f64; 6]; U],
+pub fn null_space_qr<const U: usize, T: Real>(
+    et: &mut [[T; 6]; U],
     m: usize,
     k_eq: usize,
-    rhs: &[f64; 6],
-    z: &mut [[f64; U]; U],
-    g0: &mut [f64; U],
-    pinv: Option<&mut [[f64; 6]; U]>,
+    rhs: &[T; 6],
+    z: &mut [[T; U]; U],
+    g0: &mut [T; U],
+    pinv: Option<&mut [[T; 6]; U]>,
 ) -> Result<Elimination, NotPositiveDefinite> {
     let mut perm = [0usize, 1, 2, 3, 4, 5];
-    let mut vs = [[0.0; U]; 6];
-    let mut betas = [0.0; 6];
+    let mut vs = [[T::ZERO; U]; 6];
+    let mut betas = [T::ZERO; 6];
     let mut rank = 0;
-    let mut r00 = 0.0;
+    let mut r00 = T::ZERO;
     for k in 0..m.min(k_eq) {
         let mut best = k;
-        let mut best_norm = -1.0;
+        let mut best_norm = -T::ONE;
         for c in k..k_eq {
-            let nrm: f64 = (k..m).map(|i| et[i][c] * et[i][c]).sum();
+            let nrm: T = (k..m)
+                .map(|i| et[i][c] * et[i][c])
+                .fold(-T::ZERO, |a, b| a + b);
             if nrm > best_norm {
                 best_norm = nrm;
                 best = c;
@@ -159,25 +165,29 @@ pub fn null_space_qr<const U: usize>(
                 row.swap(k, best);
             }
         }
-        let norm = math::sqrt(best_norm.max(0.0));
+        let norm = math::sqrt(best_norm.max(T::ZERO));
         if k == 0 {
             r00 = norm;
         }
-        if norm <= 1e-10 * r00 || norm == 0.0 {
+        if norm <= T::tol(1e-10, 4e-5) * r00 || norm == T::ZERO {
             break;
         }
         rank += 1;
-        let alpha = if et[k][k] > 0.0 { -norm } else { norm };
+        let alpha = if et[k][k] > T::ZERO { -norm } else { norm };
         let v = &mut vs[k];
         for i in 0..m {
-            v[i] = if i < k { 0.0 } else { et[i][k] };
+            v[i] = if i < k { T::ZERO } else { et[i][k] };
         }
         v[k] -= alpha;
-        let vnorm2: f64 = (k..m).map(|i| v[i] * v[i]).sum();
-        betas[k] = if vnorm2 > 0.0 { 2.0 / vnorm2 } else { 0.0 };
+        let vnorm2: T = (k..m).map(|i| v[i] * v[i]).fold(-T::ZERO, |a, b| a + b);
+        betas[k] = if vnorm2 > T::ZERO {
+            T::lit(2.0) / vnorm2
+        } else {
+            T::ZERO
+        };
         // w = vᵀ E (rows k..m), E −= β v wᵀ: loops ordered so the inner one runs over
         // independent columns (vectorised, no floating-point dependency chain).
-        let mut w = [0.0; 6];
+        let mut w = [T::ZERO; 6];
         for i in k..m {
             for c in k..k_eq {
                 w[c] += v[i] * et[i][c];
@@ -193,12 +203,12 @@ pub fn null_space_qr<const U: usize>(
     // Q = H₀ H₁ … H_{r−1}: accumulate backwards on the identity, Q ← H_k Q.
     let q = &mut *z; // reuse z as the m × m work matrix, then shift the null-space columns left
     for (i, row) in q.iter_mut().enumerate().take(m) {
-        row[..m].fill(0.0);
-        row[i] = 1.0;
+        row[..m].fill(T::ZERO);
+        row[i] = T::ONE;
     }
     for k in (0..rank).rev() {
         let v = &vs[k];
-        let mut w = [0.0; U];
+        let mut w = [T::ZERO; U];
         let w = &mut w[..m];
         for i in k..m {
             let vi = v[i];
@@ -214,7 +224,7 @@ pub fn null_space_qr<const U: usize>(
         }
     }
     // First `rank` columns span range(Eᵀ); the rest, null(E).
-    let mut q1 = [[0.0; 6]; U];
+    let mut q1 = [[T::ZERO; 6]; U];
     for i in 0..m {
         for c in 0..rank {
             q1[i][c] = q[i][c];
@@ -222,22 +232,28 @@ pub fn null_space_qr<const U: usize>(
         q[i].copy_within(rank..m, 0);
     }
     // Least squares (R₁R₁ᵀ) y = R₁ Πᵀ rhs, G₀ = Q₁ y.
-    let mut wp = [0.0; 6];
+    let mut wp = [T::ZERO; 6];
     for (k, &p) in perm.iter().enumerate().take(k_eq) {
         wp[k] = rhs[p];
     }
-    let mut normal = [[0.0; 6]; 6];
-    let mut y = [0.0; 6];
+    let mut normal = [[T::ZERO; 6]; 6];
+    let mut y = [T::ZERO; 6];
     for a in 0..rank {
         for bb in 0..rank {
-            normal[a][bb] = (a.max(bb)..k_eq).map(|c| et[a][c] * et[bb][c]).sum();
+            normal[a][bb] = (a.max(bb)..k_eq)
+                .map(|c| et[a][c] * et[bb][c])
+                .fold(-T::ZERO, |a, b| a + b);
         }
-        y[a] = (a..k_eq).map(|c| et[a][c] * wp[c]).sum();
+        y[a] = (a..k_eq)
+            .map(|c| et[a][c] * wp[c])
+            .fold(-T::ZERO, |a, b| a + b);
     }
-    cholesky_in_place(&mut normal, rank, 0.0)?;
+    cholesky_in_place(&mut normal, rank, T::ZERO)?;
     cholesky_solve_in_place(&normal, rank, &mut y);
     for i in 0..m {
-        g0[i] = (0..rank).map(|k| q1[i][k] * y[k]).sum();
+        g0[i] = (0..rank)
+            .map(|k| q1[i][k] * y[k])
+            .fold(-T::ZERO, |a, b| a + b);
     }
     // The pseudo-inverse E⁺ = Q₁ (R₁R₁ᵀ)⁻¹ R₁ Πᵀ, column by column (when asked for).
     let Some(pinv) = pinv else {
@@ -247,13 +263,15 @@ pub fn null_space_qr<const U: usize>(
         });
     };
     for (c, &p) in perm.iter().enumerate().take(k_eq) {
-        let mut yc = [0.0; 6];
+        let mut yc = [T::ZERO; 6];
         for a in 0..rank {
             yc[a] = et[a][c];
         }
         cholesky_solve_in_place(&normal, rank, &mut yc);
         for i in 0..m {
-            pinv[i][p] = (0..rank).map(|k| q1[i][k] * yc[k]).sum();
+            pinv[i][p] = (0..rank)
+                .map(|k| q1[i][k] * yc[k])
+                .fold(-T::ZERO, |a, b| a + b);
         }
     }
     Ok(Elimination {

@@ -4,46 +4,48 @@
 //! implementations route them to `std` or `libm`, whichever is enabled.
 use nalgebra::{ComplexField, RealField};
 
+use crate::scalar::Real;
+
 /// sin(x)
 #[inline(always)]
-pub fn sin(x: f64) -> f64 {
+pub fn sin<T: Real>(x: T) -> T {
     ComplexField::sin(x)
 }
 /// cos(x)
 #[inline(always)]
-pub fn cos(x: f64) -> f64 {
+pub fn cos<T: Real>(x: T) -> T {
     ComplexField::cos(x)
 }
-/// (sin x, cos x), with one shared argument reduction (`libm::sincos`, musl's algorithm):
-/// measured faster than separate `sin` and `cos` calls, which is what `f64::sin_cos` does.
+/// (sin x, cos x), with one shared argument reduction (`libm::sincos`/`sincosf`, musl's algorithm):
+/// measured faster than separate `sin` and `cos` calls, which is what `T::sin_cos` does.
 #[inline(always)]
-pub fn sin_cos(x: f64) -> (f64, f64) {
-    libm::sincos(x)
+pub fn sin_cos<T: Real>(x: T) -> (T, T) {
+    x.sin_and_cos()
 }
 /// √x
 #[inline(always)]
-pub fn sqrt(x: f64) -> f64 {
+pub fn sqrt<T: Real>(x: T) -> T {
     ComplexField::sqrt(x)
 }
 /// atan2(y, x)
 #[inline(always)]
-pub fn atan2(y: f64, x: f64) -> f64 {
+pub fn atan2<T: Real>(y: T, x: T) -> T {
     RealField::atan2(y, x)
 }
 /// asin(x)
 #[inline(always)]
-pub fn asin(x: f64) -> f64 {
+pub fn asin<T: Real>(x: T) -> T {
     ComplexField::asin(x)
 }
 /// acos(x)
 #[inline(always)]
-pub fn acos(x: f64) -> f64 {
+pub fn acos<T: Real>(x: T) -> T {
     ComplexField::acos(x)
 }
 /// |x|
 #[inline(always)]
-pub fn abs(x: f64) -> f64 {
-    if x < 0.0 {
+pub fn abs<T: Real>(x: T) -> T {
+    if x < T::ZERO {
         -x
     } else {
         x
@@ -51,11 +53,16 @@ pub fn abs(x: f64) -> f64 {
 }
 /// Wraps an angle to (−π, π].
 #[inline]
-pub fn wrap_angle(x: f64) -> f64 {
+pub fn wrap_angle<T: Real>(x: T) -> T {
     atan2(sin(x), cos(x))
 }
 /// ⌊x⌋
 #[inline(always)]
-pub fn floor(x: f64) -> f64 {
+pub fn floor<T: Real>(x: T) -> T {
     ComplexField::floor(x)
+}
+/// Σ of the items, as `Iterator::sum` on `f64` adds them (from −0, in order).
+#[inline(always)]
+pub fn sum<T: Real>(items: impl Iterator<Item = T>) -> T {
+    items.fold(-T::ZERO, |total, x| total + x)
 }

@@ -7,6 +7,7 @@ use nalgebra::{Matrix3, Rotation3, Translation3, Vector3};
 
 use crate::error::Error;
 use crate::model::{name, Joint, JointKind, JointLimits, Model, Name, MAX_DOF};
+use crate::scalar::Real;
 use crate::spatial::{Inertia, Pose};
 
 /// Khalil's σ: the kind of a row in the table.
@@ -22,53 +23,53 @@ pub enum Sigma {
 
 /// One row of a modified-DH table, plus the body carried by this frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MdhJoint {
+pub struct MdhJoint<T: Real = f64> {
     /// Name.
     pub name: Name,
     /// σ.
     pub sigma: Sigma,
     /// γ: rotation about the previous z (rad).
-    pub gamma: f64,
+    pub gamma: T,
     /// b: translation along the previous z (m).
-    pub b: f64,
+    pub b: T,
     /// α: rotation about x (rad).
-    pub alpha: f64,
+    pub alpha: T,
     /// d: translation along x (m).
-    pub d: f64,
+    pub d: T,
     /// θ: rotation about the new z (rad; the offset for a revolute joint).
-    pub theta: f64,
+    pub theta: T,
     /// r: translation along the new z (m; the offset for a prismatic joint).
-    pub r: f64,
+    pub r: T,
     /// Body mass (kg).
-    pub mass: f64,
+    pub mass: T,
     /// Centre of mass in this frame (m).
-    pub com: Vector3<f64>,
+    pub com: Vector3<T>,
     /// Inertia about the centre of mass, in this frame's axes (kg·m²).
-    pub inertia: Matrix3<f64>,
+    pub inertia: Matrix3<T>,
     /// Limits.
-    pub limits: JointLimits,
+    pub limits: JointLimits<T>,
 }
 
-impl MdhJoint {
+impl<T: Real> MdhJoint<T> {
     /// A massless, unlimited row with all parameters zero.
     pub fn new(joint_name: &str, sigma: Sigma) -> Self {
         MdhJoint {
             name: name(joint_name),
             sigma,
-            gamma: 0.0,
-            b: 0.0,
-            alpha: 0.0,
-            d: 0.0,
-            theta: 0.0,
-            r: 0.0,
-            mass: 0.0,
+            gamma: T::ZERO,
+            b: T::ZERO,
+            alpha: T::ZERO,
+            d: T::ZERO,
+            theta: T::ZERO,
+            r: T::ZERO,
+            mass: T::ZERO,
             com: Vector3::zeros(),
             inertia: Matrix3::zeros(),
             limits: JointLimits::UNLIMITED,
         }
     }
     /// Sets (γ, b, α, d, θ, r).
-    pub fn geometry(mut self, gamma: f64, b: f64, alpha: f64, d: f64, theta: f64, r: f64) -> Self {
+    pub fn geometry(mut self, gamma: T, b: T, alpha: T, d: T, theta: T, r: T) -> Self {
         self.gamma = gamma;
         self.b = b;
         self.alpha = alpha;
@@ -78,34 +79,68 @@ impl MdhJoint {
         self
     }
     /// Sets the body (mass, centre of mass, inertia about the centre of mass).
-    pub fn body(mut self, mass: f64, com: Vector3<f64>, inertia: Matrix3<f64>) -> Self {
+    pub fn body(mut self, mass: T, com: Vector3<T>, inertia: Matrix3<T>) -> Self {
         self.mass = mass;
         self.com = com;
         self.inertia = inertia;
         self
     }
     /// Sets the limits.
-    pub fn limits(mut self, limits: JointLimits) -> Self {
+    pub fn limits(mut self, limits: JointLimits<T>) -> Self {
         self.limits = limits;
         self
     }
 
+    /// This row in another scalar (each number converted once, e.g. an `f64` table to `f32`).
+    pub fn cast<U: Real>(&self) -> MdhJoint<U> {
+        let c = |x: T| U::lit(x.to_f64());
+        MdhJoint {
+            name: self.name,
+            sigma: self.sigma,
+            gamma: c(self.gamma),
+            b: c(self.b),
+            alpha: c(self.alpha),
+            d: c(self.d),
+            theta: c(self.theta),
+            r: c(self.r),
+            mass: c(self.mass),
+            com: self.com.map(c),
+            inertia: self.inertia.map(c),
+            limits: JointLimits {
+                lower: c(self.limits.lower),
+                upper: c(self.limits.upper),
+                velocity: c(self.limits.velocity),
+                effort: c(self.limits.effort),
+            },
+        }
+    }
+
     /// The constant part of eq. 1 (joint variable zero).
-    pub fn placement(&self) -> Pose {
-        let rz = |a: f64| {
+    pub fn placement(&self) -> Pose<T> {
+        let rz = |a: T| {
             Pose::from_parts(
                 Translation3::identity(),
                 Rotation3::from_axis_angle(&Vector3::z_axis(), a),
             )
         };
-        let rx = |a: f64| {
+        let rx = |a: T| {
             Pose::from_parts(
                 Translation3::identity(),
                 Rotation3::from_axis_angle(&Vector3::x_axis(), a),
             )
         };
-        let tz = |t: f64| Pose::from_parts(Translation3::new(0.0, 0.0, t), Rotation3::identity());
-        let tx = |t: f64| Pose::from_parts(Translation3::new(t, 0.0, 0.0), Rotation3::identity());
+        let tz = |t: T| {
+            Pose::from_parts(
+                Translation3::new(T::ZERO, T::ZERO, t),
+                Rotation3::identity(),
+            )
+        };
+        let tx = |t: T| {
+            Pose::from_parts(
+                Translation3::new(t, T::ZERO, T::ZERO),
+                Rotation3::identity(),
+            )
+        };
         rz(self.gamma) * tz(self.b) * rx(self.alpha) * tx(self.d) * rz(self.theta) * tz(self.r)
     }
 
@@ -131,7 +166,7 @@ impl MdhJoint {
         {
             return Err(bad("lower limit must not exceed upper limit"));
         }
-        if !(self.limits.velocity >= 0.0) || !(self.limits.effort >= 0.0) {
+        if !(self.limits.velocity >= T::ZERO) || !(self.limits.effort >= T::ZERO) {
             return Err(bad("velocity and effort limits must be non-negative"));
         }
         Ok(())
@@ -140,16 +175,16 @@ impl MdhJoint {
 
 /// Checks a body's mass and inertia tensor (symmetric, non-negative principal moments obeying
 /// the triangle inequality).
-pub(crate) fn validate_body(mass: f64, inertia: &Matrix3<f64>) -> Result<(), &'static str> {
-    if mass < 0.0 {
+pub(crate) fn validate_body<T: Real>(mass: T, inertia: &Matrix3<T>) -> Result<(), &'static str> {
+    if mass < T::ZERO {
         return Err("mass must be non-negative");
     }
     let asym = (inertia - inertia.transpose()).abs().max();
-    if asym > 1e-9 * (1.0 + inertia.abs().max()) {
+    if asym > T::tol(1e-9, 1e-4) * (T::ONE + inertia.abs().max()) {
         return Err("inertia tensor must be symmetric");
     }
     let eig = inertia.symmetric_eigenvalues();
-    let tol = 1e-9 * (1.0 + inertia.abs().max());
+    let tol = T::tol(1e-9, 1e-4) * (T::ONE + inertia.abs().max());
     if eig.iter().any(|&e| e < -tol) {
         return Err("inertia tensor must be positive semi-definite");
     }
@@ -164,18 +199,18 @@ pub(crate) fn validate_body(mass: f64, inertia: &Matrix3<f64>) -> Result<(), &'s
 
 /// Builds a [`Model`] from a modified-DH table.
 #[derive(Debug, Clone)]
-pub struct MdhBuilder {
+pub struct MdhBuilder<T: Real = f64> {
     name: Name,
-    base: Pose,
-    rows: ArrayVec<MdhJoint, { 2 * MAX_DOF }>,
-    tool: Pose,
-    gravity: Vector3<f64>,
+    base: Pose<T>,
+    rows: ArrayVec<MdhJoint<T>, { 2 * MAX_DOF }>,
+    tool: Pose<T>,
+    gravity: Vector3<T>,
     overflow: bool,
     /// The first [`MdhBuilder::row`] whose σ is not 0, 1 or 2.
     bad_sigma: Option<usize>,
 }
 
-impl MdhBuilder {
+impl<T: Real> MdhBuilder<T> {
     /// An empty table for a robot called `robot_name`.
     #[inline]
     pub fn new(robot_name: &str) -> Self {
@@ -191,19 +226,19 @@ impl MdhBuilder {
     }
     /// `world_from_base`: where frame 0 sits.
     #[inline]
-    pub fn base(mut self, world_from_base: Pose) -> Self {
+    pub fn base(mut self, world_from_base: Pose<T>) -> Self {
         self.base = world_from_base;
         self
     }
     /// Appends a row.
     #[inline]
-    pub fn joint(mut self, row: MdhJoint) -> Self {
+    pub fn joint(mut self, row: MdhJoint<T>) -> Self {
         self.push_joint(row);
         self
     }
     /// [`MdhBuilder::joint`] in place: the builder is 8.5 kB, and a chain of by-value calls
     /// moves it once per row (on a microcontroller's stack, one copy each).
-    pub fn push_joint(&mut self, row: MdhJoint) -> &mut Self {
+    pub fn push_joint(&mut self, row: MdhJoint<T>) -> &mut Self {
         if self.rows.try_push(row).is_err() {
             self.overflow = true;
         }
@@ -213,14 +248,14 @@ impl MdhBuilder {
     /// `[σ, γ, b, α, d, θ, r, mass, c_x, c_y, c_z, I_xx, I_yy, I_zz]` (principal inertia about
     /// the centre of mass in this frame's axes), named `joint<k>` (1-based). A σ other than
     /// 0, 1 or 2 makes [`MdhBuilder::build`] fail.
-    pub fn row(mut self, row: &[f64; 14]) -> Self {
+    pub fn row(mut self, row: &[T; 14]) -> Self {
         let index = self.rows.len();
         let mut joint_name = arrayvec::ArrayString::<32>::new();
         let _ = core::fmt::Write::write_fmt(&mut joint_name, format_args!("joint{}", index + 1));
         let sigma = match row[0] {
-            x if x == 0.0 => Sigma::Revolute,
-            x if x == 1.0 => Sigma::Prismatic,
-            x if x == 2.0 => Sigma::Fixed,
+            x if x == T::ZERO => Sigma::Revolute,
+            x if x == T::ONE => Sigma::Prismatic,
+            x if x == T::lit(2.0) => Sigma::Fixed,
             _ => {
                 self.bad_sigma.get_or_insert(index);
                 // A placeholder keeps later rows' names and indices right.
@@ -240,24 +275,24 @@ impl MdhBuilder {
 
     /// `last_frame_from_tool`.
     #[inline]
-    pub fn tool(mut self, last_from_tool: Pose) -> Self {
+    pub fn tool(mut self, last_from_tool: Pose<T>) -> Self {
         self.set_tool(last_from_tool);
         self
     }
     /// [`MdhBuilder::tool`] in place.
-    pub fn set_tool(&mut self, last_from_tool: Pose) -> &mut Self {
+    pub fn set_tool(&mut self, last_from_tool: Pose<T>) -> &mut Self {
         self.tool = last_from_tool;
         self
     }
     /// Gravity in the base (world) frame.
     #[inline]
-    pub fn gravity(mut self, gravity: Vector3<f64>) -> Self {
+    pub fn gravity(mut self, gravity: Vector3<T>) -> Self {
         self.gravity = gravity;
         self
     }
 
     /// Validates the table and builds the model (the builder is kept: it can build again).
-    pub fn build(&self) -> Result<Model, Error> {
+    pub fn build(&self) -> Result<Model<T>, Error> {
         if self.overflow {
             return Err(Error::TooManyJoints { max: MAX_DOF });
         }
@@ -281,13 +316,13 @@ impl MdhBuilder {
 /// The model of a validated table's `rows` (what [`MdhBuilder::build`] does after its own
 /// checks): `world_from_base` = `base`, `last_frame_from_tool` = `tool`. Takes the rows by
 /// reference, so a fixed table (the paper arm's) builds without a builder on the stack.
-pub fn model_from_rows(
+pub fn model_from_rows<T: Real>(
     robot_name: &str,
-    base: Pose,
-    rows: &[MdhJoint],
-    tool: Pose,
-    gravity: Vector3<f64>,
-) -> Result<Model, Error> {
+    base: Pose<T>,
+    rows: &[MdhJoint<T>],
+    tool: Pose<T>,
+    gravity: Vector3<T>,
+) -> Result<Model<T>, Error> {
     let mut model = Model::empty();
     model_from_rows_into(robot_name, base, rows, tool, gravity, &mut model)?;
     Ok(model)
@@ -295,13 +330,13 @@ pub fn model_from_rows(
 
 /// [`model_from_rows`] into `model` (e.g. a `static` [`Model::empty`]): no model-sized
 /// temporary on the stack. On `Err` `model` is left with the rows read so far.
-pub fn model_from_rows_into(
+pub fn model_from_rows_into<T: Real>(
     robot_name: &str,
-    base: Pose,
-    rows: &[MdhJoint],
-    tool: Pose,
-    gravity: Vector3<f64>,
-    model: &mut Model,
+    base: Pose<T>,
+    rows: &[MdhJoint<T>],
+    tool: Pose<T>,
+    gravity: Vector3<T>,
+    model: &mut Model<T>,
 ) -> Result<(), Error> {
     if rows.len() > 2 * MAX_DOF {
         return Err(Error::TooManyJoints { max: MAX_DOF });
@@ -343,7 +378,7 @@ pub fn model_from_rows_into(
                     placement: frame_placement,
                     inertia: body,
                     limits: row.limits,
-                    damping: 0.0,
+                    damping: T::ZERO,
                 };
                 joints
                     .try_push(joint)

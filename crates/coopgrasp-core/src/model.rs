@@ -13,6 +13,7 @@
 use arrayvec::{ArrayString, ArrayVec};
 use nalgebra::{ArrayStorage, SMatrix, Vector3};
 
+use crate::scalar::Real;
 use crate::spatial::{Force, Inertia, Motion, Pose};
 
 /// The most movable joints a model can have. Fixed-capacity storage keeps `Data` free of heap
@@ -44,28 +45,28 @@ pub enum JointKind {
 
 /// Position, velocity and effort limits of one joint (SI; ±∞ when unlimited).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct JointLimits {
+pub struct JointLimits<T: Real = f64> {
     /// Lowest position (rad or m).
-    pub lower: f64,
+    pub lower: T,
     /// Highest position (rad or m).
-    pub upper: f64,
+    pub upper: T,
     /// Largest |velocity| (rad/s or m/s).
-    pub velocity: f64,
+    pub velocity: T,
     /// Largest |effort| (N·m or N).
-    pub effort: f64,
+    pub effort: T,
 }
 
-impl JointLimits {
+impl<T: Real> JointLimits<T> {
     /// No limits.
-    pub const UNLIMITED: JointLimits = JointLimits {
-        lower: f64::NEG_INFINITY,
-        upper: f64::INFINITY,
-        velocity: f64::INFINITY,
-        effort: f64::INFINITY,
+    pub const UNLIMITED: JointLimits<T> = JointLimits {
+        lower: T::NEG_INFINITY,
+        upper: T::INFINITY,
+        velocity: T::INFINITY,
+        effort: T::INFINITY,
     };
 }
 
-impl Default for JointLimits {
+impl<T: Real> Default for JointLimits<T> {
     fn default() -> Self {
         Self::UNLIMITED
     }
@@ -73,7 +74,7 @@ impl Default for JointLimits {
 
 /// One movable joint and the rigid body it carries.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Joint {
+pub struct Joint<T: Real = f64> {
     /// Name (from the description).
     pub name: Name,
     /// Revolute or prismatic, about/along local z.
@@ -81,38 +82,38 @@ pub struct Joint {
     /// Index of the parent joint, `None` for a joint attached to the base.
     pub parent: Option<usize>,
     /// `parent_from_joint` at q = 0.
-    pub placement: Pose,
+    pub placement: Pose<T>,
     /// The carried body's inertia in this joint's frame (all rigidly attached bodies merged).
-    pub inertia: Inertia,
+    pub inertia: Inertia<T>,
     /// Limits.
-    pub limits: JointLimits,
+    pub limits: JointLimits<T>,
     /// Viscous joint damping d (N·m·s/rad, or N·s/m for a prismatic joint): the joint feels
     /// −d·q̇. From a URDF's `<dynamics damping>`; 0 for MDH tables and the paper arm unless set
     /// with [`Model::with_joint_damping`]. The dynamics algorithms (RNEA, CRBA, forward
     /// dynamics) are those of the rigid bodies and leave it out, as Pinocchio's do; the plants
     /// apply it and the controller compensates it.
-    pub damping: f64,
+    pub damping: T,
 }
 
 /// An immutable robot model; see the module documentation.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Model {
+pub struct Model<T: Real = f64> {
     /// Name of the robot.
     pub name: Name,
-    pub(crate) joints: ArrayVec<Joint, MAX_DOF>,
+    pub(crate) joints: ArrayVec<Joint<T>, MAX_DOF>,
     /// `last_joint_from_tool`: the tool (tip) frame in the last joint's frame.
-    pub tool: Pose,
+    pub tool: Pose<T>,
     /// Name of the tool frame.
     pub tool_name: Name,
     /// Gravity in the base frame (m/s²).
-    pub gravity: Vector3<f64>,
+    pub gravity: Vector3<T>,
     /// `world_from_base` that the builder folded into the first placement (for reference).
-    pub base: Pose,
+    pub base: Pose<T>,
 }
 
-impl Model {
+impl<T: Real> Model<T> {
     /// Standard gravity, z up.
-    pub const DEFAULT_GRAVITY: Vector3<f64> = Vector3::new(0.0, 0.0, -9.81);
+    pub const DEFAULT_GRAVITY: Vector3<T> = Vector3::new(T::ZERO, T::ZERO, T::NEG_STANDARD_GRAVITY);
 
     /// A model with no joints named "empty", built at compile time where it is a `static`:
     /// the target of [`crate::mdh::model_from_rows_into`] or [`crate::paper_arm_into`]
@@ -121,10 +122,10 @@ impl Model {
         Model {
             name: ArrayString::new_const(),
             joints: ArrayVec::new_const(),
-            tool: POSE_IDENTITY,
+            tool: pose_identity(),
             tool_name: ArrayString::new_const(),
             gravity: Self::DEFAULT_GRAVITY,
-            base: POSE_IDENTITY,
+            base: pose_identity(),
         }
     }
 
@@ -132,8 +133,8 @@ impl Model {
     /// before children). Builders call this after folding fixed joints.
     pub fn from_joints(
         name: &str,
-        joints: ArrayVec<Joint, MAX_DOF>,
-        tool: Pose,
+        joints: ArrayVec<Joint<T>, MAX_DOF>,
+        tool: Pose<T>,
         tool_name: &str,
     ) -> Result<Self, crate::Error> {
         for (i, j) in joints.iter().enumerate() {
@@ -165,7 +166,7 @@ impl Model {
 
     /// The joints, parents first.
     #[inline]
-    pub fn joints(&self) -> &[Joint] {
+    pub fn joints(&self) -> &[Joint<T>] {
         &self.joints
     }
 
@@ -180,16 +181,16 @@ impl Model {
     }
 
     /// Returns a copy with another gravity vector (base frame).
-    pub fn with_gravity(mut self, gravity: Vector3<f64>) -> Self {
+    pub fn with_gravity(mut self, gravity: Vector3<T>) -> Self {
         self.gravity = gravity;
         self
     }
 
     /// Returns a copy with the viscous damping of every joint set (`damping`, one per joint, each
     /// finite and ≥ 0; see [`Joint::damping`]).
-    pub fn with_joint_damping(mut self, damping: &[f64]) -> Result<Self, crate::Error> {
+    pub fn with_joint_damping(mut self, damping: &[T]) -> Result<Self, crate::Error> {
         crate::error::check_vector("damping", damping, self.nq())?;
-        if let Some(k) = damping.iter().position(|d| *d < 0.0) {
+        if let Some(k) = damping.iter().position(|d| *d < T::ZERO) {
             return Err(crate::Error::InvalidParameter {
                 joint: k,
                 name: self.joints[k].name,
@@ -203,7 +204,7 @@ impl Model {
     }
 
     /// Returns a copy with the base moved: `world_from_base` is prepended to every root joint.
-    pub fn with_base(mut self, world_from_base: Pose) -> Self {
+    pub fn with_base(mut self, world_from_base: Pose<T>) -> Self {
         for j in self.joints.iter_mut() {
             if j.parent.is_none() {
                 j.placement = world_from_base * j.placement;
@@ -219,15 +220,18 @@ impl Model {
     }
 
     /// Total mass of the moving bodies.
-    pub fn total_mass(&self) -> f64 {
-        self.joints.iter().map(|j| j.inertia.mass).sum()
+    pub fn total_mass(&self) -> T {
+        self.joints
+            .iter()
+            .map(|j| j.inertia.mass)
+            .fold(-T::ZERO, |a, b| a + b)
     }
 }
 
 /// A `6 × nq` view of a Jacobian in the workspace ([`DataOf::jacobian`], [`DataOf::analytic_jacobian`]).
-pub type JacobianView<'a> = nalgebra::MatrixView<
+pub type JacobianView<'a, T = f64> = nalgebra::MatrixView<
     'a,
-    f64,
+    T,
     nalgebra::Const<6>,
     nalgebra::Dyn,
     nalgebra::U1,
@@ -235,17 +239,23 @@ pub type JacobianView<'a> = nalgebra::MatrixView<
 >;
 
 /// The workspace at the default capacity ([`MAX_DOF`] joints).
-pub type Data = DataOf<MAX_DOF>;
+pub type Data<T = f64> = DataOf<MAX_DOF, T>;
 
 /// The identity placement as a constant (nalgebra's `identity()` is not `const`).
-const POSE_IDENTITY: Pose = Pose::from_parts(
-    nalgebra::Translation3 {
-        vector: nalgebra::Vector3::from_array_storage(ArrayStorage([[0.0; 3]; 1])),
-    },
-    nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_array_storage(
-        ArrayStorage([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
-    )),
-);
+const fn pose_identity<T: Real>() -> Pose<T> {
+    Pose::from_parts(
+        nalgebra::Translation3 {
+            vector: nalgebra::Vector3::from_array_storage(ArrayStorage([[T::ZERO; 3]; 1])),
+        },
+        nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_array_storage(
+            ArrayStorage([
+                [T::ONE, T::ZERO, T::ZERO],
+                [T::ZERO, T::ONE, T::ZERO],
+                [T::ZERO, T::ZERO, T::ONE],
+            ]),
+        )),
+    )
+}
 
 /// Preallocated workspace for the algorithms on one [`Model`].
 ///
@@ -256,45 +266,45 @@ const POSE_IDENTITY: Pose = Pose::from_parts(
 /// (≈ 5 kB) a six-joint arm's. Every algorithm refuses a model with more joints than `D`
 /// ([`crate::Error::TooManyJoints`]). [`DataOf::empty`] builds one at compile time (a `static`).
 #[derive(Debug, Clone)]
-pub struct DataOf<const D: usize> {
+pub struct DataOf<const D: usize, T: Real = f64> {
     pub(crate) nq: usize,
     /// `parent_from_joint` at the current q.
-    pub parent_from_joint: [Pose; D],
+    pub parent_from_joint: [Pose<T>; D],
     /// `world_from_joint` at the current q.
-    pub world_from_joint: [Pose; D],
+    pub world_from_joint: [Pose<T>; D],
     /// `world_from_tool` at the current q.
-    pub world_from_tool: Pose,
+    pub world_from_tool: Pose<T>,
     /// Spatial velocity of each joint frame, in that frame.
-    pub velocity: [Motion; D],
+    pub velocity: [Motion<T>; D],
     /// Spatial acceleration of each joint frame, in that frame (gravity included by RNEA).
-    pub acceleration: [Motion; D],
+    pub acceleration: [Motion<T>; D],
     /// Spatial force transmitted by each joint, in its frame.
-    pub force: [Force; D],
+    pub force: [Force<T>; D],
     /// Joint motion subspaces in world axes at the world origin (CRBA).
-    pub motion_subspace: [Motion; D],
+    pub motion_subspace: [Motion<T>; D],
     /// Composite inertias (CRBA), in world axes about the world origin.
-    pub composite: [Inertia; D],
+    pub composite: [Inertia<T>; D],
     /// Joint torques/forces.
-    pub tau: [f64; D],
+    pub tau: [T; D],
     /// Nonlinear effects / scratch vector.
-    pub nle: [f64; D],
+    pub nle: [T; D],
     /// Joint accelerations from forward dynamics.
-    pub ddq: [f64; D],
+    pub ddq: [T; D],
     /// Joint-space mass matrix (full, symmetric).
-    pub mass_matrix: SMatrix<f64, D, D>,
+    pub mass_matrix: SMatrix<T, D, D>,
     /// Cholesky factor scratch.
-    pub(crate) cholesky: SMatrix<f64, D, D>,
+    pub(crate) cholesky: SMatrix<T, D, D>,
     /// Geometric Jacobian at the tool origin, world axes, `[linear; angular]` rows.
-    pub jacobian: SMatrix<f64, 6, D>,
+    pub jacobian: SMatrix<T, 6, D>,
     /// Roll–pitch–yaw analytic Jacobian (see [`crate::analytic_jacobian_rpy`]).
-    pub analytic_jacobian: SMatrix<f64, 6, D>,
+    pub analytic_jacobian: SMatrix<T, 6, D>,
 }
 
-impl<const D: usize> DataOf<D> {
+impl<const D: usize, T: Real> DataOf<D, T> {
     /// Allocates (on the stack or wherever `Data` lives) the workspace for `model`. A model
     /// with more than `D` joints gets a workspace that every algorithm refuses (with
     /// [`crate::Error::TooManyJoints`]); [`DataOf::for_model`] says so at once.
-    pub fn new(model: &Model) -> Self {
+    pub fn new(model: &Model<T>) -> Self {
         let mut data = Self::empty();
         // At most `D`: the accessors (`tau()`, `jacobian()`, …) slice by it.
         data.nq = model.nq().min(D);
@@ -303,7 +313,7 @@ impl<const D: usize> DataOf<D> {
 
     /// [`DataOf::new`], or [`crate::Error::TooManyJoints`] when `model` has more than `D`
     /// joints.
-    pub fn for_model(model: &Model) -> Result<Self, crate::Error> {
+    pub fn for_model(model: &Model<T>) -> Result<Self, crate::Error> {
         let data = Self::new(model);
         data.check_capacity(model)?;
         Ok(data)
@@ -314,26 +324,26 @@ impl<const D: usize> DataOf<D> {
     pub const fn empty() -> Self {
         DataOf {
             nq: 0,
-            parent_from_joint: [POSE_IDENTITY; D],
-            world_from_joint: [POSE_IDENTITY; D],
-            world_from_tool: POSE_IDENTITY,
+            parent_from_joint: [pose_identity(); D],
+            world_from_joint: [pose_identity(); D],
+            world_from_tool: pose_identity(),
             velocity: [Motion::ZERO; D],
             acceleration: [Motion::ZERO; D],
             force: [Force::ZERO; D],
             motion_subspace: [Motion::ZERO; D],
             composite: [Inertia::ZERO; D],
-            tau: [0.0; D],
-            nle: [0.0; D],
-            ddq: [0.0; D],
-            mass_matrix: SMatrix::from_array_storage(ArrayStorage([[0.0; D]; D])),
-            cholesky: SMatrix::from_array_storage(ArrayStorage([[0.0; D]; D])),
-            jacobian: SMatrix::from_array_storage(ArrayStorage([[0.0; 6]; D])),
-            analytic_jacobian: SMatrix::from_array_storage(ArrayStorage([[0.0; 6]; D])),
+            tau: [T::ZERO; D],
+            nle: [T::ZERO; D],
+            ddq: [T::ZERO; D],
+            mass_matrix: SMatrix::from_array_storage(ArrayStorage([[T::ZERO; D]; D])),
+            cholesky: SMatrix::from_array_storage(ArrayStorage([[T::ZERO; D]; D])),
+            jacobian: SMatrix::from_array_storage(ArrayStorage([[T::ZERO; 6]; D])),
+            analytic_jacobian: SMatrix::from_array_storage(ArrayStorage([[T::ZERO; 6]; D])),
         }
     }
 
     /// Readies the workspace for `model` (as [`DataOf::for_model`], in place).
-    pub fn set_model(&mut self, model: &Model) -> Result<(), crate::Error> {
+    pub fn set_model(&mut self, model: &Model<T>) -> Result<(), crate::Error> {
         self.check_capacity(model)?;
         self.nq = model.nq();
         Ok(())
@@ -341,7 +351,7 @@ impl<const D: usize> DataOf<D> {
 
     /// [`crate::Error::TooManyJoints`] when `model` has more joints than this workspace holds.
     #[inline]
-    pub(crate) fn check_capacity(&self, model: &Model) -> Result<(), crate::Error> {
+    pub(crate) fn check_capacity(&self, model: &Model<T>) -> Result<(), crate::Error> {
         if model.nq() > D {
             return Err(crate::Error::TooManyJoints { max: D });
         }
@@ -354,30 +364,30 @@ impl<const D: usize> DataOf<D> {
     }
 
     /// The joint torques of the last RNEA / gravity / nonlinear-effects call.
-    pub fn tau(&self) -> &[f64] {
+    pub fn tau(&self) -> &[T] {
         &self.tau[..self.nq]
     }
 
     /// The joint accelerations of the last forward-dynamics call.
-    pub fn ddq(&self) -> &[f64] {
+    pub fn ddq(&self) -> &[T] {
         &self.ddq[..self.nq]
     }
 
     /// The `nq × nq` mass matrix of the last CRBA call.
     pub fn mass_matrix(
         &self,
-    ) -> nalgebra::MatrixView<'_, f64, nalgebra::Dyn, nalgebra::Dyn, nalgebra::U1, nalgebra::Const<D>>
+    ) -> nalgebra::MatrixView<'_, T, nalgebra::Dyn, nalgebra::Dyn, nalgebra::U1, nalgebra::Const<D>>
     {
         self.mass_matrix.view((0, 0), (self.nq, self.nq))
     }
 
     /// The `6 × nq` geometric Jacobian of the last Jacobian call.
-    pub fn jacobian(&self) -> JacobianView<'_> {
+    pub fn jacobian(&self) -> JacobianView<'_, T> {
         self.jacobian.columns(0, self.nq)
     }
 
     /// The `6 × nq` analytic Jacobian of the last analytic-Jacobian call.
-    pub fn analytic_jacobian(&self) -> JacobianView<'_> {
+    pub fn analytic_jacobian(&self) -> JacobianView<'_, T> {
         self.analytic_jacobian.columns(0, self.nq)
     }
 }

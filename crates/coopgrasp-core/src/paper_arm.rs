@@ -31,6 +31,7 @@ use crate::kinematics::fk_unchecked;
 use crate::math;
 use crate::mdh::{self, MdhJoint, Sigma};
 use crate::model::{Data, JointLimits, Model};
+use crate::scalar::Real;
 use crate::spatial::Pose;
 
 /// Link lengths of Table 3 (m).
@@ -80,15 +81,15 @@ pub fn paper_arm() -> Model {
 
 /// The paper arm with its base at `world_from_base` (Table 2's `d = a_j, γ = φ_j` is
 /// `Pose::from_parts(Translation3::new(a_j, 0, 0), Rz(φ_j))` in the paper's Figure 2).
-pub fn paper_arm_at(world_from_base: Pose) -> Model {
+pub fn paper_arm_at<T: Real>(world_from_base: Pose<T>) -> Model<T> {
     let mut model = Model::empty();
     paper_arm_into(world_from_base, &mut model);
     model
 }
 
 /// [`paper_arm_at`] into `model` (e.g. a `static` [`Model::empty`]), without a model-sized
-/// temporary on the stack.
-pub fn paper_arm_into(world_from_base: Pose, model: &mut Model) {
+/// temporary on the stack. In `f32` the table's entries are its `f64` values rounded once.
+pub fn paper_arm_into<T: Real>(world_from_base: Pose<T>, model: &mut Model<T>) {
     let [l1, l2, _l3, l4, l5, l6] = LENGTHS;
     let l3 = LENGTHS[2];
     let diag = |i: usize| Matrix3::from_diagonal(&Vector3::from(INERTIAS[i]));
@@ -128,7 +129,11 @@ pub fn paper_arm_into(world_from_base: Pose, model: &mut Model) {
             .body(MASSES[5], Vector3::new(0.0, 0.0, l5 + l6 / 2.0), diag(5))
             .limits(rev(-PI, PI)),
     ];
-    let tool = Pose::from_parts(Translation3::new(0.0, 0.0, l5 + l6), Default::default());
+    let rows = rows.map(|row| row.cast::<T>());
+    let tool = Pose::from_parts(
+        Translation3::new(T::ZERO, T::ZERO, T::lit(l5 + l6)),
+        Default::default(),
+    );
     mdh::model_from_rows_into(
         "paper_arm",
         world_from_base,

@@ -15,6 +15,7 @@
 //! sizes (docs/benchmarks.md).
 use crate::linalg;
 use crate::math;
+use crate::scalar::Real;
 
 /// Most variables of a reduced problem.
 pub const QP_MAX_VARS: usize = 48;
@@ -23,7 +24,7 @@ pub const QP_MAX_CONSTRAINTS: usize = 384;
 
 /// The workspace at the default capacity ([`QP_MAX_VARS`] variables, [`QP_MAX_CONSTRAINTS`]
 /// constraints).
-pub type QpWorkspace = QpWorkspaceOf<QP_MAX_VARS, QP_MAX_CONSTRAINTS>;
+pub type QpWorkspace<T = f64> = QpWorkspaceOf<QP_MAX_VARS, QP_MAX_CONSTRAINTS, T>;
 
 /// The outcome of [`QpWorkspaceOf::solve`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -47,51 +48,51 @@ pub enum QpStatus {
 /// have `M` entries: a pending constraint is never active, so at most `min(N, M − 1) + 1 ≤ M`
 /// distinct constraints are listed (stable Rust has no `N + 1` array length for a generic `N`).
 #[derive(Clone)]
-pub struct QpWorkspaceOf<const N: usize, const M: usize> {
+pub struct QpWorkspaceOf<const N: usize, const M: usize, T: Real = f64> {
     n: usize,
     m: usize,
     /// Hessian (row-major, leading dimension N); overwritten by its Cholesky factor.
-    pub h: [[f64; N]; N],
+    pub h: [[T; N]; N],
     /// Linear term.
-    pub g: [f64; N],
+    pub g: [T; N],
     /// Constraint normals `cᵢ` (rows).
-    pub c: [[f64; N]; M],
+    pub c: [[T; N]; M],
     /// Constraint bounds `bᵢ`.
-    pub b: [f64; M],
+    pub b: [T; M],
     /// Solution.
-    pub x: [f64; N],
+    pub x: [T; N],
     /// Lagrange multipliers (≥ 0), by constraint index.
-    pub lambda: [f64; M],
-    j: [[f64; N]; N],
+    pub lambda: [T; M],
+    j: [[T; N]; N],
     /// J = L⁻ᵀ of the last factorisation, before any constraint changed it.
-    j0: [[f64; N]; N],
+    j0: [[T; N]; N],
     /// Counts factorisations (and size changes): names the factor in `j0`.
     generation: u64,
     /// Whether `j0` holds the factor of `generation` (false after a failed factorisation).
     factor_valid: bool,
-    r: [[f64; N]; N],
-    d: [f64; N],
-    z: [f64; N],
-    rr: [f64; N],
-    u: [f64; M],
+    r: [[T; N]; N],
+    d: [T; N],
+    z: [T; N],
+    rr: [T; N],
+    u: [T; M],
     active: [usize; M],
     is_active: [bool; M],
     excluded: [bool; M],
-    s: [f64; M],
+    s: [T; M],
     n_active: usize,
     /// Warm start: active set of the previous solve.
     previous: [usize; N],
     n_previous: usize,
     conflict: [usize; M],
     n_conflict: usize,
-    r_norm: f64,
+    r_norm: T,
     /// Iterations of the last solve (constraint additions + deletions).
     pub iterations: usize,
     /// Iteration limit.
     pub max_iterations: usize,
 }
 
-impl<const N: usize, const M: usize> QpWorkspaceOf<N, M> {
+impl<const N: usize, const M: usize, T: Real> QpWorkspaceOf<N, M, T> {
     /// A workspace for `n` variables and `m` constraints (both within the capacities).
     pub fn new(n: usize, m: usize) -> Result<Self, crate::Error> {
         let mut w = Self::empty();
@@ -105,31 +106,31 @@ impl<const N: usize, const M: usize> QpWorkspaceOf<N, M> {
         QpWorkspaceOf {
             n: 0,
             m: 0,
-            h: [[0.0; N]; N],
-            g: [0.0; N],
-            c: [[0.0; N]; M],
-            b: [0.0; M],
-            x: [0.0; N],
-            lambda: [0.0; M],
-            j: [[0.0; N]; N],
-            j0: [[0.0; N]; N],
+            h: [[T::ZERO; N]; N],
+            g: [T::ZERO; N],
+            c: [[T::ZERO; N]; M],
+            b: [T::ZERO; M],
+            x: [T::ZERO; N],
+            lambda: [T::ZERO; M],
+            j: [[T::ZERO; N]; N],
+            j0: [[T::ZERO; N]; N],
             generation: 0,
             factor_valid: false,
-            r: [[0.0; N]; N],
-            d: [0.0; N],
-            z: [0.0; N],
-            rr: [0.0; N],
-            u: [0.0; M],
+            r: [[T::ZERO; N]; N],
+            d: [T::ZERO; N],
+            z: [T::ZERO; N],
+            rr: [T::ZERO; N],
+            u: [T::ZERO; M],
             active: [0; M],
             is_active: [false; M],
             excluded: [false; M],
-            s: [0.0; M],
+            s: [T::ZERO; M],
             n_active: 0,
             previous: [0; N],
             n_previous: 0,
             conflict: [0; M],
             n_conflict: 0,
-            r_norm: 1.0,
+            r_norm: T::ONE,
             iterations: 0,
             max_iterations: 1000,
         }
@@ -194,23 +195,25 @@ impl<const N: usize, const M: usize> QpWorkspaceOf<N, M> {
         self.generation += 1;
         self.factor_valid = false;
         // Cholesky H = L Lᵀ (lower triangle of h holds L).
-        let mut trace_h = 0.0;
+        let mut trace_h = T::ZERO;
         for i in 0..n {
             trace_h += self.h[i][i];
         }
-        if linalg::cholesky_in_place(&mut self.h, n, 1e-14 * (1.0 + trace_h)).is_err() {
+        if linalg::cholesky_in_place(&mut self.h, n, T::tol(1e-14, 6e-7) * (T::ONE + trace_h))
+            .is_err()
+        {
             return QpStatus::NotConvex;
         }
         // J = L⁻ᵀ (upper triangular): solve Lᵀ J = I column by column.
         for col in 0..n {
             for row in 0..n {
-                self.j[row][col] = 0.0;
+                self.j[row][col] = T::ZERO;
             }
         }
         for col in 0..n {
             // Solve Lᵀ y = e_col (back substitution).
             for row in (0..n).rev() {
-                let mut s = if row == col { 1.0 } else { 0.0 };
+                let mut s = if row == col { T::ONE } else { T::ZERO };
                 for p in (row + 1)..n {
                     s -= self.h[p][row] * self.j[p][col];
                 }
@@ -252,7 +255,7 @@ impl<const N: usize, const M: usize> QpWorkspaceOf<N, M> {
         self.iterations = 0;
         self.n_conflict = 0;
         for i in 0..self.m {
-            self.lambda[i] = 0.0;
+            self.lambda[i] = T::ZERO;
             self.is_active[i] = false;
             self.excluded[i] = false;
         }
@@ -263,21 +266,21 @@ impl<const N: usize, const M: usize> QpWorkspaceOf<N, M> {
         let n = self.n;
         // Unconstrained minimum x = −H⁻¹ g = −J Jᵀ g.
         for i in 0..n {
-            let mut s = 0.0;
+            let mut s = T::ZERO;
             for k in 0..n {
                 s += self.j[k][i] * self.g[k];
             }
             self.d[i] = s;
         }
         for i in 0..n {
-            let mut s = 0.0;
+            let mut s = T::ZERO;
             for k in 0..n {
                 s += self.j[i][k] * self.d[k];
             }
             self.x[i] = -s;
         }
         self.n_active = 0;
-        self.r_norm = 1.0;
+        self.r_norm = T::ONE;
         self.iterate(if warm { self.n_previous } else { 0 })
     }
 
@@ -289,7 +292,7 @@ impl<const N: usize, const M: usize> QpWorkspaceOf<N, M> {
             return QpStatus::MaxIterations;
         }
         for i in self.m..new_m {
-            self.lambda[i] = 0.0;
+            self.lambda[i] = T::ZERO;
             self.is_active[i] = false;
             self.excluded[i] = false;
         }
@@ -302,7 +305,7 @@ impl<const N: usize, const M: usize> QpWorkspaceOf<N, M> {
     fn iterate(&mut self, n_previous: usize) -> QpStatus {
         let n = self.n;
         let m = self.m;
-        let tol = 1e-12;
+        let tol = T::tol(1e-12, 5e-6);
         let mut warm_index = 0;
         let mut r_norm = self.r_norm;
 
@@ -318,42 +321,42 @@ impl<const N: usize, const M: usize> QpWorkspaceOf<N, M> {
                 warm_index += 1;
                 if cand < m && !self.is_active[cand] && !self.excluded[cand] {
                     let s = self.slack(cand);
-                    if s < -tol * (1.0 + math::abs(self.b[cand])) {
+                    if s < -tol * (T::ONE + math::abs(self.b[cand])) {
                         ip = cand;
                         self.s[cand] = s;
                     }
                 }
             }
             if ip == usize::MAX {
-                let mut worst = 0.0;
+                let mut worst = T::ZERO;
                 for i in 0..m {
                     if self.is_active[i] || self.excluded[i] {
                         continue;
                     }
                     let s = self.slack(i);
                     self.s[i] = s;
-                    if s >= 0.0 {
+                    if s >= T::ZERO {
                         // Satisfied: its scaled slack is ≥ 0 and cannot be the worst (< 0);
                         // skipping the division saves most of a scan.
                         continue;
                     }
                     // Scale-aware violation test.
-                    let scaled = s / (1.0 + math::abs(self.b[i]));
+                    let scaled = s / (T::ONE + math::abs(self.b[i]));
                     if scaled < worst {
                         worst = scaled;
                         ip = i;
                     }
                 }
-                if ip == usize::MAX || worst > -1e-11 {
+                if ip == usize::MAX || worst > -T::tol(1e-11, 1.4e-5) {
                     self.finish_with(r_norm);
                     return QpStatus::Optimal;
                 }
             }
             // Step 2: add constraint ip.
-            let mut np = [0.0; N];
+            let mut np = [T::ZERO; N];
             np[..n].copy_from_slice(&self.c[ip][..n]);
             let q = self.n_active;
-            self.u[q] = 0.0;
+            self.u[q] = T::ZERO;
             self.active[q] = ip;
             loop {
                 self.iterations += 1;
@@ -364,16 +367,16 @@ impl<const N: usize, const M: usize> QpWorkspaceOf<N, M> {
                 let q = self.n_active;
                 // d = Jᵀ np
                 for i in 0..n {
-                    let mut s = 0.0;
+                    let mut s = T::ZERO;
                     for k in 0..n {
                         s += self.j[k][i] * np[k];
                     }
                     self.d[i] = s;
                 }
                 // z = J₂ d₂ (primal direction), r = R⁻¹ d₁ (dual direction)
-                let mut zz = 0.0;
+                let mut zz = T::ZERO;
                 for i in 0..n {
-                    let mut s = 0.0;
+                    let mut s = T::ZERO;
                     for k in q..n {
                         s += self.j[i][k] * self.d[k];
                     }
@@ -388,10 +391,10 @@ impl<const N: usize, const M: usize> QpWorkspaceOf<N, M> {
                     self.rr[i] = s / self.r[i][i];
                 }
                 // Partial (dual) step length.
-                let mut t1 = f64::INFINITY;
+                let mut t1 = T::INFINITY;
                 let mut l = usize::MAX;
                 for k in 0..q {
-                    if self.rr[k] > 1e-14 {
+                    if self.rr[k] > T::tol(1e-14, 6e-7) {
                         let t = self.u[k] / self.rr[k];
                         if t < t1 {
                             t1 = t;
@@ -400,20 +403,20 @@ impl<const N: usize, const M: usize> QpWorkspaceOf<N, M> {
                     }
                 }
                 // Full (primal) step length.
-                let znp: f64 = (0..n).map(|i| self.z[i] * np[i]).sum();
-                let t2 = if zz > 1e-20 && znp > 1e-20 {
+                let znp: T = crate::math::sum((0..n).map(|i| self.z[i] * np[i]));
+                let t2 = if zz > T::tol(1e-20, 1e-9) && znp > T::tol(1e-20, 1e-9) {
                     -self.slack(ip) / znp
                 } else {
-                    f64::INFINITY
+                    T::INFINITY
                 };
-                if t1 == f64::INFINITY && t2 == f64::INFINITY {
+                if t1 == T::INFINITY && t2 == T::INFINITY {
                     // No primal or dual step: c_ip is a non-positive combination of the active
                     // normals — the problem is infeasible.
                     self.n_conflict = 0;
                     self.conflict[0] = ip;
                     self.n_conflict = 1;
                     for k in 0..q {
-                        if self.rr[k] < -1e-12 {
+                        if self.rr[k] < -T::tol(1e-12, 5e-6) {
                             self.conflict[self.n_conflict] = self.active[k];
                             self.n_conflict += 1;
                         }
@@ -421,7 +424,7 @@ impl<const N: usize, const M: usize> QpWorkspaceOf<N, M> {
                     self.finish_with(r_norm);
                     return QpStatus::Infeasible;
                 }
-                if t2 == f64::INFINITY {
+                if t2 == T::INFINITY {
                     // Dual step only: drop constraint l and retry.
                     for k in 0..q {
                         self.u[k] -= t1 * self.rr[k];
@@ -454,7 +457,7 @@ impl<const N: usize, const M: usize> QpWorkspaceOf<N, M> {
     }
 
     #[inline]
-    fn slack(&self, i: usize) -> f64 {
+    fn slack(&self, i: usize) -> T {
         let row = &self.c[i];
         let mut s = -self.b[i];
         for k in 0..self.n {
@@ -463,7 +466,7 @@ impl<const N: usize, const M: usize> QpWorkspaceOf<N, M> {
         s
     }
 
-    fn finish_with(&mut self, r_norm: f64) {
+    fn finish_with(&mut self, r_norm: T) {
         self.r_norm = r_norm;
         self.finish();
     }
@@ -477,27 +480,27 @@ impl<const N: usize, const M: usize> QpWorkspaceOf<N, M> {
     }
 
     /// Adds the constraint whose `d = Jᵀ n` is in `self.d` (Givens rotations on J).
-    fn add_constraint(&mut self, ip: usize, r_norm: &mut f64) -> bool {
+    fn add_constraint(&mut self, ip: usize, r_norm: &mut T) -> bool {
         let n = self.n;
         let q = self.n_active;
         for jcol in ((q + 1)..n).rev() {
             let mut cc = self.d[jcol - 1];
             let mut ss = self.d[jcol];
             let h = math::sqrt(cc * cc + ss * ss);
-            if h == 0.0 {
+            if h == T::ZERO {
                 continue;
             }
-            self.d[jcol] = 0.0;
+            self.d[jcol] = T::ZERO;
             ss /= h;
             cc /= h;
-            if cc < 0.0 {
+            if cc < T::ZERO {
                 cc = -cc;
                 ss = -ss;
                 self.d[jcol - 1] = -h;
             } else {
                 self.d[jcol - 1] = h;
             }
-            let xny = ss / (1.0 + cc);
+            let xny = ss / (T::ONE + cc);
             for k in 0..n {
                 let t1 = self.j[k][jcol - 1];
                 let t2 = self.j[k][jcol];
@@ -509,10 +512,10 @@ impl<const N: usize, const M: usize> QpWorkspaceOf<N, M> {
         for i in 0..q1 {
             self.r[i][q] = self.d[i];
         }
-        if math::abs(self.d[q]) <= 1e-14 * *r_norm {
+        if math::abs(self.d[q]) <= T::tol(1e-14, 6e-7) * *r_norm {
             // Linearly dependent on the active set.
             for i in 0..q1 {
-                self.r[i][q] = 0.0;
+                self.r[i][q] = T::ZERO;
             }
             return false;
         }
@@ -540,7 +543,7 @@ impl<const N: usize, const M: usize> QpWorkspaceOf<N, M> {
             }
         }
         for row in 0..n {
-            self.r[row][q - 1] = 0.0;
+            self.r[row][q - 1] = T::ZERO;
         }
         let q = q - 1;
         self.n_active = q;
@@ -551,20 +554,20 @@ impl<const N: usize, const M: usize> QpWorkspaceOf<N, M> {
             let mut cc = self.r[jj][jj];
             let mut ss = self.r[jj + 1][jj];
             let h = math::sqrt(cc * cc + ss * ss);
-            if h == 0.0 {
+            if h == T::ZERO {
                 continue;
             }
             cc /= h;
             ss /= h;
-            self.r[jj + 1][jj] = 0.0;
-            if cc < 0.0 {
+            self.r[jj + 1][jj] = T::ZERO;
+            if cc < T::ZERO {
                 self.r[jj][jj] = -h;
                 cc = -cc;
                 ss = -ss;
             } else {
                 self.r[jj][jj] = h;
             }
-            let xny = ss / (1.0 + cc);
+            let xny = ss / (T::ONE + cc);
             for k in (jj + 1)..q {
                 let t1 = self.r[jj][k];
                 let t2 = self.r[jj + 1][k];

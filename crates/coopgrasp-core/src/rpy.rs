@@ -9,9 +9,10 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 
 use crate::error::Error;
 use crate::math;
+use crate::scalar::Real;
 
 /// `Rz(φ)·Ry(θ)·Rx(ψ)` for `angles = [φ, θ, ψ]`.
-pub fn rotation_from_rpy(angles: Vector3<f64>) -> Matrix3<f64> {
+pub fn rotation_from_rpy<T: Real>(angles: Vector3<T>) -> Matrix3<T> {
     let (sf, cf) = math::sin_cos(angles[0]);
     let (st, ct) = math::sin_cos(angles[1]);
     let (sp, cp) = math::sin_cos(angles[2]);
@@ -29,7 +30,7 @@ pub fn rotation_from_rpy(angles: Vector3<f64>) -> Matrix3<f64> {
 }
 
 /// `[φ, θ, ψ]` with θ ∈ [−π/2, π/2] of a rotation matrix (inverse of [`rotation_from_rpy`]).
-pub fn rpy_from_rotation(r: &Matrix3<f64>) -> Vector3<f64> {
+pub fn rpy_from_rotation<T: Real>(r: &Matrix3<T>) -> Vector3<T> {
     let rot = Rotation3::from_matrix_unchecked(*r);
     // nalgebra's euler_angles returns (roll about x, pitch about y, yaw about z) for
     // R = Rz(yaw) Ry(pitch) Rx(roll), which is exactly eq. 5.
@@ -38,36 +39,46 @@ pub fn rpy_from_rotation(r: &Matrix3<f64>) -> Vector3<f64> {
 }
 
 /// `E(φ, θ)`: angular velocity from RPY rates, `ω = E·[φ̇, θ̇, ψ̇]`. Never singular to evaluate.
-pub fn angular_velocity_from_rpy_rates(angles: Vector3<f64>) -> Matrix3<f64> {
+pub fn angular_velocity_from_rpy_rates<T: Real>(angles: Vector3<T>) -> Matrix3<T> {
     let (sf, cf) = math::sin_cos(angles[0]);
     let (st, ct) = math::sin_cos(angles[1]);
-    Matrix3::new(0.0, -sf, cf * ct, 0.0, cf, sf * ct, 1.0, 0.0, -st)
+    Matrix3::new(
+        T::ZERO,
+        -sf,
+        cf * ct,
+        T::ZERO,
+        cf,
+        sf * ct,
+        T::ONE,
+        T::ZERO,
+        -st,
+    )
 }
 
 /// `Ω_r(φ, θ) = E⁻¹`: RPY rates from angular velocity. Errors within `tolerance` of
 /// cos θ = 0 rather than returning huge numbers.
-pub fn rpy_rates_from_angular_velocity(
-    angles: Vector3<f64>,
-    tolerance: f64,
-) -> Result<Matrix3<f64>, Error> {
+pub fn rpy_rates_from_angular_velocity<T: Real>(
+    angles: Vector3<T>,
+    tolerance: T,
+) -> Result<Matrix3<T>, Error> {
     let (sf, cf) = math::sin_cos(angles[0]);
     let (st, ct) = math::sin_cos(angles[1]);
     if math::abs(ct) < tolerance || !ct.is_finite() {
         return Err(Error::RpySingularity {
-            pitch: angles[1],
-            tolerance,
+            pitch: angles[1].to_f64(),
+            tolerance: tolerance.to_f64(),
         });
     }
     let t = st / ct;
     Ok(Matrix3::new(
         cf * t,
         sf * t,
-        1.0,
+        T::ONE,
         -sf,
         cf,
-        0.0,
+        T::ZERO,
         cf / ct,
         sf / ct,
-        0.0,
+        T::ZERO,
     ))
 }

@@ -9,12 +9,14 @@
 //! difference that puts RNEA/CRBA under Pinocchio's time (see `docs/benchmarks.md`).
 use nalgebra::{IsometryMatrix3, Matrix3, Rotation3, Translation3, Vector3, Vector6};
 
+use crate::scalar::Real;
+
 /// A rigid placement `a_from_b` (rotation matrix + translation).
-pub type Pose = IsometryMatrix3<f64>;
+pub type Pose<T = f64> = IsometryMatrix3<T>;
 
 /// Builds a pose from a rotation matrix and a translation.
 #[inline]
-pub fn pose(rotation: Matrix3<f64>, translation: Vector3<f64>) -> Pose {
+pub fn pose<T: Real>(rotation: Matrix3<T>, translation: Vector3<T>) -> Pose<T> {
     Pose::from_parts(
         Translation3::from(translation),
         Rotation3::from_matrix_unchecked(rotation),
@@ -23,41 +25,49 @@ pub fn pose(rotation: Matrix3<f64>, translation: Vector3<f64>) -> Pose {
 
 /// The 6 × 6 identity as a constant (for `const fn` constructors: nalgebra's `identity()` is not
 /// `const`).
-pub(crate) const IDENTITY6: nalgebra::Matrix6<f64> = {
-    let mut columns = [[0.0; 6]; 6];
+pub(crate) const fn identity6<T: Real>() -> nalgebra::Matrix6<T> {
+    let mut columns = [[T::ZERO; 6]; 6];
     let mut i = 0;
     while i < 6 {
-        columns[i][i] = 1.0;
+        columns[i][i] = T::ONE;
         i += 1;
     }
     nalgebra::Matrix6::from_array_storage(nalgebra::ArrayStorage(columns))
-};
+}
 
 /// The zero 6-vector as a constant.
-pub(crate) const ZERO6: Vector6<f64> =
-    Vector6::from_array_storage(nalgebra::ArrayStorage([[0.0; 6]; 1]));
+pub(crate) const fn zero6<T: Real>() -> Vector6<T> {
+    Vector6::from_array_storage(nalgebra::ArrayStorage([[T::ZERO; 6]; 1]))
+}
 
 /// How far `RᵀR` may be from the identity (max-abs entry) for `R` to count as a rotation:
 /// accepts matrices rounded to about seven significant digits (float32 data, printed poses);
 /// anything further from SO(3) is refused rather than silently re-orthonormalised.
 pub const ROTATION_TOLERANCE: f64 = 1e-6;
 
+/// [`ROTATION_TOLERANCE`] in `f32`: its seven significant digits leave about 1e-7 of rounding
+/// per entry, which a product of a few joint rotations grows past 1e-6.
+pub const ROTATION_TOLERANCE_F32: f64 = 2e-3;
+
 /// Checks that `r` is a proper rotation: finite, orthonormal within [`ROTATION_TOLERANCE`],
 /// det +1. The one check every input rotation (contact frames, IK targets, poses from the
 /// bindings) goes through; `what` names the argument in the error.
-pub fn check_rotation(r: &Matrix3<f64>, what: &'static str) -> Result<(), crate::Error> {
+pub fn check_rotation<T: Real>(r: &Matrix3<T>, what: &'static str) -> Result<(), crate::Error> {
     let defect = if r.iter().any(|x| !x.is_finite()) {
         Some(crate::error::RotationDefect::NonFinite)
     } else {
         let deviation = (r.transpose() * r - Matrix3::identity()).abs().max();
         let determinant = r.determinant();
-        if deviation > ROTATION_TOLERANCE {
+        let tolerance = T::tol(ROTATION_TOLERANCE, ROTATION_TOLERANCE_F32);
+        if deviation > tolerance {
             Some(crate::error::RotationDefect::NotOrthonormal {
-                deviation,
-                tolerance: ROTATION_TOLERANCE,
+                deviation: deviation.to_f64(),
+                tolerance: tolerance.to_f64(),
             })
-        } else if determinant < 0.0 {
-            Some(crate::error::RotationDefect::Reflection { determinant })
+        } else if determinant < T::ZERO {
+            Some(crate::error::RotationDefect::Reflection {
+                determinant: determinant.to_f64(),
+            })
         } else {
             None
         }
@@ -70,49 +80,52 @@ pub fn check_rotation(r: &Matrix3<f64>, what: &'static str) -> Result<(), crate:
 
 /// Checks that a 4×4 homogeneous pose has the bottom row `[0, 0, 0, 1]` exactly and a proper
 /// rotation block (see [`check_rotation`]).
-pub fn check_homogeneous(
-    h: &nalgebra::Matrix4<f64>,
+pub fn check_homogeneous<T: Real>(
+    h: &nalgebra::Matrix4<T>,
     what: &'static str,
 ) -> Result<(), crate::Error> {
     let row = [h[(3, 0)], h[(3, 1)], h[(3, 2)], h[(3, 3)]];
-    if row != [0.0, 0.0, 0.0, 1.0] {
-        return Err(crate::Error::NotAHomogeneousPose { what, row });
+    if row != [T::ZERO, T::ZERO, T::ZERO, T::ONE] {
+        return Err(crate::Error::NotAHomogeneousPose {
+            what,
+            row: row.map(T::to_f64),
+        });
     }
     check_rotation(&h.fixed_view::<3, 3>(0, 0).into_owned(), what)
 }
 
 /// A spatial motion vector (twist or spatial acceleration), `[linear; angular]`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Motion {
+pub struct Motion<T: Real = f64> {
     /// Linear part (velocity of the frame origin).
-    pub linear: Vector3<f64>,
+    pub linear: Vector3<T>,
     /// Angular part.
-    pub angular: Vector3<f64>,
+    pub angular: Vector3<T>,
 }
 
 /// A spatial force vector (wrench), `[force; moment about the frame origin]`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Force {
+pub struct Force<T: Real = f64> {
     /// Force.
-    pub linear: Vector3<f64>,
+    pub linear: Vector3<T>,
     /// Moment about the frame origin.
-    pub angular: Vector3<f64>,
+    pub angular: Vector3<T>,
 }
 
 /// The parts [`Motion`] and [`Force`] share: the zero, the 6-vector `[linear; angular]` both
 /// ways (`layout` names the halves in the docs) and the sum.
 macro_rules! spatial_vector {
     ($t:ident, $what:literal, $layout:literal) => {
-        impl $t {
+        impl<T: Real> $t<T> {
             #[doc = concat!("The zero ", $what, ".")]
-            pub const ZERO: $t = $t {
-                linear: Vector3::new(0.0, 0.0, 0.0),
-                angular: Vector3::new(0.0, 0.0, 0.0),
+            pub const ZERO: $t<T> = $t {
+                linear: Vector3::new(T::ZERO, T::ZERO, T::ZERO),
+                angular: Vector3::new(T::ZERO, T::ZERO, T::ZERO),
             };
 
             #[doc = concat!("From a 6-vector `", $layout, "`.")]
             #[inline]
-            pub fn from_vector(v: &Vector6<f64>) -> Self {
+            pub fn from_vector(v: &Vector6<T>) -> Self {
                 $t {
                     linear: v.fixed_rows::<3>(0).into_owned(),
                     angular: v.fixed_rows::<3>(3).into_owned(),
@@ -121,16 +134,16 @@ macro_rules! spatial_vector {
 
             #[doc = concat!("As a 6-vector `", $layout, "`.")]
             #[inline]
-            pub fn to_vector(&self) -> Vector6<f64> {
+            pub fn to_vector(&self) -> Vector6<T> {
                 let (l, a) = (&self.linear, &self.angular);
                 Vector6::new(l.x, l.y, l.z, a.x, a.y, a.z)
             }
         }
 
-        impl core::ops::Add for $t {
-            type Output = $t;
+        impl<T: Real> core::ops::Add for $t<T> {
+            type Output = $t<T>;
             #[inline]
-            fn add(self, o: $t) -> $t {
+            fn add(self, o: $t<T>) -> $t<T> {
                 $t {
                     linear: self.linear + o.linear,
                     angular: self.angular + o.angular,
@@ -142,10 +155,10 @@ macro_rules! spatial_vector {
 spatial_vector!(Motion, "motion", "[linear; angular]");
 spatial_vector!(Force, "force", "[force; moment]");
 
-impl Motion {
+impl<T: Real> Motion<T> {
     /// Motion cross product `self × m` (Featherstone's `crm(self) m`).
     #[inline]
-    pub fn cross(&self, m: &Motion) -> Motion {
+    pub fn cross(&self, m: &Motion<T>) -> Motion<T> {
         Motion {
             linear: self.angular.cross(&m.linear) + self.linear.cross(&m.angular),
             angular: self.angular.cross(&m.angular),
@@ -154,7 +167,7 @@ impl Motion {
 
     /// Force cross product `self ×* f` (Featherstone's `crf(self) f`).
     #[inline]
-    pub fn cross_force(&self, f: &Force) -> Force {
+    pub fn cross_force(&self, f: &Force<T>) -> Force<T> {
         Force {
             linear: self.angular.cross(&f.linear),
             angular: self.angular.cross(&f.angular) + self.linear.cross(&f.linear),
@@ -163,14 +176,14 @@ impl Motion {
 
     /// Dot product with a force: power.
     #[inline]
-    pub fn dot(&self, f: &Force) -> f64 {
+    pub fn dot(&self, f: &Force<T>) -> T {
         self.linear.dot(&f.linear) + self.angular.dot(&f.angular)
     }
 }
 
-impl core::ops::AddAssign for Force {
+impl<T: Real> core::ops::AddAssign for Force<T> {
     #[inline]
-    fn add_assign(&mut self, o: Force) {
+    fn add_assign(&mut self, o: Force<T>) {
         self.linear += o.linear;
         self.angular += o.angular;
     }
@@ -178,7 +191,7 @@ impl core::ops::AddAssign for Force {
 
 /// `a_from_b · m`: a motion expressed in B, re-expressed in A.
 #[inline]
-pub fn act_motion(a_from_b: &Pose, m: &Motion) -> Motion {
+pub fn act_motion<T: Real>(a_from_b: &Pose<T>, m: &Motion<T>) -> Motion<T> {
     let r = a_from_b.rotation.matrix();
     let p = &a_from_b.translation.vector;
     let angular = r * m.angular;
@@ -190,7 +203,7 @@ pub fn act_motion(a_from_b: &Pose, m: &Motion) -> Motion {
 
 /// `a_from_b⁻¹ · m`: a motion expressed in A, re-expressed in B.
 #[inline]
-pub fn act_inv_motion(a_from_b: &Pose, m: &Motion) -> Motion {
+pub fn act_inv_motion<T: Real>(a_from_b: &Pose<T>, m: &Motion<T>) -> Motion<T> {
     let r = a_from_b.rotation.matrix();
     let p = &a_from_b.translation.vector;
     Motion {
@@ -201,7 +214,7 @@ pub fn act_inv_motion(a_from_b: &Pose, m: &Motion) -> Motion {
 
 /// `a_from_b · f`: a force expressed in B, re-expressed in A.
 #[inline]
-pub fn act_force(a_from_b: &Pose, f: &Force) -> Force {
+pub fn act_force<T: Real>(a_from_b: &Pose<T>, f: &Force<T>) -> Force<T> {
     let r = a_from_b.rotation.matrix();
     let p = &a_from_b.translation.vector;
     let linear = r * f.linear;
@@ -213,7 +226,7 @@ pub fn act_force(a_from_b: &Pose, f: &Force) -> Force {
 
 /// `a_from_b⁻¹ · f`: a force expressed in A, re-expressed in B.
 #[inline]
-pub fn act_inv_force(a_from_b: &Pose, f: &Force) -> Force {
+pub fn act_inv_force<T: Real>(a_from_b: &Pose<T>, f: &Force<T>) -> Force<T> {
     let r = a_from_b.rotation.matrix();
     let p = &a_from_b.translation.vector;
     Force {
@@ -228,32 +241,42 @@ pub fn act_inv_force(a_from_b: &Pose, f: &Force) -> Force {
 /// about the *origin* `I_O = I_c − m [c]ײ`. In this form inertias add and transform without
 /// divisions, which keeps massless bodies well defined.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Inertia {
+pub struct Inertia<T: Real = f64> {
     /// Mass (kg).
-    pub mass: f64,
+    pub mass: T,
     /// First moment of mass `m·c` (kg·m).
-    pub first_moment: Vector3<f64>,
+    pub first_moment: Vector3<T>,
     /// Rotational inertia about the frame origin (kg·m²).
-    pub rotational: Matrix3<f64>,
+    pub rotational: Matrix3<T>,
 }
 
-impl Default for Inertia {
+impl<T: Real> Default for Inertia<T> {
     fn default() -> Self {
         Self::ZERO
     }
 }
 
-impl Inertia {
+impl<T: Real> Inertia<T> {
     /// The inertia of nothing.
-    pub const ZERO: Inertia = Inertia {
-        mass: 0.0,
-        first_moment: Vector3::new(0.0, 0.0, 0.0),
-        rotational: Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    pub const ZERO: Inertia<T> = Inertia {
+        mass: T::ZERO,
+        first_moment: Vector3::new(T::ZERO, T::ZERO, T::ZERO),
+        rotational: Matrix3::new(
+            T::ZERO,
+            T::ZERO,
+            T::ZERO,
+            T::ZERO,
+            T::ZERO,
+            T::ZERO,
+            T::ZERO,
+            T::ZERO,
+            T::ZERO,
+        ),
     };
 
     /// From mass, centre of mass and the rotational inertia about the centre of mass, all in
     /// the frame this inertia is expressed in.
-    pub fn from_com(mass: f64, com: Vector3<f64>, inertia_about_com: Matrix3<f64>) -> Self {
+    pub fn from_com(mass: T, com: Vector3<T>, inertia_about_com: Matrix3<T>) -> Self {
         // I_O = I_c − m [c]² = I_c + m (|c|² I − c cᵀ)
         let parallel =
             (Matrix3::from_diagonal_element(com.norm_squared()) - com * com.transpose()) * mass;
@@ -265,8 +288,8 @@ impl Inertia {
     }
 
     /// Centre of mass (the origin when the mass is zero).
-    pub fn com(&self) -> Vector3<f64> {
-        if self.mass > 0.0 {
+    pub fn com(&self) -> Vector3<T> {
+        if self.mass > T::ZERO {
             self.first_moment / self.mass
         } else {
             Vector3::zeros()
@@ -274,7 +297,7 @@ impl Inertia {
     }
 
     /// Rotational inertia about the centre of mass.
-    pub fn inertia_about_com(&self) -> Matrix3<f64> {
+    pub fn inertia_about_com(&self) -> Matrix3<T> {
         let c = self.com();
         self.rotational
             - (Matrix3::from_diagonal_element(c.norm_squared()) - c * c.transpose()) * self.mass
@@ -282,7 +305,7 @@ impl Inertia {
 
     /// Momentum `I · v`.
     #[inline]
-    pub fn mul_motion(&self, v: &Motion) -> Force {
+    pub fn mul_motion(&self, v: &Motion<T>) -> Force<T> {
         // linear: m v − h × ω ; angular: I_O ω + h × v
         Force {
             linear: v.linear * self.mass - self.first_moment.cross(&v.angular),
@@ -295,7 +318,7 @@ impl Inertia {
     /// `I_A = R I_B Rᵀ − ([Rh]×[p]× + [p]×[Rh]×) − m [p]ײ`, written out on the six distinct
     /// entries of the symmetric result (the profile of CRBA is dominated by this function).
     #[inline]
-    pub fn transformed(&self, a_from_b: &Pose) -> Inertia {
+    pub fn transformed(&self, a_from_b: &Pose<T>) -> Inertia<T> {
         let r = a_from_b.rotation.matrix();
         let p = &a_from_b.translation.vector;
         let rh = r * self.first_moment;
@@ -304,7 +327,7 @@ impl Inertia {
         let a = r * i;
         let m = self.mass;
         // Diagonal shift: 2 (Rh·p) + m |p|².
-        let shift = 2.0 * rh.dot(p) + m * p.norm_squared();
+        let shift = T::lit(2.0) * rh.dot(p) + m * p.norm_squared();
         let entry = |row: usize, col: usize| {
             a[(row, 0)] * r[(col, 0)] + a[(row, 1)] * r[(col, 1)] + a[(row, 2)] * r[(col, 2)]
                 - (p[row] * rh[col] + rh[row] * p[col])
@@ -325,7 +348,7 @@ impl Inertia {
 
     /// Sum of two inertias expressed in the same frame.
     #[inline]
-    pub fn add(&self, o: &Inertia) -> Inertia {
+    pub fn add(&self, o: &Inertia<T>) -> Inertia<T> {
         Inertia {
             mass: self.mass + o.mass,
             first_moment: self.first_moment + o.first_moment,
@@ -336,50 +359,50 @@ impl Inertia {
 
 /// The skew-symmetric matrix `[v]×` with `[v]× w = v × w`.
 #[inline]
-pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
+pub fn skew<T: Real>(v: &Vector3<T>) -> Matrix3<T> {
+    Matrix3::new(T::ZERO, -v.z, v.y, v.z, T::ZERO, -v.x, -v.y, v.x, T::ZERO)
 }
 
 /// The rotation vector (axis·angle) of a rotation matrix: the SO(3) logarithm.
 ///
 /// Robust to matrices that are orthonormal only up to rounding (no `acos` of values past ±1)
 /// and accurate for tiny angles, where the error-driven solvers (IK) need it.
-pub fn log_rotation(r: &Matrix3<f64>) -> Vector3<f64> {
+pub fn log_rotation<T: Real>(r: &Matrix3<T>) -> Vector3<T> {
     use crate::math;
     let w = Vector3::new(
         r[(2, 1)] - r[(1, 2)],
         r[(0, 2)] - r[(2, 0)],
         r[(1, 0)] - r[(0, 1)],
-    ) * 0.5;
-    let c = 0.5 * (r.trace() - 1.0);
+    ) * T::lit(0.5);
+    let c = T::lit(0.5) * (r.trace() - T::ONE);
     let s = w.norm();
     let angle = math::atan2(s, c);
-    if angle < 1e-6 {
+    if angle < T::tol(1e-6, 2e-3) {
         // θ/sin θ = 1 + θ²/6 + …
-        return w * (1.0 + angle * angle / 6.0);
+        return w * (T::ONE + angle * angle / T::lit(6.0));
     }
-    if s > 1e-6 {
+    if s > T::tol(1e-6, 2e-3) {
         return w * (angle / s);
     }
     // Near π: the axis from the symmetric part, R + Rᵀ = 2 c I + 2 (1 − c) a aᵀ.
-    let one_minus_c = 1.0 - c;
+    let one_minus_c = T::ONE - c;
     let mut axis = Vector3::new(
-        math::sqrt(((r[(0, 0)] - c) / one_minus_c).max(0.0)),
-        math::sqrt(((r[(1, 1)] - c) / one_minus_c).max(0.0)),
-        math::sqrt(((r[(2, 2)] - c) / one_minus_c).max(0.0)),
+        math::sqrt(((r[(0, 0)] - c) / one_minus_c).max(T::ZERO)),
+        math::sqrt(((r[(1, 1)] - c) / one_minus_c).max(T::ZERO)),
+        math::sqrt(((r[(2, 2)] - c) / one_minus_c).max(T::ZERO)),
     );
     // Fix the signs relative to the largest component.
     let k = axis.imax();
     for i in 0..3 {
         if i != k {
             let off = r[(i, k)] + r[(k, i)];
-            if off < 0.0 {
+            if off < T::ZERO {
                 axis[i] = -axis[i];
             }
         }
     }
     // The sign of the whole axis follows w (irrelevant exactly at π).
-    if axis.dot(&w) < 0.0 {
+    if axis.dot(&w) < T::ZERO {
         axis = -axis;
     }
     axis.normalize() * angle

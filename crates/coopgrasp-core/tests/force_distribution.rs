@@ -370,7 +370,7 @@ fn bad_input_is_an_error() {
         model: ContactModel::Point,
         mu: 0.5,
     };
-    assert!(Grasp::new(&[]).is_err());
+    assert!(Grasp::<f64>::new(&[]).is_err());
     let err = Grasp::new(&[Contact { mu: 0.0, ..ok }]).unwrap_err();
     assert!(err.to_string().contains("mu must be positive"), "{err}");
     let err = Grasp::new(&[Contact {

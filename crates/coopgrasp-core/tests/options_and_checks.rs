@@ -66,7 +66,10 @@ fn models_map_to_their_kinds_and_back() {
 
 #[test]
 fn settings_are_validated_naming_the_field() {
-    assert_eq!(Settings::builder().build().unwrap(), Settings::default());
+    assert_eq!(
+        Settings::<f64>::builder().build().unwrap(),
+        Settings::default()
+    );
     let s = Settings::builder()
         .warm_start(false)
         .regularization(0.0)
@@ -115,7 +118,7 @@ fn the_tolerance_setting_decides_what_is_producible() {
         "{}",
         d.status
     );
-    let loose = Settings::builder().tolerance(1e-3).build().unwrap();
+    let loose = Settings::<f64>::builder().tolerance(1e-3).build().unwrap();
     let mut loose = ForceSolver::with_settings(loose);
     let d = loose.solve(&grasp, &w, Method::ActiveSet).unwrap();
     assert!(d.status.is_optimal(), "{}", d.status);
@@ -124,11 +127,11 @@ fn the_tolerance_setting_decides_what_is_producible() {
 
 #[test]
 fn solver_failures_are_a_typed_status_and_unsolved_is_the_empty_distribution() {
-    let d = Distribution::unsolved(2, Status::MaxIterations);
+    let d = Distribution::<f64>::unsolved(2, Status::MaxIterations);
     assert_eq!(d.n_contacts, 2);
     assert_eq!(d.status, Status::MaxIterations);
     assert!(d.forces.iter().all(|f| f.norm() == 0.0));
-    let failed = Status::SolverFailed {
+    let failed = Status::<f64>::SolverFailed {
         reason: cg::SolverFailure::Clarabel("NumericalError"),
     };
     assert_eq!(failed.name(), "solver_failed");
@@ -166,7 +169,7 @@ fn rotations_are_checked_once_with_a_typed_defect() {
     let e = check(Matrix3::identity() * 2.0).unwrap_err().to_string();
     assert!(e.contains("not a rotation matrix"), "{e}");
     // Homogeneous poses: the bottom row exactly [0, 0, 0, 1].
-    assert!(cg::spatial::check_homogeneous(&Matrix4::identity(), "pose").is_ok());
+    assert!(cg::spatial::check_homogeneous(&Matrix4::<f64>::identity(), "pose").is_ok());
     let mut h = Matrix4::identity();
     h[(3, 0)] = 1e-3;
     assert!(matches!(
@@ -197,7 +200,7 @@ fn one_cholesky_reports_where_it_breaks_down() {
     let a = nalgebra::Matrix3::new(4.0, 2.0, 0.4, 2.0, 5.0, 1.0, 0.4, 1.0, 3.0);
     let mut l = a;
     linalg::cholesky_in_place(&mut l, 3, 0.0).unwrap();
-    let mut x = [1.0, -2.0, 0.5];
+    let mut x = [1.0f64, -2.0, 0.5];
     linalg::cholesky_solve_in_place(&l, 3, &mut x);
     let expected = a.cholesky().unwrap().solve(&Vector3::new(1.0, -2.0, 0.5));
     for i in 0..3 {

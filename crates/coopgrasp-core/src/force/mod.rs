@@ -52,11 +52,13 @@ pub use problem::{
 };
 pub use verify::most_violated;
 
+use crate::scalar::Real;
 use methods::{ForceMethod, Problem, Workspace};
 
 /// The solver at the default capacity: [`MAX_CONTACTS`] contacts, [`MAX_DOF`] joints per robot,
 /// [`MAX_UNKNOWNS`] unknowns, [`QP_MAX_CONSTRAINTS`] constraints. Large (≈ 300 kB): box it.
-pub type ForceSolver = ForceSolverOf<MAX_CONTACTS, MAX_DOF, MAX_UNKNOWNS, QP_MAX_CONSTRAINTS>;
+pub type ForceSolver<T = f64> =
+    ForceSolverOf<MAX_CONTACTS, MAX_DOF, MAX_UNKNOWNS, QP_MAX_CONSTRAINTS, T>;
 
 /// The reusable solver: settings and the workspaces of the reduction and the QP, sized for at
 /// most `C` contacts, `D` joints per robot, `U` unknowns (3 per point contact, 4 per soft
@@ -67,12 +69,20 @@ pub type ForceSolver = ForceSolverOf<MAX_CONTACTS, MAX_DOF, MAX_UNKNOWNS, QP_MAX
 /// point contacts on 6-joint arms, ≈ 12 kB) fits a microcontroller, built at compile time by
 /// [`ForceSolverOf::new_const`] into a `static`.
 #[derive(Clone)]
-pub struct ForceSolverOf<const C: usize, const D: usize, const U: usize, const R: usize> {
-    settings: Settings,
-    workspace: Workspace<C, D, U, R>,
+pub struct ForceSolverOf<
+    const C: usize,
+    const D: usize,
+    const U: usize,
+    const R: usize,
+    T: Real = f64,
+> {
+    settings: Settings<T>,
+    workspace: Workspace<C, D, U, R, T>,
 }
 
-impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceSolverOf<C, D, U, R> {
+impl<const C: usize, const D: usize, const U: usize, const R: usize, T: Real>
+    ForceSolverOf<C, D, U, R, T>
+{
     /// A solver with default settings.
     pub fn new() -> Self {
         Self::with_settings(Settings::default())
@@ -87,48 +97,20 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceSolver
     }
 
     /// A solver with `settings` (validated when they were built).
-    pub fn with_settings(settings: Settings) -> Self {
+    pub fn with_settings(settings: Settings<T>) -> Self {
         ForceSolverOf {
             settings,
             workspace: Workspace::new(),
         }
     }
 
-    /// A solver with default settings on the heap (feature `alloc`), copied from a compile-time
-    /// constant: no stack temporary of its size, even in an unoptimised build.
-    #[cfg(feature = "alloc")]
-    pub fn boxed() -> alloc::boxed::Box<Self> {
-        let mut boxed = alloc::boxed::Box::<Self>::new_uninit();
-        // SAFETY: `write_empty` writes a whole valid `Self` before `assume_init`.
-        unsafe {
-            Self::write_empty(boxed.as_mut_ptr());
-            boxed.assume_init()
-        }
-    }
-
-    /// Writes [`ForceSolverOf::new_const`]'s solver to `dst` by copying one compile-time
-    /// constant (the only copy of it in the binary: ≈ 360 kB at the default capacity).
-    ///
-    /// # Safety
-    /// `dst` must be valid for writes and aligned; what it held is overwritten, not dropped.
-    #[cfg(feature = "alloc")]
-    pub(crate) unsafe fn write_empty(dst: *mut Self) {
-        // SAFETY: `EMPTY` is a valid `Self`, and its bitwise copy a valid owned value (the
-        // constant itself is never dropped); the caller vouches for `dst`.
-        unsafe { core::ptr::copy_nonoverlapping(Self::EMPTY, dst, 1) }
-    }
-
-    /// The solver of [`ForceSolverOf::new_const`] as a constant (what `write_empty` copies).
-    #[cfg(feature = "alloc")]
-    const EMPTY: &'static Self = &Self::new_const();
-
     /// The settings.
-    pub fn settings(&self) -> &Settings {
+    pub fn settings(&self) -> &Settings<T> {
         &self.settings
     }
 
     /// Replaces the settings.
-    pub fn set_settings(&mut self, settings: Settings) {
+    pub fn set_settings(&mut self, settings: Settings<T>) {
         self.settings = settings;
         self.workspace.invalidate();
     }
@@ -153,10 +135,10 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceSolver
     /// grasp with `method`. Bad input is an `Err`; an impossible request is a `Status`.
     pub fn solve(
         &mut self,
-        grasp: &GraspOf<C, D>,
-        wrench: &Vector6<f64>,
+        grasp: &GraspOf<C, D, T>,
+        wrench: &Vector6<T>,
         method: Method,
-    ) -> Result<DistributionOf<C, D>, Error> {
+    ) -> Result<DistributionOf<C, D, T>, Error> {
         let mut out = DistributionOf::unsolved(grasp.contacts.len(), Status::MaxIterations);
         self.solve_into(grasp, wrench, method, &mut out)?;
         Ok(out)
@@ -167,10 +149,10 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceSolver
     /// exceeded on the way) `out` holds no result.
     pub fn solve_into(
         &mut self,
-        grasp: &GraspOf<C, D>,
-        wrench: &Vector6<f64>,
+        grasp: &GraspOf<C, D, T>,
+        wrench: &Vector6<T>,
         method: Method,
-        out: &mut DistributionOf<C, D>,
+        out: &mut DistributionOf<C, D, T>,
     ) -> Result<(), Error> {
         grasp.validate()?;
         crate::error::check_finite("wrench", wrench.as_slice())?;
@@ -182,9 +164,9 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceSolver
     /// See [`ForceProblemOf::producible`].
     pub(crate) fn producible(
         &mut self,
-        grasp: &GraspOf<C, D>,
-        wrench: &Vector6<f64>,
-    ) -> Option<Vector6<f64>> {
+        grasp: &GraspOf<C, D, T>,
+        wrench: &Vector6<T>,
+    ) -> Option<Vector6<T>> {
         self.workspace.reduction.producible(grasp, wrench)
     }
 
@@ -193,10 +175,10 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceSolver
     /// was called since).
     pub(crate) fn solve_validated(
         &mut self,
-        grasp: &GraspOf<C, D>,
-        wrench: &Vector6<f64>,
+        grasp: &GraspOf<C, D, T>,
+        wrench: &Vector6<T>,
         method: Method,
-        out: &mut DistributionOf<C, D>,
+        out: &mut DistributionOf<C, D, T>,
     ) -> Result<(), Error> {
         if grasp.unknowns() > U {
             return Err(Error::CapacityExceeded {
@@ -211,7 +193,7 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceSolver
         // least-squares projection of W onto the range of A is distributed instead.
         let (force_tol, moment_tol) = self.settings.unproducible_tolerance();
         let mut dropped = Vector6::zeros();
-        if force_tol > 0.0 || moment_tol > 0.0 {
+        if force_tol > T::ZERO || moment_tol > T::ZERO {
             if let Err(reduction::ReductionError::Unproducible(missing)) =
                 ws.reduction
                     .reduce(grasp, wrench, self.settings.tolerance(), scale)
@@ -248,8 +230,58 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceSolver
     }
 }
 
-impl<const C: usize, const D: usize, const U: usize, const R: usize> Default
-    for ForceSolverOf<C, D, U, R>
+/// Solvers whose empty value ([`ForceSolverOf::new_const`]) is a compile-time constant in
+/// read-only data, which [`ForceSolverOf::boxed`] copies: those on `f32` and `f64` (a generic
+/// scalar could have interior mutability, which a `&'static` constant cannot hold).
+pub trait EmptySolver: Sized + 'static {
+    /// The empty solver.
+    const EMPTY: &'static Self;
+}
+
+macro_rules! empty_solver {
+    ($($scalar:ty),*) => {$(
+        impl<const C: usize, const D: usize, const U: usize, const R: usize> EmptySolver
+            for ForceSolverOf<C, D, U, R, $scalar>
+        {
+            const EMPTY: &'static Self = &Self::new_const();
+        }
+    )*};
+}
+empty_solver!(f32, f64);
+
+#[cfg(feature = "alloc")]
+impl<const C: usize, const D: usize, const U: usize, const R: usize, T: Real>
+    ForceSolverOf<C, D, U, R, T>
+where
+    Self: EmptySolver,
+{
+    /// A solver with default settings on the heap (feature `alloc`), copied from a compile-time
+    /// constant: no stack temporary of its size, even in an unoptimised build.
+    #[cfg(feature = "alloc")]
+    pub fn boxed() -> alloc::boxed::Box<Self> {
+        let mut boxed = alloc::boxed::Box::<Self>::new_uninit();
+        // SAFETY: `write_empty` writes a whole valid `Self` before `assume_init`.
+        unsafe {
+            Self::write_empty(boxed.as_mut_ptr());
+            boxed.assume_init()
+        }
+    }
+
+    /// Writes [`ForceSolverOf::new_const`]'s solver to `dst` by copying one compile-time
+    /// constant (the only copy of it in the binary: ≈ 360 kB at the default capacity).
+    ///
+    /// # Safety
+    /// `dst` must be valid for writes and aligned; what it held is overwritten, not dropped.
+    #[cfg(feature = "alloc")]
+    pub(crate) unsafe fn write_empty(dst: *mut Self) {
+        // SAFETY: `EMPTY` is a valid `Self`, and its bitwise copy a valid owned value (the
+        // constant itself is never dropped); the caller vouches for `dst`.
+        unsafe { core::ptr::copy_nonoverlapping(Self::EMPTY, dst, 1) }
+    }
+}
+
+impl<const C: usize, const D: usize, const U: usize, const R: usize, T: Real> Default
+    for ForceSolverOf<C, D, U, R, T>
 {
     fn default() -> Self {
         Self::new()

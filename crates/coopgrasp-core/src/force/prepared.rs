@@ -16,30 +16,40 @@ use super::{ForceSolverOf, Method};
 use crate::error::{check_finite, Error};
 use crate::grasp::{GraspOf, MAX_CONTACTS, MAX_UNKNOWNS};
 use crate::qp::QP_MAX_CONSTRAINTS;
+use crate::scalar::Real;
 use crate::MAX_DOF;
 
 /// The prepared problem at the default capacity (large: box it).
-pub type ForceProblem = ForceProblemOf<MAX_CONTACTS, MAX_DOF, MAX_UNKNOWNS, QP_MAX_CONSTRAINTS>;
+pub type ForceProblem<T = f64> =
+    ForceProblemOf<MAX_CONTACTS, MAX_DOF, MAX_UNKNOWNS, QP_MAX_CONSTRAINTS, T>;
 
 /// A prepared force problem; see the module documentation. It owns a
 /// [`ForceSolverOf`]`<C, D, U, R>` (see there for the capacities); [`ForceProblem`] is the
 /// default capacity. For a static without a stack temporary of its size, start from
 /// [`ForceProblemOf::unprepared`] and prepare it in place with [`ForceProblemOf::reprepare`].
 #[derive(Clone)]
-pub struct ForceProblemOf<const C: usize, const D: usize, const U: usize, const R: usize> {
-    grasp: GraspOf<C, D>,
+pub struct ForceProblemOf<
+    const C: usize,
+    const D: usize,
+    const U: usize,
+    const R: usize,
+    T: Real = f64,
+> {
+    grasp: GraspOf<C, D, T>,
     method: Method,
-    solver: ForceSolverOf<C, D, U, R>,
-    out: DistributionOf<C, D>,
+    solver: ForceSolverOf<C, D, U, R, T>,
+    out: DistributionOf<C, D, T>,
 }
 
-impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceProblemOf<C, D, U, R> {
+impl<const C: usize, const D: usize, const U: usize, const R: usize, T: Real>
+    ForceProblemOf<C, D, U, R, T>
+{
     /// Validates `grasp` and prepares it for `method` with `settings`. Bad input (the grasp as
     /// [`GraspOf::validate`] checks it, a method whose feature is off) is an `Err`.
     pub fn prepare(
-        grasp: GraspOf<C, D>,
+        grasp: GraspOf<C, D, T>,
         method: Method,
-        settings: Settings,
+        settings: Settings<T>,
     ) -> Result<Self, Error> {
         grasp.validate()?;
         let mut solver = ForceSolverOf::with_settings(settings);
@@ -74,9 +84,9 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceProble
     /// left unprepared (a solve is an error until a successful call).
     pub fn reprepare(
         &mut self,
-        grasp: &GraspOf<C, D>,
+        grasp: &GraspOf<C, D, T>,
         method: Method,
-        settings: Settings,
+        settings: Settings<T>,
     ) -> Result<(), Error> {
         self.grasp.contacts.clear();
         self.grasp.robots.clear();
@@ -101,7 +111,7 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceProble
     }
 
     /// The grasp as prepared (with the robot states last set).
-    pub fn grasp(&self) -> &GraspOf<C, D> {
+    pub fn grasp(&self) -> &GraspOf<C, D, T> {
         &self.grasp
     }
 
@@ -116,8 +126,8 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceProble
     pub fn set_robot_state(
         &mut self,
         contact: usize,
-        jacobian: &SMatrix<f64, 6, D>,
-        tau_hat: &[f64],
+        jacobian: &SMatrix<T, 6, D>,
+        tau_hat: &[T],
     ) -> Result<(), Error> {
         let robot = self
             .grasp
@@ -167,7 +177,7 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceProble
     /// passes its feedback wrench through this, since a correction the grasp cannot produce —
     /// a rotation about the line through two point contacts — cannot be made by any forces.
     /// `None` only if the reduction's factorisation failed (a solve then says why).
-    pub fn producible(&mut self, wrench: &Vector6<f64>) -> Option<Vector6<f64>> {
+    pub fn producible(&mut self, wrench: &Vector6<T>) -> Option<Vector6<T>> {
         if !wrench.iter().all(|x| x.is_finite()) {
             return None;
         }
@@ -182,7 +192,7 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceProble
     /// Distributes `wrench = [F; M]` (the grasp's frame, moment about its origin): the wrench
     /// is checked (finite), nothing else is re-validated. Bad input is an `Err`; an impossible
     /// request is the result's status.
-    pub fn solve(&mut self, wrench: &Vector6<f64>) -> Result<&DistributionOf<C, D>, Error> {
+    pub fn solve(&mut self, wrench: &Vector6<T>) -> Result<&DistributionOf<C, D, T>, Error> {
         check_finite("wrench", wrench.as_slice())?;
         self.check_prepared()?;
         self.solver
@@ -193,8 +203,8 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceProble
     /// [`ForceProblemOf::solve`] into the caller's `out` (a controller's command buffer).
     pub fn solve_into(
         &mut self,
-        wrench: &Vector6<f64>,
-        out: &mut DistributionOf<C, D>,
+        wrench: &Vector6<T>,
+        out: &mut DistributionOf<C, D, T>,
     ) -> Result<(), Error> {
         check_finite("wrench", wrench.as_slice())?;
         self.check_prepared()?;
@@ -202,14 +212,33 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceProble
             .solve_validated(&self.grasp, wrench, self.method, out)
     }
 
+    /// An unprepared problem (no contacts) is an error naming what to call.
+    fn check_prepared(&self) -> Result<(), Error> {
+        if self.grasp.contacts.is_empty() {
+            return Err(Error::Dimension {
+                what: "contacts of the prepared problem (call reprepare first)",
+                expected: 1,
+                got: 0,
+            });
+        }
+        Ok(())
+    }
+}
+
+#[cfg(feature = "alloc")]
+impl<const C: usize, const D: usize, const U: usize, const R: usize, T: Real>
+    ForceProblemOf<C, D, U, R, T>
+where
+    ForceSolverOf<C, D, U, R, T>: super::EmptySolver,
+{
     /// [`ForceProblemOf::prepare`] on the heap (feature `alloc`), with no stack temporary of the
     /// problem's size even in an unoptimised build (the default capacity is ≈ 365 kB: built on
     /// the stack and moved into a box, a debug build's frames nest several copies of it).
     #[cfg(feature = "alloc")]
     pub fn prepare_boxed(
-        grasp: &GraspOf<C, D>,
+        grasp: &GraspOf<C, D, T>,
         method: Method,
-        settings: Settings,
+        settings: Settings<T>,
     ) -> Result<alloc::boxed::Box<Self>, Error> {
         let mut problem = Self::boxed_unprepared();
         problem.reprepare(grasp, method, settings)?;
@@ -233,17 +262,5 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceProble
                 .write(DistributionOf::unsolved(0, Status::MaxIterations));
             boxed.assume_init()
         }
-    }
-
-    /// An unprepared problem (no contacts) is an error naming what to call.
-    fn check_prepared(&self) -> Result<(), Error> {
-        if self.grasp.contacts.is_empty() {
-            return Err(Error::Dimension {
-                what: "contacts of the prepared problem (call reprepare first)",
-                expected: 1,
-                got: 0,
-            });
-        }
-        Ok(())
     }
 }

@@ -8,20 +8,21 @@ use crate::error::Error;
 use crate::grasp::{ConstraintId, MAX_CONTACTS};
 use crate::math;
 use crate::model::MAX_DOF;
+use crate::scalar::Real;
 
 /// Solver settings, validated when built ([`Settings::builder`]); every field is read.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Settings {
+pub struct Settings<T: Real = f64> {
     warm_start: bool,
-    regularization: f64,
-    tolerance: f64,
-    unproducible_force: f64,
-    unproducible_moment: f64,
+    regularization: T,
+    tolerance: T,
+    unproducible_force: T,
+    unproducible_moment: T,
 }
 
-impl Settings {
+impl<T: Real> Settings<T> {
     /// A builder starting from the defaults.
-    pub fn builder() -> SettingsBuilder {
+    pub fn builder() -> SettingsBuilder<T> {
         SettingsBuilder(Settings::default())
     }
     /// Whether to start each QP from the previous call's active set.
@@ -30,13 +31,13 @@ impl Settings {
     }
     /// Relative diagonal regularisation of Q: `regularization · (1 + tr Q / m)` is added to its
     /// diagonal (default 1e-9).
-    pub fn regularization(&self) -> f64 {
+    pub fn regularization(&self) -> T {
         self.regularization
     }
     /// Feasibility tolerance, relative to the wrench scale `1 + |W|` (default 1e-9): a wrench
     /// that the contacts miss by more is a degenerate grasp, and a constraint violated by more
     /// in the verification of a result is reported.
-    pub fn tolerance(&self) -> f64 {
+    pub fn tolerance(&self) -> T {
         self.tolerance
     }
     /// The task's tolerance on what the contacts cannot produce (N and N·m; default 0, 0): a
@@ -46,7 +47,7 @@ impl Settings {
     /// a degenerate grasp. A caller sets them at the scale of its task (a controller: a small
     /// fraction of the object's weight, and of the weight times the grasp's size), since
     /// numerical noise in a commanded wrench is far above 1e-9 of it.
-    pub fn unproducible_tolerance(&self) -> (f64, f64) {
+    pub fn unproducible_tolerance(&self) -> (T, T) {
         (self.unproducible_force, self.unproducible_moment)
     }
     /// A copy with another warm-start choice (a flag needs no validation).
@@ -56,18 +57,18 @@ impl Settings {
     }
 }
 
-impl Settings {
+impl<T: Real> Settings<T> {
     /// The defaults, as a constant (for `const fn` constructors).
-    pub const DEFAULT: Settings = Settings {
+    pub const DEFAULT: Settings<T> = Settings {
         warm_start: true,
-        regularization: 1e-9,
-        tolerance: 1e-9,
-        unproducible_force: 0.0,
-        unproducible_moment: 0.0,
+        regularization: T::DEFAULT_REGULARIZATION,
+        tolerance: T::DEFAULT_TOLERANCE,
+        unproducible_force: T::ZERO,
+        unproducible_moment: T::ZERO,
     };
 }
 
-impl Default for Settings {
+impl<T: Real> Default for Settings<T> {
     fn default() -> Self {
         Settings::DEFAULT
     }
@@ -75,56 +76,56 @@ impl Default for Settings {
 
 /// Builds [`Settings`]; [`SettingsBuilder::build`] rejects invalid values naming the field.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SettingsBuilder(Settings);
+pub struct SettingsBuilder<T: Real = f64>(Settings<T>);
 
-impl SettingsBuilder {
+impl<T: Real> SettingsBuilder<T> {
     /// See [`Settings::warm_start`].
     pub fn warm_start(mut self, warm_start: bool) -> Self {
         self.0.warm_start = warm_start;
         self
     }
     /// See [`Settings::regularization`]; finite and ≥ 0.
-    pub fn regularization(mut self, regularization: f64) -> Self {
+    pub fn regularization(mut self, regularization: T) -> Self {
         self.0.regularization = regularization;
         self
     }
     /// See [`Settings::tolerance`]; finite and > 0.
-    pub fn tolerance(mut self, tolerance: f64) -> Self {
+    pub fn tolerance(mut self, tolerance: T) -> Self {
         self.0.tolerance = tolerance;
         self
     }
     /// See [`Settings::unproducible_tolerance`]; finite and ≥ 0 each.
-    pub fn unproducible_tolerance(mut self, force: f64, moment: f64) -> Self {
+    pub fn unproducible_tolerance(mut self, force: T, moment: T) -> Self {
         self.0.unproducible_force = force;
         self.0.unproducible_moment = moment;
         self
     }
     /// The settings, or the first invalid field.
-    pub fn build(self) -> Result<Settings, Error> {
+    pub fn build(self) -> Result<Settings<T>, Error> {
         let s = self.0;
         for (field, value) in [
             ("unproducible_force", s.unproducible_force),
             ("unproducible_moment", s.unproducible_moment),
         ] {
-            if !(value.is_finite() && value >= 0.0) {
+            if !(value.is_finite() && value >= T::ZERO) {
                 return Err(Error::InvalidSetting {
                     field,
-                    value,
+                    value: value.to_f64(),
                     message: "must be finite and non-negative",
                 });
             }
         }
-        if !(s.regularization.is_finite() && s.regularization >= 0.0) {
+        if !(s.regularization.is_finite() && s.regularization >= T::ZERO) {
             return Err(Error::InvalidSetting {
                 field: "regularization",
-                value: s.regularization,
+                value: s.regularization.to_f64(),
                 message: "must be finite and non-negative",
             });
         }
-        if !(s.tolerance.is_finite() && s.tolerance > 0.0) {
+        if !(s.tolerance.is_finite() && s.tolerance > T::ZERO) {
             return Err(Error::InvalidSetting {
                 field: "tolerance",
-                value: s.tolerance,
+                value: s.tolerance.to_f64(),
                 message: "must be finite and positive",
             });
         }
@@ -134,7 +135,7 @@ impl SettingsBuilder {
 
 /// Why a method does not apply to a problem: its premise fails (not a solver failure).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum NotApplicable {
+pub enum NotApplicable<T: Real = f64> {
     /// The paper's method needs exactly this many point contacts.
     ContactCount {
         /// Needed.
@@ -155,22 +156,22 @@ pub enum NotApplicable {
     /// F_Z ≤ 0: the global ratio k_xz = F_X/F_Z is undefined or reverses the normals.
     NonPositiveVerticalForce {
         /// F_Z.
-        fz: f64,
+        fz: T,
     },
     /// |k_xz| ≥ μ: no y-friction budget is left, μ* = √(μ² − k_xz²) is not real.
     RatioExceedsFriction {
         /// k_xz.
-        ratio: f64,
+        ratio: T,
         /// μ.
-        mu: f64,
+        mu: T,
     },
     /// The interval [b₁, b₂] of the single design variable is empty ([+∞, −∞] when a constraint
     /// that does not involve the design variable is violated whatever its value).
     EmptyInterval {
         /// b₁.
-        lower: f64,
+        lower: T,
         /// b₂.
-        upper: f64,
+        upper: T,
     },
     /// The paper's substitution f_x = k_xz f_z leaves equalities (eqs. 16–17) that this
     /// wrench cannot satisfy for this contact geometry.
@@ -182,7 +183,7 @@ pub enum NotApplicable {
         /// The most violated constraint.
         constraint: ConstraintId,
         /// By how much (in the constraint's units).
-        violation: f64,
+        violation: T,
     },
     /// The exact cone needs the `clarabel` feature or the `exact_cone` method.
     ConeNeedsConicSolver,
@@ -194,7 +195,7 @@ pub enum NotApplicable {
     },
 }
 
-impl core::fmt::Display for NotApplicable {
+impl<T: Real> core::fmt::Display for NotApplicable<T> {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match *self {
             NotApplicable::ContactCount { expected, got } => write!(f, "the paper's method needs {expected} point contacts, got {got}"),
@@ -257,7 +258,7 @@ impl core::fmt::Display for SolverFailure {
 
 /// The outcome.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Status {
+pub enum Status<T: Real = f64> {
     /// Optimal forces that satisfy every constraint.
     Optimal,
     /// No force distribution exists; these constraints conflict (with the equilibrium).
@@ -268,10 +269,10 @@ pub enum Status {
     /// The contacts cannot produce the wrench at all, whatever the forces.
     DegenerateGrasp {
         /// The part of W outside the range of A (what cannot be produced), [F; M].
-        unproducible: Vector6<f64>,
+        unproducible: Vector6<T>,
     },
     /// The method does not apply.
-    NotApplicable(NotApplicable),
+    NotApplicable(NotApplicable<T>),
     /// The iteration limit was reached.
     MaxIterations,
     /// The solver failed on a problem the method applies to.
@@ -281,7 +282,7 @@ pub enum Status {
     },
 }
 
-impl Status {
+impl<T: Real> Status<T> {
     /// Optimal?
     pub fn is_optimal(&self) -> bool {
         matches!(self, Status::Optimal)
@@ -307,7 +308,7 @@ impl Status {
     }
 }
 
-impl core::fmt::Display for Status {
+impl<T: Real> core::fmt::Display for Status<T> {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             Status::Optimal => write!(f, "optimal"),
@@ -343,81 +344,81 @@ impl core::fmt::Display for Status {
 }
 
 /// The distribution at the default capacity ([`MAX_CONTACTS`] contacts, [`MAX_DOF`] joints).
-pub type Distribution = DistributionOf<MAX_CONTACTS, MAX_DOF>;
+pub type Distribution<T = f64> = DistributionOf<MAX_CONTACTS, MAX_DOF, T>;
 
 /// Forces, torques and diagnostics of one distribution.
 ///
 /// Sized for at most `C` contacts and `D` joints per robot, like the [`crate::GraspOf`] it
 /// distributes; [`Distribution`] is the default capacity.
 #[derive(Debug, Clone, PartialEq)]
-pub struct DistributionOf<const C: usize, const D: usize> {
+pub struct DistributionOf<const C: usize, const D: usize, T: Real = f64> {
     /// Outcome.
-    pub status: Status,
+    pub status: Status<T>,
     /// Number of contacts.
     pub n_contacts: usize,
     /// Unknowns per contact in its contact frame (first `dim` entries: f, then m).
-    pub contact_forces: [[f64; 6]; C],
+    pub contact_forces: [[T; 6]; C],
     /// `[f; m]` per contact in the common frame (moment about the contact point).
-    pub forces: [Vector6<f64>; C],
+    pub forces: [Vector6<T>; C],
     /// `Jᵀ f` per robot (zero when the contact has no robot terms).
-    pub torques: [[f64; D]; C],
+    pub torques: [[T; D]; C],
     /// `pᵀG + ½GᵀQG`.
-    pub objective: f64,
+    pub objective: T,
     /// `|A·G − W|`, W the wrench distributed (the request less [`Distribution::unproducible`]).
-    pub residual: f64,
+    pub residual: T,
     /// The part `[F; M]` of the requested wrench outside what the contacts can produce, dropped
     /// before distributing because it is within [`Settings::unproducible_tolerance`] (zero when
     /// the request was producible).
-    pub unproducible: Vector6<f64>,
+    pub unproducible: Vector6<T>,
     /// `|f_t| / (μ f_n)` per frictional contact (0 for rigid grasps; for a coupled soft finger
     /// the use of its limit surface, `|(f_t, μ m_z/γ)| / (μ f_n)`).
-    pub friction_utilisation: [f64; C],
+    pub friction_utilisation: [T; C],
     /// `|τ| / τ_max` per robot joint.
-    pub torque_utilisation: [[f64; D]; C],
+    pub torque_utilisation: [[T; D]; C],
     /// Norm of the internal (null-space, wrench-free) part of G; 0 for the methods that do not
     /// work in the grasp's null space (`paper`, `clarabel`).
-    pub internal_force: f64,
+    pub internal_force: T,
     /// Solver iterations.
     pub iterations: usize,
 }
 
-impl<const C: usize, const D: usize> DistributionOf<C, D> {
+impl<const C: usize, const D: usize, T: Real> DistributionOf<C, D, T> {
     /// Makes this the unsolved distribution of `n` contacts with `status` in place (what
     /// [`Distribution::unsolved`] builds), zeroing only the entries that can be non-zero: those
     /// of the first max(n, previous count) contacts.
-    pub fn reset(&mut self, n: usize, status: Status) {
+    pub fn reset(&mut self, n: usize, status: Status<T>) {
         let used = n.max(self.n_contacts).min(C);
         self.status = status;
         self.n_contacts = n;
         for j in 0..used {
-            self.contact_forces[j] = [0.0; 6];
+            self.contact_forces[j] = [T::ZERO; 6];
             self.forces[j] = Vector6::zeros();
-            self.torques[j] = [0.0; D];
-            self.friction_utilisation[j] = 0.0;
-            self.torque_utilisation[j] = [0.0; D];
+            self.torques[j] = [T::ZERO; D];
+            self.friction_utilisation[j] = T::ZERO;
+            self.torque_utilisation[j] = [T::ZERO; D];
         }
-        self.objective = 0.0;
-        self.residual = 0.0;
+        self.objective = T::ZERO;
+        self.residual = T::ZERO;
         self.unproducible = Vector6::zeros();
-        self.internal_force = 0.0;
+        self.internal_force = T::ZERO;
         self.iterations = 0;
     }
 
     /// Zero forces for `n` contacts with `status`: an outcome decided without forces, or a
     /// buffer to fill later (e.g. `Distribution::unsolved(n, Status::MaxIterations)`).
-    pub const fn unsolved(n: usize, status: Status) -> Self {
+    pub const fn unsolved(n: usize, status: Status<T>) -> Self {
         DistributionOf {
             status,
             n_contacts: n,
-            contact_forces: [[0.0; 6]; C],
-            forces: [crate::spatial::ZERO6; C],
-            torques: [[0.0; D]; C],
-            objective: 0.0,
-            residual: 0.0,
-            unproducible: crate::spatial::ZERO6,
-            friction_utilisation: [0.0; C],
-            torque_utilisation: [[0.0; D]; C],
-            internal_force: 0.0,
+            contact_forces: [[T::ZERO; 6]; C],
+            forces: [crate::spatial::zero6(); C],
+            torques: [[T::ZERO; D]; C],
+            objective: T::ZERO,
+            residual: T::ZERO,
+            unproducible: crate::spatial::zero6(),
+            friction_utilisation: [T::ZERO; C],
+            torque_utilisation: [[T::ZERO; D]; C],
+            internal_force: T::ZERO,
             iterations: 0,
         }
     }

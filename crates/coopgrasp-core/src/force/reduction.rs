@@ -8,39 +8,40 @@ use nalgebra::Vector6;
 
 use crate::grasp::{Contact, GraspOf};
 use crate::linalg::{self, NotPositiveDefinite};
+use crate::scalar::Real;
 
 /// Why the equilibrium cannot be reduced.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) enum ReductionError {
+pub(crate) enum ReductionError<T: Real> {
     /// A·G = W is inconsistent: this part of W is outside the range of A.
-    Unproducible(Vector6<f64>),
+    Unproducible(Vector6<T>),
     /// The normal equations broke down (cannot happen for a rank decided by the QR).
     Factorisation(NotPositiveDefinite),
 }
 
 /// The reduction workspace; see the module documentation.
 #[derive(Clone)]
-pub(crate) struct Reduction<const C: usize, const U: usize> {
+pub(crate) struct Reduction<const C: usize, const U: usize, T: Real> {
     /// Null-space basis, `z[row][col]`, m × nz.
-    pub(crate) z: [[f64; U]; U],
+    pub(crate) z: [[T; U]; U],
     /// Dimension of the null space of the last reduced grasp.
     pub(crate) nz: usize,
     /// The particular solution G₀ = A⁺W.
-    pub(crate) g0: [f64; U],
+    pub(crate) g0: [T; U],
     /// Pseudo-inverse A⁺ (m × 6) of the cached contact geometry.
-    pinv: [[f64; 6]; U],
+    pinv: [[T; 6]; U],
     /// The contacts Z and A⁺ were computed for.
-    cached_geometry: ArrayVec<Contact, C>,
+    cached_geometry: ArrayVec<Contact<T>, C>,
     cached_nz: usize,
 }
 
-impl<const C: usize, const U: usize> Reduction<C, U> {
+impl<const C: usize, const U: usize, T: Real> Reduction<C, U, T> {
     pub(crate) const fn new() -> Self {
         Reduction {
-            z: [[0.0; U]; U],
+            z: [[T::ZERO; U]; U],
             nz: 0,
-            g0: [0.0; U],
-            pinv: [[0.0; 6]; U],
+            g0: [T::ZERO; U],
+            pinv: [[T::ZERO; 6]; U],
             cached_geometry: ArrayVec::new_const(),
             cached_nz: 0,
         }
@@ -50,22 +51,22 @@ impl<const C: usize, const U: usize> Reduction<C, U> {
     /// inconsistent beyond `tolerance · scale` is [`ReductionError::Unproducible`].
     pub(crate) fn reduce<const D: usize>(
         &mut self,
-        grasp: &GraspOf<C, D>,
-        wrench: &Vector6<f64>,
-        tolerance: f64,
-        scale: f64,
-    ) -> Result<(), ReductionError> {
+        grasp: &GraspOf<C, D, T>,
+        wrench: &Vector6<T>,
+        tolerance: T,
+        scale: T,
+    ) -> Result<(), ReductionError<T>> {
         let m = grasp.unknowns();
-        let mut rhs = [0.0; 6];
+        let mut rhs = [T::ZERO; 6];
         rhs.copy_from_slice(wrench.as_slice());
         if self.cached_geometry.as_slice() == grasp.contacts.as_slice() {
             self.nz = self.cached_nz;
             for i in 0..m {
-                self.g0[i] = (0..6).map(|c| self.pinv[i][c] * rhs[c]).sum();
+                self.g0[i] = crate::math::sum((0..6).map(|c| self.pinv[i][c] * rhs[c]));
             }
         } else {
             // Aᵀ (m × 6), row-major.
-            let mut at = [[0.0; 6]; U];
+            let mut at = [[T::ZERO; 6]; U];
             for j in 0..grasp.contacts.len() {
                 let a = grasp.grasp_block(j);
                 let off = grasp.offset(j);
@@ -103,18 +104,18 @@ impl<const C: usize, const U: usize> Reduction<C, U> {
     /// (reusing the cached A⁺); `None` only if the reduction's factorisation failed.
     pub(crate) fn producible<const D: usize>(
         &mut self,
-        grasp: &GraspOf<C, D>,
-        wrench: &Vector6<f64>,
-    ) -> Option<Vector6<f64>> {
-        self.reduce(grasp, wrench, f64::INFINITY, 1.0).ok()?;
+        grasp: &GraspOf<C, D, T>,
+        wrench: &Vector6<T>,
+    ) -> Option<Vector6<T>> {
+        self.reduce(grasp, wrench, T::INFINITY, T::ONE).ok()?;
         Some(grasp.wrench_of(&self.g0[..grasp.unknowns()]))
     }
 
     /// |Zᵀ g| (= |Z Zᵀ g|, Z orthonormal): the internal, wrench-free part of `g`.
-    pub(crate) fn internal_force(&self, g: &[f64]) -> f64 {
-        let mut internal = 0.0;
+    pub(crate) fn internal_force(&self, g: &[T]) -> T {
+        let mut internal = T::ZERO;
         for col in 0..self.nz {
-            let s: f64 = (0..g.len()).map(|i| self.z[i][col] * g[i]).sum();
+            let s: T = crate::math::sum((0..g.len()).map(|i| self.z[i][col] * g[i]));
             internal += s * s;
         }
         crate::math::sqrt(internal)

@@ -7,20 +7,21 @@ use super::terms::ContactTerms;
 use super::verify::tangential;
 use crate::grasp::GraspOf;
 use crate::math;
+use crate::scalar::Real;
 
 /// Fills `d` with the distribution of `g` (the grasp's unknowns) with `status`, in place (it
 /// is a few kB: returning it by value cost a third of a 3-contact solve in copies); infeasible
 /// and degenerate outcomes carry no forces. `internal_force` is the norm of g's null-space
 /// part; `terms` are the grasp's torque maps and objective blocks.
-pub(crate) fn fill<const C: usize, const D: usize>(
-    d: &mut DistributionOf<C, D>,
-    grasp: &GraspOf<C, D>,
-    terms: &ContactTerms<C, D>,
-    wrench: &Vector6<f64>,
-    g: &[f64],
-    status: Status,
+pub(crate) fn fill<const C: usize, const D: usize, T: Real>(
+    d: &mut DistributionOf<C, D, T>,
+    grasp: &GraspOf<C, D, T>,
+    terms: &ContactTerms<C, D, T>,
+    wrench: &Vector6<T>,
+    g: &[T],
+    status: Status<T>,
     iterations: usize,
-    internal_force: f64,
+    internal_force: T,
 ) {
     let n = grasp.contacts.len();
     d.reset(n, status);
@@ -28,7 +29,7 @@ pub(crate) fn fill<const C: usize, const D: usize>(
     if d.status.is_infeasible() {
         return;
     }
-    let mut objective = 0.0;
+    let mut objective = T::ZERO;
     for j in 0..n {
         let off = grasp.offset(j);
         let dim = grasp.contacts[j].model.dim();
@@ -47,17 +48,17 @@ pub(crate) fn fill<const C: usize, const D: usize>(
                 ft = crate::math::sqrt(ft * ft + m * m);
             }
             let fn_ = g[off + 2];
-            d.friction_utilisation[j] = if fn_ > 0.0 {
+            d.friction_utilisation[j] = if fn_ > T::ZERO {
                 ft / (c.mu * fn_)
-            } else if ft > 0.0 {
-                f64::INFINITY
+            } else if ft > T::ZERO {
+                T::INFINITY
             } else {
-                0.0
+                T::ZERO
             };
         }
         if let (Some(robot), Some(map)) = (&grasp.robots[j], terms.map(j)) {
             for joint in 0..robot.nq {
-                let tau: f64 = (0..dim).map(|k| map[(joint, k)] * g[off + k]).sum();
+                let tau: T = crate::math::sum((0..dim).map(|k| map[(joint, k)] * g[off + k]));
                 d.torques[j][joint] = tau;
                 let total = if robot.limit_total_torque {
                     tau + robot.tau_hat[joint]
@@ -71,7 +72,7 @@ pub(crate) fn fill<const C: usize, const D: usize>(
         for a in 0..dim {
             objective += p[a] * g[off + a];
             for bb in 0..dim {
-                objective += 0.5 * g[off + a] * q[(a, bb)] * g[off + bb];
+                objective += T::lit(0.5) * g[off + a] * q[(a, bb)] * g[off + bb];
             }
         }
     }

@@ -3,21 +3,22 @@
 //! breaking a constraint are never reported as a solution.
 use crate::grasp::{ConstraintId, FrictionModel, GraspOf, LocalConstraint};
 use crate::math;
+use crate::scalar::Real;
 
 /// The scale that relative tolerances multiply: `1 + |W|`.
 #[inline]
-pub(crate) fn wrench_scale(wrench: &nalgebra::Vector6<f64>) -> f64 {
-    1.0 + wrench.norm()
+pub(crate) fn wrench_scale<T: Real>(wrench: &nalgebra::Vector6<T>) -> T {
+    T::ONE + wrench.norm()
 }
 
 /// The most violated linear constraint (and the cone with `FrictionModel::Cone`) at `g`, beyond
 /// `tolerance · scale`, with its violation (in the constraint's units).
-pub fn most_violated<const C: usize, const D: usize>(
-    grasp: &GraspOf<C, D>,
-    g: &[f64],
-    tolerance: f64,
-    scale: f64,
-) -> Option<(ConstraintId, f64)> {
+pub fn most_violated<const C: usize, const D: usize, T: Real>(
+    grasp: &GraspOf<C, D, T>,
+    g: &[T],
+    tolerance: T,
+    scale: T,
+) -> Option<(ConstraintId, T)> {
     worst_violation(grasp, g, tolerance, scale, |each| {
         grasp.for_each_linear_constraint(each)
     })
@@ -26,36 +27,36 @@ pub fn most_violated<const C: usize, const D: usize>(
 /// [`most_violated`] with the grasp's linear constraints already listed (`constraints`, as
 /// [`GraspOf::for_each_linear_constraint`] gives them for the current robot state): a prepared
 /// problem does not recompute the torque rows to verify a result.
-pub(crate) fn most_violated_among<const C: usize, const D: usize>(
-    grasp: &GraspOf<C, D>,
-    constraints: &[LocalConstraint],
-    g: &[f64],
-    tolerance: f64,
-    scale: f64,
-) -> Option<(ConstraintId, f64)> {
+pub(crate) fn most_violated_among<const C: usize, const D: usize, T: Real>(
+    grasp: &GraspOf<C, D, T>,
+    constraints: &[LocalConstraint<T>],
+    g: &[T],
+    tolerance: T,
+    scale: T,
+) -> Option<(ConstraintId, T)> {
     worst_violation(grasp, g, tolerance, scale, |each| {
         constraints.iter().for_each(|c| each(*c))
     })
 }
 
-fn worst_violation<const C: usize, const D: usize>(
-    grasp: &GraspOf<C, D>,
-    g: &[f64],
-    tolerance: f64,
-    scale: f64,
-    linear_constraints: impl FnOnce(&mut dyn FnMut(LocalConstraint)),
-) -> Option<(ConstraintId, f64)> {
-    let mut worst: Option<(ConstraintId, f64)> = None;
+fn worst_violation<const C: usize, const D: usize, T: Real>(
+    grasp: &GraspOf<C, D, T>,
+    g: &[T],
+    tolerance: T,
+    scale: T,
+    linear_constraints: impl FnOnce(&mut dyn FnMut(LocalConstraint<T>)),
+) -> Option<(ConstraintId, T)> {
+    let mut worst: Option<(ConstraintId, T)> = None;
     let tol = tolerance * scale;
-    let mut consider = |id: ConstraintId, v: f64| {
+    let mut consider = |id: ConstraintId, v: T| {
         if v > tol && worst.is_none_or(|(_, w)| v > w) {
             worst = Some((id, v));
         }
     };
     let (offsets, dims) = grasp.offsets_and_dims();
-    linear_constraints(&mut |c: LocalConstraint| {
+    linear_constraints(&mut |c: LocalConstraint<T>| {
         let (off, dim) = (offsets[c.contact], dims[c.contact]);
-        let lhs: f64 = (0..dim).map(|k| c.coeffs[k] * g[off + k]).sum();
+        let lhs: T = crate::math::sum((0..dim).map(|k| c.coeffs[k] * g[off + k]));
         consider(c.id, lhs - c.bound);
     });
     if grasp.friction == FrictionModel::Cone {
@@ -81,6 +82,6 @@ fn worst_violation<const C: usize, const D: usize>(
 
 /// |(g[off], g[off + 1])|: the tangential force of a frictional contact.
 #[inline]
-pub(crate) fn tangential(g: &[f64], off: usize) -> f64 {
+pub(crate) fn tangential<T: Real>(g: &[T], off: usize) -> T {
     math::sqrt(g[off] * g[off] + g[off + 1] * g[off + 1])
 }

@@ -17,17 +17,18 @@ use crate::force::verify::most_violated;
 use crate::grasp::{ConstraintId, FrictionModel, GraspOf, LocalConstraint};
 use crate::options::Method;
 use crate::qp::{QpStatus, QpWorkspaceOf};
+use crate::scalar::Real;
 
 /// The QP in the null-space coordinates x and the constraints it was built from.
 #[derive(Clone)]
-pub(crate) struct ReducedQp<const U: usize, const R: usize> {
-    qp: QpWorkspaceOf<U, R>,
+pub(crate) struct ReducedQp<const U: usize, const R: usize, T: Real> {
+    qp: QpWorkspaceOf<U, R, T>,
     /// Q Z (m × nz).
-    qz: [[f64; U]; U],
+    qz: [[T; U]; U],
     /// The reduced Hessian (the QP factorises its copy in place).
-    h_saved: [[f64; U]; U],
+    h_saved: [[T; U]; U],
     /// The grasp's constraints, in the order of the QP's rows.
-    pub(crate) constraints: ArrayVec<LocalConstraint, R>,
+    pub(crate) constraints: ArrayVec<LocalConstraint<T>, R>,
     /// The method whose constraints, Hessian and rows (the first `prepared_len` of them) are
     /// built for the current robot state; `None` when they must be rebuilt.
     pub(crate) prepared: Option<Method>,
@@ -37,29 +38,29 @@ pub(crate) struct ReducedQp<const U: usize, const R: usize> {
     /// and Hessian must be refreshed (the friction, unilateral and torsion rows stay).
     pub(crate) robot_rows_stale: bool,
     /// The regularisation added to Q's diagonal when H was built.
-    reg: f64,
+    reg: T,
     /// The QP's factor of H (`h_saved`), while H is unchanged ([`QpWorkspaceOf::factor`]).
     factor: Option<u64>,
     /// The exact cone's cutting planes active at the last solution, `(contact, [ux, uy])`:
     /// with warm start the next solve begins with them (a tangent plane of a cone is valid for
     /// every wrench, so the outer approximation stays outer); cleared with the warm start.
-    pub(crate) warm_cuts: ArrayVec<(usize, [f64; 2]), MAX_WARM_CUTS>,
+    pub(crate) warm_cuts: ArrayVec<(usize, [T; 2]), MAX_WARM_CUTS>,
 }
 
 /// Most cutting planes carried from one exact-cone solve to the next.
 pub(crate) const MAX_WARM_CUTS: usize = 16;
 
-impl<const U: usize, const R: usize> ReducedQp<U, R> {
+impl<const U: usize, const R: usize, T: Real> ReducedQp<U, R, T> {
     pub(crate) const fn new() -> Self {
         ReducedQp {
             qp: QpWorkspaceOf::empty(),
-            qz: [[0.0; U]; U],
-            h_saved: [[0.0; U]; U],
+            qz: [[T::ZERO; U]; U],
+            h_saved: [[T::ZERO; U]; U],
             constraints: ArrayVec::new_const(),
             prepared: None,
             prepared_len: 0,
             robot_rows_stale: false,
-            reg: 0.0,
+            reg: T::ZERO,
             factor: None,
             warm_cuts: ArrayVec::new_const(),
         }
@@ -78,8 +79,8 @@ impl<const U: usize, const R: usize> ReducedQp<U, R> {
     /// Recomputes the listed torque-limit constraints from the current torque maps.
     pub(crate) fn refresh_torque_constraints<const C: usize, const D: usize>(
         &mut self,
-        grasp: &GraspOf<C, D>,
-        terms: &ContactTerms<C, D>,
+        grasp: &GraspOf<C, D, T>,
+        terms: &ContactTerms<C, D, T>,
     ) {
         for c in self.constraints.iter_mut() {
             if let ConstraintId::Torque {
@@ -89,7 +90,7 @@ impl<const U: usize, const R: usize> ReducedQp<U, R> {
             } = c.id
             {
                 if let Some(robot) = grasp.robots[contact].as_ref() {
-                    *c = GraspOf::<C, D>::torque_constraint(
+                    *c = GraspOf::<C, D, T>::torque_constraint(
                         contact,
                         robot,
                         joint,
@@ -146,14 +147,14 @@ impl<const U: usize, const R: usize> ReducedQp<U, R> {
 
     /// The QP workspace, for another method's reduced QP (the paper's with more than one
     /// design variable); its warm start is then cleared.
-    pub(crate) fn qp_mut(&mut self) -> &mut QpWorkspaceOf<U, R> {
+    pub(crate) fn qp_mut(&mut self) -> &mut QpWorkspaceOf<U, R, T> {
         &mut self.qp
     }
 
     /// Loads the grasp's linear constraints.
     pub(crate) fn load_constraints<const C: usize, const D: usize>(
         &mut self,
-        p: &Problem<'_, C, D>,
+        p: &Problem<'_, C, D, T>,
     ) -> Result<(), Error> {
         self.constraints.clear();
         let mut overflow = false;
@@ -172,7 +173,7 @@ impl<const U: usize, const R: usize> ReducedQp<U, R> {
     }
 
     /// Appends a constraint (a cutting plane).
-    pub(crate) fn push_constraint(&mut self, c: LocalConstraint) -> Result<(), Error> {
+    pub(crate) fn push_constraint(&mut self, c: LocalConstraint<T>) -> Result<(), Error> {
         self.constraints
             .try_push(c)
             .map_err(|_| Error::CapacityExceeded {
@@ -184,9 +185,15 @@ impl<const U: usize, const R: usize> ReducedQp<U, R> {
 
 /// The wrench-independent part of the reduced QP: H = Zᵀ (Q + reg I) Z and the rows −a·Z of
 /// every loaded constraint (for `nz > 0`).
-pub(crate) fn prepare_reduced<const C: usize, const D: usize, const U: usize, const R: usize>(
-    p: &Problem<'_, C, D>,
-    ws: &mut Workspace<C, D, U, R>,
+pub(crate) fn prepare_reduced<
+    const C: usize,
+    const D: usize,
+    const U: usize,
+    const R: usize,
+    T: Real,
+>(
+    p: &Problem<'_, C, D, T>,
+    ws: &mut Workspace<C, D, U, R, T>,
 ) -> Result<(), Error> {
     prepare_hessian(p, ws)?;
     reduce_row_coefficients(p, ws, 0, |_| true);
@@ -196,9 +203,15 @@ pub(crate) fn prepare_reduced<const C: usize, const D: usize, const U: usize, co
 /// Whether `method`'s reduced problem is prepared, after bringing it to the current robot
 /// state if that changed (torque constraints, their rows and H recomputed; the other rows
 /// kept); false when it must be built.
-pub(crate) fn reuse_prepared<const C: usize, const D: usize, const U: usize, const R: usize>(
-    p: &Problem<'_, C, D>,
-    ws: &mut Workspace<C, D, U, R>,
+pub(crate) fn reuse_prepared<
+    const C: usize,
+    const D: usize,
+    const U: usize,
+    const R: usize,
+    T: Real,
+>(
+    p: &Problem<'_, C, D, T>,
+    ws: &mut Workspace<C, D, U, R, T>,
     method: Method,
 ) -> Result<bool, Error> {
     if !ws.reduced_qp.take_prepared(method) {
@@ -216,9 +229,9 @@ pub(crate) fn reuse_prepared<const C: usize, const D: usize, const U: usize, con
 }
 
 /// H = Zᵀ (Q + reg I) Z (and Q Z), for `nz > 0`.
-fn prepare_hessian<const C: usize, const D: usize, const U: usize, const R: usize>(
-    p: &Problem<'_, C, D>,
-    ws: &mut Workspace<C, D, U, R>,
+fn prepare_hessian<const C: usize, const D: usize, const U: usize, const R: usize, T: Real>(
+    p: &Problem<'_, C, D, T>,
+    ws: &mut Workspace<C, D, U, R, T>,
 ) -> Result<(), Error> {
     let grasp = p.grasp;
     let m = grasp.unknowns();
@@ -233,15 +246,14 @@ fn prepare_hessian<const C: usize, const D: usize, const U: usize, const R: usiz
     rq.qp.resize(nz, nc)?;
     let qz = &mut rq.qz; // Q Z, m × nz
     for row in qz.iter_mut().take(m) {
-        row[..nz].fill(0.0);
+        row[..nz].fill(T::ZERO);
     }
-    let mut trace = 0.0;
+    let mut trace = T::ZERO;
     for j in 0..grasp.contacts.len() {
-        trace += (0..grasp.contacts[j].model.dim())
-            .map(|k| terms.blocks[j].0[(k, k)])
-            .sum::<f64>();
+        trace +=
+            crate::math::sum((0..grasp.contacts[j].model.dim()).map(|k| terms.blocks[j].0[(k, k)]));
     }
-    let reg = p.settings.regularization() * (1.0 + trace / m as f64);
+    let reg = p.settings.regularization() * (T::ONE + trace / T::lit(m as f64));
     rq.reg = reg;
     rq.factor = None;
     for j in 0..grasp.contacts.len() {
@@ -250,7 +262,7 @@ fn prepare_hessian<const C: usize, const D: usize, const U: usize, const R: usiz
         let d = grasp.contacts[j].model.dim();
         for a in 0..d {
             for b in 0..d {
-                let qab = q[(a, b)] + if a == b { reg } else { 0.0 };
+                let qab = q[(a, b)] + if a == b { reg } else { T::ZERO };
                 for col in 0..nz {
                     qz[off + a][col] += qab * reduction.z[off + b][col];
                 }
@@ -258,7 +270,7 @@ fn prepare_hessian<const C: usize, const D: usize, const U: usize, const R: usiz
         }
     }
     for r in 0..nz {
-        rq.h_saved[r][..nz].fill(0.0);
+        rq.h_saved[r][..nz].fill(T::ZERO);
     }
     for i in 0..m {
         let zi = &reduction.z[i];
@@ -276,11 +288,17 @@ fn prepare_hessian<const C: usize, const D: usize, const U: usize, const R: usiz
 
 /// Solves the reduced QP prepared by [`prepare_reduced`] for the current G₀ (the gradient and
 /// the bounds are the only wrench-dependent parts).
-pub(crate) fn solve_prepared<const C: usize, const D: usize, const U: usize, const R: usize>(
-    p: &Problem<'_, C, D>,
-    ws: &mut Workspace<C, D, U, R>,
+pub(crate) fn solve_prepared<
+    const C: usize,
+    const D: usize,
+    const U: usize,
+    const R: usize,
+    T: Real,
+>(
+    p: &Problem<'_, C, D, T>,
+    ws: &mut Workspace<C, D, U, R, T>,
     warm: bool,
-    out: &mut DistributionOf<C, D>,
+    out: &mut DistributionOf<C, D, T>,
 ) -> Result<(), Error> {
     let grasp = p.grasp;
     let m = grasp.unknowns();
@@ -304,7 +322,7 @@ pub(crate) fn solve_prepared<const C: usize, const D: usize, const U: usize, con
     } = ws;
     // Gradient g = Zᵀ (Q G₀ + p), Q with the Hessian's regularisation.
     let reg = rq.reg;
-    let mut qg0p = [0.0; U];
+    let mut qg0p = [T::ZERO; U];
     for j in 0..grasp.contacts.len() {
         let (q, pj) = &terms.blocks[j];
         let off = grasp.offset(j);
@@ -312,13 +330,13 @@ pub(crate) fn solve_prepared<const C: usize, const D: usize, const U: usize, con
         for a in 0..d {
             let mut s = pj[a];
             for b in 0..d {
-                let qab = q[(a, b)] + if a == b { reg } else { 0.0 };
+                let qab = q[(a, b)] + if a == b { reg } else { T::ZERO };
                 s += qab * reduction.g0[off + b];
             }
             qg0p[off + a] = s;
         }
     }
-    rq.qp.g[..nz].fill(0.0);
+    rq.qp.g[..nz].fill(T::ZERO);
     for i in 0..m {
         let zi = &reduction.z[i];
         for r in 0..nz {
@@ -330,9 +348,15 @@ pub(crate) fn solve_prepared<const C: usize, const D: usize, const U: usize, con
 }
 
 /// Reduces constraints `from..` into QP rows: `a·g_j ≤ b` → `(−a Z_j) x ≥ −(b − a·G₀_j)`.
-pub(crate) fn reduce_rows<const C: usize, const D: usize, const U: usize, const R: usize>(
-    p: &Problem<'_, C, D>,
-    ws: &mut Workspace<C, D, U, R>,
+pub(crate) fn reduce_rows<
+    const C: usize,
+    const D: usize,
+    const U: usize,
+    const R: usize,
+    T: Real,
+>(
+    p: &Problem<'_, C, D, T>,
+    ws: &mut Workspace<C, D, U, R, T>,
     from: usize,
 ) {
     reduce_row_coefficients(p, ws, from, |_| true);
@@ -340,11 +364,17 @@ pub(crate) fn reduce_rows<const C: usize, const D: usize, const U: usize, const 
 }
 
 /// The rows `−a Z_j` of constraints `from..` that `which` selects (independent of the wrench).
-fn reduce_row_coefficients<const C: usize, const D: usize, const U: usize, const R: usize>(
-    p: &Problem<'_, C, D>,
-    ws: &mut Workspace<C, D, U, R>,
+fn reduce_row_coefficients<
+    const C: usize,
+    const D: usize,
+    const U: usize,
+    const R: usize,
+    T: Real,
+>(
+    p: &Problem<'_, C, D, T>,
+    ws: &mut Workspace<C, D, U, R, T>,
     from: usize,
-    which: impl Fn(&LocalConstraint) -> bool,
+    which: impl Fn(&LocalConstraint<T>) -> bool,
 ) {
     let (offsets, dims) = p.grasp.offsets_and_dims();
     let Workspace {
@@ -358,9 +388,9 @@ fn reduce_row_coefficients<const C: usize, const D: usize, const U: usize, const
     for (con, row) in constraints.iter().zip(rows).filter(|(c, _)| which(c)) {
         let (off, d) = (offsets[con.contact], dims[con.contact]);
         let row = &mut row[..nz];
-        row.fill(0.0);
+        row.fill(T::ZERO);
         for (k, &a) in con.coeffs[..d].iter().enumerate() {
-            if a != 0.0 {
+            if a != T::ZERO {
                 for (r, &z) in row.iter_mut().zip(&reduction.z[off + k][..nz]) {
                     *r -= a * z;
                 }
@@ -370,9 +400,9 @@ fn reduce_row_coefficients<const C: usize, const D: usize, const U: usize, const
 }
 
 /// The bounds `−(b − a·G₀_j)` of constraints `from..` (they follow the wrench through G₀).
-fn reduce_bounds<const C: usize, const D: usize, const U: usize, const R: usize>(
-    p: &Problem<'_, C, D>,
-    ws: &mut Workspace<C, D, U, R>,
+fn reduce_bounds<const C: usize, const D: usize, const U: usize, const R: usize, T: Real>(
+    p: &Problem<'_, C, D, T>,
+    ws: &mut Workspace<C, D, U, R, T>,
     from: usize,
 ) {
     let (offsets, dims) = p.grasp.offsets_and_dims();
@@ -385,9 +415,9 @@ fn reduce_bounds<const C: usize, const D: usize, const U: usize, const R: usize>
     let bounds = &mut rq.qp.b[from..from + constraints.len()];
     for (con, bound) in constraints.iter().zip(bounds) {
         let (off, d) = (offsets[con.contact], dims[con.contact]);
-        let mut ag0 = 0.0;
+        let mut ag0 = T::ZERO;
         for (k, &a) in con.coeffs[..d].iter().enumerate() {
-            if a != 0.0 {
+            if a != T::ZERO {
                 ag0 += a * reduction.g0[off + k];
             }
         }
@@ -396,10 +426,10 @@ fn reduce_bounds<const C: usize, const D: usize, const U: usize, const R: usize>
 }
 
 /// Continues the last QP with the constraints appended since.
-pub(crate) fn resume_qp<const C: usize, const D: usize, const U: usize, const R: usize>(
-    p: &Problem<'_, C, D>,
-    ws: &mut Workspace<C, D, U, R>,
-    out: &mut DistributionOf<C, D>,
+pub(crate) fn resume_qp<const C: usize, const D: usize, const U: usize, const R: usize, T: Real>(
+    p: &Problem<'_, C, D, T>,
+    ws: &mut Workspace<C, D, U, R, T>,
+    out: &mut DistributionOf<C, D, T>,
 ) -> Result<(), Error> {
     let rq = &mut ws.reduced_qp;
     let status = rq.qp.resume(rq.constraints.len());
@@ -408,11 +438,11 @@ pub(crate) fn resume_qp<const C: usize, const D: usize, const U: usize, const R:
 }
 
 /// Solves the reduced QP whose Hessian is in `h_saved` and rows in `qp.c`, `qp.b`.
-fn run_qp<const C: usize, const D: usize, const U: usize, const R: usize>(
-    p: &Problem<'_, C, D>,
-    ws: &mut Workspace<C, D, U, R>,
+fn run_qp<const C: usize, const D: usize, const U: usize, const R: usize, T: Real>(
+    p: &Problem<'_, C, D, T>,
+    ws: &mut Workspace<C, D, U, R, T>,
     warm: bool,
-    out: &mut DistributionOf<C, D>,
+    out: &mut DistributionOf<C, D, T>,
 ) -> Result<(), Error> {
     let nz = ws.reduction.nz;
     let rq = &mut ws.reduced_qp;
@@ -434,20 +464,18 @@ fn run_qp<const C: usize, const D: usize, const U: usize, const R: usize>(
     Ok(())
 }
 
-fn qp_outcome<const C: usize, const D: usize, const U: usize, const R: usize>(
-    p: &Problem<'_, C, D>,
-    ws: &mut Workspace<C, D, U, R>,
+fn qp_outcome<const C: usize, const D: usize, const U: usize, const R: usize, T: Real>(
+    p: &Problem<'_, C, D, T>,
+    ws: &mut Workspace<C, D, U, R, T>,
     status: QpStatus,
-    out: &mut DistributionOf<C, D>,
+    out: &mut DistributionOf<C, D, T>,
 ) {
     let m = p.grasp.unknowns();
     let nz = ws.reduction.nz;
     let rq = &ws.reduced_qp;
     for i in 0..m {
         ws.g[i] = ws.reduction.g0[i]
-            + (0..nz)
-                .map(|k| ws.reduction.z[i][k] * rq.qp.x[k])
-                .sum::<f64>();
+            + crate::math::sum((0..nz).map(|k| ws.reduction.z[i][k] * rq.qp.x[k]));
     }
     let iterations = rq.qp.iterations;
     let status = match status {
@@ -475,11 +503,11 @@ pub(crate) struct ActiveSet;
 impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod<C, D, U, R>
     for ActiveSet
 {
-    fn solve(
+    fn solve<T: Real>(
         &mut self,
-        p: &Problem<'_, C, D>,
-        ws: &mut Workspace<C, D, U, R>,
-        out: &mut DistributionOf<C, D>,
+        p: &Problem<'_, C, D, T>,
+        ws: &mut Workspace<C, D, U, R, T>,
+        out: &mut DistributionOf<C, D, T>,
     ) -> Outcome {
         let n = p.grasp.contacts.len();
         if p.grasp.friction == FrictionModel::Cone {

@@ -1,11 +1,14 @@
 //! `Method::Clarabel`: Clarabel (interior point, exact second-order cones) as a reference solver
 //! for the force distribution (feature `clarabel`, needs std). Same problem, same result type as
 //! the active-set methods; used to cross-check them. Allocates (Clarabel's sparse matrices).
+//! Clarabel computes in `f64` whatever the problem's scalar: an `f32` problem's numbers are
+//! converted exactly on the way in and its solution rounded once on the way out.
 use std::vec::Vec;
 
 use super::{ForceMethod, Outcome, Problem, Workspace};
 use crate::force::problem::{DistributionOf, SolverFailure, Status};
 use crate::grasp::{ConstraintId, ContactModel, FrictionModel};
+use crate::scalar::Real;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -17,11 +20,11 @@ pub(crate) struct Clarabel;
 impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod<C, D, U, R>
     for Clarabel
 {
-    fn solve(
+    fn solve<T: Real>(
         &mut self,
-        p: &Problem<'_, C, D>,
-        ws: &mut Workspace<C, D, U, R>,
-        out: &mut DistributionOf<C, D>,
+        p: &Problem<'_, C, D, T>,
+        ws: &mut Workspace<C, D, U, R, T>,
+        out: &mut DistributionOf<C, D, T>,
     ) -> Outcome {
         // Clarabel allocates anyway: its result is built by value and moved in.
         *out = solve(p, ws);
@@ -29,10 +32,10 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod
     }
 }
 
-fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
-    problem: &Problem<'_, C, D>,
-    ws: &mut Workspace<C, D, U, R>,
-) -> DistributionOf<C, D> {
+fn solve<const C: usize, const D: usize, const U: usize, const R: usize, T: Real>(
+    problem: &Problem<'_, C, D, T>,
+    ws: &mut Workspace<C, D, U, R, T>,
+) -> DistributionOf<C, D, T> {
     let (grasp, wrench) = (problem.grasp, problem.wrench);
     let m = grasp.unknowns();
     let n = grasp.contacts.len();
@@ -43,18 +46,18 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
     for j in 0..n {
         let (qb, _) = grasp.objective_block(j);
         trace += (0..grasp.contacts[j].model.dim())
-            .map(|k| qb[(k, k)])
+            .map(|k| qb[(k, k)].to_f64())
             .sum::<f64>();
     }
-    let reg = problem.settings.regularization() * (1.0 + trace / m as f64);
+    let reg = problem.settings.regularization().to_f64() * (1.0 + trace / m as f64);
     for j in 0..n {
         let (qb, pb) = grasp.objective_block(j);
         let off = grasp.offset(j);
         let d = grasp.contacts[j].model.dim();
         for a in 0..d {
-            q[off + a] = pb[a];
+            q[off + a] = pb[a].to_f64();
             for b in a..d {
-                let v = qb[(a, b)] + if a == b { reg } else { 0.0 };
+                let v = qb[(a, b)].to_f64() + if a == b { reg } else { 0.0 };
                 if v != 0.0 {
                     pi.push(off + a);
                     pj.push(off + b);
@@ -73,27 +76,27 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
         let off = grasp.offset(j);
         for k in 0..grasp.contacts[j].model.dim() {
             for r in 0..6 {
-                if a[(r, k)] != 0.0 {
+                if a[(r, k)] != T::ZERO {
                     ai.push(r);
                     aj.push(off + k);
-                    av.push(a[(r, k)]);
+                    av.push(a[(r, k)].to_f64());
                 }
             }
         }
     }
-    b.extend_from_slice(wrench.as_slice());
+    b.extend(wrench.iter().map(|w| w.to_f64()));
     row += 6;
     let mut ids: Vec<ConstraintId> = Vec::new();
     grasp.for_each_linear_constraint(|c| {
         let off = grasp.offset(c.contact);
         for k in 0..grasp.contacts[c.contact].model.dim() {
-            if c.coeffs[k] != 0.0 {
+            if c.coeffs[k] != T::ZERO {
                 ai.push(row);
                 aj.push(off + k);
-                av.push(c.coeffs[k]);
+                av.push(c.coeffs[k].to_f64());
             }
         }
-        b.push(c.bound);
+        b.push(c.bound.to_f64());
         ids.push(c.id);
         row += 1;
     });
@@ -109,13 +112,15 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
                 continue;
             }
             let off = grasp.offset(j);
+            let mu = c.mu.to_f64();
             if let ContactModel::SoftFingerCoupled { torsion } = c.model {
+                let torsion = torsion.to_f64();
                 // The coupled limit surface: s = (μ f_z, f_x, f_y, (μ/γ) m_z) in a 4-D cone.
                 for (r, (col, coef)) in [
-                    (off + 2, -c.mu),
+                    (off + 2, -mu),
                     (off, -1.0),
                     (off + 1, -1.0),
-                    (off + 3, -c.mu / torsion),
+                    (off + 3, -mu / torsion),
                 ]
                 .into_iter()
                 .enumerate()
@@ -131,7 +136,7 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
                 continue;
             }
             // s = (μ f_z, f_x, f_y) = −A x  ⇒  A rows −μ e_z, −e_x, −e_y; b = 0.
-            for (r, (col, coef)) in [(off + 2, -c.mu), (off, -1.0), (off + 1, -1.0)]
+            for (r, (col, coef)) in [(off + 2, -mu), (off, -1.0), (off + 1, -1.0)]
                 .into_iter()
                 .enumerate()
             {
@@ -171,7 +176,9 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
     let sol = &ipm.solution;
     match sol.status {
         SolverStatus::Solved | SolverStatus::AlmostSolved => {
-            ws.g[..m].copy_from_slice(&sol.x[..m]);
+            for (g, x) in ws.g[..m].iter_mut().zip(&sol.x[..m]) {
+                *g = T::lit(*x);
+            }
             let mut d = DistributionOf::unsolved(n, Status::Optimal);
             ws.distribution(
                 problem,

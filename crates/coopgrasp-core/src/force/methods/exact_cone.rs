@@ -15,21 +15,24 @@ use crate::force::verify::tangential;
 use crate::grasp::{ConstraintId, ContactModel, LocalConstraint};
 use crate::math;
 use crate::options::Method;
+use crate::scalar::Real;
 
 /// Initial tangent planes per cone.
 const INITIAL_CUTS: usize = 8;
 /// Most refinement rounds.
 const MAX_ROUNDS: usize = 60;
 /// Relative cone tolerance (to `1 + |W|`) at which the refinement stops.
-const CONE_TOLERANCE: f64 = 1e-10;
+fn cone_tolerance<T: Real>() -> T {
+    T::tol(1e-10, 4e-5)
+}
 
 /// The tangent plane `(ux, uy)·f_t ≤ μ f_z` of contact `contact`.
-fn cut(contact: usize, mu: f64, ux: f64, uy: f64, facet: usize) -> LocalConstraint {
+fn cut<T: Real>(contact: usize, mu: T, ux: T, uy: T, facet: usize) -> LocalConstraint<T> {
     LocalConstraint {
         id: ConstraintId::Friction { contact, facet },
         contact,
-        coeffs: [ux, uy, -mu, 0.0, 0.0, 0.0],
-        bound: 0.0,
+        coeffs: [ux, uy, -mu, T::ZERO, T::ZERO, T::ZERO],
+        bound: T::ZERO,
     }
 }
 
@@ -39,11 +42,11 @@ pub(crate) struct ExactCone;
 impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod<C, D, U, R>
     for ExactCone
 {
-    fn solve(
+    fn solve<T: Real>(
         &mut self,
-        p: &Problem<'_, C, D>,
-        ws: &mut Workspace<C, D, U, R>,
-        out: &mut DistributionOf<C, D>,
+        p: &Problem<'_, C, D, T>,
+        ws: &mut Workspace<C, D, U, R, T>,
+        out: &mut DistributionOf<C, D, T>,
     ) -> Outcome {
         let grasp = p.grasp;
         if let Some(contact) = grasp
@@ -70,10 +73,11 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod
             ws.reduced_qp
                 .constraints
                 .retain(|c| !matches!(c.id, ConstraintId::Friction { .. }));
-            let mut directions = [(0.0, 0.0); INITIAL_CUTS];
+            let mut directions = [(T::ZERO, T::ZERO); INITIAL_CUTS];
             for (i, d) in directions.iter_mut().enumerate() {
-                let (s, co) =
-                    math::sin_cos(2.0 * core::f64::consts::PI * i as f64 / INITIAL_CUTS as f64);
+                let (s, co) = math::sin_cos(
+                    T::lit(2.0) * T::pi() * T::lit(i as f64) / T::lit(INITIAL_CUTS as f64),
+                );
                 *d = (co, s);
             }
             for (j, c) in grasp.contacts.iter().enumerate() {
@@ -139,7 +143,7 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod
                 let off = grasp.offset(j);
                 let (fx, fy, fz) = (ws.g[off], ws.g[off + 1], ws.g[off + 2]);
                 let ft = tangential(&ws.g, off);
-                if ft > c.mu * fz + CONE_TOLERANCE * p.scale {
+                if ft > c.mu * fz + cone_tolerance::<T>() * p.scale {
                     violated = true;
                     let facet = ws.reduced_qp.constraints.len();
                     ws.reduced_qp

@@ -4,6 +4,7 @@
 use super::{ForceMethod, Outcome, Problem, Workspace};
 use crate::force::problem::{DistributionOf, NotApplicable, Status};
 use crate::force::verify::most_violated;
+use crate::scalar::Real;
 
 /// The minimum-norm reference.
 pub(crate) struct MinNorm;
@@ -11,11 +12,11 @@ pub(crate) struct MinNorm;
 impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod<C, D, U, R>
     for MinNorm
 {
-    fn solve(
+    fn solve<T: Real>(
         &mut self,
-        p: &Problem<'_, C, D>,
-        ws: &mut Workspace<C, D, U, R>,
-        out: &mut DistributionOf<C, D>,
+        p: &Problem<'_, C, D, T>,
+        ws: &mut Workspace<C, D, U, R, T>,
+        out: &mut DistributionOf<C, D, T>,
     ) -> Outcome {
         if let Err(status) = ws.reduce(p) {
             out.reset(p.grasp.contacts.len(), status);

@@ -9,6 +9,7 @@ use super::reduction::{Reduction, ReductionError};
 use super::terms::ContactTerms;
 use crate::error::Error;
 use crate::grasp::GraspOf;
+use crate::scalar::Real;
 
 pub(crate) mod active_set;
 #[cfg(feature = "clarabel")]
@@ -18,33 +19,36 @@ pub(crate) mod min_norm;
 pub(crate) mod paper;
 
 /// A validated problem: the grasp (already checked), a finite wrench, the settings.
-pub(crate) struct Problem<'a, const C: usize, const D: usize> {
-    pub(crate) grasp: &'a GraspOf<C, D>,
-    pub(crate) wrench: &'a Vector6<f64>,
-    pub(crate) settings: &'a Settings,
+pub(crate) struct Problem<'a, const C: usize, const D: usize, T: Real> {
+    pub(crate) grasp: &'a GraspOf<C, D, T>,
+    pub(crate) wrench: &'a Vector6<T>,
+    pub(crate) settings: &'a Settings<T>,
     /// `1 + |W|`, the scale of relative tolerances.
-    pub(crate) scale: f64,
+    pub(crate) scale: T,
 }
 
 /// The state the methods share between calls (warm starts, the cached reduction, the terms of
 /// the robot state and the reduced QP built from them).
 #[derive(Clone)]
-pub(crate) struct Workspace<const C: usize, const D: usize, const U: usize, const R: usize> {
-    pub(crate) reduction: Reduction<C, U>,
+pub(crate) struct Workspace<const C: usize, const D: usize, const U: usize, const R: usize, T: Real>
+{
+    pub(crate) reduction: Reduction<C, U, T>,
     /// Torque maps and objective blocks of the robot state being solved (valid while
     /// `terms_valid`).
-    pub(crate) terms: ContactTerms<C, D>,
+    pub(crate) terms: ContactTerms<C, D, T>,
     /// Whether `terms` (and the reduced QP's prepared rows) belong to the grasp being solved:
     /// only [`crate::ForceProblem`] keeps them between solves, until a robot state changes.
     pub(crate) terms_valid: bool,
-    pub(crate) reduced_qp: active_set::ReducedQp<U, R>,
+    pub(crate) reduced_qp: active_set::ReducedQp<U, R, T>,
     /// The paper method's reduction buffers.
-    pub(crate) paper: paper::Scratch<U>,
+    pub(crate) paper: paper::Scratch<U, T>,
     /// The unknowns G of the last solution.
-    pub(crate) g: [f64; U],
+    pub(crate) g: [T; U],
 }
 
-impl<const C: usize, const D: usize, const U: usize, const R: usize> Workspace<C, D, U, R> {
+impl<const C: usize, const D: usize, const U: usize, const R: usize, T: Real>
+    Workspace<C, D, U, R, T>
+{
     pub(crate) const fn new() -> Self {
         Workspace {
             reduction: Reduction::new(),
@@ -52,7 +56,7 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> Workspace<C
             terms_valid: false,
             reduced_qp: active_set::ReducedQp::new(),
             paper: paper::Scratch::new(),
-            g: [0.0; U],
+            g: [T::ZERO; U],
         }
     }
 
@@ -71,7 +75,7 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> Workspace<C
     }
 
     /// Computes the terms of `grasp`'s robot state unless they are still valid.
-    pub(crate) fn ensure_terms(&mut self, grasp: &GraspOf<C, D>) {
+    pub(crate) fn ensure_terms(&mut self, grasp: &GraspOf<C, D, T>) {
         if !self.terms_valid {
             self.terms.compute(grasp);
             self.terms_valid = true;
@@ -80,7 +84,7 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> Workspace<C
 
     /// Reduces the equilibrium; an inconsistent wrench or a failed factorisation is the status
     /// to return instead.
-    pub(crate) fn reduce(&mut self, p: &Problem<'_, C, D>) -> Result<(), Status> {
+    pub(crate) fn reduce(&mut self, p: &Problem<'_, C, D, T>) -> Result<(), Status<T>> {
         self.reduction
             .reduce(p.grasp, p.wrench, p.settings.tolerance(), p.scale)
             .map_err(|e| match e {
@@ -97,18 +101,18 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> Workspace<C
     /// null-space part is measured: only for methods that work in the reduction's null space).
     pub(crate) fn distribution(
         &self,
-        p: &Problem<'_, C, D>,
-        status: Status,
+        p: &Problem<'_, C, D, T>,
+        status: Status<T>,
         iterations: usize,
         internal: bool,
-        out: &mut DistributionOf<C, D>,
+        out: &mut DistributionOf<C, D, T>,
     ) {
         let m = p.grasp.unknowns();
         let g = &self.g[..m];
         let internal_force = if internal {
             self.reduction.internal_force(g)
         } else {
-            0.0
+            T::ZERO
         };
         super::result::fill(
             out,
@@ -129,10 +133,10 @@ pub(crate) type Outcome = Result<(), Error>;
 /// One force-distribution method.
 pub(crate) trait ForceMethod<const C: usize, const D: usize, const U: usize, const R: usize> {
     /// Solves `p` using (and updating) the shared workspace, into `out`.
-    fn solve(
+    fn solve<T: Real>(
         &mut self,
-        p: &Problem<'_, C, D>,
-        ws: &mut Workspace<C, D, U, R>,
-        out: &mut DistributionOf<C, D>,
+        p: &Problem<'_, C, D, T>,
+        ws: &mut Workspace<C, D, U, R, T>,
+        out: &mut DistributionOf<C, D, T>,
     ) -> Outcome;
 }

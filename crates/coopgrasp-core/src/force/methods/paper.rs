@@ -26,6 +26,7 @@ use crate::linalg;
 use crate::math;
 use crate::options::Method;
 use crate::qp::QpStatus;
+use crate::scalar::Real;
 
 /// The paper's method.
 pub(crate) struct Paper;
@@ -33,11 +34,11 @@ pub(crate) struct Paper;
 impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod<C, D, U, R>
     for Paper
 {
-    fn solve(
+    fn solve<T: Real>(
         &mut self,
-        p: &Problem<'_, C, D>,
-        ws: &mut Workspace<C, D, U, R>,
-        out: &mut DistributionOf<C, D>,
+        p: &Problem<'_, C, D, T>,
+        ws: &mut Workspace<C, D, U, R, T>,
+        out: &mut DistributionOf<C, D, T>,
     ) -> Outcome {
         let n = p.grasp.contacts.len();
         let Workspace {
@@ -58,18 +59,18 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod
 /// The reduction's buffers, kept between calls (zeroing them each call cost a seventh of a
 /// 3-contact solve; the QR writes every entry it reads).
 #[derive(Clone)]
-pub(crate) struct Scratch<const U: usize> {
-    et: [[f64; 6]; U],
-    z: [[f64; U]; U],
-    u0: [f64; U],
+pub(crate) struct Scratch<const U: usize, T: Real> {
+    et: [[T; 6]; U],
+    z: [[T; U]; U],
+    u0: [T; U],
 }
 
-impl<const U: usize> Scratch<U> {
+impl<const U: usize, T: Real> Scratch<U, T> {
     pub(crate) const fn new() -> Self {
         Scratch {
-            et: [[0.0; 6]; U],
-            z: [[0.0; U]; U],
-            u0: [0.0; U],
+            et: [[T::ZERO; 6]; U],
+            z: [[T::ZERO; U]; U],
+            u0: [T::ZERO; U],
         }
     }
 }
@@ -78,15 +79,15 @@ impl<const U: usize> Scratch<U> {
 /// `reduced` holds the grasp's constraint list (for the verification) and the QP workspace (the
 /// workspace's, not one on the stack) used when more than one design variable is left; `terms`
 /// the torque maps and objective blocks.
-fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
-    problem: &Problem<'_, C, D>,
-    scratch: &mut Scratch<U>,
-    reduced: &mut ReducedQp<U, R>,
-    terms: &ContactTerms<C, D>,
-    g_out: &mut [f64; U],
-) -> Result<Result<usize, Status>, Error> {
+fn solve<const C: usize, const D: usize, const U: usize, const R: usize, T: Real>(
+    problem: &Problem<'_, C, D, T>,
+    scratch: &mut Scratch<U, T>,
+    reduced: &mut ReducedQp<U, R, T>,
+    terms: &ContactTerms<C, D, T>,
+    g_out: &mut [T; U],
+) -> Result<Result<usize, Status<T>>, Error> {
     let (grasp, wrench) = (problem.grasp, problem.wrench);
-    let not_applicable = |r: NotApplicable| Ok(Err(Status::NotApplicable(r)));
+    let not_applicable = |r: NotApplicable<T>| Ok(Err(Status::NotApplicable(r)));
     let n = grasp.contacts.len();
     if n < 2 {
         return not_applicable(NotApplicable::ContactCount {
@@ -98,16 +99,16 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
         if c.model != ContactModel::Point {
             return not_applicable(NotApplicable::ContactModel { contact: j });
         }
-        if (c.rotation.column(2) - nalgebra::Vector3::z()).norm() > 1e-9 {
+        if (c.rotation.column(2) - nalgebra::Vector3::z()).norm() > T::tol(1e-9, 1e-4) {
             return not_applicable(NotApplicable::NormalNotVertical { contact: j });
         }
     }
     let (fx, fy, fz) = (wrench[0], wrench[1], wrench[2]);
-    if !(fz > 0.0) {
+    if !(fz > T::ZERO) {
         return not_applicable(NotApplicable::NonPositiveVerticalForce { fz });
     }
     let k = fx / fz;
-    let mut mu_star = [0.0; C];
+    let mut mu_star = [T::ZERO; C];
     for (j, c) in grasp.contacts.iter().enumerate() {
         if math::abs(k) >= c.mu {
             return not_applicable(NotApplicable::RatioExceedsFriction { ratio: k, mu: c.mu });
@@ -123,16 +124,16 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
         let p = c.position;
         // f = (k f_z, f_y, f_z); columns for f_y and f_z of [F_y; F_z; M]:
         // p × e_y = (−p_z, 0, p_x), p × (k e_x + e_z) = k (0, p_z, −p_y) + (p_y, −p_x, 0)
-        let col_y = [1.0, 0.0, -p.z, 0.0, p.x];
-        let col_z = [0.0, 1.0, p.y, k * p.z - p.x, -k * p.y];
+        let col_y = [T::ONE, T::ZERO, -p.z, T::ZERO, p.x];
+        let col_z = [T::ZERO, T::ONE, p.y, k * p.z - p.x, -k * p.y];
         for r in 0..5 {
             et[2 * j][r] = col_y[r];
             et[2 * j + 1][r] = col_z[r];
         }
-        et[2 * j][5] = 0.0;
-        et[2 * j + 1][5] = 0.0;
+        et[2 * j][5] = T::ZERO;
+        et[2 * j + 1][5] = T::ZERO;
     }
-    let rhs = [fy, fz, wrench[3], wrench[4], wrench[5], 0.0];
+    let rhs = [fy, fz, wrench[3], wrench[4], wrench[5], T::ZERO];
     // The wrench changes k, so nothing of this reduction is reused. Three contacts (the
     // paper's case: 5 equations, 6 unknowns) by Gauss–Jordan elimination, a few hundred flops;
     // other counts, or a rank below 5, by the orthonormal QR reduction (no pseudo-inverse).
@@ -158,14 +159,14 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
             }
         },
     };
-    let to_g = |u: &[f64], g: &mut [f64; U]| {
+    let to_g = |u: &[T], g: &mut [T; U]| {
         for (j, c) in grasp.contacts.iter().enumerate() {
             let f = nalgebra::Vector3::new(k * u[2 * j + 1], u[2 * j], u[2 * j + 1]);
             let fc = c.rotation.transpose() * f;
             g[3 * j..3 * j + 3].copy_from_slice(fc.as_slice());
         }
     };
-    let mut g = [0.0; U];
+    let mut g = [T::ZERO; U];
     to_g(&u0[..], &mut g);
     let (scale, tolerance) = (problem.scale, problem.settings.tolerance());
     let missing = wrench - grasp.wrench_of(&g[..3 * n]);
@@ -176,12 +177,12 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
     }
     // Constraints on u, "c·u ≤ d" (eq. 21/28): |f_y| ≤ μ* f_z, f_z ≥ f_min, torque limits.
     // Each as (contact, coefficients on (f_y, f_z), bound).
-    let mut rows: arrayvec::ArrayVec<(usize, [f64; 2], f64), R> = arrayvec::ArrayVec::new();
+    let mut rows: arrayvec::ArrayVec<(usize, [T; 2], T), R> = arrayvec::ArrayVec::new();
     for j in 0..n {
         for row in [
-            (j, [1.0, -mu_star[j]], 0.0),
-            (j, [-1.0, -mu_star[j]], 0.0),
-            (j, [0.0, -1.0], -grasp.f_min),
+            (j, [T::ONE, -mu_star[j]], T::ZERO),
+            (j, [-T::ONE, -mu_star[j]], T::ZERO),
+            (j, [T::ZERO, -T::ONE], -grasp.f_min),
         ] {
             rows.try_push(row).map_err(|_| Error::CapacityExceeded {
                 what: "paper method constraints",
@@ -202,7 +203,7 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
                 let hat = if robot.limit_total_torque {
                     robot.tau_hat[joint]
                 } else {
-                    0.0
+                    T::ZERO
                 };
                 if rows
                     .try_push((j, [cy, cz], robot.tau_max[joint] - hat))
@@ -220,19 +221,19 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
         }
     }
     // Objective in u: G = T u (contact frame), Q_u = Tᵀ Q T, p_u = Tᵀ p (block per contact).
-    let mut qu = [[[0.0; 2]; 2]; C];
-    let mut pu = [[0.0; 2]; C];
+    let mut qu = [[[T::ZERO; 2]; 2]; C];
+    let mut pu = [[T::ZERO; 2]; C];
     for j in 0..n {
         let (q, p) = &terms.blocks[j];
         let rt = grasp.contacts[j].rotation.transpose();
         // Columns of T_j (contact frame): ∂g/∂f_y = Rᵀ e_y, ∂g/∂f_z = Rᵀ (k e_x + e_z).
         let ty = rt * nalgebra::Vector3::y();
-        let tz = rt * nalgebra::Vector3::new(k, 0.0, 1.0);
+        let tz = rt * nalgebra::Vector3::new(k, T::ZERO, T::ONE);
         let cols = [ty, tz];
         for a in 0..2 {
-            pu[j][a] = (0..3).map(|i| cols[a][i] * p[i]).sum();
+            pu[j][a] = crate::math::sum((0..3).map(|i| cols[a][i] * p[i]));
             for b in 0..2 {
-                let mut s = 0.0;
+                let mut s = T::ZERO;
                 for i in 0..3 {
                     for l in 0..3 {
                         s += cols[a][i] * q[(i, l)] * cols[b][l];
@@ -246,34 +247,34 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
     let mut iterations = 0;
     if nz == 1 {
         // Eqs. 27–29: u = u₀ + N x, minimise a₀x² + a₁x on [b₁, b₂].
-        let mut nvec = [0.0; U];
+        let mut nvec = [T::ZERO; U];
         for (v, row) in nvec.iter_mut().zip(z.iter()).take(m) {
             *v = row[0];
         }
-        let (mut a0, mut a1) = (0.0, 0.0);
+        let (mut a0, mut a1) = (T::ZERO, T::ZERO);
         for j in 0..n {
             let (nj, uj) = ([nvec[2 * j], nvec[2 * j + 1]], [u0[2 * j], u0[2 * j + 1]]);
             for a in 0..2 {
                 a1 += pu[j][a] * nj[a];
                 for b in 0..2 {
-                    a0 += 0.5 * nj[a] * qu[j][a][b] * nj[b];
+                    a0 += T::lit(0.5) * nj[a] * qu[j][a][b] * nj[b];
                     a1 += nj[a] * qu[j][a][b] * uj[b];
                 }
             }
         }
-        let (mut b1, mut b2) = (f64::NEG_INFINITY, f64::INFINITY);
+        let (mut b1, mut b2) = (T::NEG_INFINITY, T::INFINITY);
         for &(j, c, d) in &rows {
             let cn = c[0] * nvec[2 * j] + c[1] * nvec[2 * j + 1];
             let rest = d - (c[0] * u0[2 * j] + c[1] * u0[2 * j + 1]);
-            if math::abs(cn) < 1e-14 {
+            if math::abs(cn) < T::tol(1e-14, 6e-7) {
                 if rest < -tolerance * scale {
                     // Violated whatever x is: the constraint's own interval is the empty set.
                     return not_applicable(NotApplicable::EmptyInterval {
-                        lower: f64::INFINITY,
-                        upper: f64::NEG_INFINITY,
+                        lower: T::INFINITY,
+                        upper: T::NEG_INFINITY,
                     });
                 }
-            } else if cn > 0.0 {
+            } else if cn > T::ZERO {
                 b2 = b2.min(rest / cn);
             } else {
                 b1 = b1.max(rest / cn);
@@ -285,9 +286,9 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
                 upper: b2,
             });
         }
-        let x = if a0 > 1e-14 {
-            (-a1 / (2.0 * a0)).clamp(b1, b2)
-        } else if a1 > 0.0 {
+        let x = if a0 > T::tol(1e-14, 6e-7) {
+            (-a1 / (T::lit(2.0) * a0)).clamp(b1, b2)
+        } else if a1 > T::ZERO {
             b1
         } else {
             b2
@@ -310,7 +311,7 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
         qp.clear_warm_start();
         for r in 0..nz {
             for c in 0..nz {
-                let mut s = 0.0;
+                let mut s = T::ZERO;
                 for j in 0..n {
                     for a in 0..2 {
                         for b in 0..2 {
@@ -318,9 +319,9 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
                         }
                     }
                 }
-                qp.h[r][c] = s + if r == c { 1e-12 } else { 0.0 };
+                qp.h[r][c] = s + if r == c { T::tol(1e-12, 5e-6) } else { T::ZERO };
             }
-            let mut s = 0.0;
+            let mut s = T::ZERO;
             for j in 0..n {
                 for a in 0..2 {
                     let mut qa = pu[j][a];
@@ -348,7 +349,7 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
             }
         }
         for i in 0..m {
-            u[i] = u0[i] + (0..nz).map(|c| z[i][c] * qp.x[c]).sum::<f64>();
+            u[i] = u0[i] + crate::math::sum((0..nz).map(|c| z[i][c] * qp.x[c]));
         }
         iterations = qp.iterations;
     }
@@ -385,13 +386,13 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize>(
 /// unknowns (f_y, f_z) of three contacts, `et` holding the equations as columns) as a line
 /// u = u₀ + x N: Gauss–Jordan elimination with complete pivoting; N has unit norm. `None` when
 /// the system's rank is below 5 (the QR reduction then finds the larger null space).
-fn line_of_solutions<const U: usize>(
-    et: &[[f64; 6]; U],
-    rhs: &[f64; 6],
-) -> Option<([f64; 6], [f64; 6])> {
+fn line_of_solutions<const U: usize, T: Real>(
+    et: &[[T; 6]; U],
+    rhs: &[T; 6],
+) -> Option<([T; 6], [T; 6])> {
     // a[r] = equation r: coefficients of the six unknowns, then the right-hand side.
-    let mut a = [[0.0; 7]; 5];
-    let mut largest: f64 = 0.0;
+    let mut a = [[T::ZERO; 7]; 5];
+    let mut largest: T = T::ZERO;
     for (r, row) in a.iter_mut().enumerate() {
         for c in 0..6 {
             row[c] = et[c][r];
@@ -402,7 +403,7 @@ fn line_of_solutions<const U: usize>(
     let mut pivot_column = [0usize; 5];
     let mut used = [false; 6];
     for r in 0..5 {
-        let (mut best, mut bi, mut bc) = (0.0, r, 0);
+        let (mut best, mut bi, mut bc) = (T::ZERO, r, 0);
         for (i, row) in a.iter().enumerate().skip(r) {
             for c in (0..6).filter(|&c| !used[c]) {
                 if math::abs(row[c]) > best {
@@ -410,13 +411,13 @@ fn line_of_solutions<const U: usize>(
                 }
             }
         }
-        if !(best > 1e-12 * largest) {
+        if !(best > T::tol(1e-12, 5e-6) * largest) {
             return None;
         }
         a.swap(r, bi);
         used[bc] = true;
         pivot_column[r] = bc;
-        let inv = 1.0 / a[r][bc];
+        let inv = T::ONE / a[r][bc];
         for v in a[r].iter_mut() {
             *v *= inv;
         }
@@ -424,7 +425,7 @@ fn line_of_solutions<const U: usize>(
         for (i, row) in a.iter_mut().enumerate() {
             if i != r {
                 let f = row[bc];
-                if f != 0.0 {
+                if f != T::ZERO {
                     for (v, &p) in row.iter_mut().zip(&pivot_row) {
                         *v -= f * p;
                     }
@@ -433,13 +434,13 @@ fn line_of_solutions<const U: usize>(
         }
     }
     let free = used.iter().position(|&u| !u)?;
-    let (mut particular, mut direction) = ([0.0; 6], [0.0; 6]);
-    direction[free] = 1.0;
+    let (mut particular, mut direction) = ([T::ZERO; 6], [T::ZERO; 6]);
+    direction[free] = T::ONE;
     for (r, &c) in pivot_column.iter().enumerate() {
         particular[c] = a[r][6];
         direction[c] = -a[r][free];
     }
-    let norm = math::sqrt(direction.iter().map(|d| d * d).sum::<f64>());
+    let norm = math::sqrt(crate::math::sum(direction.iter().map(|d| *d * *d)));
     for d in direction.iter_mut() {
         *d /= norm;
     }
