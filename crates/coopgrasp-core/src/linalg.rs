@@ -5,7 +5,7 @@
 //!
 //! The matrices live in fixed-capacity storage (a leading `n × n` block of a larger array), so
 //! nothing here allocates. [`Square`] abstracts over the two layouts in use: row-major
-//! `[[f64; C]; R]` arrays and nalgebra's column-major `SMatrix`.
+//! `[[T; C]; R]` arrays and nalgebra's column-major `SMatrix`.
 use nalgebra::SMatrix;
 
 use crate::math;
@@ -44,11 +44,11 @@ impl<const N: usize, T: Real> Square<T> for SMatrix<T, N, N> {
 /// The factorisation broke down: pivot `index` (the diagonal entry before its square root) was
 /// not above the threshold given to [`cholesky_in_place`].
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct NotPositiveDefinite<T: Real = f64> {
+pub struct NotPositiveDefinite {
     /// The row/column where it broke down.
     pub index: usize,
-    /// The pivot found there.
-    pub pivot: T,
+    /// The pivot found there (as `f64` whatever the scalar, for the report).
+    pub pivot: f64,
 }
 
 impl NotPositiveDefinite {

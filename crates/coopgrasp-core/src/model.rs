@@ -219,6 +219,44 @@ impl<T: Real> Model<T> {
         self.joints.iter().position(|j| j.name.as_str() == name)
     }
 
+    /// This model in another scalar, every number rounded once (e.g. a URDF's `f64` model for
+    /// an `f32` target).
+    pub fn cast<U: Real>(&self) -> Model<U> {
+        let c = |x: T| U::lit(x.to_f64());
+        let pose = |p: &Pose<T>| -> Pose<U> {
+            crate::spatial::pose(p.rotation.matrix().map(c), p.translation.vector.map(c))
+        };
+        let mut joints = ArrayVec::new();
+        for j in &self.joints {
+            joints.push(Joint {
+                name: j.name,
+                kind: j.kind,
+                parent: j.parent,
+                placement: pose(&j.placement),
+                inertia: crate::spatial::Inertia {
+                    mass: c(j.inertia.mass),
+                    first_moment: j.inertia.first_moment.map(c),
+                    rotational: j.inertia.rotational.map(c),
+                },
+                limits: JointLimits {
+                    lower: c(j.limits.lower),
+                    upper: c(j.limits.upper),
+                    velocity: c(j.limits.velocity),
+                    effort: c(j.limits.effort),
+                },
+                damping: c(j.damping),
+            });
+        }
+        Model {
+            name: self.name,
+            joints,
+            tool: pose(&self.tool),
+            tool_name: self.tool_name,
+            gravity: self.gravity.map(c),
+            base: pose(&self.base),
+        }
+    }
+
     /// Total mass of the moving bodies.
     pub fn total_mass(&self) -> T {
         self.joints

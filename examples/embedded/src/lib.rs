@@ -13,14 +13,30 @@
 //! heap, nothing of its size on the stack). Output lines: `value <label> <hex bits>` (compared
 //! with the host), `measure <label> <instructions> <peak stack bytes>` (firmware only) and
 //! `size <what> <bytes>`.
+//!
+//! The scalar is `f64`, or `f32` with the feature `f32` (a Cortex-M4F's FPU is single
+//! precision). The inputs are computed in `f64` and rounded once to the scalar, so both builds
+//! see the same problem; `value` lines print each result widened to `f64` (exact).
 #![no_std]
 
 use core::fmt::Write;
 
 use coopgrasp_core::{
     self as cg, Contact, ContactModel, DataOf, DistributionOf, ForceProblemOf, FrictionModel,
-    GraspOf, Method, Model, Pose, RobotTermsOf, Settings, Status,
+    GraspOf, Method, Model, Pose, Real, RobotTermsOf, Settings, Status,
 };
+
+/// The scalar of this build.
+#[cfg(not(feature = "f32"))]
+pub type Scalar = f64;
+/// The scalar of this build.
+#[cfg(feature = "f32")]
+pub type Scalar = f32;
+
+/// `x` in the build's scalar.
+fn s(x: f64) -> Scalar {
+    Scalar::lit(x)
+}
 use nalgebra::{Matrix3, Translation3, Vector3, Vector6};
 
 /// Joints per arm.
@@ -33,13 +49,13 @@ pub const UNKNOWNS: usize = 9;
 pub const ROWS: usize = 64;
 
 /// The force problem at the example's capacity.
-pub type Problem = ForceProblemOf<CONTACTS, DOF, UNKNOWNS, ROWS>;
+pub type Problem = ForceProblemOf<CONTACTS, DOF, UNKNOWNS, ROWS, Scalar>;
 /// The grasp at the example's capacity.
-pub type Grasp = GraspOf<CONTACTS, DOF>;
+pub type Grasp = GraspOf<CONTACTS, DOF, Scalar>;
 /// One arm's workspace.
-pub type Data = DataOf<DOF>;
+pub type Data = DataOf<DOF, Scalar>;
 /// A distribution at the example's capacity.
-pub type Distribution = DistributionOf<CONTACTS, DOF>;
+pub type Distribution = DistributionOf<CONTACTS, DOF, Scalar>;
 
 /// The measurement a platform provides around each call.
 pub trait Meter {
@@ -61,12 +77,12 @@ impl Meter for NoMeter {
 
 /// All the workload's state; see the module documentation.
 pub struct Workload {
-    arms: [Model; CONTACTS],
+    arms: [Model<Scalar>; CONTACTS],
     data: Data,
     grasp: Grasp,
     problem: Problem,
     out: Distribution,
-    tau: [[f64; DOF]; CONTACTS],
+    tau: [[Scalar; DOF]; CONTACTS],
 }
 
 impl Default for Workload {
@@ -84,36 +100,38 @@ impl Workload {
             grasp: Grasp::empty(),
             problem: Problem::unprepared(),
             out: Distribution::unsolved(0, Status::MaxIterations),
-            tau: [[0.0; DOF]; CONTACTS],
+            tau: [[Scalar::ZERO; DOF]; CONTACTS],
         }
     }
 }
 
 /// Arm `j`'s base: on a circle of radius 0.8 m around the object, facing it.
-fn base(j: usize) -> Pose {
+fn base(j: usize) -> Pose<Scalar> {
     let angle = core::f64::consts::TAU * j as f64 / CONTACTS as f64;
-    Pose::from_parts(
+    let pose: Pose = Pose::from_parts(
         Translation3::new(0.8 * libm::cos(angle), 0.8 * libm::sin(angle), 0.0),
         nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), angle + core::f64::consts::PI),
-    )
+    );
+    pose.cast::<Scalar>()
 }
 
 /// Arm `j`'s configuration at time `t`.
-fn configuration(j: usize, t: f64) -> [f64; DOF] {
+fn configuration(j: usize, t: f64) -> [Scalar; DOF] {
     let s = j as f64;
-    [
+    let q: [f64; DOF] = [
         0.1 * s + 0.2 * libm::sin(t),
         0.3 + 0.05 * s,
         -0.6 + 0.1 * libm::cos(t),
         0.2,
         0.4 - 0.05 * s,
         0.1 * t,
-    ]
+    ];
+    q.map(self::s)
 }
 
 /// The object wrench at time `t` (a 2 kg object, slowly moving); with two contacts on the x
 /// axis the moment about it cannot be produced and is left out.
-fn wrench(t: f64, contacts: usize) -> Vector6<f64> {
+fn wrench(t: f64, contacts: usize) -> Vector6<Scalar> {
     let mx = if contacts == 2 {
         0.0
     } else {
@@ -127,11 +145,12 @@ fn wrench(t: f64, contacts: usize) -> Vector6<f64> {
         0.1 * libm::cos(0.7 * t),
         0.05 * libm::sin(0.3 * t),
     )
+    .map(s)
 }
 
 /// Three supports under the object (the paper's setting) or two squeezing contacts.
-fn contacts(n: usize) -> [Contact; CONTACTS] {
-    let mut out = [Contact {
+fn contacts(n: usize) -> [Contact<Scalar>; CONTACTS] {
+    let mut out = [Contact::<f64> {
         position: Vector3::zeros(),
         rotation: Matrix3::identity(),
         model: ContactModel::Point,
@@ -149,13 +168,18 @@ fn contacts(n: usize) -> [Contact; CONTACTS] {
             c.rotation = Matrix3::from_columns(&[x_axis, normal.cross(&x_axis), normal]);
         }
     }
-    out
+    out.map(|c| Contact {
+        position: c.position.map(s),
+        rotation: c.rotation.map(s),
+        model: ContactModel::Point,
+        mu: s(c.mu),
+    })
 }
 
 /// Prints `value <label> <bits>` for each entry.
-fn values(out: &mut impl Write, label: &str, xs: impl IntoIterator<Item = f64>) {
+fn values(out: &mut impl Write, label: &str, xs: impl IntoIterator<Item = Scalar>) {
     for (i, x) in xs.into_iter().enumerate() {
-        let _ = writeln!(out, "value {label}[{i}] {:016x}", x.to_bits());
+        let _ = writeln!(out, "value {label}[{i}] {:016x}", x.to_f64().to_bits());
     }
 }
 
@@ -193,6 +217,7 @@ pub fn run(
     out: &mut impl Write,
     meter: &mut impl Meter,
 ) -> Result<(), cg::Error> {
+    let _ = writeln!(out, "scalar {}", Scalar::NAME);
     let _ = writeln!(
         out,
         "size ForceProblemOf<3,6,9,64> {}",
@@ -200,7 +225,7 @@ pub fn run(
     );
     let _ = writeln!(out, "size GraspOf<3,6> {}", core::mem::size_of::<Grasp>());
     let _ = writeln!(out, "size DataOf<6> {}", core::mem::size_of::<Data>());
-    let _ = writeln!(out, "size Model {}", core::mem::size_of::<Model>());
+    let _ = writeln!(out, "size Model {}", core::mem::size_of::<Model<Scalar>>());
     let _ = writeln!(out, "size Workload {}", core::mem::size_of::<Workload>());
 
     // Each part in a function of its own, so that this frame stays small (the deepest stack is
@@ -241,8 +266,8 @@ fn robot_algorithms(
     // Kinematics and dynamics of arm 1.
     let model = &w.arms[0];
     let q = configuration(0, 0.3);
-    let v = [0.1, -0.2, 0.3, -0.1, 0.2, 0.05];
-    let a = [0.5, 0.1, -0.3, 0.2, -0.1, 0.3];
+    let v = [0.1, -0.2, 0.3, -0.1, 0.2, 0.05].map(s);
+    let a = [0.5, 0.1, -0.3, 0.2, -0.1, 0.3].map(s);
     let data = &mut w.data;
     let pose = measured(out, meter, "forward_kinematics", || {
         cg::forward_kinematics(model, data, &q)
@@ -256,7 +281,7 @@ fn robot_algorithms(
     values(out, "rnea", data.tau().iter().copied());
     measured(out, meter, "crba", || cg::crba(model, data, &q))?;
     values(out, "crba", data.mass_matrix().iter().copied());
-    let tau = [1.0, -2.0, 3.0, 0.5, -0.5, 0.25];
+    let tau = [1.0, -2.0, 3.0, 0.5, -0.5, 0.25].map(s);
     measured(out, meter, "forward_dynamics", || {
         cg::forward_dynamics(model, data, &q, &v, &tau).map(|_| ())
     })?;
@@ -277,8 +302,8 @@ fn force_methods(
     w.grasp.robots.clear();
     for c in &three {
         w.grasp.contacts.push(*c);
-        let mut robot = RobotTermsOf::<DOF>::new(DOF)?;
-        robot.tau_max = [40.0; DOF];
+        let mut robot = RobotTermsOf::<DOF, Scalar>::new(DOF)?;
+        robot.tau_max = [s(40.0); DOF];
         w.grasp.robots.push(Some(robot));
     }
     w.grasp.friction = FrictionModel::Pyramid { facets: 4 };
@@ -361,9 +386,9 @@ fn tick_kinematics(w: &mut Workload, arms: usize, t: f64) -> Result<(), cg::Erro
     for j in 0..arms {
         let model = &w.arms[j];
         let q = configuration(j, t);
-        let v = [0.0; DOF];
+        let v = [Scalar::ZERO; DOF];
         cg::jacobian(model, &mut w.data, &q)?;
-        let mut tau_hat = [0.0; DOF];
+        let mut tau_hat = [Scalar::ZERO; DOF];
         tau_hat.copy_from_slice(cg::rnea(model, &mut w.data, &q, &v, &v)?);
         let robot = w.grasp.robots[j].as_mut().expect("set");
         robot.tau_hat[..DOF].copy_from_slice(&tau_hat);
@@ -378,12 +403,12 @@ fn tick_kinematics(w: &mut Workload, arms: usize, t: f64) -> Result<(), cg::Erro
 /// One controller tick at time `t`: per arm kinematics, Jacobian and inverse dynamics (the
 /// prepared problem gets the new state), one force distribution, then τ = τ̂ + Jᵀf per arm.
 fn tick(w: &mut Workload, arms: usize, t: f64) -> Result<(), cg::Error> {
-    let mut tau_hat = [[0.0; DOF]; CONTACTS];
+    let mut tau_hat = [[Scalar::ZERO; DOF]; CONTACTS];
     for (j, hat) in tau_hat.iter_mut().enumerate().take(arms) {
         let model = &w.arms[j];
         let q = configuration(j, t);
-        let v = [0.01 * j as f64; DOF];
-        let a = [0.0; DOF];
+        let v = [s(0.01 * j as f64); DOF];
+        let a = [Scalar::ZERO; DOF];
         cg::forward_kinematics(model, &mut w.data, &q)?;
         cg::jacobian(model, &mut w.data, &q)?;
         hat.copy_from_slice(cg::rnea(model, &mut w.data, &q, &v, &a)?);
