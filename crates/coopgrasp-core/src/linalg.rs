@@ -151,9 +151,7 @@ pub fn null_space_qr<const U: usize, T: Real>(
         let mut best = k;
         let mut best_norm = -T::ONE;
         for c in k..k_eq {
-            let nrm: T = (k..m)
-                .map(|i| et[i][c] * et[i][c])
-                .fold(-T::ZERO, |a, b| a + b);
+            let nrm: T = (k..m).map(|i| et[i][c] * et[i][c]).sum::<T>();
             if nrm > best_norm {
                 best_norm = nrm;
                 best = c;
@@ -179,7 +177,7 @@ pub fn null_space_qr<const U: usize, T: Real>(
             v[i] = if i < k { T::ZERO } else { et[i][k] };
         }
         v[k] -= alpha;
-        let vnorm2: T = (k..m).map(|i| v[i] * v[i]).fold(-T::ZERO, |a, b| a + b);
+        let vnorm2: T = (k..m).map(|i| v[i] * v[i]).sum::<T>();
         betas[k] = if vnorm2 > T::ZERO {
             T::lit(2.0) / vnorm2
         } else {
@@ -240,20 +238,14 @@ pub fn null_space_qr<const U: usize, T: Real>(
     let mut y = [T::ZERO; 6];
     for a in 0..rank {
         for bb in 0..rank {
-            normal[a][bb] = (a.max(bb)..k_eq)
-                .map(|c| et[a][c] * et[bb][c])
-                .fold(-T::ZERO, |a, b| a + b);
+            normal[a][bb] = (a.max(bb)..k_eq).map(|c| et[a][c] * et[bb][c]).sum::<T>();
         }
-        y[a] = (a..k_eq)
-            .map(|c| et[a][c] * wp[c])
-            .fold(-T::ZERO, |a, b| a + b);
+        y[a] = (a..k_eq).map(|c| et[a][c] * wp[c]).sum::<T>();
     }
     cholesky_in_place(&mut normal, rank, T::ZERO)?;
     cholesky_solve_in_place(&normal, rank, &mut y);
     for i in 0..m {
-        g0[i] = (0..rank)
-            .map(|k| q1[i][k] * y[k])
-            .fold(-T::ZERO, |a, b| a + b);
+        g0[i] = (0..rank).map(|k| q1[i][k] * y[k]).sum::<T>();
     }
     // The pseudo-inverse E⁺ = Q₁ (R₁R₁ᵀ)⁻¹ R₁ Πᵀ, column by column (when asked for).
     let Some(pinv) = pinv else {
@@ -269,9 +261,7 @@ pub fn null_space_qr<const U: usize, T: Real>(
         }
         cholesky_solve_in_place(&normal, rank, &mut yc);
         for i in 0..m {
-            pinv[i][p] = (0..rank)
-                .map(|k| q1[i][k] * yc[k])
-                .fold(-T::ZERO, |a, b| a + b);
+            pinv[i][p] = (0..rank).map(|k| q1[i][k] * yc[k]).sum::<T>();
         }
     }
     Ok(Elimination {

@@ -61,8 +61,3 @@ pub fn wrap_angle<T: Real>(x: T) -> T {
 pub fn floor<T: Real>(x: T) -> T {
     ComplexField::floor(x)
 }
-/// Σ of the items, as `Iterator::sum` on `f64` adds them (from −0, in order).
-#[inline(always)]
-pub fn sum<T: Real>(items: impl Iterator<Item = T>) -> T {
-    items.fold(-T::ZERO, |total, x| total + x)
-}

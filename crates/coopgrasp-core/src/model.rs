@@ -259,10 +259,7 @@ impl<T: Real> Model<T> {
 
     /// Total mass of the moving bodies.
     pub fn total_mass(&self) -> T {
-        self.joints
-            .iter()
-            .map(|j| j.inertia.mass)
-            .fold(-T::ZERO, |a, b| a + b)
+        self.joints.iter().map(|j| j.inertia.mass).sum::<T>()
     }
 }
 

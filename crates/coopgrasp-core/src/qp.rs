@@ -403,7 +403,7 @@ impl<const N: usize, const M: usize, T: Real> QpWorkspaceOf<N, M, T> {
                     }
                 }
                 // Full (primal) step length.
-                let znp: T = crate::math::sum((0..n).map(|i| self.z[i] * np[i]));
+                let znp: T = (0..n).map(|i| self.z[i] * np[i]).sum::<T>();
                 let t2 = if zz > T::tol(1e-20, 1e-9) && znp > T::tol(1e-20, 1e-9) {
                     -self.slack(ip) / znp
                 } else {

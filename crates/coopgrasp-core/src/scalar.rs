@@ -24,6 +24,7 @@ pub trait Real:
     + core::fmt::Debug
     + core::fmt::Display
     + core::fmt::LowerExp
+    + core::iter::Sum
     + 'static
 {
     /// 0.

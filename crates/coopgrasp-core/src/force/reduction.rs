@@ -62,7 +62,7 @@ impl<const C: usize, const U: usize, T: Real> Reduction<C, U, T> {
         if self.cached_geometry.as_slice() == grasp.contacts.as_slice() {
             self.nz = self.cached_nz;
             for i in 0..m {
-                self.g0[i] = crate::math::sum((0..6).map(|c| self.pinv[i][c] * rhs[c]));
+                self.g0[i] = (0..6).map(|c| self.pinv[i][c] * rhs[c]).sum::<T>();
             }
         } else {
             // Aᵀ (m × 6), row-major.
@@ -115,7 +115,7 @@ impl<const C: usize, const U: usize, T: Real> Reduction<C, U, T> {
     pub(crate) fn internal_force(&self, g: &[T]) -> T {
         let mut internal = T::ZERO;
         for col in 0..self.nz {
-            let s: T = crate::math::sum((0..g.len()).map(|i| self.z[i][col] * g[i]));
+            let s: T = (0..g.len()).map(|i| self.z[i][col] * g[i]).sum::<T>();
             internal += s * s;
         }
         crate::math::sqrt(internal)

@@ -58,7 +58,7 @@ pub(crate) fn fill<const C: usize, const D: usize, T: Real>(
         }
         if let (Some(robot), Some(map)) = (&grasp.robots[j], terms.map(j)) {
             for joint in 0..robot.nq {
-                let tau: T = crate::math::sum((0..dim).map(|k| map[(joint, k)] * g[off + k]));
+                let tau: T = (0..dim).map(|k| map[(joint, k)] * g[off + k]).sum::<T>();
                 d.torques[j][joint] = tau;
                 let total = if robot.limit_total_torque {
                     tau + robot.tau_hat[joint]

@@ -56,7 +56,7 @@ fn worst_violation<const C: usize, const D: usize, T: Real>(
     let (offsets, dims) = grasp.offsets_and_dims();
     linear_constraints(&mut |c: LocalConstraint<T>| {
         let (off, dim) = (offsets[c.contact], dims[c.contact]);
-        let lhs: T = crate::math::sum((0..dim).map(|k| c.coeffs[k] * g[off + k]));
+        let lhs: T = (0..dim).map(|k| c.coeffs[k] * g[off + k]).sum::<T>();
         consider(c.id, lhs - c.bound);
     });
     if grasp.friction == FrictionModel::Cone {

@@ -250,8 +250,9 @@ fn prepare_hessian<const C: usize, const D: usize, const U: usize, const R: usiz
     }
     let mut trace = T::ZERO;
     for j in 0..grasp.contacts.len() {
-        trace +=
-            crate::math::sum((0..grasp.contacts[j].model.dim()).map(|k| terms.blocks[j].0[(k, k)]));
+        trace += (0..grasp.contacts[j].model.dim())
+            .map(|k| terms.blocks[j].0[(k, k)])
+            .sum::<T>();
     }
     let reg = p.settings.regularization() * (T::ONE + trace / T::lit(m as f64));
     rq.reg = reg;
@@ -475,7 +476,9 @@ fn qp_outcome<const C: usize, const D: usize, const U: usize, const R: usize, T:
     let rq = &ws.reduced_qp;
     for i in 0..m {
         ws.g[i] = ws.reduction.g0[i]
-            + crate::math::sum((0..nz).map(|k| ws.reduction.z[i][k] * rq.qp.x[k]));
+            + (0..nz)
+                .map(|k| ws.reduction.z[i][k] * rq.qp.x[k])
+                .sum::<T>();
     }
     let iterations = rq.qp.iterations;
     let status = match status {

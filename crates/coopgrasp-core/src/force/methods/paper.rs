@@ -231,7 +231,7 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize, T: Real
         let tz = rt * nalgebra::Vector3::new(k, T::ZERO, T::ONE);
         let cols = [ty, tz];
         for a in 0..2 {
-            pu[j][a] = crate::math::sum((0..3).map(|i| cols[a][i] * p[i]));
+            pu[j][a] = (0..3).map(|i| cols[a][i] * p[i]).sum::<T>();
             for b in 0..2 {
                 let mut s = T::ZERO;
                 for i in 0..3 {
@@ -349,7 +349,7 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize, T: Real
             }
         }
         for i in 0..m {
-            u[i] = u0[i] + crate::math::sum((0..nz).map(|c| z[i][c] * qp.x[c]));
+            u[i] = u0[i] + (0..nz).map(|c| z[i][c] * qp.x[c]).sum::<T>();
         }
         iterations = qp.iterations;
     }
@@ -440,7 +440,7 @@ fn line_of_solutions<const U: usize, T: Real>(
         particular[c] = a[r][6];
         direction[c] = -a[r][free];
     }
-    let norm = math::sqrt(crate::math::sum(direction.iter().map(|d| *d * *d)));
+    let norm = math::sqrt(direction.iter().map(|d| *d * *d).sum::<T>());
     for d in direction.iter_mut() {
         *d /= norm;
     }
