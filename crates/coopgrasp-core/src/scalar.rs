@@ -126,10 +126,49 @@ impl Real for f32 {
     }
     #[inline(always)]
     fn sin_and_cos(self) -> (Self, Self) {
-        libm::sincosf(self)
+        sin_cos_f32(self)
     }
     #[inline(always)]
     fn is_nan(self) -> bool {
         f32::is_nan(self)
     }
+}
+
+/// (sin x, cos x) in `f32` arithmetic only: Cephes' `sinf`/`cosf` (three-part Cody–Waite
+/// reduction by π/4, degree-7 and degree-8 polynomials), for |x| < 8192; beyond (and for NaN and
+/// ±∞) libm's `sincosf`.
+///
+/// Written here because libm's `sincosf` (musl's) evaluates its kernels in `f64`, which a
+/// Cortex-M4F does in software: ≈ 1,700 instructions per call, 6 per joint pass, half of a
+/// two-arm `f32` controller tick (docs/embedded.md). This one is ≈ 50 instructions on the FPU;
+/// `tests/scalar.rs` bounds its error against `f64`: ≤ 1 ulp of 1 (`f32::EPSILON`) on
+/// [−100, 100] and at the octant boundaries (measured 7.7e-8).
+fn sin_cos_f32(x: f32) -> (f32, f32) {
+    const FOUR_OVER_PI: f32 = 1.273_239_5;
+    const DP1: f32 = 0.785_156_25;
+    const DP2: f32 = 2.418_756_5e-4;
+    const DP3: f32 = 3.774_895e-8;
+    let ax = if x < 0.0 { -x } else { x };
+    if !(ax < 8192.0) {
+        return libm::sincosf(x);
+    }
+    // The octant, made even: ax = j·π/4 + z with |z| ≤ π/4.
+    let mut j = (ax * FOUR_OVER_PI) as u32;
+    let mut y = j as f32;
+    if j & 1 == 1 {
+        j += 1;
+        y += 1.0;
+    }
+    let z = ((ax - y * DP1) - y * DP2) - y * DP3;
+    let zz = z * z;
+    let sin_z = ((-1.951_529_6e-4 * zz + 8.332_161e-3) * zz - 1.666_665_5e-1) * zz * z + z;
+    let cos_z =
+        ((2.443_315_7e-5 * zz - 1.388_731_6e-3) * zz + 4.166_664_6e-2) * zz * zz - 0.5 * zz + 1.0;
+    let (sin, cos) = match j & 7 {
+        0 => (sin_z, cos_z),
+        2 => (cos_z, -sin_z),
+        4 => (-sin_z, -cos_z),
+        _ => (-cos_z, sin_z),
+    };
+    (if x < 0.0 { -sin } else { sin }, cos)
 }

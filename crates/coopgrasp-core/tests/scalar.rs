@@ -281,3 +281,27 @@ fn force_distributions_in_f32_agree_with_f64_and_are_certified_in_f64() {
         "an f32 result violates a constraint by {worst_violation:.2e} of (1 + |W|) > {tolerance:e}"
     );
 }
+
+#[test]
+fn the_f32_sine_and_cosine_are_within_one_ulp_of_one() {
+    // 1e6 points on [-100, 100], and the octant boundaries.
+    let mut worst = 0.0f64;
+    let mut check = |x: f32| {
+        let (s, c) = <f32 as Real>::sin_and_cos(x);
+        let (s64, c64) = f64::from(x).sin_cos();
+        worst = worst
+            .max((f64::from(s) - s64).abs())
+            .max((f64::from(c) - c64).abs());
+    };
+    for i in 0..=1_000_000 {
+        check(-100.0 + 200.0 * (i as f32) / 1e6);
+    }
+    for k in -64..=64 {
+        let boundary = k as f32 * std::f32::consts::FRAC_PI_4;
+        for d in [-2.0f32, -1.0, 0.0, 1.0, 2.0] {
+            check(boundary + d * f32::EPSILON * boundary.abs().max(1.0));
+        }
+    }
+    println!("f32 sin/cos: worst absolute error {worst:.2e}");
+    assert!(worst <= f64::from(f32::EPSILON), "{worst:.3e}");
+}
