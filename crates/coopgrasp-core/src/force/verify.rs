@@ -56,7 +56,13 @@ fn worst_violation<const C: usize, const D: usize, T: Real>(
     let (offsets, dims) = grasp.offsets_and_dims();
     linear_constraints(&mut |c: LocalConstraint<T>| {
         let (off, dim) = (offsets[c.contact], dims[c.contact]);
-        let lhs: T = (0..dim).map(|k| c.coeffs[k] * g[off + k]).sum::<T>();
+        // Over zipped slices: no bounds check per term, so that LLVM unrolls it (bit-identical
+        // to the indexed sum: same terms, same order).
+        let lhs: T = c.coeffs[..dim]
+            .iter()
+            .zip(&g[off..off + dim])
+            .map(|(a, x)| *a * *x)
+            .sum::<T>();
         consider(c.id, lhs - c.bound);
     });
     if grasp.friction == FrictionModel::Cone {
