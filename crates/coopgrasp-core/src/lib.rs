@@ -38,7 +38,8 @@
 //! are the host defaults ([`MAX_DOF`] = 16 joints, [`MAX_CONTACTS`] = 8 contacts, 48
 //! unknowns, 384 rows: a [`ForceSolver`] is ≈ 360 kB, box it); a problem beyond a capacity is
 //! an [`Error`] naming it, never a panic. For a microcontroller, e.g. three point contacts on
-//! 6-joint arms: `ForceProblemOf<3, 6, 9, 64>` (24.0 kB on a 32-bit target), `GraspOf<3, 6>`,
+//! 6-joint arms: `ForceProblemOf<3, 6, 9, 64>` (24.0 kB on a 32-bit target; 13.0 kB as
+//! `ForceProblemOf<3, 6, 9, 64, f32>`), `GraspOf<3, 6>`,
 //! `DataOf<6>`; their `const fn` constructors ([`ForceProblemOf::unprepared`],
 //! [`ForceSolverOf::new_const`], [`DataOf::empty`], [`GraspOf::empty`], [`Model::empty`]) build
 //! them in `static`s with no stack temporary, and the `*_into` builders
