@@ -110,6 +110,16 @@ pub enum Error {
         /// What is wrong.
         message: &'static str,
     },
+    /// A finite number that the scalar converted to cannot hold (e.g. 1e39 in `f32`).
+    #[error("{what}: {value:e} does not fit in {scalar} (it would become infinite)")]
+    OutOfRange {
+        /// Which value.
+        what: &'static str,
+        /// The value as given.
+        value: f64,
+        /// The scalar it was converted to.
+        scalar: &'static str,
+    },
     /// The roll–pitch–yaw analytic Jacobian is singular (pitch θ = ±π/2).
     #[error(
         "roll-pitch-yaw representation singular: pitch {pitch} rad is within {tolerance} of ±π/2"
@@ -186,4 +196,22 @@ pub fn check_finite<T: crate::scalar::Real>(what: &'static str, x: &[T]) -> Resu
         }
     }
     Ok(())
+}
+
+/// `x` converted to the scalar `U`, or [`Error::OutOfRange`] naming `what` when a finite `x`
+/// would become infinite (±∞ and NaN convert as they are).
+pub fn convert<T: crate::scalar::Real, U: crate::scalar::Real>(
+    what: &'static str,
+    x: T,
+) -> Result<U, Error> {
+    let value = x.to_f64();
+    let converted = U::lit(value);
+    if value.is_finite() && !converted.is_finite() {
+        return Err(Error::OutOfRange {
+            what,
+            value,
+            scalar: U::NAME,
+        });
+    }
+    Ok(converted)
 }

@@ -91,28 +91,37 @@ impl<T: Real> MdhJoint<T> {
         self
     }
 
-    /// This row in another scalar (each number converted once, e.g. an `f64` table to `f32`).
-    pub fn cast<U: Real>(&self) -> MdhJoint<U> {
-        let c = |x: T| U::lit(x.to_f64());
-        MdhJoint {
+    /// This row in another scalar (each number converted once, e.g. an `f64` table to `f32`);
+    /// a finite number the scalar cannot hold is [`Error::OutOfRange`].
+    pub fn cast<U: Real>(&self) -> Result<MdhJoint<U>, Error> {
+        use crate::error::convert;
+        let mut com = Vector3::zeros();
+        for (o, x) in com.iter_mut().zip(self.com.iter()) {
+            *o = convert("centre of mass", *x)?;
+        }
+        let mut inertia = Matrix3::zeros();
+        for (o, x) in inertia.iter_mut().zip(self.inertia.iter()) {
+            *o = convert("inertia", *x)?;
+        }
+        Ok(MdhJoint {
             name: self.name,
             sigma: self.sigma,
-            gamma: c(self.gamma),
-            b: c(self.b),
-            alpha: c(self.alpha),
-            d: c(self.d),
-            theta: c(self.theta),
-            r: c(self.r),
-            mass: c(self.mass),
-            com: self.com.map(c),
-            inertia: self.inertia.map(c),
+            gamma: convert("gamma", self.gamma)?,
+            b: convert("b", self.b)?,
+            alpha: convert("alpha", self.alpha)?,
+            d: convert("d", self.d)?,
+            theta: convert("theta", self.theta)?,
+            r: convert("r", self.r)?,
+            mass: convert("mass", self.mass)?,
+            com,
+            inertia,
             limits: JointLimits {
-                lower: c(self.limits.lower),
-                upper: c(self.limits.upper),
-                velocity: c(self.limits.velocity),
-                effort: c(self.limits.effort),
+                lower: convert("lower limit", self.limits.lower)?,
+                upper: convert("upper limit", self.limits.upper)?,
+                velocity: convert("velocity limit", self.limits.velocity)?,
+                effort: convert("effort limit", self.limits.effort)?,
             },
-        }
+        })
     }
 
     /// The constant part of eq. 1 (joint variable zero).

@@ -220,11 +220,29 @@ impl<T: Real> Model<T> {
     }
 
     /// This model in another scalar, every number rounded once (e.g. a URDF's `f64` model for
-    /// an `f32` target).
-    pub fn cast<U: Real>(&self) -> Model<U> {
-        let c = |x: T| U::lit(x.to_f64());
-        let pose = |p: &Pose<T>| -> Pose<U> {
-            crate::spatial::pose(p.rotation.matrix().map(c), p.translation.vector.map(c))
+    /// an `f32` target); a finite number the scalar cannot hold is [`crate::Error::OutOfRange`].
+    pub fn cast<U: Real>(&self) -> Result<Model<U>, crate::Error> {
+        use crate::error::convert;
+        let vector = |what, v: &Vector3<T>| -> Result<Vector3<U>, crate::Error> {
+            Ok(Vector3::new(
+                convert(what, v.x)?,
+                convert(what, v.y)?,
+                convert(what, v.z)?,
+            ))
+        };
+        let matrix =
+            |what, m: &nalgebra::Matrix3<T>| -> Result<nalgebra::Matrix3<U>, crate::Error> {
+                let mut out = nalgebra::Matrix3::zeros();
+                for (o, x) in out.iter_mut().zip(m.iter()) {
+                    *o = convert(what, *x)?;
+                }
+                Ok(out)
+            };
+        let pose = |what, p: &Pose<T>| -> Result<Pose<U>, crate::Error> {
+            Ok(crate::spatial::pose(
+                matrix(what, p.rotation.matrix())?,
+                vector(what, &p.translation.vector)?,
+            ))
         };
         let mut joints = ArrayVec::new();
         for j in &self.joints {
@@ -232,29 +250,29 @@ impl<T: Real> Model<T> {
                 name: j.name,
                 kind: j.kind,
                 parent: j.parent,
-                placement: pose(&j.placement),
+                placement: pose("joint placement", &j.placement)?,
                 inertia: crate::spatial::Inertia {
-                    mass: c(j.inertia.mass),
-                    first_moment: j.inertia.first_moment.map(c),
-                    rotational: j.inertia.rotational.map(c),
+                    mass: convert("joint mass", j.inertia.mass)?,
+                    first_moment: vector("joint first moment of mass", &j.inertia.first_moment)?,
+                    rotational: matrix("joint rotational inertia", &j.inertia.rotational)?,
                 },
                 limits: JointLimits {
-                    lower: c(j.limits.lower),
-                    upper: c(j.limits.upper),
-                    velocity: c(j.limits.velocity),
-                    effort: c(j.limits.effort),
+                    lower: convert("joint lower limit", j.limits.lower)?,
+                    upper: convert("joint upper limit", j.limits.upper)?,
+                    velocity: convert("joint velocity limit", j.limits.velocity)?,
+                    effort: convert("joint effort limit", j.limits.effort)?,
                 },
-                damping: c(j.damping),
+                damping: convert("joint damping", j.damping)?,
             });
         }
-        Model {
+        Ok(Model {
             name: self.name,
             joints,
-            tool: pose(&self.tool),
+            tool: pose("tool", &self.tool)?,
             tool_name: self.tool_name,
-            gravity: self.gravity.map(c),
-            base: pose(&self.base),
-        }
+            gravity: vector("gravity", &self.gravity)?,
+            base: pose("base", &self.base)?,
+        })
     }
 
     /// Total mass of the moving bodies.

@@ -129,7 +129,11 @@ pub fn paper_arm_into<T: Real>(world_from_base: Pose<T>, model: &mut Model<T>) {
             .body(MASSES[5], Vector3::new(0.0, 0.0, l5 + l6 / 2.0), diag(5))
             .limits(rev(-PI, PI)),
     ];
-    let rows = rows.map(|row| row.cast::<T>());
+    // The table's numbers are small: they fit either scalar.
+    let rows = rows.map(|row| {
+        row.cast::<T>()
+            .expect("the paper arm's table fits the scalar")
+    });
     let tool = Pose::from_parts(
         Translation3::new(T::ZERO, T::ZERO, T::lit(l5 + l6)),
         Default::default(),

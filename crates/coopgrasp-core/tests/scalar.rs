@@ -46,8 +46,8 @@ fn robot_algorithms_in_f32_agree_with_f64() {
     let mut worst = [0.0f64; 5];
     for (name, model64) in common::robots() {
         // The f64 reference on the f32 model's own (rounded) numbers.
-        let model32: Model<f32> = model64.cast();
-        let model64: Model<f64> = model32.cast();
+        let model32: Model<f32> = model64.cast().unwrap();
+        let model64: Model<f64> = model32.cast().unwrap();
         let n = model64.nq();
         let mut d64 = Data::new(&model64);
         let mut d32 = Data::<f32>::new(&model32);
@@ -304,4 +304,42 @@ fn the_f32_sine_and_cosine_are_within_one_ulp_of_one() {
     }
     println!("f32 sin/cos: worst absolute error {worst:.2e}");
     assert!(worst <= f64::from(f32::EPSILON), "{worst:.3e}");
+}
+
+#[test]
+fn a_number_the_scalar_cannot_hold_is_an_error_naming_it() {
+    // Unlimited joints stay unlimited in f32 (±∞ converts as it is) ...
+    let arm = cg::paper_arm();
+    let unlimited = arm.cast::<f32>().unwrap();
+    assert!(unlimited.joints()[0].limits.effort.is_infinite());
+    // ... but a finite number beyond f32's range is refused, not turned into ∞.
+    let heavy = cg::mdh::MdhJoint::new("heavy", cg::mdh::Sigma::Revolute).body(
+        1e39,
+        nalgebra::Vector3::zeros(),
+        nalgebra::Matrix3::identity(),
+    );
+    match heavy.cast::<f32>() {
+        Err(cg::Error::OutOfRange {
+            what,
+            value,
+            scalar,
+        }) => {
+            assert_eq!((what, value, scalar), ("mass", 1e39, "f32"));
+        }
+        other => panic!("expected OutOfRange, got {other:?}"),
+    }
+    let model = cg::mdh::model_from_rows(
+        "heavy",
+        cg::Pose::identity(),
+        &[heavy],
+        cg::Pose::identity(),
+        Model::<f64>::DEFAULT_GRAVITY,
+    )
+    .unwrap();
+    let err = model.cast::<f32>().unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("joint mass: 1e39 does not fit in f32"),
+        "{err}"
+    );
 }
