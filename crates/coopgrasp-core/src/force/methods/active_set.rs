@@ -416,12 +416,13 @@ fn reduce_bounds<const C: usize, const D: usize, const U: usize, const R: usize,
     let bounds = &mut rq.qp.b[from..from + constraints.len()];
     for (con, bound) in constraints.iter().zip(bounds) {
         let (off, d) = (offsets[con.contact], dims[con.contact]);
-        let mut ag0 = T::ZERO;
-        for (k, &a) in con.coeffs[..d].iter().enumerate() {
-            if a != T::ZERO {
-                ag0 += a * reduction.g0[off + k];
-            }
-        }
+        // Every term, zeros included, without a branch per coefficient (the zero pattern is
+        // unpredictable): bit-identical to summing only the non-zero ones, since G₀ is finite
+        // and adding ±0 to a sum that starts at +0 changes nothing.
+        let ag0 = con.coeffs[..d]
+            .iter()
+            .zip(&reduction.g0[off..off + d])
+            .fold(T::ZERO, |sum, (a, g0)| sum + *a * *g0);
         *bound = -(con.bound - ag0);
     }
 }
