@@ -115,12 +115,7 @@ impl<T: Real> MdhJoint<T> {
             mass: convert("mass", self.mass)?,
             com,
             inertia,
-            limits: JointLimits {
-                lower: convert("lower limit", self.limits.lower)?,
-                upper: convert("upper limit", self.limits.upper)?,
-                velocity: convert("velocity limit", self.limits.velocity)?,
-                effort: convert("effort limit", self.limits.effort)?,
-            },
+            limits: self.limits.cast()?,
         })
     }
 

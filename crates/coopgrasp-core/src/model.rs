@@ -66,6 +66,20 @@ impl<T: Real> JointLimits<T> {
     };
 }
 
+impl<T: Real> JointLimits<T> {
+    /// These limits in another scalar (±∞ stays ±∞); a finite limit the scalar cannot hold is
+    /// [`crate::Error::OutOfRange`].
+    pub fn cast<U: Real>(&self) -> Result<JointLimits<U>, crate::Error> {
+        use crate::error::convert;
+        Ok(JointLimits {
+            lower: convert("lower limit", self.lower)?,
+            upper: convert("upper limit", self.upper)?,
+            velocity: convert("velocity limit", self.velocity)?,
+            effort: convert("effort limit", self.effort)?,
+        })
+    }
+}
+
 impl<T: Real> Default for JointLimits<T> {
     fn default() -> Self {
         Self::UNLIMITED
@@ -256,12 +270,7 @@ impl<T: Real> Model<T> {
                     first_moment: vector("joint first moment of mass", &j.inertia.first_moment)?,
                     rotational: matrix("joint rotational inertia", &j.inertia.rotational)?,
                 },
-                limits: JointLimits {
-                    lower: convert("joint lower limit", j.limits.lower)?,
-                    upper: convert("joint upper limit", j.limits.upper)?,
-                    velocity: convert("joint velocity limit", j.limits.velocity)?,
-                    effort: convert("joint effort limit", j.limits.effort)?,
-                },
+                limits: j.limits.cast()?,
                 damping: convert("joint damping", j.damping)?,
             });
         }

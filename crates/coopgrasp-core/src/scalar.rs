@@ -35,12 +35,6 @@ pub trait Real:
     const INFINITY: Self;
     /// −∞.
     const NEG_INFINITY: Self;
-    /// Not a number.
-    const NAN: Self;
-    /// Machine epsilon (the gap between 1 and the next representable number).
-    const EPSILON: Self;
-    /// The largest finite value.
-    const MAX: Self;
     /// −9.81 m/s², the z component of standard gravity, z up (for the `const` default of a
     /// model's gravity).
     const NEG_STANDARD_GRAVITY: Self;
@@ -71,9 +65,6 @@ impl Real for f64 {
     const ONE: Self = 1.0;
     const INFINITY: Self = f64::INFINITY;
     const NEG_INFINITY: Self = f64::NEG_INFINITY;
-    const NAN: Self = f64::NAN;
-    const EPSILON: Self = f64::EPSILON;
-    const MAX: Self = f64::MAX;
     const NEG_STANDARD_GRAVITY: Self = -9.81;
     const NAME: &'static str = "f64";
     const DEFAULT_TOLERANCE: Self = 1e-9;
@@ -105,9 +96,6 @@ impl Real for f32 {
     const ONE: Self = 1.0;
     const INFINITY: Self = f32::INFINITY;
     const NEG_INFINITY: Self = f32::NEG_INFINITY;
-    const NAN: Self = f32::NAN;
-    const EPSILON: Self = f32::EPSILON;
-    const MAX: Self = f32::MAX;
     const NEG_STANDARD_GRAVITY: Self = -9.81;
     const NAME: &'static str = "f32";
     const DEFAULT_TOLERANCE: Self = 1e-4;
