@@ -221,8 +221,10 @@ pub fn gravity_torques<'d, const D: usize, T: Real>(
 /// Jacobian (`data.jacobian`), its drift J̇q̇ (returned), the mass matrix (`data.mass_matrix`)
 /// and the nonlinear effects H(q, q̇) (`data.nle`) — from one forward-kinematics pass instead
 /// of one per algorithm (the model plant evaluates all five for every arm at every RK4
-/// stage). Each equals, bit for bit, what [`crate::forward_kinematics`],
-/// [`crate::jacobian`], [`crate::jacobian_drift`], [`crba`] and [`nonlinear_effects`] give.
+/// stage). The placement, Jacobian, mass matrix and nonlinear effects equal, bit for bit, what
+/// [`crate::forward_kinematics`], [`crate::jacobian`], [`crba`] and [`nonlinear_effects`]
+/// give; the drift comes from RNEA's velocity pass (gravity taken out) and equals
+/// [`crate::jacobian_drift`]'s to rounding (≤ 2e-15·(1 + |J̇q̇| + |g|), tested).
 /// `q`, `v`: `nq` each.
 pub fn dynamics_terms<const D: usize, T: Real>(
     model: &Model<T>,
@@ -236,10 +238,30 @@ pub fn dynamics_terms<const D: usize, T: Real>(
     fk_unchecked(model, data, q);
     let tool = data.world_from_tool;
     crate::kinematics::jacobian_placed(model, data);
-    let drift = crate::kinematics::drift_placed(model, data, v);
     crba_unchecked(model, data);
-    // RNEA's forward pass overwrites the velocities and accelerations the drift left.
     rnea_forward_placed(model, data, v, None, true);
+    // The drift from RNEA's own forward pass (q̈ = 0): its accelerations carry the uniform
+    // field −g on top of J̇q̇, which a rigid motion transports unchanged (no angular part), so
+    // it is taken out in world axes — one velocity pass fewer.
+    let drift = if n == 0 {
+        Vector6::zeros()
+    } else {
+        let with_gravity = crate::kinematics::tool_drift(
+            model,
+            data,
+            &data.velocity[n - 1],
+            &data.acceleration[n - 1],
+        );
+        let linear = with_gravity.fixed_rows::<3>(0) + model.gravity;
+        Vector6::new(
+            linear.x,
+            linear.y,
+            linear.z,
+            with_gravity[3],
+            with_gravity[4],
+            with_gravity[5],
+        )
+    };
     rnea_backward(model, data);
     data.nle[..n].copy_from_slice(&data.tau[..n]);
     Ok((tool, drift))

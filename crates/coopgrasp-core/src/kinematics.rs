@@ -218,8 +218,25 @@ pub(crate) fn drift_placed<const D: usize, T: Real>(
     if n == 0 {
         return Vector6::zeros();
     }
-    let vt = act_inv_motion(&model.tool, &data.velocity[n - 1]);
-    let at = act_inv_motion(&model.tool, &data.acceleration[n - 1]);
+    tool_drift(
+        model,
+        data,
+        &data.velocity[n - 1],
+        &data.acceleration[n - 1],
+    )
+}
+
+/// The tool's classical acceleration `[a; α]` in world axes from the last joint's spatial
+/// velocity and acceleration (its own frame) — J̇q̇ when the joint accelerations are zero.
+#[inline(always)]
+pub(crate) fn tool_drift<const D: usize, T: Real>(
+    model: &Model<T>,
+    data: &DataOf<D, T>,
+    last_velocity: &Motion<T>,
+    last_acceleration: &Motion<T>,
+) -> Vector6<T> {
+    let vt = act_inv_motion(&model.tool, last_velocity);
+    let at = act_inv_motion(&model.tool, last_acceleration);
     let r = data.world_from_tool.rotation.matrix();
     let lin = r * (at.linear + vt.angular.cross(&vt.linear));
     let ang = r * at.angular;

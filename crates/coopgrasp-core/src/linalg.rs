@@ -99,6 +99,16 @@ pub fn cholesky_in_place<M: Square<T>, T: Real>(
 /// Solves `L Lᵀ x = b` in place (`x` holds `b` on entry), with `L` from [`cholesky_in_place`].
 #[inline]
 pub fn cholesky_solve_in_place<M: Square<T>, T: Real>(l: &M, n: usize, x: &mut [T]) {
+    forward_substitute_in_place(l, n, x);
+    back_substitute_in_place(l, n, x);
+}
+
+/// Solves `L y = b` in place (`x` holds `b` on entry, `y` after), `L` the lower triangle of the
+/// leading `n × n` block (from [`cholesky_in_place`]). With [`back_substitute_in_place`] it is
+/// [`cholesky_solve_in_place`]; alone, `|y|²` = `bᵀ(L Lᵀ)⁻¹b`, so `L⁻¹B` gives `Bᵀ A⁻¹ B` as a
+/// product of one factor with itself (a Schur complement that stays symmetric).
+#[inline]
+pub fn forward_substitute_in_place<M: Square<T>, T: Real>(l: &M, n: usize, x: &mut [T]) {
     for i in 0..n {
         let mut s = x[i];
         for k in 0..i {
@@ -106,12 +116,113 @@ pub fn cholesky_solve_in_place<M: Square<T>, T: Real>(l: &M, n: usize, x: &mut [
         }
         x[i] = s / l.at(i, i);
     }
+}
+
+/// Solves `Lᵀ x = y` in place (`x` holds `y` on entry), `L` as in
+/// [`forward_substitute_in_place`].
+#[inline]
+pub fn back_substitute_in_place<M: Square<T>, T: Real>(l: &M, n: usize, x: &mut [T]) {
     for i in (0..n).rev() {
         let mut s = x[i];
         for k in (i + 1)..n {
             s -= l.at(k, i) * x[k];
         }
         x[i] = s / l.at(i, i);
+    }
+}
+
+/// `a[..n] · b[..n]` in four interleaved partial sums (vectorised; the summation order
+/// differs from a left-to-right sum in the last bits).
+#[inline(always)]
+pub fn dot_interleaved<T: Real>(a: &[T], b: &[T], n: usize) -> T {
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut partial = [T::ZERO; 4];
+    let (a4, b4) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (a_rest, b_rest) = (a4.remainder(), b4.remainder());
+    for (x, y) in a4.zip(b4) {
+        for k in 0..4 {
+            partial[k] += x[k] * y[k];
+        }
+    }
+    let mut tail = T::ZERO;
+    for (x, y) in a_rest.iter().zip(b_rest) {
+        tail += *x * *y;
+    }
+    (partial[0] + partial[1]) + (partial[2] + partial[3]) + tail
+}
+
+/// Cholesky `A = L Lᵀ` of the leading `n × n` block of row-major rows, in place, as
+/// [`cholesky_in_place`] (lower triangle read, `L` left there, same failure rule) but with the
+/// pivots' reciprocals kept in `reciprocal[..n]` for [`cholesky_rows_solve_in_place`], and
+/// row-by-row dot products over contiguous slices ([`dot_interleaved`]). For the repeated
+/// factorisations of a simulation step, where [`cholesky_in_place`]'s element access and
+/// dependent divisions are what the time goes to.
+#[inline]
+pub fn cholesky_rows_in_place<const C: usize, T: Real>(
+    a: &mut [[T; C]],
+    n: usize,
+    min_pivot: T,
+    reciprocal: &mut [T],
+) -> Result<(), NotPositiveDefinite> {
+    for i in 0..n {
+        let (done, rest) = a.split_at_mut(i);
+        let row = &mut rest[0];
+        for k in 0..i {
+            let s = row[k] - dot_interleaved(&row[..k], &done[k][..k], k);
+            row[k] = s * reciprocal[k];
+        }
+        let d = row[i] - dot_interleaved(&row[..i], &row[..i], i);
+        if !(d > min_pivot) {
+            return Err(NotPositiveDefinite {
+                index: i,
+                pivot: d.to_f64(),
+            });
+        }
+        let l = math::sqrt(d);
+        row[i] = l;
+        reciprocal[i] = T::ONE / l;
+    }
+    Ok(())
+}
+
+/// Solves `L Lᵀ x = b` in place with `L` and the reciprocal pivots from
+/// [`cholesky_rows_in_place`] (multiplications instead of a chain of dependent divisions).
+#[inline]
+pub fn cholesky_rows_solve_in_place<const C: usize, T: Real>(
+    l: &[[T; C]],
+    n: usize,
+    reciprocal: &[T],
+    x: &mut [T],
+) {
+    for i in 0..n {
+        x[i] = (x[i] - dot_interleaved(&l[i][..i], &x[..i], i)) * reciprocal[i];
+    }
+    // Lᵀx = y by columns of Lᵀ (rows of L): contiguous updates, no dependent sum.
+    for i in (0..n).rev() {
+        let xi = x[i] * reciprocal[i];
+        x[i] = xi;
+        for (xk, lik) in x[..i].iter_mut().zip(&l[i][..i]) {
+            *xk -= *lik * xi;
+        }
+    }
+}
+
+/// The inverse of the lower-triangular `L` (the leading `n × n` block, from
+/// [`cholesky_in_place`]) into the lower triangle of `inverse` (its strict upper triangle is not
+/// touched). Row by row, each entry of a row independent of the others: products with `L⁻¹`
+/// then replace substitutions, whose chains of dependent divisions are latency-bound.
+#[inline]
+pub fn invert_lower_triangular<M: Square<T>, T: Real>(l: &M, n: usize, inverse: &mut M) {
+    for i in 0..n {
+        let reciprocal = T::ONE / l.at(i, i);
+        for j in 0..i {
+            let mut s = T::ZERO;
+            for k in j..i {
+                s += l.at(i, k) * inverse.at(k, j);
+            }
+            inverse.set(i, j, -(s * reciprocal));
+        }
+        inverse.set(i, i, reciprocal);
     }
 }
 

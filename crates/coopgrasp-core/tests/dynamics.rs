@@ -258,10 +258,13 @@ fn object_wrench_matches_newton_euler() {
     );
 }
 
-/// `dynamics_terms` (one kinematics pass) gives, bit for bit, what the five algorithms give
-/// one by one — each checked against Pinocchio and finite differences elsewhere.
+/// `dynamics_terms` (one kinematics pass) gives, bit for bit, what four of the five
+/// algorithms give one by one — each checked against Pinocchio and finite differences
+/// elsewhere —, and the drift `jacobian_drift` gives to rounding: it comes from RNEA's velocity
+/// pass with gravity taken out. Measured worst 4.6e-16 of 1 + |J̇q̇| + |g|.
 #[test]
 fn dynamics_terms_equal_the_separate_algorithms_bit_for_bit() {
+    let mut worst_drift = 0.0f64;
     for_random_configurations(41, 20, |name, model, data, rng, q| {
         let n = model.nq();
         let v: Vec<f64> = (0..n).map(|_| rng.uniform(-2.0, 2.0)).collect();
@@ -275,11 +278,15 @@ fn dynamics_terms_equal_the_separate_algorithms_bit_for_bit() {
             .to_vec();
         let (tool_once, drift_once) = cg::dynamics_terms(model, data, &q, &v).unwrap();
         assert_eq!(tool_once.to_homogeneous(), tool.to_homogeneous(), "{name}");
-        assert_eq!(drift_once, drift, "{name}");
+        let scale = 1.0 + drift.norm() + model.gravity.norm();
+        let off = (drift_once - drift).amax() / scale;
+        worst_drift = worst_drift.max(off);
+        assert!(off < 2e-15, "{name}: drift off by {off:.1e} of {scale:.1}");
         assert_eq!(data.jacobian, separate.jacobian, "{name}");
         assert_eq!(data.mass_matrix, separate.mass_matrix, "{name}");
         assert_eq!(&data.nle[..n], &nle[..], "{name}");
     });
+    eprintln!("drift: worst {worst_drift:.1e} of 1 + |J̇q̇| + |g|");
     // The same checks of its input as the algorithms it replaces.
     let model = cg::paper_arm();
     let mut data = Data::new(&model);

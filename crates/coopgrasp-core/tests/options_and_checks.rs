@@ -223,3 +223,80 @@ fn one_cholesky_reports_where_it_breaks_down() {
         other => panic!("{other:?}"),
     }
 }
+
+/// The row-major Cholesky with kept reciprocals, its solve, the triangular inverse and the
+/// interleaved dot product against nalgebra's own Cholesky and plain sums, on random
+/// symmetric positive-definite matrices of every size up to 16 (the model plant's mass
+/// matrices and constraint systems). Measured worst: 6.6e-16 (factor, relative to √|A|),
+/// 4.9e-15 (solve, relative to |x|), 2.2e-16 (L·L⁻¹ − I).
+#[test]
+fn row_cholesky_inverse_and_dot_agree_with_nalgebra() {
+    let mut seed = 0x2545_f491_4f6c_dd1du64;
+    let mut uniform = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let (mut worst_factor, mut worst_solve, mut worst_inverse) = (0.0f64, 0.0f64, 0.0f64);
+    for n in 1..=16usize {
+        for _ in 0..20 {
+            let b = nalgebra::DMatrix::from_fn(n, n, |_, _| uniform());
+            let a = &b * b.transpose() + nalgebra::DMatrix::identity(n, n) * 0.1;
+            let rhs = nalgebra::DVector::from_fn(n, |_, _| uniform());
+            let mut rows = [[0.0f64; 16]; 16];
+            for i in 0..n {
+                for j in 0..=i {
+                    rows[i][j] = a[(i, j)];
+                }
+            }
+            let mut reciprocal = [0.0; 16];
+            linalg::cholesky_rows_in_place(&mut rows, n, 0.0, &mut reciprocal).unwrap();
+            let reference = a.clone().cholesky().unwrap();
+            let l = reference.l();
+            let scale = a.norm();
+            for i in 0..n {
+                for j in 0..=i {
+                    worst_factor = worst_factor.max((rows[i][j] - l[(i, j)]).abs() / scale.sqrt());
+                }
+                assert_eq!(reciprocal[i], 1.0 / rows[i][i]);
+            }
+            let mut x = [0.0; 16];
+            x[..n].copy_from_slice(rhs.as_slice());
+            linalg::cholesky_rows_solve_in_place(&rows, n, &reciprocal, &mut x);
+            let expected = reference.solve(&rhs);
+            let x_scale = expected.norm();
+            for i in 0..n {
+                worst_solve = worst_solve.max((x[i] - expected[i]).abs() / x_scale);
+            }
+            let mut inverse = [[0.0f64; 16]; 16];
+            linalg::invert_lower_triangular(&rows, n, &mut inverse);
+            for i in 0..n {
+                for j in 0..n {
+                    let product: f64 = (0..n)
+                        .filter(|&k| k <= i && j <= k)
+                        .map(|k| rows[i][k] * inverse[k][j])
+                        .sum();
+                    let identity = if i == j { 1.0 } else { 0.0 };
+                    worst_inverse = worst_inverse.max((product - identity).abs());
+                }
+            }
+            let plain: f64 = (0..n).map(|k| b[(k, 0)] * b[(0, k)]).sum();
+            let interleaved = linalg::dot_interleaved(
+                b.column(0).as_slice(),
+                b.transpose().column(0).as_slice(),
+                n,
+            );
+            assert!((plain - interleaved).abs() <= 1e-14 * (1.0 + plain.abs()));
+        }
+    }
+    eprintln!("factor {worst_factor:.1e}, solve {worst_solve:.1e}, inverse {worst_inverse:.1e}");
+    assert!(worst_factor < 2e-15, "{worst_factor}");
+    assert!(worst_solve < 2e-14, "{worst_solve}");
+    assert!(worst_inverse < 1e-15, "{worst_inverse}");
+    // The same failure rule as `cholesky_in_place`: where, and the pivot found.
+    let mut singular = [[1.0, 0.0], [1.0, 1.0]];
+    let mut reciprocal = [0.0; 2];
+    let e = linalg::cholesky_rows_in_place(&mut singular, 2, 0.0, &mut reciprocal).unwrap_err();
+    assert_eq!((e.index, e.pivot), (1, 0.0));
+}

@@ -28,7 +28,12 @@ pub struct JointFriction {
 impl JointFriction {
     /// The smoothed friction torque at joint velocity `v` (model plant).
     pub fn smooth(&self, v: f64) -> f64 {
-        -self.viscous * v - self.coulomb * (v / COULOMB_SMOOTHING).tanh()
+        // tanh is a tenth of a model-plant step: skipped where it is multiplied by 0.
+        if self.coulomb == 0.0 {
+            -self.viscous * v
+        } else {
+            -self.viscous * v - self.coulomb * (v / COULOMB_SMOOTHING).tanh()
+        }
     }
 }
 

@@ -10,8 +10,12 @@
 //! true centre of mass may sit off that frame's origin (`[plant] object_com_offset`), so the
 //! dynamics run at the centre of mass and convert. Applied torques go through the plant's
 //! [`Actuation`] (noise, effort limits) and joint friction.
+use coopgrasp_core::linalg::{
+    cholesky_rows_in_place, cholesky_rows_solve_in_place, dot_interleaved, invert_lower_triangular,
+};
+use coopgrasp_core::MAX_DOF;
 use coopgrasp_core::{self as core_, spatial::log_rotation, Data, Model, Pose, RigidObject};
-use nalgebra::{Cholesky, DMatrix, DVector, Rotation3, Vector3, Vector6};
+use nalgebra::{DMatrix, DVector, Rotation3, Vector3, Vector6};
 
 use super::actuation::Actuation;
 use super::{ContactMeasurement, Plant, PlantError, PlantStep, Scene, PULLING};
@@ -78,72 +82,66 @@ impl Deriv {
     }
 }
 
-/// One arm's share of a closed-chain evaluation, sized at construction (n joints, d
-/// constraint rows): the heap algebra of a step reuses these instead of allocating.
+/// Most grasp constraint rows of one arm (a rigid grasp).
+const MAX_ROWS: usize = 6;
+
+/// Up to [`MAX_ROWS`] vectors of up to [`MAX_DOF`] joint-space entries (the leading `d × n`
+/// block is used).
+type JointRows = [[f64; MAX_DOF]; MAX_ROWS];
+
+/// One arm's share of a closed-chain evaluation, in fixed-capacity arrays (n ≤ [`MAX_DOF`]
+/// joints, d ≤ [`MAX_ROWS`] constraint rows): the step allocates nothing.
 struct ArmScratch {
-    /// Constraint Jacobian J_c (d × n) and its transpose.
-    jc: DMatrix<f64>,
-    /// The joint-space mass matrix (n × n), factorised in place (its Cholesky factor after).
-    mass: DMatrix<f64>,
-    /// M⁻¹J_cᵀ (n × d).
-    minv_jt: DMatrix<f64>,
+    /// The Cholesky factor L of the joint-space mass matrix (lower triangle, n × n), its
+    /// pivots' reciprocals, and L⁻¹.
+    chol: [[f64; MAX_DOF]; MAX_DOF],
+    reciprocal: [f64; MAX_DOF],
+    inv_l: [[f64; MAX_DOF]; MAX_DOF],
+    /// The constraint Jacobian's rows J_c (d × n).
+    jc: JointRows,
+    /// L⁻¹J_cᵀ by columns (entry `[r]` is column r): its Gram matrix is J_c M⁻¹ J_cᵀ.
+    y: JointRows,
     /// M⁻¹(τ − h) (n): the arm's acceleration without the grasp.
-    free_acc: DVector<f64>,
-    /// q̇ (n).
-    v: DVector<f64>,
-    /// J_c q̇ (d).
-    tool_twist: DVector<f64>,
-    /// The angular rows of the Jacobian (3 × n) and two products with them (3).
-    angular: DMatrix<f64>,
-    omega_tool: DVector<f64>,
-    tool_acc: DVector<f64>,
-    /// The grasp map G (6 × d) of the contact on the object, and Gᵀ (d × 6).
-    g: DMatrix<f64>,
-    gt: DMatrix<f64>,
-    /// Gᵀ·x (d) and J_c M⁻¹ J_cᵀ (d × d).
-    gt_x: DVector<f64>,
-    jmj: DMatrix<f64>,
-    /// This arm's multipliers (d), M⁻¹J_cᵀλ (n) and Gλ (6).
-    lambda: DVector<f64>,
-    minv_jt_lambda: DVector<f64>,
-    g_lambda: DVector<f64>,
+    free_acc: [f64; MAX_DOF],
+    /// The grasp map's columns G (6 × d) on the object, and M_o⁻¹G.
+    g: [Vector6<f64>; MAX_ROWS],
+    minv_g: [Vector6<f64>; MAX_ROWS],
 }
 
 impl ArmScratch {
-    fn new(n: usize, d: usize) -> Self {
+    fn new() -> Self {
         ArmScratch {
-            jc: DMatrix::zeros(d, n),
-            mass: DMatrix::zeros(n, n),
-            minv_jt: DMatrix::zeros(n, d),
-            free_acc: DVector::zeros(n),
-            v: DVector::zeros(n),
-            tool_twist: DVector::zeros(d),
-            angular: DMatrix::zeros(3, n),
-            omega_tool: DVector::zeros(3),
-            tool_acc: DVector::zeros(3),
-            g: DMatrix::zeros(6, d),
-            gt: DMatrix::zeros(d, 6),
-            gt_x: DVector::zeros(d),
-            jmj: DMatrix::zeros(d, d),
-            lambda: DVector::zeros(d),
-            minv_jt_lambda: DVector::zeros(n),
-            g_lambda: DVector::zeros(6),
+            chol: [[0.0; MAX_DOF]; MAX_DOF],
+            reciprocal: [0.0; MAX_DOF],
+            inv_l: [[0.0; MAX_DOF]; MAX_DOF],
+            jc: [[0.0; MAX_DOF]; MAX_ROWS],
+            y: [[0.0; MAX_DOF]; MAX_ROWS],
+            free_acc: [0.0; MAX_DOF],
+            g: [Vector6::zeros(); MAX_ROWS],
+            minv_g: [Vector6::zeros(); MAX_ROWS],
         }
     }
 }
+
+/// Most grasp constraint rows of all arms together (the force distribution's capacity).
+const MAX_GRASP_ROWS: usize = coopgrasp_core::grasp::MAX_UNKNOWNS;
+
+/// The constraint system's matrix K in fixed-capacity storage (the leading `total × total`
+/// block is used).
+type GraspMatrix = [[f64; MAX_GRASP_ROWS]; MAX_GRASP_ROWS];
 
 /// A closed-chain evaluation's buffers and its result: the arms' accelerations `qdd`, the
 /// object frame's acceleration, and the grasp forces (world, on the object).
 struct ChainScratch {
     arms: Vec<ArmScratch>,
-    /// K = J M⁻¹ Jᵀ + G M_o⁻¹ Gᵀ (total × total), a copy factorised in place, the right-hand
-    /// side and the multipliers.
-    k: DMatrix<f64>,
-    k_factor: DMatrix<f64>,
-    rhs: DVector<f64>,
-    lambda: DVector<f64>,
-    /// A 6-vector operand of the products with Gᵀ.
-    six: DVector<f64>,
+    /// The number of grasp constraint rows, all arms together.
+    total: usize,
+    /// K = J M⁻¹ Jᵀ + G M_o⁻¹ Gᵀ (total × total; its lower triangle) factorised in place, its
+    /// pivots' reciprocals, the right-hand side and the multipliers.
+    k: Box<GraspMatrix>,
+    k_reciprocal: [f64; MAX_GRASP_ROWS],
+    rhs: [f64; MAX_GRASP_ROWS],
+    lambda: [f64; MAX_GRASP_ROWS],
     qdd: Vec<Vec<f64>>,
     object_acc: Vector3<f64>,
     object_omega_dot: Vector3<f64>,
@@ -179,15 +177,12 @@ impl StepScratch {
             torques: joints.iter().map(|&n| vec![0.0; n]).collect(),
             mid_forces: vec![Vector6::zeros(); arms.len()],
             chain: ChainScratch {
-                arms: arms
-                    .iter()
-                    .map(|a| ArmScratch::new(a.model.nq(), a.constraint_dim))
-                    .collect(),
-                k: DMatrix::zeros(total, total),
-                k_factor: DMatrix::zeros(total, total),
-                rhs: DVector::zeros(total),
-                lambda: DVector::zeros(total),
-                six: DVector::zeros(6),
+                arms: arms.iter().map(|_| ArmScratch::new()).collect(),
+                total,
+                k: Box::new([[0.0; MAX_GRASP_ROWS]; MAX_GRASP_ROWS]),
+                k_reciprocal: [0.0; MAX_GRASP_ROWS],
+                rhs: [0.0; MAX_GRASP_ROWS],
+                lambda: [0.0; MAX_GRASP_ROWS],
                 qdd: joints.iter().map(|&n| vec![0.0; n]).collect(),
                 object_acc: Vector3::zeros(),
                 object_omega_dot: Vector3::zeros(),
@@ -197,15 +192,39 @@ impl StepScratch {
     }
 }
 
-/// Takes `matrix` (moved out, leaving an empty matrix, which holds no allocation) into a
-/// Cholesky decomposition; on failure `matrix` gets a fresh buffer of its shape back.
-fn take_cholesky(matrix: &mut DMatrix<f64>) -> Option<Cholesky<f64, nalgebra::Dyn>> {
-    let (rows, cols) = matrix.shape();
-    let chol = Cholesky::new(std::mem::replace(matrix, DMatrix::zeros(0, 0)));
-    if chol.is_none() {
-        *matrix = DMatrix::zeros(rows, cols);
+/// `out` = `L⁻¹x` (the leading `n` entries), `inverse` holding L⁻¹ from
+/// [`invert_lower_triangular`].
+#[inline(always)]
+fn lower_times(inverse: &[[f64; MAX_DOF]; MAX_DOF], n: usize, x: &[f64], out: &mut [f64]) {
+    for i in 0..n {
+        out[i] = dot_interleaved(&inverse[i], x, i + 1);
     }
-    chol
+}
+
+/// `out` = `L⁻ᵀx` (the leading `n` entries).
+#[inline(always)]
+fn lower_transpose_times(
+    inverse: &[[f64; MAX_DOF]; MAX_DOF],
+    n: usize,
+    x: &[f64],
+    out: &mut [f64],
+) {
+    for i in 0..n {
+        out[i] = (i..n).map(|k| inverse[k][i] * x[k]).sum();
+    }
+}
+
+/// `out` = `M⁻¹b` = L⁻ᵀ(L⁻¹b) (the leading `n` entries).
+#[inline(always)]
+fn solve_with_inverse(
+    inverse: &[[f64; MAX_DOF]; MAX_DOF],
+    n: usize,
+    b: &[f64; MAX_DOF],
+    out: &mut [f64; MAX_DOF],
+) {
+    let mut z = [0.0; MAX_DOF];
+    lower_times(inverse, n, b, &mut z);
+    lower_transpose_times(inverse, n, &z, out);
 }
 
 impl ModelPlant {
@@ -234,6 +253,17 @@ impl ModelPlant {
                 coupled: a.coupled(),
             })
             .collect();
+        let rows: usize = arms.iter().map(|a| a.constraint_dim).sum();
+        if rows > MAX_GRASP_ROWS {
+            return Err(PlantError::Unsupported {
+                plant: PlantKind::Model,
+                message: format!(
+                    "{rows} grasp constraint rows, more than the {MAX_GRASP_ROWS} it holds \
+                     ({} rigid grasps)",
+                    MAX_GRASP_ROWS / 6
+                ),
+            });
+        }
         let contacts = arms
             .iter()
             .map(|_| ContactMeasurement {
@@ -263,14 +293,17 @@ impl ModelPlant {
 
     /// Accelerations and actual contact forces of the closed chain for the torques `torques`
     /// at state `s`, into `c` (`c.qdd`, `c.object_acc`, `c.object_omega_dot`, `c.forces`).
-    /// Allocates nothing but on the LU fallback for a semi-definite K.
+    ///
+    /// Per arm one Cholesky factorisation M = L Lᵀ serves the free acceleration M⁻¹(τ − h),
+    /// Y = L⁻¹J_cᵀ, the arm's block J_c M⁻¹ J_cᵀ = YᵀY of the constraint system and M⁻¹J_cᵀ;
+    /// then one factorisation of K gives the multipliers. Allocates nothing but on the LU
+    /// fallback for a semi-definite K.
     fn closed_chain(
         &mut self,
         s: &State,
         torques: &[Vec<f64>],
         c: &mut ChainScratch,
     ) -> Result<(), PlantError> {
-        let n_arms = self.arms.len();
         let r = s.rotation;
         let inertia = r * self.object.inertia * r.transpose();
         let m_obj = self.object.mass;
@@ -287,15 +320,12 @@ impl ModelPlant {
                 inv_inertia * w.fixed_rows::<3>(3),
             )
         };
-        // Per arm: J_c, M⁻¹Jᵀ, M⁻¹(τ − h), J̇q̇, and the constraint error.
-        c.k.fill(0.0);
-        let mut off = 0;
+        let free_object = apply_minv(&w_free);
         let ws = self.stabilisation;
         let friction = self.actuation.friction;
         let diverged = |what: String| PlantError::Diverged { t: s.t, what };
-        for j in 0..n_arms {
-            let arm = &mut self.arms[j];
-            let a = &mut c.arms[j];
+        let mut off = 0;
+        for (j, (arm, a)) in self.arms.iter_mut().zip(&mut c.arms).enumerate() {
             let n = arm.model.nq();
             let d = arm.constraint_dim;
             let (q, v) = (&s.q[j], &s.v[j]);
@@ -303,193 +333,189 @@ impl ModelPlant {
             // Placement, Jacobian, its drift, M and H from one kinematics pass.
             let (tool, drift) =
                 core_::dynamics_terms(&arm.model, &mut arm.data, q, v).map_err(core_error)?;
-            // A soft finger's fourth row: the tool's angular velocity about the contact normal
-            // (world axes, fixed in the object).
-            let normal = r * arm.object_from_tool.rotation.matrix() * Vector3::z();
-            for row in 0..d {
-                for col in 0..n {
-                    a.jc[(row, col)] = if d == 4 && row == 3 {
-                        (0..3)
-                            .map(|k| normal[k] * arm.data.jacobian[(3 + k, col)])
-                            .sum()
-                    } else {
-                        arm.data.jacobian[(row, col)]
-                    };
-                }
-            }
+            let data = &arm.data;
             for row in 0..n {
-                for col in 0..n {
-                    a.mass[(row, col)] = arm.data.mass_matrix[(row, col)];
+                for col in 0..=row {
+                    a.chol[row][col] = data.mass_matrix[(row, col)];
                 }
             }
-            let h = &arm.data.nle[..n];
             // Applied torque, the plant's joint friction and the model's own joint damping.
             for k in 0..n {
                 let tau =
                     torques[j][k] + friction.smooth(v[k]) - arm.model.joints()[k].damping * v[k];
-                a.free_acc[k] = tau - h[k];
+                a.free_acc[k] = tau - data.nle[k];
             }
-            a.jc.transpose_to(&mut a.minv_jt);
-            let chol = take_cholesky(&mut a.mass).ok_or_else(|| {
+            cholesky_rows_in_place(&mut a.chol, n, 0.0, &mut a.reciprocal).map_err(|_| {
                 diverged(format!(
                     "arm {}: the joint-space mass matrix is not positive definite",
                     j + 1
                 ))
             })?;
-            chol.solve_mut(&mut a.minv_jt);
-            chol.solve_mut(&mut a.free_acc);
-            a.mass = chol.unpack_dirty();
+            invert_lower_triangular(&a.chol, n, &mut a.inv_l);
+            let free = a.free_acc;
+            solve_with_inverse(&a.inv_l, n, &free, &mut a.free_acc);
             if !self.with_object {
+                c.qdd[j].copy_from_slice(&a.free_acc[..n]);
                 continue;
             }
+            // The tool's twist J q̇ and its acceleration without the grasp J M⁻¹(τ − h).
+            let (mut twist, mut tool_acc) = (Vector6::zeros(), Vector6::zeros());
+            for col in 0..n {
+                let column = data.jacobian.column(col);
+                twist += column * v[col];
+                tool_acc += column * a.free_acc[col];
+            }
+            // A soft finger's fourth row: the tool's angular velocity about the contact normal
+            // (world axes, fixed in the object).
+            let target = r * arm.object_from_tool.rotation.matrix();
+            let normal = target * Vector3::z();
+            for col in 0..n {
+                for row in 0..3 {
+                    a.jc[row][col] = data.jacobian[(row, col)];
+                }
+                if d == 6 {
+                    for row in 3..6 {
+                        a.jc[row][col] = data.jacobian[(row, col)];
+                    }
+                } else if d == 4 {
+                    a.jc[3][col] = normal.x * data.jacobian[(3, col)]
+                        + normal.y * data.jacobian[(4, col)]
+                        + normal.z * data.jacobian[(5, col)];
+                }
+            }
+            for row in 0..d {
+                lower_times(&a.inv_l, n, &a.jc[row], &mut a.y[row]);
+            }
             // Object side: point on the object where the tool is attached (`rp` from the
-            // frame origin, `rw` from the centre of mass).
+            // frame origin, `rw` from the centre of mass). G = [I 0; [rw]× I] (its first d
+            // columns; a soft finger's fourth column is [0; n]).
             let rp = r * arm.object_from_tool.translation.vector;
             let rw = rp - rc;
             let point = s.position + rp;
-            let g = &mut a.g;
-            g.fill(0.0);
-            for k in 0..3 {
-                g[(k, k)] = 1.0;
-            }
-            let skew = core_::spatial::skew(&rw);
-            for p in 0..3 {
-                for b in 0..3 {
-                    g[(3 + p, b)] = skew[(p, b)];
-                }
+            for col in 0..3 {
+                let e = Vector3::ith(col, 1.0);
+                a.g[col] = six(e, rw.cross(&e));
             }
             if d == 6 {
-                for k in 0..3 {
-                    g[(3 + k, 3 + k)] = 1.0;
+                for col in 0..3 {
+                    a.g[3 + col] = six(Vector3::zeros(), Vector3::ith(col, 1.0));
                 }
             } else if d == 4 {
-                for k in 0..3 {
-                    g[(3 + k, 3)] = normal[k];
-                }
+                a.g[3] = six(Vector3::zeros(), normal);
             }
-            a.g.transpose_to(&mut a.gt);
+            for col in 0..d {
+                a.minv_g[col] = apply_minv(&a.g[col]);
+            }
             // Constraint error and its rate (tool − object point), linear (and angular).
-            a.v.copy_from_slice(v);
-            a.jc.mul_to(&a.v, &mut a.tool_twist);
+            let rhs = &mut c.rhs[off..off + d];
             let point_vel = s.velocity + s.omega.cross(&rp);
             let bias = s.omega.cross(&s.omega.cross(&rw));
             let e = tool.translation.vector - point;
             for k in 0..3 {
-                c.rhs[off + k] = (&a.jc.row(k) * &a.free_acc)[0] + drift[k] - bias[k]
-                    + 2.0 * ws * (a.tool_twist[k] - point_vel[k])
+                rhs[k] = tool_acc[k] + drift[k] - bias[k]
+                    + 2.0 * ws * (twist[k] - point_vel[k])
                     + ws * ws * e[k];
             }
             if d == 4 {
                 // nᵀ(ω_tool − ω_object) = 0 with n turning with the object: its rate adds
                 // (ω_object × n)·(ω_tool − ω_object); the error is the twist about n.
-                let target = r * arm.object_from_tool.rotation.matrix();
                 let er = log_rotation(&(tool.rotation.matrix() * target.transpose()));
-                for p in 0..3 {
-                    for b in 0..n {
-                        a.angular[(p, b)] = arm.data.jacobian[(3 + p, b)];
-                    }
-                }
-                a.angular.mul_to(&a.v, &mut a.omega_tool);
-                let relative =
-                    Vector3::new(a.omega_tool[0], a.omega_tool[1], a.omega_tool[2]) - s.omega;
-                a.angular.mul_to(&a.free_acc, &mut a.tool_acc);
-                c.rhs[off + 3] = (0..3)
-                    .map(|k| normal[k] * (a.tool_acc[k] + drift[3 + k]))
+                let relative = Vector3::new(twist[3], twist[4], twist[5]) - s.omega;
+                rhs[3] = (0..3)
+                    .map(|k| normal[k] * (tool_acc[3 + k] + drift[3 + k]))
                     .sum::<f64>()
                     + s.omega.cross(&normal).dot(&relative)
                     + 2.0 * ws * normal.dot(&relative)
                     + ws * ws * normal.dot(&er);
             }
             if d == 6 {
-                let target = r * arm.object_from_tool.rotation.matrix();
                 let er = log_rotation(&(tool.rotation.matrix() * target.transpose()));
                 for k in 0..3 {
-                    c.rhs[off + 3 + k] = (&a.jc.row(3 + k) * &a.free_acc)[0]
+                    rhs[3 + k] = tool_acc[3 + k]
                         + drift[3 + k]
-                        + 2.0 * ws * (a.tool_twist[3 + k] - s.omega[k])
+                        + 2.0 * ws * (twist[3 + k] - s.omega[k])
                         + ws * ws * er[k];
                 }
             }
-            let free = apply_minv(&w_free);
-            c.six.copy_from_slice(free.as_slice());
-            a.gt.mul_to(&c.six, &mut a.gt_x);
-            for k in 0..d {
-                c.rhs[off + k] -= a.gt_x[k];
+            for (row, g) in rhs.iter_mut().zip(&a.g[..d]) {
+                *row -= g.dot(&free_object);
             }
-            // Column by column: nalgebra hands products whose four dimensions all exceed 5 (a
-            // rigid grasp on a 6-joint arm) to matrixmultiply, which allocates packing buffers.
-            for col in 0..d {
-                a.jc.mul_to(&a.minv_jt.column(col), &mut a.jmj.column_mut(col));
-            }
-            c.k.view_mut((off, off), (d, d)).copy_from(&a.jmj);
             off += d;
         }
         if !self.with_object {
-            for (qdd, a) in c.qdd.iter_mut().zip(&c.arms) {
-                qdd.copy_from_slice(a.free_acc.as_slice());
-            }
             c.object_acc = Vector3::zeros();
             c.object_omega_dot = Vector3::zeros();
             c.forces.fill(Vector6::zeros());
             return Ok(());
         }
-        // Object coupling Gⱼᵀ M_o⁻¹ G_k.
-        let mut oi = 0;
-        for j in 0..n_arms {
-            let mut ok = 0;
-            let dj = self.arms[j].constraint_dim;
-            for k in 0..n_arms {
-                let dk = self.arms[k].constraint_dim;
-                for col in 0..dk {
-                    let g_col = Vector6::from_iterator(c.arms[k].g.column(col).iter().copied());
-                    let acc = apply_minv(&g_col);
-                    c.six.copy_from_slice(acc.as_slice());
-                    let a = &mut c.arms[j];
-                    a.gt.mul_to(&c.six, &mut a.gt_x);
+        // The lower triangle of K: the arms' blocks YᵀY on the diagonal plus the object's
+        // coupling Gⱼᵀ M_o⁻¹ G_k.
+        let total = c.total;
+        let assemble = |k_matrix: &mut GraspMatrix, arms: &[ArmScratch]| {
+            let mut oi = 0;
+            for (j, aj) in arms.iter().enumerate() {
+                let (dj, n) = (self.arms[j].constraint_dim, self.arms[j].model.nq());
+                let mut ok = 0;
+                for (k, ak) in arms[..=j].iter().enumerate() {
+                    let dk = self.arms[k].constraint_dim;
                     for p in 0..dj {
-                        c.k[(oi + p, ok + col)] += a.gt_x[p];
+                        let columns = if j == k { p + 1 } else { dk };
+                        let row = &mut k_matrix[oi + p][ok..ok + columns];
+                        for (col, entry) in row.iter_mut().enumerate() {
+                            *entry = aj.g[p].dot(&ak.minv_g[col]);
+                            if j == k {
+                                *entry += dot_interleaved(&aj.y[p], &aj.y[col], n);
+                            }
+                        }
                     }
+                    ok += dk;
                 }
-                ok += dk;
+                oi += dj;
             }
-            oi += dj;
-        }
-        // K = J M⁻¹ Jᵀ + G M_o⁻¹ Gᵀ is positive semi-definite; LU covers a semi-definite but
-        // regular K; a singular K (redundant grasp constraints) is an error, never a free fall.
-        c.k_factor.copy_from(&c.k);
-        c.lambda.copy_from(&c.rhs);
-        match take_cholesky(&mut c.k_factor) {
-            Some(chol) => {
-                chol.solve_mut(&mut c.lambda);
-                c.k_factor = chol.unpack_dirty();
-            }
-            None => {
-                let solved = c.k.clone().lu().solve(&c.rhs).ok_or_else(|| {
+        };
+        assemble(&mut c.k, &c.arms);
+        // K is positive semi-definite; LU covers a semi-definite but regular K; a singular K
+        // (redundant grasp constraints) is an error, never a free fall.
+        c.lambda[..total].copy_from_slice(&c.rhs[..total]);
+        if cholesky_rows_in_place(&mut c.k[..], total, 0.0, &mut c.k_reciprocal).is_ok() {
+            cholesky_rows_solve_in_place(&c.k[..], total, &c.k_reciprocal, &mut c.lambda);
+        } else {
+            // The factorisation overwrote K: assembled again, both triangles, for LU (this
+            // failure path allocates).
+            assemble(&mut c.k, &c.arms);
+            let k = DMatrix::from_fn(total, total, |i, j| c.k[i.max(j)][i.min(j)]);
+            let solved = k
+                .lu()
+                .solve(&DVector::from_column_slice(&c.rhs[..total]))
+                .ok_or_else(|| {
                     diverged(
                         "the grasp constraint system is singular (redundant constraints)".into(),
                     )
                 })?;
-                c.lambda.copy_from(&solved);
-            }
+            c.lambda[..total].copy_from_slice(solved.as_slice());
         }
         let mut wrench = w_free;
         let mut off = 0;
-        for j in 0..n_arms {
-            let d = self.arms[j].constraint_dim;
-            let a = &mut c.arms[j];
-            a.lambda.copy_from(&c.lambda.rows(off, d));
-            a.minv_jt.mul_to(&a.lambda, &mut a.minv_jt_lambda);
-            for (qdd, (free, correction)) in c.qdd[j]
-                .iter_mut()
-                .zip(a.free_acc.iter().zip(a.minv_jt_lambda.iter()))
-            {
+        for (j, a) in c.arms.iter().enumerate() {
+            let (d, n) = (self.arms[j].constraint_dim, self.arms[j].model.nq());
+            let lj = &c.lambda[off..off + d];
+            // q̈ = M⁻¹(τ − h) − M⁻¹J_cᵀλ, with M⁻¹J_cᵀλ = L⁻ᵀ(Yλ).
+            let mut y_lambda = [0.0; MAX_DOF];
+            for (y, l) in a.y[..d].iter().zip(lj) {
+                for (out, y) in y_lambda[..n].iter_mut().zip(&y[..n]) {
+                    *out += y * l;
+                }
+            }
+            let mut correction = [0.0; MAX_DOF];
+            lower_transpose_times(&a.inv_l, n, &y_lambda, &mut correction);
+            for ((qdd, free), correction) in c.qdd[j].iter_mut().zip(&a.free_acc).zip(&correction) {
                 *qdd = free - correction;
             }
-            a.g.mul_to(&a.lambda, &mut a.g_lambda);
-            wrench += Vector6::from_iterator(a.g_lambda.iter().copied());
-            let lj = &a.lambda;
+            for (g, l) in a.g[..d].iter().zip(lj) {
+                wrench += g * *l;
+            }
             c.forces[j] = match d {
-                6 => Vector6::from_iterator(lj.iter().copied()),
+                6 => Vector6::from_column_slice(lj),
                 4 => {
                     let normal = r * self.arms[j].object_from_tool.rotation.matrix() * Vector3::z();
                     six(Vector3::new(lj[0], lj[1], lj[2]), normal * lj[3])
