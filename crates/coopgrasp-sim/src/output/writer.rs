@@ -1,8 +1,10 @@
 //! A run's file outputs on a thread of their own. Encoding the MCAP log (JSON, zstd) and the
 //! CSV series took as long as simulating, so the run loop hands each step's sample over a
 //! bounded channel and goes on. Samples travel in boxes that come back to be refilled: past the
-//! first [`DEPTH`] steps no sample is allocated. One writer writes in the order it receives, so
-//! the files are byte-identical to writing them in the loop.
+//! first [`DEPTH`] steps no sample is allocated. They go over in batches of [`BATCH`], so that
+//! the writer is woken once a batch, not once a step (a wake-up and its context switch cost as
+//! much as writing a sample). One writer writes in the order it receives, so the files are
+//! byte-identical to writing them in the loop.
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError};
@@ -16,13 +18,19 @@ use crate::record::{Sample, Summary};
 /// Samples in flight at most: the loop waits when the writer is this far behind.
 pub const DEPTH: usize = 256;
 
+/// Samples handed over at once.
+pub const BATCH: usize = 16;
+
+/// One sample to write to the MCAP log (`mcap`) and/or the CSV series (`csv`).
+struct Entry {
+    sample: Box<Sample>,
+    mcap: bool,
+    csv: bool,
+}
+
 enum Job {
-    /// Write the sample to the MCAP log (`mcap`) and/or the CSV series (`csv`).
-    Sample {
-        sample: Box<Sample>,
-        mcap: bool,
-        csv: bool,
-    },
+    /// Write the samples, in order.
+    Samples(Vec<Entry>),
     /// Answer, with the seconds spent writing so far, once everything before is written.
     Drain(SyncSender<f64>),
     /// Write the summary and close the files.
@@ -33,6 +41,10 @@ enum Job {
 pub struct OutputThread {
     jobs: Option<SyncSender<Job>>,
     empty: Receiver<Box<Sample>>,
+    /// Batch vectors back from the writer, emptied.
+    empty_batches: Receiver<Vec<Entry>>,
+    /// The batch being filled.
+    pending: Vec<Entry>,
     failed: Arc<AtomicBool>,
     handle: Option<JoinHandle<Result<(), LogError>>>,
 }
@@ -52,8 +64,9 @@ impl OutputThread {
         mut mcap: Option<McapLog>,
         csv: Option<(CsvSeries, PathBuf)>,
     ) -> Result<Self, LogError> {
-        let (jobs, incoming) = sync_channel::<Job>(DEPTH);
-        let (give_back, empty) = sync_channel::<Box<Sample>>(DEPTH + 2);
+        let (jobs, incoming) = sync_channel::<Job>(DEPTH / BATCH);
+        let (give_back, empty) = sync_channel::<Box<Sample>>(DEPTH + 3 * BATCH);
+        let (give_back_batch, empty_batches) = sync_channel::<Vec<Entry>>(DEPTH / BATCH + 3);
         let failed = Arc::new(AtomicBool::new(false));
         let flag = failed.clone();
         let handle = std::thread::Builder::new()
@@ -65,19 +78,22 @@ impl OutputThread {
                     for job in incoming {
                         let start = std::time::Instant::now();
                         match job {
-                            Job::Sample {
-                                sample,
-                                mcap: to_mcap,
-                                csv: to_csv,
-                            } => {
-                                if let (true, Some(log)) = (to_mcap, mcap.as_mut()) {
-                                    log.log(&sample)?;
+                            Job::Samples(mut batch) => {
+                                for entry in batch.drain(..) {
+                                    if let (true, Some(log)) = (entry.mcap, mcap.as_mut()) {
+                                        log.log(&entry.sample)?;
+                                    }
+                                    if let (true, Some((series, dir))) = (entry.csv, csv.as_mut())
+                                    {
+                                        series
+                                            .write(&entry.sample)
+                                            .map_err(|e| csv_error(dir, e))?;
+                                    }
+                                    // The loop may have stopped taking them back: then it is
+                                    // done.
+                                    let _ = give_back.try_send(entry.sample);
                                 }
-                                if let (true, Some((series, dir))) = (to_csv, csv.as_mut()) {
-                                    series.write(&sample).map_err(|e| csv_error(dir, e))?;
-                                }
-                                // The loop may have stopped taking them back: then it is done.
-                                let _ = give_back.try_send(sample);
+                                let _ = give_back_batch.try_send(batch);
                                 busy += start.elapsed();
                             }
                             Job::Drain(done) => {
@@ -113,6 +129,8 @@ impl OutputThread {
         Ok(OutputThread {
             jobs: Some(jobs),
             empty,
+            empty_batches,
+            pending: Vec::with_capacity(BATCH),
             failed,
             handle: Some(handle),
         })
@@ -131,12 +149,29 @@ impl OutputThread {
             }
             Err(TryRecvError::Empty | TryRecvError::Disconnected) => Box::new(sample.clone()),
         };
-        let job = Job::Sample {
+        self.pending.push(Entry {
             sample: boxed,
             mcap,
             csv,
+        });
+        if self.pending.len() == BATCH {
+            self.flush()
+        } else {
+            Ok(())
+        }
+    }
+
+    /// Hands the batch being filled (if any) to the writer.
+    fn flush(&mut self) -> Result<(), LogError> {
+        if self.pending.is_empty() {
+            return Ok(());
+        }
+        let next = match self.empty_batches.try_recv() {
+            Ok(batch) => batch,
+            Err(TryRecvError::Empty | TryRecvError::Disconnected) => Vec::with_capacity(BATCH),
         };
-        match self.jobs.as_ref().map(|j| j.send(job)) {
+        let full = std::mem::replace(&mut self.pending, next);
+        match self.jobs.as_ref().map(|j| j.send(Job::Samples(full))) {
             Some(Ok(())) => Ok(()),
             // The writer stopped: it failed.
             _ => Err(self.join_error()),
@@ -147,6 +182,7 @@ impl OutputThread {
     /// includes its outputs) and returns the seconds the writer has spent writing; fails with
     /// the writer's error.
     pub fn drain(&mut self) -> Result<f64, LogError> {
+        self.flush()?;
         let (done, wait) = sync_channel(1);
         let sent = self.jobs.as_ref().map(|j| j.send(Job::Drain(done)));
         match (sent, wait.recv()) {
@@ -157,6 +193,7 @@ impl OutputThread {
 
     /// Writes `summary`, closes the files and waits for the writer.
     pub fn finish(mut self, summary: &Summary) -> Result<(), LogError> {
+        self.flush()?;
         let finish = Job::Finish(Box::new(summary.clone()));
         if let Some(jobs) = self.jobs.take() {
             // A failed writer has dropped its end: its error comes from the join.
@@ -189,6 +226,9 @@ impl OutputThread {
 impl Drop for OutputThread {
     /// A run that stops early still leaves its files written up to where it stopped.
     fn drop(&mut self) {
+        if !self.failed.load(Ordering::Acquire) {
+            let _ = self.flush();
+        }
         let _ = self.join();
     }
 }
