@@ -90,6 +90,11 @@ fn free_swing_with_model_joint_damping_matches_forward_dynamics() {
     }
 }
 
+/// |RᵀR − I| of the object's orientation over the carried object's 2 s, both plants
+/// (measured 3.3e-16 model, 2.2e-16 Rapier; without the model plant's re-orthonormalisation
+/// the rounding of 2000 steps adds up past it).
+const ORTHOGONALITY: f64 = 1e-15;
+
 /// The controller carries the object on both plants, and the plant's measured contact forces
 /// are what moves it: |Σf + m·g − m·Δv/dt| over 2 s, relative to the largest |Σf|.
 /// Measured: model plant 5.3e-8 (its forces are the mid-step constraint forces, the velocity
@@ -103,6 +108,7 @@ fn carried_object_moves_by_the_measured_forces() {
         let mut plant = build(kind, &system, &s, &state, Scene::WithObject).unwrap();
         let m = system.object.mass;
         let (mut worst, mut scale, mut worst_tracking) = (0.0f64, 0.0f64, 0.0f64);
+        let mut worst_orthogonality = 0.0f64;
         for step in 0..2000 {
             let before = plant.state().clone();
             let torques = controller.tick(&before).torques.clone();
@@ -114,6 +120,9 @@ fn carried_object_moves_by_the_measured_forces() {
                 .sum();
             let newton = m * (after.state.velocity - before.velocity) / dt - m * system.gravity;
             worst = worst.max((sum - newton).norm());
+            let r = after.state.rotation;
+            worst_orthogonality =
+                worst_orthogonality.max((r.transpose() * r - nalgebra::Matrix3::identity()).amax());
             scale = scale.max(sum.norm());
             if step >= 1000 {
                 let d = controller.trajectory().at(after.state.t);
@@ -121,8 +130,12 @@ fn carried_object_moves_by_the_measured_forces() {
             }
         }
         eprintln!(
-            "{kind}: |Σf + mg − m a| ≤ {:.2e} of {scale:.2} N; tracking after 1 s {worst_tracking:.2e} m",
+            "{kind}: |Σf + mg − m a| ≤ {:.2e} of {scale:.2} N; tracking after 1 s {worst_tracking:.2e} m; |RᵀR − I| ≤ {worst_orthogonality:.1e}",
             worst / scale
+        );
+        assert!(
+            worst_orthogonality < ORTHOGONALITY,
+            "{kind}: {worst_orthogonality}"
         );
         assert!(scale > 1.0);
         assert!(worst < bound * scale, "{kind}: {}", worst / scale);

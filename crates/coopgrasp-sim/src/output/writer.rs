@@ -83,8 +83,7 @@ impl OutputThread {
                                     if let (true, Some(log)) = (entry.mcap, mcap.as_mut()) {
                                         log.log(&entry.sample)?;
                                     }
-                                    if let (true, Some((series, dir))) = (entry.csv, csv.as_mut())
-                                    {
+                                    if let (true, Some((series, dir))) = (entry.csv, csv.as_mut()) {
                                         series
                                             .write(&entry.sample)
                                             .map_err(|e| csv_error(dir, e))?;

@@ -15,7 +15,7 @@ use coopgrasp_core::linalg::{
 };
 use coopgrasp_core::MAX_DOF;
 use coopgrasp_core::{self as core_, spatial::log_rotation, Data, Model, Pose, RigidObject};
-use nalgebra::{DMatrix, DVector, Rotation3, Vector3, Vector6};
+use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3, Vector6};
 
 use super::actuation::Actuation;
 use super::{ContactMeasurement, Plant, PlantError, PlantStep, Scene, PULLING};
@@ -596,15 +596,11 @@ impl ModelPlant {
         k.omega_dot = (k1.omega_dot + k2.omega_dot * 2.0 + k3.omega_dot * 2.0 + k4.omega_dot) / 6.0;
         let next = &mut sc.stage;
         stage_state(next, &sc.start, k, dt);
-        // Re-orthonormalise the rotation (Müller's iteration, from the step start's rotation,
-        // a step away: from the identity, nalgebra's default guess, it took a tenth of a run).
-        next.rotation = Rotation3::from_matrix_eps(
-            &next.rotation,
-            f64::EPSILON,
-            0,
-            Rotation3::from_matrix_unchecked(sc.start.rotation),
-        )
-        .into_inner();
+        // Re-orthonormalise the rotation: one Newton step of the polar decomposition,
+        // R ← R(3I − RᵀR)/2, which squares the small orthogonality error a step leaves (≈ 1e-16;
+        // Müller's iteration to convergence was a twentieth of a run).
+        let r = next.rotation;
+        next.rotation = r * (Matrix3::identity() * 3.0 - r.transpose() * r) * 0.5;
         next.t = sc.start.t + dt;
         // The forces are measured in the contact frames at the step start, as the controller
         // and the recorder see them.
