@@ -142,3 +142,33 @@ fn carried_object_moves_by_the_measured_forces() {
         assert!(worst_tracking < 5e-3, "{kind}: {worst_tracking}");
     }
 }
+
+/// More grasp constraint rows than the model plant's fixed-capacity constraint system holds
+/// (nine rigid grasps: 54 rows, capacity 48) is a typed refusal at construction naming the
+/// count, never a panic in a step. (Scenarios refuse more than eight robots before; a
+/// hand-built description can still ask.)
+#[test]
+fn too_many_grasp_rows_is_refused_by_the_model_plant() {
+    use coopgrasp_sim::plant::{Actuation, ModelPlant, PlantError};
+    let s = common::scenario("paper_two_robots.toml");
+    let (mut system, _, state) = common::set_up(&s);
+    let arm = system.arms[0].clone();
+    while system.arms.len() < 9 {
+        system.arms.push(arm.clone());
+    }
+    let joints: Vec<usize> = system.arms.iter().map(|a| a.model.nq()).collect();
+    let refused = ModelPlant::new(
+        &system,
+        s.simulation.constraint_stabilisation.0,
+        Actuation::ideal(&joints),
+        &state,
+        Scene::WithObject,
+    );
+    match refused {
+        Err(e @ PlantError::Unsupported { .. }) => {
+            assert!(e.to_string().contains("54 grasp constraint rows"), "{e}")
+        }
+        Err(e) => panic!("{e}"),
+        Ok(_) => panic!("nine rigid grasps were accepted"),
+    }
+}
