@@ -15,7 +15,8 @@ use super::csv::CsvSeries;
 use super::{LogError, McapLog};
 use crate::record::{Sample, Summary};
 
-/// Samples in flight at most: the loop waits when the writer is this far behind.
+/// Samples queued for the writer at most, in batches of [`BATCH`] (besides the batch being
+/// filled and the one being written): the loop waits when the writer is this far behind.
 pub const DEPTH: usize = 256;
 
 /// Samples handed over at once.

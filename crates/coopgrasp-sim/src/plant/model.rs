@@ -294,9 +294,10 @@ impl ModelPlant {
     /// Accelerations and actual contact forces of the closed chain for the torques `torques`
     /// at state `s`, into `c` (`c.qdd`, `c.object_acc`, `c.object_omega_dot`, `c.forces`).
     ///
-    /// Per arm one Cholesky factorisation M = L Lᵀ serves the free acceleration M⁻¹(τ − h),
-    /// Y = L⁻¹J_cᵀ, the arm's block J_c M⁻¹ J_cᵀ = YᵀY of the constraint system and M⁻¹J_cᵀ;
-    /// then one factorisation of K gives the multipliers. Allocates nothing but on the LU
+    /// Per arm one Cholesky factorisation M = L Lᵀ (and L⁻¹, so that what follows are
+    /// products) serves the free acceleration M⁻¹(τ − h), Y = L⁻¹J_cᵀ, the arm's block
+    /// J_c M⁻¹ J_cᵀ = YᵀY of the constraint system and the correction M⁻¹J_cᵀλ = L⁻ᵀ(Yλ);
+    /// then one factorisation of K gives the multipliers λ. Allocates nothing but on the LU
     /// fallback for a semi-definite K.
     fn closed_chain(
         &mut self,
