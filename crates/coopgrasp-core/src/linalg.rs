@@ -1,7 +1,13 @@
 //! Small fixed-capacity dense linear algebra, the one home of the factorisations the algorithms
 //! share: the Cholesky factorisation (forward dynamics' mass matrix, the QP's Hessian, the
 //! normal equations of the null-space reduction) and the column-pivoted Householder QR that
-//! eliminates linear equalities ([`null_space_qr`]).
+//! eliminates linear equalities ([`null_space_qr`]). For the model plant's step, which
+//! factorises a mass matrix per arm and a constraint system four times a millisecond, a
+//! row-major Cholesky that keeps its pivots' reciprocals ([`cholesky_rows_in_place`]) and the
+//! inverse of its factor ([`invert_lower_triangular`]): products instead of substitutions,
+//! whose dependent divisions were a quarter of that step (measured, `docs/benchmarks.md`).
+//! They are written here rather than taken from nalgebra because they work in place on
+//! fixed-capacity blocks and must not allocate (no_std, the hot path).
 //!
 //! The matrices live in fixed-capacity storage (a leading `n × n` block of a larger array), so
 //! nothing here allocates. [`Square`] abstracts over the two layouts in use: row-major
