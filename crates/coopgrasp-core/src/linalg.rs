@@ -114,7 +114,7 @@ pub fn cholesky_solve_in_place<M: Square<T>, T: Real>(l: &M, n: usize, x: &mut [
 /// [`cholesky_solve_in_place`]; alone, `|y|²` = `bᵀ(L Lᵀ)⁻¹b`, so `L⁻¹B` gives `Bᵀ A⁻¹ B` as a
 /// product of one factor with itself (a Schur complement that stays symmetric).
 #[inline]
-pub fn forward_substitute_in_place<M: Square<T>, T: Real>(l: &M, n: usize, x: &mut [T]) {
+fn forward_substitute_in_place<M: Square<T>, T: Real>(l: &M, n: usize, x: &mut [T]) {
     for i in 0..n {
         let mut s = x[i];
         for k in 0..i {
@@ -127,7 +127,7 @@ pub fn forward_substitute_in_place<M: Square<T>, T: Real>(l: &M, n: usize, x: &m
 /// Solves `Lᵀ x = y` in place (`x` holds `y` on entry), `L` as in
 /// [`forward_substitute_in_place`].
 #[inline]
-pub fn back_substitute_in_place<M: Square<T>, T: Real>(l: &M, n: usize, x: &mut [T]) {
+fn back_substitute_in_place<M: Square<T>, T: Real>(l: &M, n: usize, x: &mut [T]) {
     for i in (0..n).rev() {
         let mut s = x[i];
         for k in (i + 1)..n {
