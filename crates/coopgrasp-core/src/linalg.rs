@@ -105,16 +105,6 @@ pub fn cholesky_in_place<M: Square<T>, T: Real>(
 /// Solves `L Lᵀ x = b` in place (`x` holds `b` on entry), with `L` from [`cholesky_in_place`].
 #[inline]
 pub fn cholesky_solve_in_place<M: Square<T>, T: Real>(l: &M, n: usize, x: &mut [T]) {
-    forward_substitute_in_place(l, n, x);
-    back_substitute_in_place(l, n, x);
-}
-
-/// Solves `L y = b` in place (`x` holds `b` on entry, `y` after), `L` the lower triangle of the
-/// leading `n × n` block (from [`cholesky_in_place`]). With [`back_substitute_in_place`] it is
-/// [`cholesky_solve_in_place`]; alone, `|y|²` = `bᵀ(L Lᵀ)⁻¹b`, so `L⁻¹B` gives `Bᵀ A⁻¹ B` as a
-/// product of one factor with itself (a Schur complement that stays symmetric).
-#[inline]
-fn forward_substitute_in_place<M: Square<T>, T: Real>(l: &M, n: usize, x: &mut [T]) {
     for i in 0..n {
         let mut s = x[i];
         for k in 0..i {
@@ -122,12 +112,6 @@ fn forward_substitute_in_place<M: Square<T>, T: Real>(l: &M, n: usize, x: &mut [
         }
         x[i] = s / l.at(i, i);
     }
-}
-
-/// Solves `Lᵀ x = y` in place (`x` holds `y` on entry), `L` as in
-/// [`forward_substitute_in_place`].
-#[inline]
-fn back_substitute_in_place<M: Square<T>, T: Real>(l: &M, n: usize, x: &mut [T]) {
     for i in (0..n).rev() {
         let mut s = x[i];
         for k in (i + 1)..n {
