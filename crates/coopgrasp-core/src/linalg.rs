@@ -197,14 +197,20 @@ pub fn cholesky_rows_solve_in_place<const C: usize, T: Real>(
     }
 }
 
-/// The inverse of the lower-triangular `L` (the leading `n × n` block, from
-/// [`cholesky_in_place`]) into the lower triangle of `inverse` (its strict upper triangle is not
-/// touched). Row by row, each entry of a row independent of the others: products with `L⁻¹`
-/// then replace substitutions, whose chains of dependent divisions are latency-bound.
+/// The inverse of the lower-triangular `L` (the leading `n × n` block) into the lower triangle
+/// of `inverse` (its strict upper triangle is not touched), given the diagonal's reciprocals
+/// (as [`cholesky_rows_in_place`] leaves them). Row by row, each entry of a row independent of
+/// the others: products with `L⁻¹` then replace substitutions, whose chains of dependent
+/// divisions are latency-bound.
 #[inline]
-pub fn invert_lower_triangular<M: Square<T>, T: Real>(l: &M, n: usize, inverse: &mut M) {
+pub fn invert_lower_triangular<M: Square<T>, T: Real>(
+    l: &M,
+    n: usize,
+    reciprocal: &[T],
+    inverse: &mut M,
+) {
     for i in 0..n {
-        let reciprocal = T::ONE / l.at(i, i);
+        let reciprocal = reciprocal[i];
         for j in 0..i {
             let mut s = T::ZERO;
             for k in j..i {

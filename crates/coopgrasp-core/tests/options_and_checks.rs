@@ -270,7 +270,7 @@ fn row_cholesky_inverse_and_dot_agree_with_nalgebra() {
                 worst_solve = worst_solve.max((x[i] - expected[i]).abs() / x_scale);
             }
             let mut inverse = [[0.0f64; 16]; 16];
-            linalg::invert_lower_triangular(&rows, n, &mut inverse);
+            linalg::invert_lower_triangular(&rows, n, &reciprocal, &mut inverse);
             for i in 0..n {
                 for j in 0..n {
                     let product: f64 = (0..n)

@@ -352,7 +352,7 @@ impl ModelPlant {
                     j + 1
                 ))
             })?;
-            invert_lower_triangular(&a.chol, n, &mut a.inv_l);
+            invert_lower_triangular(&a.chol, n, &a.reciprocal, &mut a.inv_l);
             let free = a.free_acc;
             solve_with_inverse(&a.inv_l, n, &free, &mut a.free_acc);
             if !self.with_object {
