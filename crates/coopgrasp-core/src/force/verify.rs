@@ -19,9 +19,9 @@ pub fn most_violated<const C: usize, const D: usize, T: Real>(
     tolerance: T,
     scale: T,
 ) -> Option<(ConstraintId, T)> {
-    worst_violation(grasp, g, tolerance, scale, |each| {
-        grasp.for_each_linear_constraint(each)
-    })
+    let mut worst = Worst::new(grasp, g, tolerance, scale);
+    grasp.for_each_linear_constraint(|c| worst.linear(&c));
+    worst.finish(grasp)
 }
 
 /// [`most_violated`] with the grasp's linear constraints already listed (`constraints`, as
@@ -34,56 +34,79 @@ pub(crate) fn most_violated_among<const C: usize, const D: usize, T: Real>(
     tolerance: T,
     scale: T,
 ) -> Option<(ConstraintId, T)> {
-    worst_violation(grasp, g, tolerance, scale, |each| {
-        constraints.iter().for_each(|c| each(*c))
-    })
+    let mut worst = Worst::new(grasp, g, tolerance, scale);
+    for c in constraints {
+        worst.linear(c);
+    }
+    worst.finish(grasp)
 }
 
-fn worst_violation<const C: usize, const D: usize, T: Real>(
-    grasp: &GraspOf<C, D, T>,
-    g: &[T],
-    tolerance: T,
-    scale: T,
-    linear_constraints: impl FnOnce(&mut dyn FnMut(LocalConstraint<T>)),
-) -> Option<(ConstraintId, T)> {
-    let mut worst: Option<(ConstraintId, T)> = None;
-    let tol = tolerance * scale;
-    let mut consider = |id: ConstraintId, v: T| {
-        if v > tol && worst.is_none_or(|(_, w)| v > w) {
-            worst = Some((id, v));
+/// The running worst violation beyond `tol`, over constraints given one at a time (a generic
+/// closure per caller rather than `dyn`: an indirect call per constraint was a third of the
+/// verification of a 3-contact result).
+struct Worst<'a, const C: usize, T: Real> {
+    g: &'a [T],
+    tol: T,
+    offsets: [usize; C],
+    dims: [usize; C],
+    worst: Option<(ConstraintId, T)>,
+}
+
+impl<'a, const C: usize, T: Real> Worst<'a, C, T> {
+    fn new<const D: usize>(grasp: &GraspOf<C, D, T>, g: &'a [T], tolerance: T, scale: T) -> Self {
+        let (offsets, dims) = grasp.offsets_and_dims();
+        Worst {
+            g,
+            tol: tolerance * scale,
+            offsets,
+            dims,
+            worst: None,
         }
-    };
-    let (offsets, dims) = grasp.offsets_and_dims();
-    linear_constraints(&mut |c: LocalConstraint<T>| {
-        let (off, dim) = (offsets[c.contact], dims[c.contact]);
+    }
+
+    #[inline]
+    fn consider(&mut self, id: ConstraintId, v: T) {
+        if v > self.tol && self.worst.is_none_or(|(_, w)| v > w) {
+            self.worst = Some((id, v));
+        }
+    }
+
+    #[inline]
+    fn linear(&mut self, c: &LocalConstraint<T>) {
+        let (off, dim) = (self.offsets[c.contact], self.dims[c.contact]);
         // Over zipped slices: no bounds check per term, so that LLVM unrolls it (bit-identical
         // to the indexed sum: same terms, same order).
         let lhs: T = c.coeffs[..dim]
             .iter()
-            .zip(&g[off..off + dim])
+            .zip(&self.g[off..off + dim])
             .map(|(a, x)| *a * *x)
             .sum::<T>();
-        consider(c.id, lhs - c.bound);
-    });
-    if grasp.friction == FrictionModel::Cone {
-        for (j, c) in grasp.contacts.iter().enumerate() {
-            if c.model.is_frictional() {
-                let off = grasp.offset(j);
-                // A coupled soft finger's limit surface, in the cone's units (N):
-                // μ·(|(f_t/μ, m_z/γ)| − f_z).
-                let excess = match c.model {
-                    crate::grasp::ContactModel::SoftFingerCoupled { torsion } => {
-                        let t = tangential(g, off);
-                        let m = g[off + 3] * c.mu / torsion;
-                        math::sqrt(t * t + m * m) - c.mu * g[off + 2]
-                    }
-                    _ => tangential(g, off) - c.mu * g[off + 2],
-                };
-                consider(ConstraintId::FrictionCone { contact: j }, excess);
+        self.consider(c.id, lhs - c.bound);
+    }
+
+    /// The exact cones (with `FrictionModel::Cone`), then the worst of all.
+    fn finish<const D: usize>(mut self, grasp: &GraspOf<C, D, T>) -> Option<(ConstraintId, T)> {
+        let g = self.g;
+        if grasp.friction == FrictionModel::Cone {
+            for (j, c) in grasp.contacts.iter().enumerate() {
+                if c.model.is_frictional() {
+                    let off = self.offsets[j];
+                    // A coupled soft finger's limit surface, in the cone's units (N):
+                    // μ·(|(f_t/μ, m_z/γ)| − f_z).
+                    let excess = match c.model {
+                        crate::grasp::ContactModel::SoftFingerCoupled { torsion } => {
+                            let t = tangential(g, off);
+                            let m = g[off + 3] * c.mu / torsion;
+                            math::sqrt(t * t + m * m) - c.mu * g[off + 2]
+                        }
+                        _ => tangential(g, off) - c.mu * g[off + 2],
+                    };
+                    self.consider(ConstraintId::FrictionCone { contact: j }, excess);
+                }
             }
         }
+        self.worst
     }
-    worst
 }
 
 /// |(g[off], g[off + 1])|: the tangential force of a frictional contact.

@@ -25,7 +25,8 @@ pub(crate) struct ReducedQp<const U: usize, const R: usize, T: Real> {
     qp: QpWorkspaceOf<U, R, T>,
     /// Q Z (m × nz).
     qz: [[T; U]; U],
-    /// The reduced Hessian (the QP factorises its copy in place).
+    /// The reduced Hessian's lower triangle (the QP's Cholesky reads no other entry, and
+    /// factorises its copy in place); the entries above the diagonal are zero.
     h_saved: [[T; U]; U],
     /// The grasp's constraints, in the order of the QP's rows.
     pub(crate) constraints: ArrayVec<LocalConstraint<T>, R>,
@@ -273,13 +274,15 @@ fn prepare_hessian<const C: usize, const D: usize, const U: usize, const R: usiz
     for r in 0..nz {
         rq.h_saved[r][..nz].fill(T::ZERO);
     }
+    // The lower triangle only: the QP's Cholesky reads nothing above the diagonal (the
+    // entries it reads have the same bits as the full product's).
     for i in 0..m {
         let zi = &reduction.z[i];
         let qzi = &qz[i];
         for r in 0..nz {
             let zir = zi[r];
             let hr = &mut rq.h_saved[r];
-            for c in 0..nz {
+            for c in 0..=r {
                 hr[c] += zir * qzi[c];
             }
         }
@@ -386,9 +389,22 @@ fn reduce_row_coefficients<
     let nz = reduction.nz;
     let constraints = &rq.constraints[from.min(rq.constraints.len())..];
     let rows = &mut rq.qp.c[from..from + constraints.len()];
-    for (con, row) in constraints.iter().zip(rows).filter(|(c, _)| which(c)) {
+    for i in 0..constraints.len() {
+        let con = &constraints[i];
+        if !which(con) {
+            continue;
+        }
+        if i > 0 && negates(&constraints[i - 1], con) && which(&constraints[i - 1]) {
+            // A torque limit's lower row is its upper row negated: the same bits as the sum
+            // with the negated coefficients (rounding is symmetric), for half the work.
+            let (done, rest) = rows.split_at_mut(i);
+            for (r, &u) in rest[0][..nz].iter_mut().zip(&done[i - 1][..nz]) {
+                *r = -u;
+            }
+            continue;
+        }
         let (off, d) = (offsets[con.contact], dims[con.contact]);
-        let row = &mut row[..nz];
+        let row = &mut rows[i][..nz];
         row.fill(T::ZERO);
         for (k, &a) in con.coeffs[..d].iter().enumerate() {
             if a != T::ZERO {
@@ -397,6 +413,26 @@ fn reduce_row_coefficients<
                 }
             }
         }
+    }
+}
+
+/// Whether `lower` is the lower torque limit of the joint whose upper limit is `upper` (its
+/// coefficients are the upper's negated, as [`GraspOf::torque_constraint`] builds them).
+fn negates<T: Real>(upper: &LocalConstraint<T>, lower: &LocalConstraint<T>) -> bool {
+    match (upper.id, lower.id) {
+        (
+            ConstraintId::Torque {
+                contact: a,
+                joint: ja,
+                upper: true,
+            },
+            ConstraintId::Torque {
+                contact: b,
+                joint: jb,
+                upper: false,
+            },
+        ) => a == b && ja == jb,
+        _ => false,
     }
 }
 
