@@ -1229,6 +1229,51 @@ pub fn task_to_joint(
     task_to_joint_checked(j, n, x).0
 }
 
+/// `J y = x` for the first six columns of `j` by Gaussian elimination with partial pivoting on
+/// row-major arrays (nalgebra's generic LU was a tenth of a tick); `None` at an exactly zero
+/// pivot (the caller's residual check catches a near-singular J).
+fn solve_square(j: &SMatrix<f64, 6, MAX_DOF>, x: &Vector6<f64>) -> Option<[f64; 6]> {
+    let mut a = [[0.0; 6]; 6];
+    let mut b = [0.0; 6];
+    for r in 0..6 {
+        for c in 0..6 {
+            a[r][c] = j[(r, c)];
+        }
+        b[r] = x[r];
+    }
+    for k in 0..6 {
+        let mut p = k;
+        for i in k + 1..6 {
+            if a[i][k].abs() > a[p][k].abs() {
+                p = i;
+            }
+        }
+        if a[p][k] == 0.0 {
+            return None;
+        }
+        a.swap(k, p);
+        b.swap(k, p);
+        let inv = 1.0 / a[k][k];
+        let pivot_row = a[k];
+        for i in k + 1..6 {
+            let l = a[i][k] * inv;
+            for c in k + 1..6 {
+                a[i][c] -= l * pivot_row[c];
+            }
+            b[i] -= l * b[k];
+        }
+    }
+    let mut y = [0.0; 6];
+    for i in (0..6).rev() {
+        let mut s = b[i];
+        for c in i + 1..6 {
+            s -= a[i][c] * y[c];
+        }
+        y[i] = s / a[i][i];
+    }
+    Some(y)
+}
+
 /// [`task_to_joint`], and whether a square J was too ill-conditioned to invert (the damped
 /// pseudo-inverse was used instead: near a singularity).
 pub fn task_to_joint_checked(
@@ -1237,12 +1282,20 @@ pub fn task_to_joint_checked(
     x: &Vector6<f64>,
 ) -> (SVector<f64, MAX_DOF>, bool) {
     if n == 6 {
-        let square: Matrix6<f64> = j.fixed_columns::<6>(0).into_owned();
-        if let Some(y) = square.lu().solve(x) {
-            if y.iter().all(|v| v.is_finite()) && (square * y - x).norm() <= 1e-9 * (1.0 + x.norm())
-            {
+        if let Some(y) = solve_square(j, x) {
+            // The residual of the solve, from J itself: a near-singular J passes the pivots but
+            // not this.
+            let mut residual = 0.0;
+            for r in 0..6 {
+                let mut s = -x[r];
+                for (c, yc) in y.iter().enumerate() {
+                    s += j[(r, c)] * yc;
+                }
+                residual += s * s;
+            }
+            if y.iter().all(|v| v.is_finite()) && residual.sqrt() <= 1e-9 * (1.0 + x.norm()) {
                 let mut out = SVector::<f64, MAX_DOF>::zeros();
-                out.fixed_rows_mut::<6>(0).copy_from(&y);
+                out.as_mut_slice()[..6].copy_from_slice(&y);
                 return (out, false);
             }
         }
