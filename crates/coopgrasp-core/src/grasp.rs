@@ -512,12 +512,23 @@ impl<const C: usize, const D: usize, T: Real> GraspOf<C, D, T> {
         let mut off = 0;
         for j in 0..self.contacts.len() {
             let dim = self.contacts[j].model.dim();
-            for k in 0..dim {
-                w += self.grasp_column(j, k) * g[off + k];
+            // A constant length per contact model, so that the loop unrolls (the same sum).
+            match dim {
+                3 => self.add_contact_wrench::<3>(j, &g[off..], &mut w),
+                4 => self.add_contact_wrench::<4>(j, &g[off..], &mut w),
+                _ => self.add_contact_wrench::<6>(j, &g[off..], &mut w),
             }
             off += dim;
         }
         w
+    }
+
+    /// Adds contact `j`'s object wrench for its unknowns `g_j` (the first `N`, its dimension).
+    #[inline(always)]
+    fn add_contact_wrench<const N: usize>(&self, j: usize, g_j: &[T], w: &mut Vector6<T>) {
+        for (k, &x) in g_j[..N].iter().enumerate() {
+            *w += self.grasp_column(j, k) * x;
+        }
     }
 
     /// The joint torques `J_jᵀ B_j g_j` that contact `j`'s unknowns cost its robot (rows beyond

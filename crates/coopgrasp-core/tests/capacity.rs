@@ -298,7 +298,7 @@ fn a_six_joint_workspace_gives_the_default_results_bit_for_bit() {
 fn small_capacities_are_small() {
     use std::mem::size_of;
     assert!(
-        size_of::<SmallSolver>() <= 23 * 1024,
+        size_of::<SmallSolver>() <= 24 * 1024,
         "{}",
         size_of::<SmallSolver>()
     );

@@ -30,51 +30,16 @@ pub(crate) fn fill<const C: usize, const D: usize, T: Real>(
         return;
     }
     let mut objective = T::ZERO;
+    let mut off = 0;
     for j in 0..n {
-        let off = grasp.offset(j);
-        let dim = grasp.contacts[j].model.dim();
-        let c = &grasp.contacts[j];
-        d.contact_forces[j][..dim].copy_from_slice(&g[off..off + dim]);
-        let mut w = Vector6::zeros();
-        for k in 0..dim {
-            w += grasp.contact_wrench_column(j, k) * g[off + k];
+        // Per contact dimension, so that every loop below has a constant length (unrolled;
+        // the same operations in the same order as a loop to `dim`).
+        match grasp.contacts[j].model.dim() {
+            3 => fill_contact::<3, C, D, T>(d, grasp, terms, g, j, off, &mut objective),
+            4 => fill_contact::<4, C, D, T>(d, grasp, terms, g, j, off, &mut objective),
+            _ => fill_contact::<6, C, D, T>(d, grasp, terms, g, j, off, &mut objective),
         }
-        d.forces[j] = w;
-        if c.model.is_frictional() {
-            let mut ft = tangential(g, off);
-            if let crate::grasp::ContactModel::SoftFingerCoupled { torsion } = c.model {
-                // The coupled limit surface's use: |(f_t, μ m_z/γ)| / (μ f_z).
-                let m = g[off + 3] * c.mu / torsion;
-                ft = crate::math::sqrt(ft * ft + m * m);
-            }
-            let fn_ = g[off + 2];
-            d.friction_utilisation[j] = if fn_ > T::ZERO {
-                ft / (c.mu * fn_)
-            } else if ft > T::ZERO {
-                T::INFINITY
-            } else {
-                T::ZERO
-            };
-        }
-        if let (Some(robot), Some(map)) = (&grasp.robots[j], terms.map(j)) {
-            for joint in 0..robot.nq {
-                let tau: T = (0..dim).map(|k| map[(joint, k)] * g[off + k]).sum::<T>();
-                d.torques[j][joint] = tau;
-                let total = if robot.limit_total_torque {
-                    tau + robot.tau_hat[joint]
-                } else {
-                    tau
-                };
-                d.torque_utilisation[j][joint] = math::abs(total) / robot.tau_max[joint];
-            }
-        }
-        let (q, p) = &terms.blocks[j];
-        for a in 0..dim {
-            objective += p[a] * g[off + a];
-            for bb in 0..dim {
-                objective += T::lit(0.5) * g[off + a] * q[(a, bb)] * g[off + bb];
-            }
-        }
+        off += grasp.contacts[j].model.dim();
     }
     d.objective = objective;
     d.residual = (grasp.wrench_of(g) - wrench).norm();
@@ -92,5 +57,62 @@ pub(crate) fn fill<const C: usize, const D: usize, T: Real>(
                 reason: super::problem::SolverFailure::NonFiniteResult,
             },
         );
+    }
+}
+
+/// Contact `j`'s entries of `d` (its unknowns at `g[off..off + DIM]`, `DIM` its model's
+/// dimension), and its share of the objective added to `objective`.
+#[inline(always)]
+fn fill_contact<const DIM: usize, const C: usize, const D: usize, T: Real>(
+    d: &mut DistributionOf<C, D, T>,
+    grasp: &GraspOf<C, D, T>,
+    terms: &ContactTerms<C, D, T>,
+    g: &[T],
+    j: usize,
+    off: usize,
+    objective: &mut T,
+) {
+    let c = &grasp.contacts[j];
+    let gj: [T; DIM] = core::array::from_fn(|k| g[off + k]);
+    d.contact_forces[j][..DIM].copy_from_slice(&gj);
+    let mut w = Vector6::zeros();
+    for (k, &gk) in gj.iter().enumerate() {
+        w += grasp.contact_wrench_column(j, k) * gk;
+    }
+    d.forces[j] = w;
+    if c.model.is_frictional() {
+        let mut ft = tangential(g, off);
+        if let crate::grasp::ContactModel::SoftFingerCoupled { torsion } = c.model {
+            // The coupled limit surface's use: |(f_t, μ m_z/γ)| / (μ f_z).
+            let m = g[off + 3] * c.mu / torsion;
+            ft = crate::math::sqrt(ft * ft + m * m);
+        }
+        let fn_ = g[off + 2];
+        d.friction_utilisation[j] = if fn_ > T::ZERO {
+            ft / (c.mu * fn_)
+        } else if ft > T::ZERO {
+            T::INFINITY
+        } else {
+            T::ZERO
+        };
+    }
+    if let (Some(robot), Some(map)) = (&grasp.robots[j], terms.map(j)) {
+        for joint in 0..robot.nq {
+            let tau: T = (0..DIM).map(|k| map[(joint, k)] * gj[k]).sum::<T>();
+            d.torques[j][joint] = tau;
+            let total = if robot.limit_total_torque {
+                tau + robot.tau_hat[joint]
+            } else {
+                tau
+            };
+            d.torque_utilisation[j][joint] = math::abs(total) / robot.tau_max[joint];
+        }
+    }
+    let (q, p) = &terms.blocks[j];
+    for a in 0..DIM {
+        *objective += p[a] * gj[a];
+        for bb in 0..DIM {
+            *objective += T::lit(0.5) * gj[a] * q[(a, bb)] * gj[bb];
+        }
     }
 }

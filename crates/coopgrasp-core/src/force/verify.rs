@@ -64,23 +64,23 @@ impl<'a, const C: usize, T: Real> Worst<'a, C, T> {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn consider(&mut self, id: ConstraintId, v: T) {
         if v > self.tol && self.worst.is_none_or(|(_, w)| v > w) {
             self.worst = Some((id, v));
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn linear(&mut self, c: &LocalConstraint<T>) {
         let (off, dim) = (self.offsets[c.contact], self.dims[c.contact]);
-        // Over zipped slices: no bounds check per term, so that LLVM unrolls it (bit-identical
-        // to the indexed sum: same terms, same order).
-        let lhs: T = c.coeffs[..dim]
-            .iter()
-            .zip(&self.g[off..off + dim])
-            .map(|(a, x)| *a * *x)
-            .sum::<T>();
+        // Over arrays of the contact's constant dimension: no bounds check per term, unrolled
+        // (bit-identical to the indexed sum: same terms, same order).
+        let lhs = match dim {
+            3 => dot::<3, T>(&c.coeffs, &self.g[off..]),
+            4 => dot::<4, T>(&c.coeffs, &self.g[off..]),
+            _ => dot::<6, T>(&c.coeffs, &self.g[off..]),
+        };
         self.consider(c.id, lhs - c.bound);
     }
 
@@ -107,6 +107,12 @@ impl<'a, const C: usize, T: Real> Worst<'a, C, T> {
         }
         self.worst
     }
+}
+
+/// Σ a_k x_k over the first `N` entries of each, in order (`x` has at least `N`).
+#[inline(always)]
+fn dot<const N: usize, T: Real>(a: &[T; 6], x: &[T]) -> T {
+    a[..N].iter().zip(&x[..N]).map(|(a, x)| *a * *x).sum::<T>()
 }
 
 /// |(g[off], g[off + 1])|: the tangential force of a frictional contact.

@@ -63,6 +63,7 @@ pub(crate) struct Scratch<const U: usize, T: Real> {
     et: [[T; 6]; U],
     z: [[T; U]; U],
     u0: [T; U],
+    lines: Lines<T>,
 }
 
 impl<const U: usize, T: Real> Scratch<U, T> {
@@ -71,8 +72,232 @@ impl<const U: usize, T: Real> Scratch<U, T> {
             et: [[T::ZERO; 6]; U],
             z: [[T::ZERO; U]; U],
             u0: [T::ZERO; U],
+            lines: Lines::new(),
         }
     }
+}
+
+/// The three-contact line of solutions (eqs. 16–26) in closed form for one contact geometry.
+///
+/// k = F_X/F_Z enters two of the five equations (the x and z moments), linearly, so every
+/// determinant that Cramer's rule and the null vector need is a polynomial of degree ≤ 2 in
+/// k. They are interpolated once per geometry from k = −1, 0, 1 and evaluated per solve: the
+/// unknowns as closed-form expressions of the wrench, as the paper derives them by hand,
+/// instead of an elimination per solve (the elimination was a third of a solve).
+///
+/// One unknown f is held at zero for the particular solution: the one whose determinant
+/// det(A₋f) stays farthest from zero over |k| < μ (A₋f: the equations without unknown f).
+/// The table is built when a geometry is seen a second time in a row (a one-off solve keeps
+/// the elimination's cost, not the table's ≈ 5 kflop; a prepared problem's set-up solve is
+/// its first sight). Per solve it is used only if
+/// det(A₋f) is far from singular at that k, and its line only if it solves the equations
+/// (residuals checked). Otherwise the elimination decides, so it alone judges the rank.
+#[derive(Clone)]
+struct Lines<T: Real> {
+    /// The contact positions last seen (valid when `seen`), and whether the table is built
+    /// for them.
+    positions: [[T; 3]; 3],
+    seen: bool,
+    built: bool,
+    /// det(A₋i) for each unknown i, as quadratic coefficients [c₀, c₁, c₂] in k: the null
+    /// vector is N_i = (−1)^i det(A₋i).
+    det: [[T; 3]; 6],
+    /// The unknown held at zero.
+    free: usize,
+    /// `cofactor[c][r]`: the cofactor of row r and column c of A₋free (c counts the other
+    /// unknowns), quadratic in k: u_c = Σ_r b_r cofactor[c][r] / det(A₋free).
+    cofactor: [[[T; 3]; 5]; 5],
+}
+
+impl<T: Real> Lines<T> {
+    const fn new() -> Self {
+        Lines {
+            positions: [[T::ZERO; 3]; 3],
+            seen: false,
+            built: false,
+            det: [[T::ZERO; 3]; 6],
+            free: 0,
+            cofactor: [[[T::ZERO; 3]; 5]; 5],
+        }
+    }
+
+    /// The five equations (F_Y, F_Z, M) in the six unknowns (f_y, f_z) of three contacts at
+    /// `positions` for the ratio `k`, as the solve writes them.
+    fn equations(positions: &[[T; 3]; 3], k: T) -> [[T; 6]; 5] {
+        let mut a = [[T::ZERO; 6]; 5];
+        for (j, p) in positions.iter().enumerate() {
+            let (px, py, pz) = (p[0], p[1], p[2]);
+            let col_y = [T::ONE, T::ZERO, -pz, T::ZERO, px];
+            let col_z = [T::ZERO, T::ONE, py, k * pz - px, -k * py];
+            for r in 0..5 {
+                a[r][2 * j] = col_y[r];
+                a[r][2 * j + 1] = col_z[r];
+            }
+        }
+        a
+    }
+
+    /// `a` without column `f` (5 × 5).
+    fn without(a: &[[T; 6]; 5], f: usize) -> [[T; 5]; 5] {
+        let mut b = [[T::ZERO; 5]; 5];
+        for r in 0..5 {
+            for (cp, c) in (0..6).filter(|&c| c != f).enumerate() {
+                b[r][cp] = a[r][c];
+            }
+        }
+        b
+    }
+
+    /// Notes the geometry of this solve (`mu`: the smallest friction coefficient, which
+    /// bounds |k|); true when the table is built for it.
+    fn ready(&mut self, positions: &[[T; 3]; 3], mu: T) -> bool {
+        if self.seen && self.positions == *positions {
+            if !self.built {
+                self.build(mu);
+            }
+            true
+        } else {
+            self.positions = *positions;
+            self.seen = true;
+            self.built = false;
+            false
+        }
+    }
+
+    fn build(&mut self, mu: T) {
+        let samples = [-T::ONE, T::ZERO, T::ONE];
+        // The quadratic through (−1, v₋), (0, v₀), (1, v₊).
+        let half = T::lit(0.5);
+        let fit = |v: [T; 3]| [v[1], (v[2] - v[0]) * half, (v[2] + v[0]) * half - v[1]];
+        let at = |c: &[T; 3], k: T| c[0] + k * (c[1] + k * c[2]);
+        let equations = samples.map(|k| Self::equations(&self.positions, k));
+        for f in 0..6 {
+            self.det[f] = fit(equations.map(|a| determinant(Self::without(&a, f))));
+        }
+        // The unknown whose determinant's smallest |value| over nine ratios in [−μ, μ] is
+        // largest.
+        let smallest = |f: usize| {
+            (0..9)
+                .map(|i| math::abs(at(&self.det[f], mu * T::lit(i as f64 / 4.0 - 1.0))))
+                .fold(T::INFINITY, |m, v| m.min(v))
+        };
+        self.free = (1..6).fold(0, |best, f| {
+            if smallest(f) > smallest(best) {
+                f
+            } else {
+                best
+            }
+        });
+        let mut cofactor_at = [[[T::ZERO; 3]; 5]; 5];
+        for (s, a) in equations.iter().enumerate() {
+            let b = Self::without(a, self.free);
+            for cp in 0..5 {
+                for r in 0..5 {
+                    let mut minor = [[T::ZERO; 4]; 4];
+                    for (mi, rr) in (0..5).filter(|&rr| rr != r).enumerate() {
+                        for (mj, cc) in (0..5).filter(|&cc| cc != cp).enumerate() {
+                            minor[mi][mj] = b[rr][cc];
+                        }
+                    }
+                    let sign = if (r + cp) % 2 == 0 { T::ONE } else { -T::ONE };
+                    cofactor_at[cp][r][s] = sign * determinant(minor);
+                }
+            }
+        }
+        for cp in 0..5 {
+            for r in 0..5 {
+                self.cofactor[cp][r] = fit(cofactor_at[cp][r]);
+            }
+        }
+        self.built = true;
+    }
+
+    /// The line u = u₀ + x N (N of unit norm) at ratio `k` from the table, or `None` when
+    /// det(A₋free) is within a factor 10⁶ of singular (relative to the equations' largest
+    /// entry, `largest`): the elimination decides then.
+    fn evaluate(&self, k: T, rhs: &[T; 6], largest: T) -> Option<([T; 6], [T; 6])> {
+        let at = |c: &[T; 3]| c[0] + k * (c[1] + k * c[2]);
+        let det = self.det.map(|c| at(&c));
+        let free = self.free;
+        let l2 = largest * largest;
+        if !(math::abs(det[free]) > T::tol(1e-6, 1e-2) * l2 * l2 * largest) {
+            return None;
+        }
+        // The null vector N_i = (−1)^i det(A₋i): each row of A dotted with it is the
+        // determinant of a matrix with that row twice.
+        let mut direction = [T::ZERO; 6];
+        let mut norm = T::ZERO;
+        for (i, d) in direction.iter_mut().enumerate() {
+            *d = if i % 2 == 0 { det[i] } else { -det[i] };
+            norm += *d * *d;
+        }
+        let norm = math::sqrt(norm);
+        for d in direction.iter_mut() {
+            *d /= norm;
+        }
+        let inv = T::ONE / det[free];
+        let mut particular = [T::ZERO; 6];
+        for (cp, c) in (0..6).filter(|&c| c != free).enumerate() {
+            let mut s = T::ZERO;
+            for r in 0..5 {
+                s += rhs[r] * at(&self.cofactor[cp][r]);
+            }
+            particular[c] = s * inv;
+        }
+        Some((particular, direction))
+    }
+}
+
+/// The determinant of a small matrix by Gaussian elimination with partial pivoting (0 for a
+/// singular one).
+fn determinant<const N: usize, T: Real>(mut a: [[T; N]; N]) -> T {
+    let mut det = T::ONE;
+    for k in 0..N {
+        let mut p = k;
+        for i in k + 1..N {
+            if math::abs(a[i][k]) > math::abs(a[p][k]) {
+                p = i;
+            }
+        }
+        if a[p][k] == T::ZERO {
+            return T::ZERO;
+        }
+        if p != k {
+            a.swap(p, k);
+            det = -det;
+        }
+        det *= a[k][k];
+        let pivot = a[k];
+        for row in a.iter_mut().skip(k + 1) {
+            let l = row[k] / pivot[k];
+            for c in k + 1..N {
+                row[c] -= l * pivot[c];
+            }
+        }
+    }
+    det
+}
+
+/// Whether `(particular, direction)` solves the five equations `et` (columns) with right-hand
+/// side `rhs` to `T::tol(1e-11, 1e-4)` relative to the terms' sizes.
+fn solves<const U: usize, T: Real>(
+    et: &[[T; 6]; U],
+    rhs: &[T; 6],
+    (particular, direction): &([T; 6], [T; 6]),
+) -> bool {
+    let tol = T::tol(1e-11, 1e-4);
+    (0..5).all(|r| {
+        let (mut res, mut size, mut null, mut null_size) =
+            (-rhs[r], math::abs(rhs[r]), T::ZERO, T::ZERO);
+        for c in 0..6 {
+            let a = et[c][r];
+            res += a * particular[c];
+            size += math::abs(a * particular[c]);
+            null += a * direction[c];
+            null_size += math::abs(a * direction[c]);
+        }
+        math::abs(res) <= tol * size && math::abs(null) <= tol * null_size
+    })
 }
 
 /// Fills `g_out` and returns the iterations, or the status of a method that does not apply.
@@ -103,6 +328,17 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize, T: Real
             return not_applicable(NotApplicable::NormalNotVertical { contact: j });
         }
     }
+    // A three-contact geometry is noted before the premises on the wrench, so that the solve
+    // a prepared problem makes at `prepare` counts as its first sight: its solves, and those
+    // of a twin prepared later, all use the table (bit for bit the same).
+    let tabulated = n == 3 && {
+        let mut positions = [[T::ZERO; 3]; 3];
+        for (p, c) in positions.iter_mut().zip(grasp.contacts.iter()) {
+            *p = [c.position.x, c.position.y, c.position.z];
+        }
+        let mu = grasp.contacts.iter().fold(T::INFINITY, |m, c| m.min(c.mu));
+        scratch.lines.ready(&positions, mu)
+    };
     let (fx, fy, fz) = (wrench[0], wrench[1], wrench[2]);
     if !(fz > T::ZERO) {
         return not_applicable(NotApplicable::NonPositiveVerticalForce { fz });
@@ -119,7 +355,7 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize, T: Real
     // Contact frames may be rotated about z: the common-frame force maps to the contact frame by Rᵀ.
     let m = 2 * n;
     // Equations (rows): Σf_y = F_Y, Σf_z = F_Z, Σ p × f = M.
-    let Scratch { et, z, u0 } = scratch;
+    let Scratch { et, z, u0, lines } = scratch;
     for (j, c) in grasp.contacts.iter().enumerate() {
         let p = c.position;
         // f = (k f_z, f_y, f_z); columns for f_y and f_z of [F_y; F_z; M]:
@@ -134,11 +370,24 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize, T: Real
         et[2 * j + 1][5] = T::ZERO;
     }
     let rhs = [fy, fz, wrench[3], wrench[4], wrench[5], T::ZERO];
-    // The wrench changes k, so nothing of this reduction is reused. Three contacts (the
-    // paper's case: 5 equations, 6 unknowns) by Gauss–Jordan elimination, a few hundred flops;
-    // other counts, or a rank below 5, by the orthonormal QR reduction (no pseudo-inverse).
+    // The wrench changes k. Three contacts (the paper's case: 5 equations, 6 unknowns) by the
+    // geometry's closed-form table ([`Lines`]) or Gauss–Jordan elimination; other counts, or
+    // a rank below 5, by the orthonormal QR reduction (no pseudo-inverse).
     let line = if m == 6 {
-        line_of_solutions(et, &rhs)
+        let mut largest = T::ZERO;
+        for column in et.iter().take(6) {
+            for v in &column[..5] {
+                largest = largest.max(math::abs(*v));
+            }
+        }
+        let from_table = if tabulated {
+            lines
+                .evaluate(k, &rhs, largest)
+                .filter(|line| solves(et, &rhs, line))
+        } else {
+            None
+        };
+        from_table.or_else(|| line_of_solutions(et, &rhs))
     } else {
         None
     };
@@ -175,51 +424,8 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize, T: Real
         // cannot produce it at all).
         return not_applicable(NotApplicable::SingularReduction);
     }
-    // Constraints on u, "c·u ≤ d" (eq. 21/28): |f_y| ≤ μ* f_z, f_z ≥ f_min, torque limits.
-    // Each as (contact, coefficients on (f_y, f_z), bound).
-    let mut rows: arrayvec::ArrayVec<(usize, [T; 2], T), R> = arrayvec::ArrayVec::new();
-    for j in 0..n {
-        for row in [
-            (j, [T::ONE, -mu_star[j]], T::ZERO),
-            (j, [-T::ONE, -mu_star[j]], T::ZERO),
-            (j, [T::ZERO, -T::ONE], -grasp.f_min),
-        ] {
-            rows.try_push(row).map_err(|_| Error::CapacityExceeded {
-                what: "paper method constraints",
-                limit: R,
-            })?;
-        }
-        if let (Some(robot), Some(map)) = (&grasp.robots[j], terms.map(j)) {
-            let r = grasp.contacts[j].rotation;
-            for joint in 0..robot.nq {
-                if !robot.tau_max[joint].is_finite() {
-                    continue;
-                }
-                // τ = map · (Rᵀ f) with f = (k f_z, f_y, f_z).
-                let row = nalgebra::Vector3::new(map[(joint, 0)], map[(joint, 1)], map[(joint, 2)]);
-                let w = r * row; // τ = wᵀ f
-                let cy = w.y;
-                let cz = k * w.x + w.z;
-                let hat = if robot.limit_total_torque {
-                    robot.tau_hat[joint]
-                } else {
-                    T::ZERO
-                };
-                if rows
-                    .try_push((j, [cy, cz], robot.tau_max[joint] - hat))
-                    .is_err()
-                    || rows
-                        .try_push((j, [-cy, -cz], robot.tau_max[joint] + hat))
-                        .is_err()
-                {
-                    return Err(Error::CapacityExceeded {
-                        what: "paper method constraints",
-                        limit: R,
-                    });
-                }
-            }
-        }
-    }
+    // The constraints on u, "c·u ≤ d" (eq. 21/28), are visited by `for_each_row`: the 1-D
+    // interval takes them as they come, more design variables store them for the QP.
     // Objective in u: G = T u (contact frame), Q_u = Tᵀ Q T, p_u = Tᵀ p (block per contact).
     let mut qu = [[[T::ZERO; 2]; 2]; C];
     let mut pu = [[T::ZERO; 2]; C];
@@ -263,22 +469,33 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize, T: Real
             }
         }
         let (mut b1, mut b2) = (T::NEG_INFINITY, T::INFINITY);
-        for &(j, c, d) in &rows {
+        let mut violated_for_every_x = false;
+        let mut count = 0;
+        for_each_row(grasp, terms, k, &mu_star, |j, c, d| {
+            count += 1;
             let cn = c[0] * nvec[2 * j] + c[1] * nvec[2 * j + 1];
             let rest = d - (c[0] * u0[2 * j] + c[1] * u0[2 * j + 1]);
             if math::abs(cn) < T::tol(1e-14, 6e-7) {
-                if rest < -tolerance * scale {
-                    // Violated whatever x is: the constraint's own interval is the empty set.
-                    return not_applicable(NotApplicable::EmptyInterval {
-                        lower: T::INFINITY,
-                        upper: T::NEG_INFINITY,
-                    });
-                }
+                violated_for_every_x |= rest < -tolerance * scale;
             } else if cn > T::ZERO {
                 b2 = b2.min(rest / cn);
             } else {
                 b1 = b1.max(rest / cn);
             }
+        });
+        if count > R {
+            // The same capacity as the stored rows of more design variables.
+            return Err(Error::CapacityExceeded {
+                what: "paper method constraints",
+                limit: R,
+            });
+        }
+        if violated_for_every_x {
+            // The constraint's own interval is the empty set.
+            return not_applicable(NotApplicable::EmptyInterval {
+                lower: T::INFINITY,
+                upper: T::NEG_INFINITY,
+            });
         }
         if b1 > b2 {
             return not_applicable(NotApplicable::EmptyInterval {
@@ -305,6 +522,18 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize, T: Real
         iterations = 1;
     } else if nz > 1 {
         // More design variables than the paper's one: the same reduced QP, by the active set.
+        let mut stored: arrayvec::ArrayVec<(usize, [T; 2], T), R> = arrayvec::ArrayVec::new();
+        let mut full = false;
+        for_each_row(grasp, terms, k, &mu_star, |j, c, d| {
+            full |= stored.try_push((j, c, d)).is_err()
+        });
+        if full {
+            return Err(Error::CapacityExceeded {
+                what: "paper method constraints",
+                limit: R,
+            });
+        }
+        let rows = stored;
         let qp = reduced.qp_mut();
         qp.resize(nz, rows.len())?;
         // The active-set method's warm start does not survive this problem.
@@ -382,6 +611,44 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize, T: Real
     Ok(Ok(iterations))
 }
 
+/// Calls `each(contact, [c_y, c_z], d)` for every constraint `c_y f_y + c_z f_z ≤ d` of the
+/// paper's reduced unknowns (eq. 21/28) at ratio `k`: the friction bound |f_y| ≤ μ* f_z, the
+/// unilateral f_z ≥ f_min and each finite torque limit, in that order per contact.
+#[inline(always)]
+fn for_each_row<const C: usize, const D: usize, T: Real>(
+    grasp: &crate::grasp::GraspOf<C, D, T>,
+    terms: &ContactTerms<C, D, T>,
+    k: T,
+    mu_star: &[T; C],
+    mut each: impl FnMut(usize, [T; 2], T),
+) {
+    for j in 0..grasp.contacts.len() {
+        each(j, [T::ONE, -mu_star[j]], T::ZERO);
+        each(j, [-T::ONE, -mu_star[j]], T::ZERO);
+        each(j, [T::ZERO, -T::ONE], -grasp.f_min);
+        if let (Some(robot), Some(map)) = (&grasp.robots[j], terms.map(j)) {
+            let r = grasp.contacts[j].rotation;
+            for joint in 0..robot.nq {
+                if !robot.tau_max[joint].is_finite() {
+                    continue;
+                }
+                // τ = map · (Rᵀ f) with f = (k f_z, f_y, f_z).
+                let row = nalgebra::Vector3::new(map[(joint, 0)], map[(joint, 1)], map[(joint, 2)]);
+                let w = r * row; // τ = wᵀ f
+                let cy = w.y;
+                let cz = k * w.x + w.z;
+                let hat = if robot.limit_total_torque {
+                    robot.tau_hat[joint]
+                } else {
+                    T::ZERO
+                };
+                each(j, [cy, cz], robot.tau_max[joint] - hat);
+                each(j, [-cy, -cz], robot.tau_max[joint] + hat);
+            }
+        }
+    }
+}
+
 /// The solutions of the paper's five equations (eqs. 16–26: F_Y, F_Z and the moment, in the six
 /// unknowns (f_y, f_z) of three contacts, `et` holding the equations as columns) as a line
 /// u = u₀ + x N: Gauss–Jordan elimination with complete pivoting; N has unit norm. `None` when
@@ -445,4 +712,101 @@ fn line_of_solutions<const U: usize, T: Real>(
         *d /= norm;
     }
     Some((particular, direction))
+}
+
+#[cfg(test)]
+mod tests {
+    //! The closed-form table against the elimination, two algorithms for the same line.
+    extern crate std;
+    use super::{line_of_solutions, solves, Lines};
+    use std::{eprintln, vec::Vec};
+
+    fn lcg(state: &mut u64) -> f64 {
+        *state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+
+    #[test]
+    fn the_table_gives_the_eliminations_line() {
+        let mut state = 3u64;
+        let (mut worst_direction, mut worst_offset, mut used) = (0.0f64, 0.0f64, 0);
+        for case in 0..400 {
+            // Coplanar supports (the paper's setting, where the elimination's first choice
+            // of free unknown is singular) and supports at different heights.
+            let mut positions = [[0.0; 3]; 3];
+            for p in positions.iter_mut() {
+                *p = [0.4 * lcg(&mut state), 0.4 * lcg(&mut state), -0.1];
+                if case % 2 == 1 {
+                    p[2] += 0.1 * lcg(&mut state);
+                }
+            }
+            let mut lines = Lines::<f64>::new();
+            assert!(
+                !lines.ready(&positions, 0.9),
+                "a first sight builds nothing"
+            );
+            assert!(
+                lines.ready(&positions, 0.9),
+                "a second sight builds the table"
+            );
+            for _ in 0..5 {
+                let k = 0.9 * lcg(&mut state);
+                let rhs = [
+                    lcg(&mut state),
+                    5.0 + lcg(&mut state),
+                    lcg(&mut state),
+                    lcg(&mut state),
+                    lcg(&mut state),
+                    0.0,
+                ];
+                let a = Lines::equations(&positions, k);
+                let mut et = [[0.0; 6]; 6];
+                let mut largest: f64 = 0.0;
+                for r in 0..5 {
+                    for c in 0..6 {
+                        et[c][r] = a[r][c];
+                        largest = largest.max(a[r][c].abs());
+                    }
+                }
+                let reference = line_of_solutions(&et, &rhs).unwrap();
+                let Some(line) = lines.evaluate(k, &rhs, largest) else {
+                    continue;
+                };
+                used += 1;
+                assert!(solves(&et, &rhs, &line));
+                let (p, d) = line;
+                let (p_ref, d_ref) = reference;
+                let dot: f64 = d.iter().zip(&d_ref).map(|(x, y)| x * y).sum();
+                worst_direction = worst_direction.max(1.0 - dot.abs());
+                // The table's point lies on the elimination's line.
+                let diff: Vec<f64> = p.iter().zip(&p_ref).map(|(x, y)| x - y).collect();
+                let along: f64 = diff.iter().zip(&d_ref).map(|(x, y)| x * y).sum();
+                let off: f64 = diff
+                    .iter()
+                    .zip(&d_ref)
+                    .map(|(x, y)| (x - along * y).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                let size = p_ref.iter().map(|x| x * x).sum::<f64>().sqrt();
+                worst_offset = worst_offset.max(off / (1.0 + size));
+            }
+        }
+        eprintln!(
+            "table used {used} of 2000; 1 − |cos| {worst_direction:.1e}, offset {worst_offset:.1e}"
+        );
+        assert!(
+            used >= 1900,
+            "the table is used for well-posed geometries ({used} of 2000)"
+        );
+        assert!(
+            worst_direction < 1e-14,
+            "directions differ: 1 − |cos| = {worst_direction:.1e}"
+        );
+        assert!(
+            worst_offset < 1e-12,
+            "lines are apart by {worst_offset:.1e}"
+        );
+    }
 }
