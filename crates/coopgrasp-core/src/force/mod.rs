@@ -161,6 +161,12 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize, T: Real>
         self.solve_validated(grasp, wrench, method, out)
     }
 
+    /// Builds the paper method's closed-form table for `grasp`'s geometry (three point
+    /// contacts with normals along z; nothing otherwise).
+    pub(crate) fn tabulate_paper(&mut self, grasp: &GraspOf<C, D, T>) {
+        self.workspace.paper.tabulate(grasp);
+    }
+
     /// See [`ForceProblemOf::producible`].
     pub(crate) fn producible(
         &mut self,

@@ -7,7 +7,9 @@
 //! objective blocks, the constraint list, the reduced Hessian and rows — is kept between solves
 //! until a state is set; then only the torque rows and the Hessian are recomputed, in the
 //! reduced space from the cached Z (no re-reduction; the friction, unilateral and torsion rows
-//! stay). Per wrench: G₀ = A⁺W, the gradient, the bounds and the QP. A prepared solve is
+//! stay). Per wrench: G₀ = A⁺W, the gradient, the bounds and the QP. For the paper's method
+//! `prepare` also tabulates its three-contact line of solutions as closed-form polynomials of
+//! k = F_X/F_Z (see `methods::paper`). A prepared solve is
 //! bit-identical to one prepared from scratch. The result is filled in place and borrowed.
 use nalgebra::{SMatrix, Vector6};
 
@@ -59,6 +61,9 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize, T: Real>
         // and refuses a method that is not built in.
         solver.solve_validated(&grasp, &Vector6::zeros(), method, &mut out)?;
         solver.reset();
+        if method == Method::Paper {
+            solver.tabulate_paper(&grasp);
+        }
         Ok(ForceProblemOf {
             grasp,
             method,
@@ -105,6 +110,9 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize, T: Real>
         self.solver
             .solve_into(grasp, &Vector6::zeros(), method, &mut self.out)?;
         self.solver.reset();
+        if method == Method::Paper {
+            self.solver.tabulate_paper(grasp);
+        }
         self.grasp.clone_from(grasp);
         self.method = method;
         Ok(())

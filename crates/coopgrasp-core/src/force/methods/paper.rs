@@ -21,7 +21,7 @@ use crate::error::Error;
 use crate::force::problem::{DistributionOf, NotApplicable, SolverFailure, Status};
 use crate::force::terms::ContactTerms;
 use crate::force::verify::{most_violated, most_violated_among};
-use crate::grasp::ContactModel;
+use crate::grasp::{ContactModel, GraspOf};
 use crate::linalg;
 use crate::math;
 use crate::options::Method;
@@ -77,6 +77,36 @@ impl<const U: usize, T: Real> Scratch<U, T> {
     }
 }
 
+impl<const U: usize, T: Real> Scratch<U, T> {
+    /// Notes the geometry of a solve of `grasp` (three point contacts, checked by the caller);
+    /// true when the closed-form table is built for it.
+    fn note<const C: usize, const D: usize>(&mut self, grasp: &GraspOf<C, D, T>) -> bool {
+        if grasp.contacts.len() != 3 {
+            return false;
+        }
+        let mut positions = [[T::ZERO; 3]; 3];
+        for (p, c) in positions.iter_mut().zip(grasp.contacts.iter()) {
+            *p = [c.position.x, c.position.y, c.position.z];
+        }
+        let mu = grasp.contacts.iter().fold(T::INFINITY, |m, c| m.min(c.mu));
+        self.lines.ready(&positions, mu)
+    }
+
+    /// Builds the closed-form table for `grasp` now if it has three point contacts with
+    /// normals along z (a problem prepared for the paper's method: its first solve is then as
+    /// fast as the others, and a twin prepared later gives the same bits).
+    pub(crate) fn tabulate<const C: usize, const D: usize>(&mut self, grasp: &GraspOf<C, D, T>) {
+        let applies = grasp.contacts.iter().all(|c| {
+            c.model == ContactModel::Point
+                && (c.rotation.column(2) - nalgebra::Vector3::z()).norm() <= T::tol(1e-9, 1e-4)
+        });
+        if applies {
+            self.note(grasp);
+            self.note(grasp);
+        }
+    }
+}
+
 /// The three-contact line of solutions (eqs. 16–26) in closed form for one contact geometry.
 ///
 /// k = F_X/F_Z enters two of the five equations (the x and z moments), linearly, so every
@@ -87,9 +117,9 @@ impl<const U: usize, T: Real> Scratch<U, T> {
 ///
 /// One unknown f is held at zero for the particular solution: the one whose determinant
 /// det(A₋f) stays farthest from zero over |k| < μ (A₋f: the equations without unknown f).
-/// The table is built when a geometry is seen a second time in a row (a one-off solve keeps
-/// the elimination's cost, not the table's ≈ 5 kflop; a prepared problem's set-up solve is
-/// its first sight). Per solve it is used only if
+/// The table is built by `prepare` for the paper's method, and otherwise when a geometry is
+/// seen a second time in a row (a one-off solve keeps the elimination's cost, not the
+/// table's ≈ 5 kflop). Per solve it is used only if
 /// det(A₋f) is far from singular at that k, and its line only if it solves the equations
 /// (residuals checked). Otherwise the elimination decides, so it alone judges the rank.
 #[derive(Clone)]
@@ -328,17 +358,7 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize, T: Real
             return not_applicable(NotApplicable::NormalNotVertical { contact: j });
         }
     }
-    // A three-contact geometry is noted before the premises on the wrench, so that the solve
-    // a prepared problem makes at `prepare` counts as its first sight: its solves, and those
-    // of a twin prepared later, all use the table (bit for bit the same).
-    let tabulated = n == 3 && {
-        let mut positions = [[T::ZERO; 3]; 3];
-        for (p, c) in positions.iter_mut().zip(grasp.contacts.iter()) {
-            *p = [c.position.x, c.position.y, c.position.z];
-        }
-        let mu = grasp.contacts.iter().fold(T::INFINITY, |m, c| m.min(c.mu));
-        scratch.lines.ready(&positions, mu)
-    };
+    let tabulated = scratch.note(grasp);
     let (fx, fy, fz) = (wrench[0], wrench[1], wrench[2]);
     if !(fz > T::ZERO) {
         return not_applicable(NotApplicable::NonPositiveVerticalForce { fz });
@@ -616,7 +636,7 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize, T: Real
 /// unilateral f_z ≥ f_min and each finite torque limit, in that order per contact.
 #[inline(always)]
 fn for_each_row<const C: usize, const D: usize, T: Real>(
-    grasp: &crate::grasp::GraspOf<C, D, T>,
+    grasp: &GraspOf<C, D, T>,
     terms: &ContactTerms<C, D, T>,
     k: T,
     mu_star: &[T; C],
