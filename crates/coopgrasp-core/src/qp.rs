@@ -456,14 +456,12 @@ impl<const N: usize, const M: usize, T: Real> QpWorkspaceOf<N, M, T> {
         }
     }
 
+    /// `c_i·x − b_i`, in interleaved partial sums: the scan for the most violated constraint
+    /// evaluates every row per iteration, and one left-to-right sum per row was a chain of
+    /// dependent additions.
     #[inline]
     fn slack(&self, i: usize) -> T {
-        let row = &self.c[i];
-        let mut s = -self.b[i];
-        for k in 0..self.n {
-            s += row[k] * self.x[k];
-        }
-        s
+        linalg::dot_interleaved(&self.c[i], &self.x, self.n) - self.b[i]
     }
 
     fn finish_with(&mut self, r_norm: T) {
