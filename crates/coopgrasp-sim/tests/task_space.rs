@@ -38,6 +38,7 @@ fn square_jacobians_agree_with_the_svd() {
         worst = worst.max(err);
     }
     // The forward error of a backward-stable solve is about κ·ε.
+    eprintln!("relative error / condition number: {worst:.1e}");
     assert!(
         worst < 1e-14,
         "relative error / condition number {worst:.1e}"

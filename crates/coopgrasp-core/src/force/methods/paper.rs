@@ -821,11 +821,11 @@ mod tests {
             "the table is used for well-posed geometries ({used} of 2000)"
         );
         assert!(
-            worst_direction < 1e-14,
+            worst_direction < 2e-15,
             "directions differ: 1 − |cos| = {worst_direction:.1e}"
         );
         assert!(
-            worst_offset < 1e-12,
+            worst_offset < 2e-13,
             "lines are apart by {worst_offset:.1e}"
         );
     }
