@@ -156,9 +156,7 @@ impl<T: Real> Lines<T> {
     fn equations(positions: &[[T; 3]; 3], k: T) -> [[T; 6]; 5] {
         let mut a = [[T::ZERO; 6]; 5];
         for (j, p) in positions.iter().enumerate() {
-            let (px, py, pz) = (p[0], p[1], p[2]);
-            let col_y = [T::ONE, T::ZERO, -pz, T::ZERO, px];
-            let col_z = [T::ZERO, T::ONE, py, k * pz - px, -k * py];
+            let (col_y, col_z) = equation_columns(p, k);
             for r in 0..5 {
                 a[r][2 * j] = col_y[r];
                 a[r][2 * j + 1] = col_z[r];
@@ -278,6 +276,18 @@ impl<T: Real> Lines<T> {
     }
 }
 
+/// The columns of unknowns f_y and f_z of a contact at `p` in the equations [F_Y; F_Z; M]
+/// with f = (k f_z, f_y, f_z): p × e_y = (−p_z, 0, p_x) and
+/// p × (k e_x + e_z) = k (0, p_z, −p_y) + (p_y, −p_x, 0).
+#[inline(always)]
+fn equation_columns<T: Real>(p: &[T; 3], k: T) -> ([T; 5], [T; 5]) {
+    let (px, py, pz) = (p[0], p[1], p[2]);
+    (
+        [T::ONE, T::ZERO, -pz, T::ZERO, px],
+        [T::ZERO, T::ONE, py, k * pz - px, -k * py],
+    )
+}
+
 /// The determinant of a small matrix by Gaussian elimination with partial pivoting (0 for a
 /// singular one).
 fn determinant<const N: usize, T: Real>(mut a: [[T; N]; N]) -> T {
@@ -377,11 +387,7 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize, T: Real
     // Equations (rows): Σf_y = F_Y, Σf_z = F_Z, Σ p × f = M.
     let Scratch { et, z, u0, lines } = scratch;
     for (j, c) in grasp.contacts.iter().enumerate() {
-        let p = c.position;
-        // f = (k f_z, f_y, f_z); columns for f_y and f_z of [F_y; F_z; M]:
-        // p × e_y = (−p_z, 0, p_x), p × (k e_x + e_z) = k (0, p_z, −p_y) + (p_y, −p_x, 0)
-        let col_y = [T::ONE, T::ZERO, -p.z, T::ZERO, p.x];
-        let col_z = [T::ZERO, T::ONE, p.y, k * p.z - p.x, -k * p.y];
+        let (col_y, col_z) = equation_columns(&[c.position.x, c.position.y, c.position.z], k);
         for r in 0..5 {
             et[2 * j][r] = col_y[r];
             et[2 * j + 1][r] = col_z[r];
