@@ -511,14 +511,16 @@ impl<const C: usize, const D: usize, T: Real> GraspOf<C, D, T> {
         let mut w = Vector6::zeros();
         let mut off = 0;
         for j in 0..self.contacts.len() {
-            let dim = self.contacts[j].model.dim();
             // A constant length per contact model, so that the loop unrolls (the same sum).
-            match dim {
-                3 => self.add_contact_wrench::<3>(j, &g[off..], &mut w),
-                4 => self.add_contact_wrench::<4>(j, &g[off..], &mut w),
-                _ => self.add_contact_wrench::<6>(j, &g[off..], &mut w),
+            let g_j = &g[off..];
+            match self.contacts[j].model {
+                ContactModel::Point => self.add_contact_wrench::<3>(j, g_j, &mut w),
+                ContactModel::SoftFinger { .. } | ContactModel::SoftFingerCoupled { .. } => {
+                    self.add_contact_wrench::<4>(j, g_j, &mut w)
+                }
+                ContactModel::Rigid => self.add_contact_wrench::<6>(j, g_j, &mut w),
             }
-            off += dim;
+            off += self.contacts[j].model.dim();
         }
         w
     }

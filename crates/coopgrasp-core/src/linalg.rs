@@ -376,3 +376,73 @@ pub fn null_space_qr<const U: usize, T: Real>(
         nullity: m - rank,
     })
 }
+
+/// `A y = b` for a small dense `A` (row-major, by value) by Gaussian elimination with partial
+/// pivoting; `None` at an exactly zero pivot (a near-singular `A` passes: check the residual
+/// where that matters). The controller's q̈ = J⁻¹ẍ, where nalgebra's generic LU was a tenth
+/// of a tick.
+pub fn solve_square<const N: usize, T: Real>(mut a: [[T; N]; N], mut b: [T; N]) -> Option<[T; N]> {
+    for k in 0..N {
+        let p = pivot_row(&a, k);
+        if a[p][k] == T::ZERO {
+            return None;
+        }
+        a.swap(k, p);
+        b.swap(k, p);
+        let inv = T::ONE / a[k][k];
+        let pivot = a[k];
+        for i in k + 1..N {
+            let l = a[i][k] * inv;
+            for c in k + 1..N {
+                a[i][c] -= l * pivot[c];
+            }
+            b[i] -= l * b[k];
+        }
+    }
+    let mut y = [T::ZERO; N];
+    for i in (0..N).rev() {
+        let mut s = b[i];
+        for c in i + 1..N {
+            s -= a[i][c] * y[c];
+        }
+        y[i] = s / a[i][i];
+    }
+    Some(y)
+}
+
+/// The determinant of a small dense matrix by Gaussian elimination with partial pivoting (0
+/// for a singular one).
+pub fn determinant<const N: usize, T: Real>(mut a: [[T; N]; N]) -> T {
+    let mut det = T::ONE;
+    for k in 0..N {
+        let p = pivot_row(&a, k);
+        if a[p][k] == T::ZERO {
+            return T::ZERO;
+        }
+        if p != k {
+            a.swap(p, k);
+            det = -det;
+        }
+        det *= a[k][k];
+        let pivot = a[k];
+        for row in a.iter_mut().skip(k + 1) {
+            let l = row[k] / pivot[k];
+            for c in k + 1..N {
+                row[c] -= l * pivot[c];
+            }
+        }
+    }
+    det
+}
+
+/// The row at or below `k` with the largest |entry| in column `k` (the first such).
+#[inline]
+fn pivot_row<const N: usize, T: Real>(a: &[[T; N]; N], k: usize) -> usize {
+    let mut p = k;
+    for i in k + 1..N {
+        if math::abs(a[i][k]) > math::abs(a[p][k]) {
+            p = i;
+        }
+    }
+    p
+}

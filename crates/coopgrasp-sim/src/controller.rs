@@ -1229,51 +1229,6 @@ pub fn task_to_joint(
     task_to_joint_checked(j, n, x).0
 }
 
-/// `J y = x` for the first six columns of `j` by Gaussian elimination with partial pivoting on
-/// row-major arrays (nalgebra's generic LU was a tenth of a tick); `None` at an exactly zero
-/// pivot (the caller's residual check catches a near-singular J).
-fn solve_square(j: &SMatrix<f64, 6, MAX_DOF>, x: &Vector6<f64>) -> Option<[f64; 6]> {
-    let mut a = [[0.0; 6]; 6];
-    let mut b = [0.0; 6];
-    for r in 0..6 {
-        for c in 0..6 {
-            a[r][c] = j[(r, c)];
-        }
-        b[r] = x[r];
-    }
-    for k in 0..6 {
-        let mut p = k;
-        for i in k + 1..6 {
-            if a[i][k].abs() > a[p][k].abs() {
-                p = i;
-            }
-        }
-        if a[p][k] == 0.0 {
-            return None;
-        }
-        a.swap(k, p);
-        b.swap(k, p);
-        let inv = 1.0 / a[k][k];
-        let pivot_row = a[k];
-        for i in k + 1..6 {
-            let l = a[i][k] * inv;
-            for c in k + 1..6 {
-                a[i][c] -= l * pivot_row[c];
-            }
-            b[i] -= l * b[k];
-        }
-    }
-    let mut y = [0.0; 6];
-    for i in (0..6).rev() {
-        let mut s = b[i];
-        for c in i + 1..6 {
-            s -= a[i][c] * y[c];
-        }
-        y[i] = s / a[i][i];
-    }
-    Some(y)
-}
-
 /// [`task_to_joint`], and whether a square J was too ill-conditioned to invert (the damped
 /// pseudo-inverse was used instead: near a singularity).
 pub fn task_to_joint_checked(
@@ -1282,7 +1237,9 @@ pub fn task_to_joint_checked(
     x: &Vector6<f64>,
 ) -> (SVector<f64, MAX_DOF>, bool) {
     if n == 6 {
-        if let Some(y) = solve_square(j, x) {
+        let square: [[f64; 6]; 6] = core::array::from_fn(|r| core::array::from_fn(|c| j[(r, c)]));
+        let rhs: [f64; 6] = core::array::from_fn(|r| x[r]);
+        if let Some(y) = core_::linalg::solve_square(square, rhs) {
             // The residual of the solve, from J itself: a near-singular J passes the pivots but
             // not this.
             let mut residual = 0.0;

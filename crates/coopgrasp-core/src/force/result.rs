@@ -5,7 +5,7 @@ use nalgebra::Vector6;
 use super::problem::{DistributionOf, Status};
 use super::terms::ContactTerms;
 use super::verify::tangential;
-use crate::grasp::GraspOf;
+use crate::grasp::{ContactModel, GraspOf};
 use crate::math;
 use crate::scalar::Real;
 
@@ -34,10 +34,16 @@ pub(crate) fn fill<const C: usize, const D: usize, T: Real>(
     for j in 0..n {
         // Per contact dimension, so that every loop below has a constant length (unrolled;
         // the same operations in the same order as a loop to `dim`).
-        match grasp.contacts[j].model.dim() {
-            3 => fill_contact::<3, C, D, T>(d, grasp, terms, g, j, off, &mut objective),
-            4 => fill_contact::<4, C, D, T>(d, grasp, terms, g, j, off, &mut objective),
-            _ => fill_contact::<6, C, D, T>(d, grasp, terms, g, j, off, &mut objective),
+        match grasp.contacts[j].model {
+            ContactModel::Point => {
+                fill_contact::<3, C, D, T>(d, grasp, terms, g, j, off, &mut objective)
+            }
+            ContactModel::SoftFinger { .. } | ContactModel::SoftFingerCoupled { .. } => {
+                fill_contact::<4, C, D, T>(d, grasp, terms, g, j, off, &mut objective)
+            }
+            ContactModel::Rigid => {
+                fill_contact::<6, C, D, T>(d, grasp, terms, g, j, off, &mut objective)
+            }
         }
         off += grasp.contacts[j].model.dim();
     }

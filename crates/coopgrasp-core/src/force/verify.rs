@@ -74,12 +74,13 @@ impl<'a, const C: usize, T: Real> Worst<'a, C, T> {
     #[inline(always)]
     fn linear(&mut self, c: &LocalConstraint<T>) {
         let (off, dim) = (self.offsets[c.contact], self.dims[c.contact]);
-        // Over arrays of the contact's constant dimension: no bounds check per term, unrolled
-        // (bit-identical to the indexed sum: same terms, same order).
+        // Over arrays of the contact's constant dimension (3, 4 or 6): no bounds check per
+        // term, unrolled (bit-identical to the indexed sum: same terms, same order).
+        let g = &self.g[off..];
         let lhs = match dim {
-            3 => dot::<3, T>(&c.coeffs, &self.g[off..]),
-            4 => dot::<4, T>(&c.coeffs, &self.g[off..]),
-            _ => dot::<6, T>(&c.coeffs, &self.g[off..]),
+            3 => dot::<3, T>(&c.coeffs, g),
+            4 => dot::<4, T>(&c.coeffs, g),
+            _ => dot::<6, T>(&c.coeffs, g),
         };
         self.consider(c.id, lhs - c.bound);
     }

@@ -200,7 +200,7 @@ impl<T: Real> Lines<T> {
         let at = |c: &[T; 3], k: T| c[0] + k * (c[1] + k * c[2]);
         let equations = samples.map(|k| Self::equations(&self.positions, k));
         for f in 0..6 {
-            self.det[f] = fit(equations.map(|a| determinant(Self::without(&a, f))));
+            self.det[f] = fit(equations.map(|a| linalg::determinant(Self::without(&a, f))));
         }
         // The unknown whose determinant's smallest |value| over nine ratios in [−μ, μ] is
         // largest.
@@ -228,7 +228,7 @@ impl<T: Real> Lines<T> {
                         }
                     }
                     let sign = if (r + cp) % 2 == 0 { T::ONE } else { -T::ONE };
-                    cofactor_at[cp][r][s] = sign * determinant(minor);
+                    cofactor_at[cp][r][s] = sign * linalg::determinant(minor);
                 }
             }
         }
@@ -286,36 +286,6 @@ fn equation_columns<T: Real>(p: &[T; 3], k: T) -> ([T; 5], [T; 5]) {
         [T::ONE, T::ZERO, -pz, T::ZERO, px],
         [T::ZERO, T::ONE, py, k * pz - px, -k * py],
     )
-}
-
-/// The determinant of a small matrix by Gaussian elimination with partial pivoting (0 for a
-/// singular one).
-fn determinant<const N: usize, T: Real>(mut a: [[T; N]; N]) -> T {
-    let mut det = T::ONE;
-    for k in 0..N {
-        let mut p = k;
-        for i in k + 1..N {
-            if math::abs(a[i][k]) > math::abs(a[p][k]) {
-                p = i;
-            }
-        }
-        if a[p][k] == T::ZERO {
-            return T::ZERO;
-        }
-        if p != k {
-            a.swap(p, k);
-            det = -det;
-        }
-        det *= a[k][k];
-        let pivot = a[k];
-        for row in a.iter_mut().skip(k + 1) {
-            let l = row[k] / pivot[k];
-            for c in k + 1..N {
-                row[c] -= l * pivot[c];
-            }
-        }
-    }
-    det
 }
 
 /// Whether `(particular, direction)` solves the five equations `et` (columns) with right-hand
@@ -548,10 +518,10 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize, T: Real
         iterations = 1;
     } else if nz > 1 {
         // More design variables than the paper's one: the same reduced QP, by the active set.
-        let mut stored: arrayvec::ArrayVec<(usize, [T; 2], T), R> = arrayvec::ArrayVec::new();
+        let mut rows: arrayvec::ArrayVec<(usize, [T; 2], T), R> = arrayvec::ArrayVec::new();
         let mut full = false;
         for_each_row(grasp, terms, k, &mu_star, |j, c, d| {
-            full |= stored.try_push((j, c, d)).is_err()
+            full |= rows.try_push((j, c, d)).is_err()
         });
         if full {
             return Err(Error::CapacityExceeded {
@@ -559,7 +529,6 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize, T: Real
                 limit: R,
             });
         }
-        let rows = stored;
         let qp = reduced.qp_mut();
         qp.resize(nz, rows.len())?;
         // The active-set method's warm start does not survive this problem.
