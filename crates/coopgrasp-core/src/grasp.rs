@@ -423,6 +423,12 @@ impl<const C: usize, const D: usize, T: Real> GraspOf<C, D, T> {
         Ok(())
     }
 
+    /// Whether the objective (Q, p) depends on the robots' state: false with
+    /// [`GraspOf::identity_objective`] or without robot terms, where every block is (I, 0).
+    pub fn objective_follows_robot_state(&self) -> bool {
+        !self.identity_objective && self.robots.iter().any(Option::is_some)
+    }
+
     /// Total number of unknowns.
     pub fn unknowns(&self) -> usize {
         self.contacts.iter().map(|c| c.model.dim()).sum()

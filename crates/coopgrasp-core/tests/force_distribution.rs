@@ -450,7 +450,8 @@ fn cached_reduction_gives_the_fresh_answer() {
 /// every third tick, the wrench every tick) gives what a fresh solver gives on the same grasp,
 /// tick by tick, for the active set, the exact cone and the paper's method; reusing its rows,
 /// Hessian and objective while the robot state is unchanged and refreshing only the torque
-/// rows and the Hessian when it changes, it gives bit for bit what a twin prepared from scratch
+/// rows and the Hessian when it changes (the torque rows alone with the identity objective,
+/// whose Hessian and factor are kept), it gives bit for bit what a twin prepared from scratch
 /// for each tick's grasp gives; a bad robot state is an error that leaves the problem as it
 /// was.
 #[test]
@@ -458,15 +459,20 @@ fn prepared_problem_gives_the_fresh_answer_on_changing_jacobians_and_wrenches() 
     let mut rng = Rng::new(7);
     // The last three cases have torque limits just below what the optimum needs, so that the
     // torque rows (the part refreshed when the robot state changes) are active.
-    for (k, (n, method, torque_limited)) in [
-        (3, Method::ActiveSet, false),
-        (3, Method::ExactCone, false),
-        (4, Method::ActiveSet, false),
-        (6, Method::ActiveSet, false),
-        (3, Method::Paper, false),
-        (3, Method::ActiveSet, true),
-        (6, Method::ActiveSet, true),
-        (3, Method::ExactCone, true),
+    // The last three have the identity objective (Q = I, p = 0): the prepared problem then
+    // keeps its Hessian, and the QP its factor, across robot states.
+    for (k, (n, method, torque_limited, identity)) in [
+        (3, Method::ActiveSet, false, false),
+        (3, Method::ExactCone, false, false),
+        (4, Method::ActiveSet, false, false),
+        (6, Method::ActiveSet, false, false),
+        (3, Method::Paper, false, false),
+        (3, Method::ActiveSet, true, false),
+        (6, Method::ActiveSet, true, false),
+        (3, Method::ExactCone, true, false),
+        (3, Method::ActiveSet, true, true),
+        (6, Method::ActiveSet, true, true),
+        (3, Method::ExactCone, true, true),
     ]
     .into_iter()
     .enumerate()
@@ -481,6 +487,7 @@ fn prepared_problem_gives_the_fresh_answer_on_changing_jacobians_and_wrenches() 
         let case = (0..1000)
             .map(|_| {
                 let mut case = random_case(&mut rng, n, ContactModel::Point, friction, true);
+                case.grasp.identity_objective = identity;
                 if method == Method::Paper {
                     // The paper's setting: supports under the object, normals along z.
                     for (j, c) in case.grasp.contacts.iter_mut().enumerate() {

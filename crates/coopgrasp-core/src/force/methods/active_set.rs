@@ -6,7 +6,9 @@
 //! reduced rows −a·Z depend on the geometry and the robot state only, so they are built once
 //! per robot state ([`ReducedQp::prepared`]); per wrench only the gradient Zᵀ(Q G₀ + p), the
 //! bounds −(b − a·G₀) and the QP itself are computed. Both paths do the same arithmetic in the
-//! same order, so a prepared solve is bit-identical to a fresh one.
+//! same order, so a prepared solve is bit-identical to a fresh one. A new robot state
+//! refreshes the torque rows; H, and the QP's factor of it, only where the objective follows
+//! the robot state ([`GraspOf::objective_follows_robot_state`]; with Q = I they are kept).
 use arrayvec::ArrayVec;
 
 use super::{ForceMethod, Outcome, Problem, Workspace};
@@ -36,7 +38,8 @@ pub(crate) struct ReducedQp<const U: usize, const R: usize, T: Real> {
     /// Constraints that belong to the prepared problem (later ones are a solve's cutting planes).
     pub(crate) prepared_len: usize,
     /// Whether the robot state changed since the prepared problem was built: its torque rows
-    /// and Hessian must be refreshed (the friction, unilateral and torsion rows stay).
+    /// must be refreshed, and its Hessian where the objective follows the robot state (the
+    /// friction, unilateral and torsion rows stay).
     pub(crate) robot_rows_stale: bool,
     /// The regularisation added to Q's diagonal when H was built.
     reg: T,
@@ -221,7 +224,11 @@ pub(crate) fn reuse_prepared<
     if ws.reduced_qp.robot_rows_stale {
         ws.reduced_qp.refresh_torque_constraints(p.grasp, &ws.terms);
         if ws.reduction.nz > 0 {
-            prepare_hessian(p, ws)?;
+            // With a state-independent objective, H = Zᵀ(Q + reg I)Z is the prepared one, bit
+            // for bit, and so is the QP's factor of it: both are kept.
+            if p.grasp.objective_follows_robot_state() {
+                prepare_hessian(p, ws)?;
+            }
             reduce_row_coefficients(p, ws, 0, |c| matches!(c.id, ConstraintId::Torque { .. }));
         }
         ws.reduced_qp.robot_rows_stale = false;
