@@ -7,6 +7,7 @@ use std::path::Path;
 
 use nalgebra::Vector3;
 
+use super::decimal::Decimals;
 use crate::record::{Sample, Summary};
 
 /// The three CSV files of a run, open for writing; the header is written with the first row,
@@ -19,6 +20,9 @@ pub struct CsvSeries {
     /// Figures 12–13: joint coordinates.
     joints: BufWriter<File>,
     header_written: bool,
+    /// The row being written.
+    line: Vec<u8>,
+    decimals: Decimals,
 }
 
 impl CsvSeries {
@@ -31,6 +35,8 @@ impl CsvSeries {
             forces: open("forces.csv")?,
             joints: open("joints.csv")?,
             header_written: false,
+            line: Vec::with_capacity(1024),
+            decimals: Decimals::new(),
         })
     }
 
@@ -51,51 +57,80 @@ impl CsvSeries {
         writeln!(self.joints)
     }
 
-    /// Appends the row of `s` to each file.
+    /// Appends the row of `s` to each file (numbers as `{}` writes them, see [`Decimals`]).
     pub fn write(&mut self, s: &Sample) -> std::io::Result<()> {
         if !self.header_written {
             self.header(Some(s))?;
         }
-        writeln!(
-            self.object,
-            "{:.6},{},{},{},{},{},{},{},{},{},{},{},{},{:e},{:e}",
-            s.t,
-            s.position_desired.x,
-            s.position_desired.y,
-            s.position_desired.z,
-            s.position.x,
-            s.position.y,
-            s.position.z,
-            s.rpy_desired[0],
-            s.rpy_desired[1],
-            s.rpy_desired[2],
-            s.rpy[0],
-            s.rpy[1],
-            s.rpy[2],
-            s.position_error,
-            s.orientation_error
-        )?;
-        write!(
-            self.forces,
-            "{:.6},{},{},{}",
-            s.t, s.wrench[0], s.wrench[1], s.wrench[2]
-        )?;
+        let Self {
+            line, decimals, ..
+        } = self;
+        // The time, as `{:.6}`, is the same in the three files.
+        let mut time = [0u8; 32];
+        let time = {
+            let mut cursor = &mut time[..];
+            write!(cursor, "{:.6}", s.t)?;
+            let written = 32 - cursor.len();
+            &time[..written]
+        };
+        let mut numbers = |line: &mut Vec<u8>, values: &[f64]| {
+            for &x in values {
+                line.push(b',');
+                decimals.push(line, x);
+            }
+        };
+        line.clear();
+        line.extend_from_slice(time);
+        numbers(
+            line,
+            &[
+                s.position_desired.x,
+                s.position_desired.y,
+                s.position_desired.z,
+                s.position.x,
+                s.position.y,
+                s.position.z,
+                s.rpy_desired[0],
+                s.rpy_desired[1],
+                s.rpy_desired[2],
+                s.rpy[0],
+                s.rpy[1],
+                s.rpy[2],
+            ],
+        );
+        writeln!(line, ",{:e},{:e}", s.position_error, s.orientation_error)?;
+        self.object.write_all(line)?;
+        line.clear();
+        line.extend_from_slice(time);
+        numbers(line, &[s.wrench[0], s.wrench[1], s.wrench[2]]);
         let mut sum = Vector3::zeros();
         for (p, c) in s.planned.iter().zip(&s.contacts) {
             let a = &c.force;
             sum += p.fixed_rows::<3>(0);
-            write!(
-                self.forces,
-                ",{},{},{},{},{},{},{},{}",
-                p[0], p[1], p[2], a[0], a[1], a[2], c.normal_force, c.friction_utilisation
-            )?;
+            numbers(
+                line,
+                &[
+                    p[0],
+                    p[1],
+                    p[2],
+                    a[0],
+                    a[1],
+                    a[2],
+                    c.normal_force,
+                    c.friction_utilisation,
+                ],
+            );
         }
-        writeln!(self.forces, ",{},{},{}", sum.x, sum.y, sum.z)?;
-        write!(self.joints, "{:.6}", s.t)?;
-        for q in s.q.iter().flatten() {
-            write!(self.joints, ",{q}")?;
+        numbers(line, &[sum.x, sum.y, sum.z]);
+        line.push(b'\n');
+        self.forces.write_all(line)?;
+        line.clear();
+        line.extend_from_slice(time);
+        for q in &s.q {
+            numbers(line, q);
         }
-        writeln!(self.joints)
+        line.push(b'\n');
+        self.joints.write_all(line)
     }
 
     /// Writes what is buffered (and the header of a run without rows).
