@@ -62,9 +62,7 @@ impl CsvSeries {
         if !self.header_written {
             self.header(Some(s))?;
         }
-        let Self {
-            line, decimals, ..
-        } = self;
+        let Self { line, decimals, .. } = self;
         // The time, as `{:.6}`, is the same in the three files.
         let mut time = [0u8; 32];
         let time = {

@@ -107,7 +107,7 @@ pub(crate) fn may_tie(x: f64) -> bool {
     }
     let significand = (bits & ((1u64 << 52) - 1)) | (1u64 << 52);
     let exponent = biased - 1075; // x = significand · 2^exponent
-    // x = odd · 2^k: k < 0 fractional binary digits, as many decimal ones.
+                                  // x = odd · 2^k: k < 0 fractional binary digits, as many decimal ones.
     let k = exponent + significand.trailing_zeros() as i32;
     if k >= 0 {
         return true;
