@@ -158,7 +158,8 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize, T: Real>
                 got: tau_hat.len(),
             });
         }
-        if jacobian.columns(0, nq).iter().any(|x| !x.is_finite()) {
+        // The first nq columns are the storage's first 6·nq entries (column-major).
+        if !crate::error::all_finite(&jacobian.as_slice()[..6 * nq]) {
             return Err(Error::InvalidContact {
                 contact,
                 message: "robot Jacobian must be finite",
