@@ -3,8 +3,8 @@
 //! faster. std's shortest formatting was half of the writer thread's work, and the writer the
 //! end-to-end run's limit.
 //!
-//! The digits come from zmij's Schubfach (the crate serde_json formats with); they are laid out
-//! as std does. Both pick, among the shortest decimals that read back, the one closest to `x`,
+//! The digits come from zmij's Schubfach (the crate serde_json formats with): its positional
+//! output is `{}`'s, its exponent form is laid out as std does. Both pick, among the shortest decimals that read back, the one closest to `x`,
 //! so they agree except where two are equally close — an exact tie, which zmij breaks to even
 //! and std upwards (0.090671539306640625: zmij …062, std …063). A tie, or a shortest decimal on
 //! the rounding interval's edge, needs `x`'s exact decimal expansion to be at most 18
@@ -34,6 +34,11 @@ impl Decimals {
             return;
         }
         let printed = self.buffer.format_finite(x).as_bytes();
+        if !printed.contains(&b'e') {
+            // Positional already: `d.ddd` or `0.000ddd`, as `{}` writes a non-integer.
+            out.extend_from_slice(printed);
+            return;
+        }
         let (negative, printed) = match printed.split_first() {
             Some((b'-', rest)) => (true, rest),
             _ => (false, printed),
@@ -112,8 +117,8 @@ pub(crate) fn may_tie(x: f64) -> bool {
     if k >= 0 {
         return true;
     }
-    // ⌊log10 |x|⌋ is this or one more.
-    let decade = (f64::from(exponent + 52) * core::f64::consts::LOG10_2).floor() as i32;
+    // ⌊log10 |x|⌋ is this or one more: ⌊e·log10 2⌋ = (e·78913) >> 18 for |e| < 1650.
+    let decade = ((exponent + 52) * 78913) >> 18;
     // Significant digits of the exact expansion: −k fractional digits, less the leading zeros
     // of a value below 1, plus the integer digits of one above.
     -k + decade + 2 <= 20
