@@ -186,11 +186,6 @@ pub fn check_vector<T: crate::scalar::Real>(
 /// Checks that every entry of `x` is finite.
 #[inline]
 pub fn check_finite<T: crate::scalar::Real>(what: &'static str, x: &[T]) -> Result<(), Error> {
-    // One pass without a branch per entry for the common case (hot paths check their inputs
-    // every tick); the offending entry is found only when there is one.
-    if all_finite(x) {
-        return Ok(());
-    }
     for (index, &value) in x.iter().enumerate() {
         if !value.is_finite() {
             return Err(Error::NonFinite {
@@ -203,7 +198,8 @@ pub fn check_finite<T: crate::scalar::Real>(what: &'static str, x: &[T]) -> Resu
     Ok(())
 }
 
-/// Whether every entry of `x` is finite (no early exit: branch-free, vectorisable).
+/// Whether every entry of `x` is finite (no early exit: branch-free, vectorisable; for a
+/// block checked every tick where only the yes/no is reported).
 #[inline]
 pub fn all_finite<T: crate::scalar::Real>(x: &[T]) -> bool {
     x.iter().fold(true, |all, v| all & v.is_finite())
