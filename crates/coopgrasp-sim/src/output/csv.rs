@@ -57,7 +57,7 @@ impl CsvSeries {
         writeln!(self.joints)
     }
 
-    /// Appends the row of `s` to each file (numbers as `{}` writes them, see [`Decimals`]).
+    /// Appends the row of `s` to each file (numbers as `{}` writes them; `output/decimal.rs`).
     pub fn write(&mut self, s: &Sample) -> std::io::Result<()> {
         if !self.header_written {
             self.header(Some(s))?;
