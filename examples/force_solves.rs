@@ -2,9 +2,10 @@
 //! solve's instructions under callgrind (deterministic, where the shared machine's timings are
 //! not): run it for two iteration counts and divide the difference of the totals.
 //!
-//! `cargo run --release --example force_solves -- METHOD N ITERATIONS [moving]`, METHOD one of
-//! `paper`, `active_set`, `exact_cone`; `moving` sets new robot Jacobians before every solve
-//! (the `*_moving` benchmark ids).
+//! `cargo run --release --example force_solves -- METHOD N ITERATIONS [moving|warm]`, METHOD
+//! one of `paper`, `active_set`, `exact_cone`; `moving` sets new robot Jacobians before every
+//! solve (the `*_moving` benchmark ids); `warm` solves with warm start along the benchmarks'
+//! slowly varying wrench sequence (the `*_warm` ids).
 #[path = "../benches/common/force_problems.rs"]
 mod force_problems;
 use coopgrasp::core::{ForceProblem, FrictionModel, Method, Settings};
@@ -14,7 +15,7 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let usage = "usage: force_solves paper|active_set|exact_cone N ITERATIONS [moving]";
+    let usage = "usage: force_solves paper|active_set|exact_cone N ITERATIONS [moving|warm]";
     let (Some(method), Some(n), Some(iterations)) = (
         args.first().and_then(|m| match m.as_str() {
             "paper" => Some(Method::Paper),
@@ -31,12 +32,16 @@ fn main() -> ExitCode {
         return ExitCode::FAILURE;
     };
     let moving = args.get(3).map(String::as_str) == Some("moving");
+    let warm = args.get(3).map(String::as_str) == Some("warm");
     let mut g = grasp(n);
     if method != Method::ActiveSet {
         g.friction = FrictionModel::Cone;
     }
     let w = wrench(0.3, n);
-    let cold = match Settings::builder().warm_start(false).build() {
+    let sequence: Vec<_> = (0..1000)
+        .map(|k| wrench(0.3 + k as f64 * 1e-3, n))
+        .collect();
+    let cold = match Settings::builder().warm_start(warm).build() {
         Ok(s) => s,
         Err(e) => {
             eprintln!("{e}");
@@ -61,6 +66,7 @@ fn main() -> ExitCode {
         })
         .collect();
     let mut total = 0.0;
+    let mut last = (0.0, 0, String::new());
     for i in 0..iterations {
         if moving {
             for (j, robot) in states[i & 1].robots.iter().enumerate() {
@@ -74,14 +80,26 @@ fn main() -> ExitCode {
                 }
             }
         }
-        match problem.solve(black_box(&w)) {
-            Ok(d) => total += d.objective,
+        let w = if warm {
+            &sequence[i % sequence.len()]
+        } else {
+            &w
+        };
+        match problem.solve(black_box(w)) {
+            Ok(d) => {
+                total += d.objective;
+                last = (d.objective, d.iterations, d.status.to_string());
+            }
             Err(e) => {
                 eprintln!("{e}");
                 return ExitCode::FAILURE;
             }
         }
     }
-    println!("{total}");
+    // The sum keeps every solve live; the last solve's objective and QP iterations identify it.
+    println!(
+        "{total} (last solve: {}, objective {:.12}, {} iterations)",
+        last.2, last.0, last.1
+    );
     ExitCode::SUCCESS
 }

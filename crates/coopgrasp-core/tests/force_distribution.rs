@@ -788,6 +788,9 @@ fn grasp_columns_are_the_blocks_columns() {
 /// solution carried over): every result meets the cones and equilibrium by the independent
 /// check, agrees with Clarabel as closely as the cold solve does on the 1200 random grasps, and
 /// the carried cuts save refinement rounds (a mutant that drops them fails the last assertion).
+/// The cold solves' QP iterations are bounded too: the rounds with the cones' curvature
+/// converge quadratically (measured 6000, 21442, 18926 iterations for n = 3, 4, 6; with the
+/// curvature's weight set to zero, 11722, 38678, 38231, which the bounds reject).
 #[test]
 fn warm_cutting_planes_along_a_trajectory_agree_with_clarabel_and_save_rounds() {
     let mut rng = Rng::new(23);
@@ -855,7 +858,16 @@ fn warm_cutting_planes_along_a_trajectory_agree_with_clarabel_and_save_rounds() 
         eprintln!(
             "n={n}: QP iterations over 200 ticks warm {warm_iterations}, cold {cold_iterations}; worst relative objective gap to Clarabel {worst_rel:e}"
         );
-        // Measured: 2.5–3.9× fewer (docs/benchmarks.md); without the carried cuts, equal.
+        let cold_bound = match n {
+            3 => 6900,
+            4 => 24700,
+            _ => 21800,
+        };
+        assert!(
+            cold_iterations <= cold_bound,
+            "n={n}: cold {cold_iterations} QP iterations (bound {cold_bound})"
+        );
+        // Measured: 2.1–3.7× fewer (docs/benchmarks.md); without the carried cuts, equal.
         assert!(
             2 * warm_iterations < cold_iterations,
             "n={n}: warm {warm_iterations} vs cold {cold_iterations}"

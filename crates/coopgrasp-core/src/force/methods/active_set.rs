@@ -41,6 +41,8 @@ pub(crate) struct ReducedQp<const U: usize, const R: usize, T: Real> {
     /// must be refreshed, and its Hessian where the objective follows the robot state (the
     /// friction, unilateral and torsion rows stay).
     pub(crate) robot_rows_stale: bool,
+    /// The reduced gradient of the last wrench (`qp.g` is overwritten by a curved solve).
+    g_saved: [T; U],
     /// The regularisation added to Q's diagonal when H was built.
     reg: T,
     /// The QP's factor of H (`h_saved`), while H is unchanged ([`QpWorkspaceOf::factor`]).
@@ -60,6 +62,7 @@ impl<const U: usize, const R: usize, T: Real> ReducedQp<U, R, T> {
             qp: QpWorkspaceOf::empty(),
             qz: [[T::ZERO; U]; U],
             h_saved: [[T::ZERO; U]; U],
+            g_saved: [T::ZERO; U],
             constraints: ArrayVec::new_const(),
             prepared: None,
             prepared_len: 0,
@@ -354,6 +357,7 @@ pub(crate) fn solve_prepared<
             rq.qp.g[r] += zi[r] * qg0p[i];
         }
     }
+    rq.g_saved[..nz].copy_from_slice(&rq.qp.g[..nz]);
     reduce_bounds(p, ws, 0);
     run_qp(p, ws, warm, out)
 }
@@ -480,6 +484,118 @@ pub(crate) fn resume_qp<const C: usize, const D: usize, const U: usize, const R:
     let status = rq.qp.resume(rq.constraints.len());
     qp_outcome(p, ws, status, out);
     Ok(())
+}
+
+/// The curvature of one exact friction cone at the current solution, for
+/// [`solve_curved`]: the Lagrangian Hessian of `|f_t| − μ f_z ≤ 0` is `ν v vᵀ / |f_t|` in the
+/// contact's tangential components, `v` the unit tangent normal to `f_t` and `ν` the cone's
+/// multiplier.
+#[derive(Clone, Copy)]
+pub(crate) struct ConeCurvature<T> {
+    pub(crate) contact: usize,
+    /// `ν / |f_t|`.
+    pub(crate) weight: T,
+    /// `v`, the unit tangential direction normal to `f_t`.
+    pub(crate) normal: [T; 2],
+}
+
+/// The sum of the multipliers of the active cutting planes (friction constraints) of each
+/// contact at the last QP solution, into `nu[contact]` (zero for contacts with none).
+pub(crate) fn cone_multipliers<
+    const C: usize,
+    const D: usize,
+    const U: usize,
+    const R: usize,
+    T: Real,
+>(
+    ws: &Workspace<C, D, U, R, T>,
+    nu: &mut [T],
+) {
+    nu.fill(T::ZERO);
+    let rq = &ws.reduced_qp;
+    for &i in rq.qp.active_set() {
+        if let ConstraintId::Friction { contact, .. } = rq.constraints[i].id {
+            nu[contact] += rq.qp.lambda[i];
+        }
+    }
+}
+
+/// One sequential-QP step of the exact cone: the reduced QP with its rows as they are and the
+/// objective's Hessian augmented by the cones' curvature `K = Σ w wᵀ ν/|f_t|`
+/// (`w = Z_jᵀ v`), expanded at the current solution x_k (`g − K x_k`), warm started from the
+/// current active set. At a fixed point (x = x_k) its optimality conditions are the exact
+/// problem's; near one it converges quadratically where the cutting planes halve an angle per
+/// round. The kept factor of H is replaced (the next plain solve factorises H again).
+pub(crate) fn solve_curved<
+    const C: usize,
+    const D: usize,
+    const U: usize,
+    const R: usize,
+    T: Real,
+>(
+    p: &Problem<'_, C, D, T>,
+    ws: &mut Workspace<C, D, U, R, T>,
+    cones: &[ConeCurvature<T>],
+    out: &mut DistributionOf<C, D, T>,
+) -> Result<(), Error> {
+    let nz = ws.reduction.nz;
+    let Workspace {
+        reduction,
+        reduced_qp: rq,
+        ..
+    } = ws;
+    rq.qp.resize(nz, rq.constraints.len())?;
+    for r in 0..nz {
+        rq.qp.h[r][..=r].copy_from_slice(&rq.h_saved[r][..=r]);
+    }
+    let mut g = [T::ZERO; U];
+    g[..nz].copy_from_slice(&rq.g_saved[..nz]);
+    for cone in cones {
+        let off = p.grasp.offset(cone.contact);
+        let [vx, vy] = cone.normal;
+        let mut w = [T::ZERO; U];
+        for (r, wr) in w[..nz].iter_mut().enumerate() {
+            *wr = vx * reduction.z[off][r] + vy * reduction.z[off + 1][r];
+        }
+        let wx = w[..nz]
+            .iter()
+            .zip(&rq.qp.x[..nz])
+            .map(|(a, b)| *a * *b)
+            .sum::<T>();
+        for r in 0..nz {
+            let wr = w[r] * cone.weight;
+            g[r] -= wr * wx;
+            let hr = &mut rq.qp.h[r];
+            for c in 0..=r {
+                hr[c] += wr * w[c];
+            }
+        }
+    }
+    rq.qp.g[..nz].copy_from_slice(&g[..nz]);
+    rq.factor = None;
+    let status = rq.qp.solve(true);
+    qp_outcome(p, ws, status, out);
+    Ok(())
+}
+
+/// The reduced QP with its unmodified Hessian and gradient (after [`solve_curved`]), warm
+/// started from the current active set; H's factor is kept again for the next solve.
+pub(crate) fn solve_plain_warm<
+    const C: usize,
+    const D: usize,
+    const U: usize,
+    const R: usize,
+    T: Real,
+>(
+    p: &Problem<'_, C, D, T>,
+    ws: &mut Workspace<C, D, U, R, T>,
+    out: &mut DistributionOf<C, D, T>,
+) -> Result<(), Error> {
+    let nz = ws.reduction.nz;
+    let rq = &mut ws.reduced_qp;
+    let g_saved = rq.g_saved;
+    rq.qp.g[..nz].copy_from_slice(&g_saved[..nz]);
+    run_qp(p, ws, true, out)
 }
 
 /// Solves the reduced QP whose Hessian is in `h_saved` and rows in `qp.c`, `qp.b`.

@@ -1,14 +1,34 @@
-//! `Method::ExactCone`: the exact friction cones by cutting planes on the active-set QP. Tangent
-//! planes `u·f_t ≤ μ f_z` (an outer approximation), starting with 8 per contact, plus one cut at
-//! the violating direction per violated cone per round, warm started from the previous round's
-//! active set, until every cone holds to 1e-10 relative.
+//! `Method::ExactCone`: the exact friction cones by cutting planes on the active-set QP,
+//! accelerated by sequential-QP steps. Tangent planes `u·f_t ≤ μ f_z` (an outer
+//! approximation), starting with 4 per contact, plus one cut at the violating direction per
+//! violated cone per round, until every cone holds to 1e-10 relative.
+//!
+//! A tangent plane at the current point is the cone's linearisation there, so plain cutting
+//! planes are sequential QP without the constraint's curvature: the solution sits on an edge
+//! between two planes and each round halves the angle between them (the violation falls about
+//! 4× per round: a dozen rounds for 6 contacts). While the largest violation is above 1e-5
+//! relative, a round therefore adds the cones' curvature to the QP's Hessian,
+//! `Σ_j ν_j Z_jᵀ (v vᵀ/|f_t|) Z_j` (`ν_j` the multipliers of cone j's active cuts, `v` the
+//! tangential unit vector normal to `f_t`), expanded at the current solution: Newton's method
+//! on the optimality conditions, which converges quadratically (violations 7e-2, 1e-2, 5e-4,
+//! 5e-7, 5e-12 on a 3-contact grasp). Each such round factorises the modified Hessian and
+//! re-solves warm from the active set. Once the cones hold (or the violation is small) the
+//! problem itself is solved again, warm, and plain cutting planes finish: the result is always
+//! the exact optimum of an outer polyhedral approximation that meets every cone to tolerance,
+//! verified the same way as before. Below the threshold plain rounds are cheaper than a
+//! re-factorised one (they resume the QP: 2–3 iterations each).
 //!
 //! With warm start ([`crate::Settings::warm_start`]) a solve also begins with the cuts active
 //! at the previous solution (at most 16): a tangent plane of a friction cone holds for every
 //! wrench, so the approximation stays an outer one and the result is verified the same way; along
-//! a slowly varying wrench the cone is then met in one or two rounds instead of a dozen. Cold
-//! solves start from the same 8 planes every time (bit-identical to a fresh solve).
-use super::active_set::{prepare_reduced, reduce_rows, resume_qp, reuse_prepared, solve_prepared};
+//! a slowly varying wrench the cone is then met in a few plain rounds. Cold solves start from the
+//! same 4 planes every time (bit-identical to a fresh solve).
+use arrayvec::ArrayVec;
+
+use super::active_set::{
+    cone_multipliers, prepare_reduced, reduce_rows, resume_qp, reuse_prepared, solve_curved,
+    solve_plain_warm, solve_prepared, ConeCurvature,
+};
 use super::{ForceMethod, Outcome, Problem, Workspace};
 use crate::force::problem::{DistributionOf, NotApplicable, Status};
 use crate::force::verify::tangential;
@@ -18,9 +38,22 @@ use crate::options::Method;
 use crate::scalar::Real;
 
 /// Initial tangent planes per cone.
-const INITIAL_CUTS: usize = 8;
+const INITIAL_CUTS: usize = 4;
 /// Most refinement rounds.
 const MAX_ROUNDS: usize = 60;
+/// Most rounds with the cones' curvature in the objective; later rounds are plain cutting
+/// planes (which converge whatever the start).
+const MAX_CURVED_ROUNDS: usize = 12;
+/// Tangential force (relative to `1 + |W|`) below which a cone's curvature is not used: at the
+/// apex it is unbounded.
+fn apex_tolerance<T: Real>() -> T {
+    T::tol(1e-9, 1e-4)
+}
+/// Largest cone violation (relative to `1 + |W|`) above which a round uses the cones'
+/// curvature; below it, plain cutting planes.
+fn curvature_threshold<T: Real>() -> T {
+    T::tol(1e-5, 4e-4)
+}
 /// Relative cone tolerance (to `1 + |W|`) at which the refinement stops.
 fn cone_tolerance<T: Real>() -> T {
     T::tol(1e-10, 4e-5)
@@ -111,15 +144,29 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod
         }
         let mut total_iterations = 0;
         let mut reduced = 0;
+        // Whether the last solve had the cones' curvature in its objective.
+        let mut curved = false;
+        let mut curved_rounds = 0;
+        let mut nu = [T::ZERO; C];
+        let mut cones: ArrayVec<ConeCurvature<T>, C> = ArrayVec::new();
         for round in 0..MAX_ROUNDS {
-            // Round 0 reduces the whole problem; later rounds only reduce the new cuts and warm
-            // start from the previous active set (H, Z and the other rows are unchanged).
-            let warm = p.settings.warm_start() || round > 0;
             if round == 0 || ws.reduction.nz == 0 {
-                solve_prepared(p, ws, warm, out)?;
+                // Round 0 solves the whole problem (warm from the last solve's active set
+                // with warm start).
+                solve_prepared(p, ws, p.settings.warm_start(), out)?;
             } else {
+                // Later rounds only reduce the new cuts (H, Z and the other rows are unchanged).
                 reduce_rows(p, ws, reduced);
-                resume_qp(p, ws, out)?;
+                if !cones.is_empty() {
+                    solve_curved(p, ws, &cones, out)?;
+                    curved = true;
+                    curved_rounds += 1;
+                } else if curved {
+                    solve_plain_warm(p, ws, out)?;
+                    curved = false;
+                } else {
+                    resume_qp(p, ws, out)?;
+                }
             }
             reduced = ws.reduced_qp.constraints.len();
             total_iterations += out.iterations;
@@ -136,6 +183,7 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod
                 return Ok(());
             }
             let mut violated = false;
+            let mut worst = T::ZERO;
             for (j, c) in grasp.contacts.iter().enumerate() {
                 if !c.model.is_frictional() {
                     continue;
@@ -143,14 +191,48 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod
                 let off = grasp.offset(j);
                 let (fx, fy, fz) = (ws.g[off], ws.g[off + 1], ws.g[off + 2]);
                 let ft = tangential(&ws.g, off);
-                if ft > c.mu * fz + cone_tolerance::<T>() * p.scale {
+                let excess = ft - c.mu * fz;
+                if excess > cone_tolerance::<T>() * p.scale {
                     violated = true;
+                    worst = worst.max(excess);
                     let facet = ws.reduced_qp.constraints.len();
                     ws.reduced_qp
                         .push_constraint(cut(j, c.mu, fx / ft, fy / ft, facet))?;
                 }
             }
+            // The next round's curvature: every cone with active cuts, while the rounds
+            // last and the largest violation is above the threshold.
+            cones.clear();
+            if violated
+                && curved_rounds < MAX_CURVED_ROUNDS
+                && worst > curvature_threshold::<T>() * p.scale
+            {
+                cone_multipliers(ws, &mut nu);
+                for (j, c) in grasp.contacts.iter().enumerate() {
+                    let off = grasp.offset(j);
+                    let ft = tangential(&ws.g, off);
+                    if c.model.is_frictional()
+                        && nu[j] > T::ZERO
+                        && ft > apex_tolerance::<T>() * p.scale
+                    {
+                        cones.push(ConeCurvature {
+                            contact: j,
+                            weight: nu[j] / ft,
+                            normal: [-ws.g[off + 1] / ft, ws.g[off] / ft],
+                        });
+                    }
+                }
+            }
             if !violated {
+                if curved {
+                    // The cones hold at the curved objective's minimum: the next round solves
+                    // the problem itself (with its curvature, x would be the minimum of a
+                    // neighbouring objective), and any cone it still violates is refined by
+                    // plain cutting planes from there.
+                    cones.clear();
+                    curved_rounds = MAX_CURVED_ROUNDS;
+                    continue;
+                }
                 out.iterations = total_iterations;
                 if p.settings.warm_start() {
                     ws.reduced_qp.keep_active_cuts(prepared_len);
