@@ -63,7 +63,7 @@ pub type ForceSolver<T = f64> =
 /// The reusable solver: settings and the workspaces of the reduction and the QP, sized for at
 /// most `C` contacts, `D` joints per robot, `U` unknowns (3 per point contact, 4 per soft
 /// finger, 6 per rigid grasp) and `R` linear constraints (per frictional contact its pyramid
-/// facets — or, for the exact cone, 8 tangent planes plus one cut per refinement round — its
+/// facets — or, for the exact cone, 4 tangent planes plus one cut per refinement round — its
 /// unilateral and torsion rows, and two per torque-limited joint). A problem beyond a capacity
 /// is an `Err` naming it. [`ForceSolver`] is the default; `ForceSolverOf<3, 6, 9, 64>` (three
 /// point contacts on 6-joint arms, ≈ 12 kB) fits a microcontroller, built at compile time by
