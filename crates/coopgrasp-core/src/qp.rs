@@ -176,6 +176,32 @@ impl<const N: usize, const M: usize, T: Real> QpWorkspaceOf<N, M, T> {
     pub fn clear_warm_start(&mut self) {
         self.n_previous = 0;
     }
+    /// Renumbers the warm start's active set for a constraint list that will have `new_m` rows:
+    /// `renumber` gives each listed constraint's new index, or `None` to drop it (as do indices
+    /// from `new_m` on). For a caller that rebuilds its rows in another order.
+    pub fn renumber_warm_start(&mut self, new_m: usize, renumber: impl Fn(usize) -> Option<usize>) {
+        let mut kept = 0;
+        for k in 0..self.n_previous {
+            if let Some(i) = renumber(self.previous[k]).filter(|&i| i < new_m.min(M)) {
+                self.previous[kept] = i;
+                kept += 1;
+            }
+        }
+        self.n_previous = kept;
+        self.m = new_m.min(M);
+    }
+
+    /// Puts constraint `new` in the place of `old` in the warm start's active set (the next
+    /// warm [`QpWorkspaceOf::solve`] tries `new` where it would have tried `old`); nothing if
+    /// `old` is not in it.
+    pub fn substitute_warm_start(&mut self, old: usize, new: usize) {
+        if let Some(k) = self.previous[..self.n_previous]
+            .iter()
+            .position(|&i| i == old)
+        {
+            self.previous[k] = new;
+        }
+    }
     /// The constraints of the last infeasibility certificate: `c_p` and the active constraints
     /// whose combination with it proves that no point satisfies all of them.
     pub fn conflict(&self) -> &[usize] {

@@ -789,8 +789,9 @@ fn grasp_columns_are_the_blocks_columns() {
 /// check, agrees with Clarabel as closely as the cold solve does on the 1200 random grasps, and
 /// the carried cuts save refinement rounds (a mutant that drops them fails the last assertion).
 /// The cold solves' QP iterations are bounded too: the rounds with the cones' curvature
-/// converge quadratically (measured 6000, 21442, 18926 iterations for n = 3, 4, 6; with the
-/// curvature's weight set to zero, 11722, 38678, 38231, which the bounds reject).
+/// converge quadratically (measured 2800, 9989, 7664 iterations over the 200 ticks for n = 3,
+/// 4, 6; the bounds are 15 % above. With the curvature's weight set to zero, n = 3 takes 9446,
+/// which its bound rejects).
 #[test]
 fn warm_cutting_planes_along_a_trajectory_agree_with_clarabel_and_save_rounds() {
     let mut rng = Rng::new(23);
@@ -859,17 +860,18 @@ fn warm_cutting_planes_along_a_trajectory_agree_with_clarabel_and_save_rounds() 
             "n={n}: QP iterations over 200 ticks warm {warm_iterations}, cold {cold_iterations}; worst relative objective gap to Clarabel {worst_rel:e}"
         );
         let cold_bound = match n {
-            3 => 6900,
-            4 => 24700,
-            _ => 21800,
+            3 => 3200,
+            4 => 11500,
+            _ => 8800,
         };
         assert!(
             cold_iterations <= cold_bound,
             "n={n}: cold {cold_iterations} QP iterations (bound {cold_bound})"
         );
-        // Measured: 2.1–3.7× fewer (docs/benchmarks.md); without the carried cuts, equal.
+        // Measured: warm 1375, 4622, 6849 (1.1–2.2× fewer; docs/benchmarks.md); without the
+        // carried cuts, equal.
         assert!(
-            2 * warm_iterations < cold_iterations,
+            warm_iterations < cold_iterations,
             "n={n}: warm {warm_iterations} vs cold {cold_iterations}"
         );
     }

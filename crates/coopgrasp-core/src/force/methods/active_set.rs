@@ -134,10 +134,42 @@ impl<const U: usize, const R: usize, T: Real> ReducedQp<U, R, T> {
         self.warm_cuts.clear();
     }
 
+    /// A cutting plane of `contact` from constraint `first_cut` on that is inactive at the last
+    /// QP solution, if any (its slot can take a new cut before a solve from scratch).
+    pub(crate) fn inactive_cut(&self, contact: usize, first_cut: usize) -> Option<usize> {
+        let active = self.qp.active_set();
+        (first_cut..self.constraints.len()).find(|&i| {
+            matches!(self.constraints[i].id, ConstraintId::Friction { contact: c, .. } if c == contact)
+                && !active.contains(&i)
+        })
+    }
+
+    /// The active cutting plane of `contact` with the smallest multiplier at the last QP
+    /// solution, if any.
+    pub(crate) fn weakest_active_cut(&self, contact: usize) -> Option<usize> {
+        let mut best: Option<(usize, T)> = None;
+        for &i in self.qp.active_set() {
+            if matches!(self.constraints[i].id, ConstraintId::Friction { contact: c, .. } if c == contact)
+            {
+                let l = self.qp.lambda[i];
+                if best.map_or(true, |(_, b)| l < b) {
+                    best = Some((i, l));
+                }
+            }
+        }
+        best.map(|(i, _)| i)
+    }
+
+    /// The warm start tries constraint `new` in the place of `old`.
+    pub(crate) fn substitute_warm_start(&mut self, old: usize, new: usize) {
+        self.qp.substitute_warm_start(old, new);
+    }
+
     /// Keeps the cutting planes (constraints from `first_cut` on) active at the last QP
     /// solution as the next warm solve's `warm_cuts` (at most [`MAX_WARM_CUTS`]).
     pub(crate) fn keep_active_cuts(&mut self, first_cut: usize) {
         self.warm_cuts.clear();
+        let mut kept: ArrayVec<usize, MAX_WARM_CUTS> = ArrayVec::new();
         for &i in self.qp.active_set() {
             let Some(c) = self.constraints.get(i).filter(|_| i >= first_cut) else {
                 continue;
@@ -149,7 +181,18 @@ impl<const U: usize, const R: usize, T: Real> ReducedQp<U, R, T> {
             {
                 break;
             }
+            kept.push(i);
         }
+        // The next solve appends the kept cuts after the prepared rows, in this order: the QP's
+        // warm start follows them there (and drops the cuts not kept), so that it begins from
+        // this solution's active set instead of from scratch.
+        self.qp.renumber_warm_start(first_cut + kept.len(), |i| {
+            if i < first_cut {
+                Some(i)
+            } else {
+                kept.iter().position(|&k| k == i).map(|k| first_cut + k)
+            }
+        });
     }
 
     /// The QP workspace, for another method's reduced QP (the paper's with more than one
@@ -203,7 +246,7 @@ pub(crate) fn prepare_reduced<
     ws: &mut Workspace<C, D, U, R, T>,
 ) -> Result<(), Error> {
     prepare_hessian(p, ws)?;
-    reduce_row_coefficients(p, ws, 0, |_| true);
+    reduce_row_coefficients(p, ws, 0, usize::MAX, |_| true);
     Ok(())
 }
 
@@ -232,7 +275,9 @@ pub(crate) fn reuse_prepared<
             if p.grasp.objective_follows_robot_state() {
                 prepare_hessian(p, ws)?;
             }
-            reduce_row_coefficients(p, ws, 0, |c| matches!(c.id, ConstraintId::Torque { .. }));
+            reduce_row_coefficients(p, ws, 0, usize::MAX, |c| {
+                matches!(c.id, ConstraintId::Torque { .. })
+            });
         }
         ws.reduced_qp.robot_rows_stale = false;
     }
@@ -358,7 +403,7 @@ pub(crate) fn solve_prepared<
         }
     }
     rq.g_saved[..nz].copy_from_slice(&rq.qp.g[..nz]);
-    reduce_bounds(p, ws, 0);
+    reduce_bounds(p, ws, 0, usize::MAX);
     run_qp(p, ws, warm, out)
 }
 
@@ -374,11 +419,28 @@ pub(crate) fn reduce_rows<
     ws: &mut Workspace<C, D, U, R, T>,
     from: usize,
 ) {
-    reduce_row_coefficients(p, ws, from, |_| true);
-    reduce_bounds(p, ws, from);
+    reduce_row_coefficients(p, ws, from, usize::MAX, |_| true);
+    reduce_bounds(p, ws, from, usize::MAX);
 }
 
-/// The rows `−a Z_j` of constraints `from..` that `which` selects (independent of the wrench).
+/// Reduces constraint `i` alone into its QP row (a cutting plane written over another).
+pub(crate) fn reduce_row<
+    const C: usize,
+    const D: usize,
+    const U: usize,
+    const R: usize,
+    T: Real,
+>(
+    p: &Problem<'_, C, D, T>,
+    ws: &mut Workspace<C, D, U, R, T>,
+    i: usize,
+) {
+    reduce_row_coefficients(p, ws, i, i + 1, |_| true);
+    reduce_bounds(p, ws, i, i + 1);
+}
+
+/// The rows `−a Z_j` of constraints `from..to` (`to` capped at their number) that `which`
+/// selects (independent of the wrench).
 fn reduce_row_coefficients<
     const C: usize,
     const D: usize,
@@ -389,6 +451,7 @@ fn reduce_row_coefficients<
     p: &Problem<'_, C, D, T>,
     ws: &mut Workspace<C, D, U, R, T>,
     from: usize,
+    to: usize,
     which: impl Fn(&LocalConstraint<T>) -> bool,
 ) {
     let (offsets, dims) = p.grasp.offsets_and_dims();
@@ -398,7 +461,8 @@ fn reduce_row_coefficients<
         ..
     } = ws;
     let nz = reduction.nz;
-    let constraints = &rq.constraints[from.min(rq.constraints.len())..];
+    let len = rq.constraints.len();
+    let constraints = &rq.constraints[from.min(len)..to.min(len)];
     let rows = &mut rq.qp.c[from..from + constraints.len()];
     for i in 0..constraints.len() {
         let con = &constraints[i];
@@ -447,11 +511,13 @@ fn negates<T: Real>(upper: &LocalConstraint<T>, lower: &LocalConstraint<T>) -> b
     }
 }
 
-/// The bounds `−(b − a·G₀_j)` of constraints `from..` (they follow the wrench through G₀).
+/// The bounds `−(b − a·G₀_j)` of constraints `from..to` (`to` capped at their number; they
+/// follow the wrench through G₀).
 fn reduce_bounds<const C: usize, const D: usize, const U: usize, const R: usize, T: Real>(
     p: &Problem<'_, C, D, T>,
     ws: &mut Workspace<C, D, U, R, T>,
     from: usize,
+    to: usize,
 ) {
     let (offsets, dims) = p.grasp.offsets_and_dims();
     let Workspace {
@@ -459,7 +525,8 @@ fn reduce_bounds<const C: usize, const D: usize, const U: usize, const R: usize,
         reduced_qp: rq,
         ..
     } = ws;
-    let constraints = &rq.constraints[from.min(rq.constraints.len())..];
+    let len = rq.constraints.len();
+    let constraints = &rq.constraints[from.min(len)..to.min(len)];
     let bounds = &mut rq.qp.b[from..from + constraints.len()];
     for (con, bound) in constraints.iter().zip(bounds) {
         let (off, d) = (offsets[con.contact], dims[con.contact]);

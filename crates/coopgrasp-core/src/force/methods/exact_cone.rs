@@ -26,8 +26,8 @@
 use arrayvec::ArrayVec;
 
 use super::active_set::{
-    cone_multipliers, prepare_reduced, reduce_rows, resume_qp, reuse_prepared, solve_curved,
-    solve_plain_warm, solve_prepared, ConeCurvature,
+    cone_multipliers, prepare_reduced, reduce_row, reduce_rows, resume_qp, reuse_prepared,
+    solve_curved, solve_plain_warm, solve_prepared, ConeCurvature,
 };
 use super::{ForceMethod, Outcome, Problem, Workspace};
 use crate::force::problem::{DistributionOf, NotApplicable, Status};
@@ -47,7 +47,7 @@ const MAX_CURVED_ROUNDS: usize = 12;
 /// Tangential force (relative to `1 + |W|`) below which a cone's curvature is not used: at the
 /// apex it is unbounded.
 fn apex_tolerance<T: Real>() -> T {
-    T::tol(1e-9, 1e-4)
+    T::tol(1e-5, 4e-4)
 }
 /// Largest cone violation (relative to `1 + |W|`) above which a round uses the cones'
 /// curvature; below it, plain cutting planes.
@@ -149,6 +149,7 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod
         let mut curved_rounds = 0;
         let mut nu = [T::ZERO; C];
         let mut cones: ArrayVec<ConeCurvature<T>, C> = ArrayVec::new();
+        let mut new_cuts: ArrayVec<(usize, T, T), C> = ArrayVec::new();
         for round in 0..MAX_ROUNDS {
             if round == 0 || ws.reduction.nz == 0 {
                 // Round 0 solves the whole problem (warm from the last solve's active set
@@ -184,6 +185,7 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod
             }
             let mut violated = false;
             let mut worst = T::ZERO;
+            new_cuts.clear();
             for (j, c) in grasp.contacts.iter().enumerate() {
                 if !c.model.is_frictional() {
                     continue;
@@ -195,9 +197,7 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod
                 if excess > cone_tolerance::<T>() * p.scale {
                     violated = true;
                     worst = worst.max(excess);
-                    let facet = ws.reduced_qp.constraints.len();
-                    ws.reduced_qp
-                        .push_constraint(cut(j, c.mu, fx / ft, fy / ft, facet))?;
+                    new_cuts.push((j, fx / ft, fy / ft));
                 }
             }
             // The next round's curvature: every cone with active cuts, while the rounds
@@ -221,6 +221,45 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod
                             normal: [-ws.g[off + 1] / ft, ws.g[off] / ft],
                         });
                     }
+                }
+            }
+            // Before a solve from scratch (curved, or the plain one after curved rounds) a new
+            // cut takes the slot of an inactive one of its cone: fewer rows to scan, and no
+            // pile of nearly parallel planes for the QP to add and drop. A resumed QP keeps its
+            // rows, so there cuts are appended (and plain cutting planes converge as ever).
+            let solve_from_scratch = !cones.is_empty() || curved;
+            for &(j, ux, uy) in &new_cuts {
+                let mu = grasp.contacts[j].mu;
+                // The solve from scratch re-adds the last active set first: there the new cut
+                // (the cone's linearisation at the current point) stands in for the cone's
+                // weakest active cut, which it supersedes, so that the QP does not add that one
+                // only to drop it again.
+                let weakest = if solve_from_scratch {
+                    ws.reduced_qp.weakest_active_cut(j)
+                } else {
+                    None
+                };
+                let slot = if solve_from_scratch {
+                    ws.reduced_qp.inactive_cut(j, prepared_len)
+                } else {
+                    None
+                };
+                let index = match slot {
+                    Some(i) => {
+                        ws.reduced_qp.constraints[i] = cut(j, mu, ux, uy, i);
+                        if ws.reduction.nz > 0 {
+                            reduce_row(p, ws, i);
+                        }
+                        i
+                    }
+                    None => {
+                        let facet = ws.reduced_qp.constraints.len();
+                        ws.reduced_qp.push_constraint(cut(j, mu, ux, uy, facet))?;
+                        facet
+                    }
+                };
+                if let Some(old) = weakest {
+                    ws.reduced_qp.substitute_warm_start(old, index);
                 }
             }
             if !violated {
