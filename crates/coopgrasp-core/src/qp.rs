@@ -230,20 +230,25 @@ impl<const N: usize, const M: usize, T: Real> QpWorkspaceOf<N, M, T> {
         {
             return QpStatus::NotConvex;
         }
-        // J = L⁻ᵀ (upper triangular): solve Lᵀ J = I column by column.
-        for col in 0..n {
-            for row in 0..n {
-                self.j[row][col] = T::ZERO;
-            }
+        // J = L⁻ᵀ (upper triangular): solve Lᵀ J = I column by column. Column `col` is zero
+        // below its diagonal, so its back substitution starts there; the pivots' reciprocals
+        // are taken once (n divisions, not a chain of n² dependent ones).
+        let mut inverse_pivot = [T::ZERO; N];
+        for (row, inv) in inverse_pivot[..n].iter_mut().enumerate() {
+            *inv = T::ONE / self.h[row][row];
+        }
+        for row in 0..n {
+            self.j[row][..n].fill(T::ZERO);
         }
         for col in 0..n {
             // Solve Lᵀ y = e_col (back substitution).
-            for row in (0..n).rev() {
-                let mut s = if row == col { T::ONE } else { T::ZERO };
-                for p in (row + 1)..n {
+            self.j[col][col] = inverse_pivot[col];
+            for row in (0..col).rev() {
+                let mut s = T::ZERO;
+                for p in (row + 1)..=col {
                     s -= self.h[p][row] * self.j[p][col];
                 }
-                self.j[row][col] = s / self.h[row][row];
+                self.j[row][col] = s * inverse_pivot[row];
             }
         }
         for row in 0..n {
