@@ -407,7 +407,8 @@ pub(crate) fn solve_prepared<
     run_qp(p, ws, warm, out)
 }
 
-/// Reduces constraints `from..` into QP rows: `a·g_j ≤ b` → `(−a Z_j) x ≥ −(b − a·G₀_j)`.
+/// Reduces constraints `from..to` (`to` capped at their number) into QP rows:
+/// `a·g_j ≤ b` → `(−a Z_j) x ≥ −(b − a·G₀_j)`.
 pub(crate) fn reduce_rows<
     const C: usize,
     const D: usize,
@@ -418,25 +419,10 @@ pub(crate) fn reduce_rows<
     p: &Problem<'_, C, D, T>,
     ws: &mut Workspace<C, D, U, R, T>,
     from: usize,
+    to: usize,
 ) {
-    reduce_row_coefficients(p, ws, from, usize::MAX, |_| true);
-    reduce_bounds(p, ws, from, usize::MAX);
-}
-
-/// Reduces constraint `i` alone into its QP row (a cutting plane written over another).
-pub(crate) fn reduce_row<
-    const C: usize,
-    const D: usize,
-    const U: usize,
-    const R: usize,
-    T: Real,
->(
-    p: &Problem<'_, C, D, T>,
-    ws: &mut Workspace<C, D, U, R, T>,
-    i: usize,
-) {
-    reduce_row_coefficients(p, ws, i, i + 1, |_| true);
-    reduce_bounds(p, ws, i, i + 1);
+    reduce_row_coefficients(p, ws, from, to, |_| true);
+    reduce_bounds(p, ws, from, to);
 }
 
 /// The rows `−a Z_j` of constraints `from..to` (`to` capped at their number) that `which`

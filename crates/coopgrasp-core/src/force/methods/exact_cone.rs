@@ -26,8 +26,8 @@
 use arrayvec::ArrayVec;
 
 use super::active_set::{
-    cone_multipliers, prepare_reduced, reduce_row, reduce_rows, resume_qp, reuse_prepared,
-    solve_curved, solve_plain_warm, solve_prepared, ConeCurvature,
+    cone_multipliers, prepare_reduced, reduce_rows, resume_qp, reuse_prepared, solve_curved,
+    solve_plain_warm, solve_prepared, ConeCurvature,
 };
 use super::{ForceMethod, Outcome, Problem, Workspace};
 use crate::force::problem::{DistributionOf, NotApplicable, Status};
@@ -137,7 +137,7 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod
                     .push_constraint(cut(contact, mu, ux, uy, facet))?;
             }
             if ws.reduction.nz > 0 {
-                reduce_rows(p, ws, prepared_len);
+                reduce_rows(p, ws, prepared_len, usize::MAX);
             }
         } else {
             ws.reduced_qp.warm_cuts.clear();
@@ -157,7 +157,7 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod
                 solve_prepared(p, ws, p.settings.warm_start(), out)?;
             } else {
                 // Later rounds only reduce the new cuts (H, Z and the other rows are unchanged).
-                reduce_rows(p, ws, reduced);
+                reduce_rows(p, ws, reduced, usize::MAX);
                 if !cones.is_empty() {
                     solve_curved(p, ws, &cones, out)?;
                     curved = true;
@@ -248,7 +248,7 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod
                     Some(i) => {
                         ws.reduced_qp.constraints[i] = cut(j, mu, ux, uy, i);
                         if ws.reduction.nz > 0 {
-                            reduce_row(p, ws, i);
+                            reduce_rows(p, ws, i, i + 1);
                         }
                         i
                     }
