@@ -149,8 +149,10 @@ impl<const U: usize, const R: usize, T: Real> ReducedQp<U, R, T> {
     pub(crate) fn weakest_active_cut(&self, contact: usize) -> Option<usize> {
         let mut best: Option<(usize, T)> = None;
         for &i in self.qp.active_set() {
-            if matches!(self.constraints[i].id, ConstraintId::Friction { contact: c, .. } if c == contact)
-            {
+            let Some(con) = self.constraints.get(i) else {
+                continue;
+            };
+            if matches!(con.id, ConstraintId::Friction { contact: c, .. } if c == contact) {
                 let l = self.qp.lambda[i];
                 if best.map_or(true, |(_, b)| l < b) {
                     best = Some((i, l));
@@ -567,7 +569,7 @@ pub(crate) fn cone_multipliers<
     nu.fill(T::ZERO);
     let rq = &ws.reduced_qp;
     for &i in rq.qp.active_set() {
-        if let ConstraintId::Friction { contact, .. } = rq.constraints[i].id {
+        if let Some(ConstraintId::Friction { contact, .. }) = rq.constraints.get(i).map(|c| c.id) {
             nu[contact] += rq.qp.lambda[i];
         }
     }
@@ -646,8 +648,7 @@ pub(crate) fn solve_plain_warm<
 ) -> Result<(), Error> {
     let nz = ws.reduction.nz;
     let rq = &mut ws.reduced_qp;
-    let g_saved = rq.g_saved;
-    rq.qp.g[..nz].copy_from_slice(&g_saved[..nz]);
+    rq.qp.g[..nz].copy_from_slice(&rq.g_saved[..nz]);
     run_qp(p, ws, true, out)
 }
 

@@ -202,8 +202,10 @@ impl<const C: usize, const D: usize, const U: usize, const R: usize> ForceMethod
             }
             // The next round's curvature: every cone with active cuts, while the rounds
             // last and the largest violation is above the threshold.
+            // (Without null space, nz = 0, there is no QP and no round changes anything.)
             cones.clear();
             if violated
+                && ws.reduction.nz > 0
                 && curved_rounds < MAX_CURVED_ROUNDS
                 && worst > curvature_threshold::<T>() * p.scale
             {
