@@ -55,8 +55,10 @@ pub struct QpWorkspaceOf<const N: usize, const M: usize, T: Real = f64> {
     pub h: [[T; N]; N],
     /// Linear term.
     pub g: [T; N],
-    /// Constraint normals `cᵢ` (rows).
-    pub c: [[T; N]; M],
+    /// Constraint normals by column: `normals[k][i]` is entry k of `cᵢ`. The scan for the
+    /// most violated constraint, most of a solve, then runs down columns in vector lanes with no
+    /// per-row horizontal sum. Written by [`QpWorkspaceOf::set_normal`].
+    normals: [[T; M]; N],
     /// Constraint bounds `bᵢ`.
     pub b: [T; M],
     /// Solution.
@@ -78,7 +80,8 @@ pub struct QpWorkspaceOf<const N: usize, const M: usize, T: Real = f64> {
     active: [usize; M],
     is_active: [bool; M],
     excluded: [bool; M],
-    s: [T; M],
+    /// The scan's products `cᵢ · x`.
+    cx: [T; M],
     n_active: usize,
     /// Warm start: active set of the previous solve.
     previous: [usize; N],
@@ -108,7 +111,7 @@ impl<const N: usize, const M: usize, T: Real> QpWorkspaceOf<N, M, T> {
             m: 0,
             h: [[T::ZERO; N]; N],
             g: [T::ZERO; N],
-            c: [[T::ZERO; N]; M],
+            normals: [[T::ZERO; M]; N],
             b: [T::ZERO; M],
             x: [T::ZERO; N],
             lambda: [T::ZERO; M],
@@ -124,7 +127,7 @@ impl<const N: usize, const M: usize, T: Real> QpWorkspaceOf<N, M, T> {
             active: [0; M],
             is_active: [false; M],
             excluded: [false; M],
-            s: [T::ZERO; M],
+            cx: [T::ZERO; M],
             n_active: 0,
             previous: [0; N],
             n_previous: 0,
@@ -134,6 +137,21 @@ impl<const N: usize, const M: usize, T: Real> QpWorkspaceOf<N, M, T> {
             iterations: 0,
             max_iterations: 1000,
         }
+    }
+
+    /// Sets the normal `cᵢ` of constraint `i` to `normal` (its first `normal.len()` entries;
+    /// the rest keep their values). Panics, as indexing does, where `i ≥ M` or
+    /// `normal.len() > N`.
+    #[inline]
+    pub fn set_normal(&mut self, i: usize, normal: &[T]) {
+        for (column, &value) in self.normals[..normal.len()].iter_mut().zip(normal) {
+            column[i] = value;
+        }
+    }
+
+    /// Entry `k` of the normal `cᵢ` (panics where `i ≥ M` or `k ≥ N`).
+    pub fn normal(&self, i: usize, k: usize) -> T {
+        self.normals[k][i]
     }
 
     /// Changes the problem size (keeps the arrays; clears the warm start if the size changes).
@@ -292,6 +310,31 @@ impl<const N: usize, const M: usize, T: Real> QpWorkspaceOf<N, M, T> {
         }
     }
 
+    /// `cx[..m] = C x`, in blocks of 8 rows held in registers. Where the capacity `M` is a
+    /// multiple of 8 (every capacity this crate uses) the last block runs whole, over unused
+    /// rows whose products are never read: one loop of fixed length, no remainder code (the
+    /// soft-float targets' flash).
+    fn products(&mut self) {
+        const BLOCK: usize = 8;
+        let (n, m) = (self.n, self.m);
+        let mut i = 0;
+        while i < m {
+            let end = if M % BLOCK == 0 {
+                i + BLOCK
+            } else {
+                (i + BLOCK).min(M)
+            };
+            let mut sum = [T::ZERO; BLOCK];
+            for (column, &xk) in self.normals[..n].iter().zip(&self.x[..n]) {
+                for (s, &c) in sum.iter_mut().zip(&column[i..end]) {
+                    *s += c * xk;
+                }
+            }
+            self.cx[i..end].copy_from_slice(&sum[..end - i]);
+            i = end;
+        }
+    }
+
     /// From J = L⁻ᵀ: the unconstrained minimum, then the active-set iterations.
     fn start(&mut self, warm: bool) -> QpStatus {
         let n = self.n;
@@ -351,21 +394,19 @@ impl<const N: usize, const M: usize, T: Real> QpWorkspaceOf<N, M, T> {
                 let cand = self.previous[warm_index];
                 warm_index += 1;
                 if cand < m && !self.is_active[cand] && !self.excluded[cand] {
-                    let s = self.slack(cand);
-                    if s < -tol * (T::ONE + math::abs(self.b[cand])) {
+                    if self.slack(cand) < -tol * (T::ONE + math::abs(self.b[cand])) {
                         ip = cand;
-                        self.s[cand] = s;
                     }
                 }
             }
             if ip == usize::MAX {
                 let mut worst = T::ZERO;
+                self.products();
                 for i in 0..m {
-                    if self.is_active[i] || self.excluded[i] {
+                    if self.is_active[i] | self.excluded[i] {
                         continue;
                     }
-                    let s = self.slack(i);
-                    self.s[i] = s;
+                    let s = self.cx[i] - self.b[i];
                     if s >= T::ZERO {
                         // Satisfied: its scaled slack is ≥ 0 and cannot be the worst (< 0);
                         // skipping the division saves most of a scan.
@@ -385,7 +426,9 @@ impl<const N: usize, const M: usize, T: Real> QpWorkspaceOf<N, M, T> {
             }
             // Step 2: add constraint ip.
             let mut np = [T::ZERO; N];
-            np[..n].copy_from_slice(&self.c[ip][..n]);
+            for (npk, column) in np[..n].iter_mut().zip(&self.normals[..n]) {
+                *npk = column[ip];
+            }
             let q = self.n_active;
             self.u[q] = T::ZERO;
             self.active[q] = ip;
@@ -487,12 +530,14 @@ impl<const N: usize, const M: usize, T: Real> QpWorkspaceOf<N, M, T> {
         }
     }
 
-    /// `c_i·x − b_i`, in interleaved partial sums: the scan for the most violated constraint
-    /// evaluates every row per iteration, and one left-to-right sum per row was a chain of
-    /// dependent additions.
+    /// `c_i·x − b_i` of one row (the scan computes all rows' at once, [`Self::products`]).
     #[inline]
     fn slack(&self, i: usize) -> T {
-        linalg::dot_interleaved(&self.c[i], &self.x, self.n) - self.b[i]
+        let mut s = T::ZERO;
+        for (column, &xk) in self.normals[..self.n].iter().zip(&self.x[..self.n]) {
+            s += column[i] * xk;
+        }
+        s - self.b[i]
     }
 
     fn finish_with(&mut self, r_norm: T) {

@@ -66,9 +66,7 @@ fn load(w: &mut QpWorkspace, n: usize, m: usize, l: &[f64], g: &[f64], c: &[f64]
         w.g[i] = g[i];
     }
     for r in 0..m {
-        for k in 0..n {
-            w.c[r][k] = c[r * n + k];
-        }
+        w.set_normal(r, &c[r * n..(r + 1) * n]);
         w.b[r] = b[r];
     }
 }

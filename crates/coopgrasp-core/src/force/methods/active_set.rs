@@ -451,7 +451,8 @@ fn reduce_row_coefficients<
     let nz = reduction.nz;
     let len = rq.constraints.len();
     let constraints = &rq.constraints[from.min(len)..to.min(len)];
-    let rows = &mut rq.qp.c[from..from + constraints.len()];
+    // The row last written, for its negated twin.
+    let mut row = [T::ZERO; U];
     for i in 0..constraints.len() {
         let con = &constraints[i];
         if !which(con) {
@@ -460,22 +461,23 @@ fn reduce_row_coefficients<
         if i > 0 && negates(&constraints[i - 1], con) && which(&constraints[i - 1]) {
             // A torque limit's lower row is its upper row negated: the same bits as the sum
             // with the negated coefficients (rounding is symmetric), for half the work.
-            let (done, rest) = rows.split_at_mut(i);
-            for (r, &u) in rest[0][..nz].iter_mut().zip(&done[i - 1][..nz]) {
+            let mut negated = [T::ZERO; U];
+            for (r, &u) in negated[..nz].iter_mut().zip(&row[..nz]) {
                 *r = -u;
             }
+            rq.qp.set_normal(from + i, &negated[..nz]);
             continue;
         }
         let (off, d) = (offsets[con.contact], dims[con.contact]);
-        let row = &mut rows[i][..nz];
-        row.fill(T::ZERO);
+        row[..nz].fill(T::ZERO);
         for (k, &a) in con.coeffs[..d].iter().enumerate() {
             if a != T::ZERO {
-                for (r, &z) in row.iter_mut().zip(&reduction.z[off + k][..nz]) {
+                for (r, &z) in row[..nz].iter_mut().zip(&reduction.z[off + k][..nz]) {
                     *r -= a * z;
                 }
             }
         }
+        rq.qp.set_normal(from + i, &row[..nz]);
     }
 }
 
@@ -652,7 +654,7 @@ pub(crate) fn solve_plain_warm<
     run_qp(p, ws, true, out)
 }
 
-/// Solves the reduced QP whose Hessian is in `h_saved` and rows in `qp.c`, `qp.b`.
+/// Solves the reduced QP whose Hessian is in `h_saved` and rows in `qp`'s normals and `qp.b`.
 fn run_qp<const C: usize, const D: usize, const U: usize, const R: usize, T: Real>(
     p: &Problem<'_, C, D, T>,
     ws: &mut Workspace<C, D, U, R, T>,

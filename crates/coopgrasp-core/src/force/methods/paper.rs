@@ -558,9 +558,11 @@ fn solve<const C: usize, const D: usize, const U: usize, const R: usize, T: Real
             qp.g[r] = s;
         }
         for (ci, &(j, c, d)) in rows.iter().enumerate() {
-            for col in 0..nz {
-                qp.c[ci][col] = -(c[0] * z[2 * j][col] + c[1] * z[2 * j + 1][col]);
+            let mut normal = [T::ZERO; U];
+            for (col, value) in normal[..nz].iter_mut().enumerate() {
+                *value = -(c[0] * z[2 * j][col] + c[1] * z[2 * j + 1][col]);
             }
+            qp.set_normal(ci, &normal[..nz]);
             qp.b[ci] = -(d - c[0] * u0[2 * j] - c[1] * u0[2 * j + 1]);
         }
         match qp.solve(false) {
