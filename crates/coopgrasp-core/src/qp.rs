@@ -65,12 +65,16 @@ pub struct QpWorkspaceOf<const N: usize, const M: usize, T: Real = f64> {
     pub x: [T; N],
     /// Lagrange multipliers (≥ 0), by constraint index.
     pub lambda: [T; M],
-    j: [[T; N]; N],
-    /// J = L⁻ᵀ of the last factorisation, before any constraint changed it.
-    j0: [[T; N]; N],
-    /// Counts factorisations (and size changes): names the factor in `j0`.
+    /// J (L⁻ᵀ rotated by the active constraints' Givens rotations) by column: `jt[c][r]` is
+    /// J's entry (r, c). Every use of J — d = Jᵀn, z = J₂d₂, the rotations of two columns — then
+    /// runs along contiguous memory (by rows each was a stride of N per step), with the same
+    /// operations in the same order.
+    jt: [[T; N]; N],
+    /// J = L⁻ᵀ of the last factorisation, before any constraint changed it (by column, as `jt`).
+    jt0: [[T; N]; N],
+    /// Counts factorisations (and size changes): names the factor in `jt0`.
     generation: u64,
-    /// Whether `j0` holds the factor of `generation` (false after a failed factorisation).
+    /// Whether `jt0` holds the factor of `generation` (false after a failed factorisation).
     factor_valid: bool,
     r: [[T; N]; N],
     d: [T; N],
@@ -115,8 +119,8 @@ impl<const N: usize, const M: usize, T: Real> QpWorkspaceOf<N, M, T> {
             b: [T::ZERO; M],
             x: [T::ZERO; N],
             lambda: [T::ZERO; M],
-            j: [[T::ZERO; N]; N],
-            j0: [[T::ZERO; N]; N],
+            jt: [[T::ZERO; N]; N],
+            jt0: [[T::ZERO; N]; N],
             generation: 0,
             factor_valid: false,
             r: [[T::ZERO; N]; N],
@@ -256,21 +260,21 @@ impl<const N: usize, const M: usize, T: Real> QpWorkspaceOf<N, M, T> {
             *inv = T::ONE / self.h[row][row];
         }
         for row in 0..n {
-            self.j[row][..n].fill(T::ZERO);
+            self.jt[row][..n].fill(T::ZERO);
         }
         for col in 0..n {
             // Solve Lᵀ y = e_col (back substitution).
-            self.j[col][col] = inverse_pivot[col];
+            self.jt[col][col] = inverse_pivot[col];
             for row in (0..col).rev() {
                 let mut s = T::ZERO;
                 for p in (row + 1)..=col {
-                    s -= self.h[p][row] * self.j[p][col];
+                    s -= self.h[p][row] * self.jt[col][p];
                 }
-                self.j[row][col] = s * inverse_pivot[row];
+                self.jt[col][row] = s * inverse_pivot[row];
             }
         }
         for row in 0..n {
-            self.j0[row][..n].copy_from_slice(&self.j[row][..n]);
+            self.jt0[row][..n].copy_from_slice(&self.jt[row][..n]);
         }
         self.factor_valid = true;
         self.start(warm)
@@ -294,7 +298,7 @@ impl<const N: usize, const M: usize, T: Real> QpWorkspaceOf<N, M, T> {
         let n = self.n;
         self.reset_state();
         for row in 0..n {
-            self.j[row][..n].copy_from_slice(&self.j0[row][..n]);
+            self.jt[row][..n].copy_from_slice(&self.jt0[row][..n]);
         }
         Some(self.start(warm))
     }
@@ -339,19 +343,21 @@ impl<const N: usize, const M: usize, T: Real> QpWorkspaceOf<N, M, T> {
     fn start(&mut self, warm: bool) -> QpStatus {
         let n = self.n;
         // Unconstrained minimum x = −H⁻¹ g = −J Jᵀ g.
-        for i in 0..n {
+        for (di, column) in self.d[..n].iter_mut().zip(&self.jt[..n]) {
             let mut s = T::ZERO;
-            for k in 0..n {
-                s += self.j[k][i] * self.g[k];
+            for (&jk, &gk) in column[..n].iter().zip(&self.g[..n]) {
+                s += jk * gk;
             }
-            self.d[i] = s;
+            *di = s;
         }
-        for i in 0..n {
-            let mut s = T::ZERO;
-            for k in 0..n {
-                s += self.j[i][k] * self.d[k];
+        let mut sum = [T::ZERO; N];
+        for (column, &dk) in self.jt[..n].iter().zip(&self.d[..n]) {
+            for (s, &jk) in sum[..n].iter_mut().zip(&column[..n]) {
+                *s += jk * dk;
             }
-            self.x[i] = -s;
+        }
+        for (xi, &s) in self.x[..n].iter_mut().zip(&sum[..n]) {
+            *xi = -s;
         }
         self.n_active = 0;
         self.r_norm = T::ONE;
@@ -440,22 +446,23 @@ impl<const N: usize, const M: usize, T: Real> QpWorkspaceOf<N, M, T> {
                 }
                 let q = self.n_active;
                 // d = Jᵀ np
-                for i in 0..n {
+                for (di, column) in self.d[..n].iter_mut().zip(&self.jt[..n]) {
                     let mut s = T::ZERO;
-                    for k in 0..n {
-                        s += self.j[k][i] * np[k];
+                    for (&jk, &npk) in column[..n].iter().zip(&np[..n]) {
+                        s += jk * npk;
                     }
-                    self.d[i] = s;
+                    *di = s;
                 }
                 // z = J₂ d₂ (primal direction), r = R⁻¹ d₁ (dual direction)
-                let mut zz = T::ZERO;
-                for i in 0..n {
-                    let mut s = T::ZERO;
-                    for k in q..n {
-                        s += self.j[i][k] * self.d[k];
+                self.z[..n].fill(T::ZERO);
+                for (column, &dk) in self.jt[q..n].iter().zip(&self.d[q..n]) {
+                    for (zi, &jk) in self.z[..n].iter_mut().zip(&column[..n]) {
+                        *zi += jk * dk;
                     }
-                    self.z[i] = s;
-                    zz += s * s;
+                }
+                let mut zz = T::ZERO;
+                for &zi in &self.z[..n] {
+                    zz += zi * zi;
                 }
                 for i in (0..q).rev() {
                     let mut s = self.d[i];
@@ -575,11 +582,11 @@ impl<const N: usize, const M: usize, T: Real> QpWorkspaceOf<N, M, T> {
                 self.d[jcol - 1] = h;
             }
             let xny = ss / (T::ONE + cc);
-            for k in 0..n {
-                let t1 = self.j[k][jcol - 1];
-                let t2 = self.j[k][jcol];
-                self.j[k][jcol - 1] = t1 * cc + t2 * ss;
-                self.j[k][jcol] = xny * (t1 + self.j[k][jcol - 1]) - t2;
+            let (left, right) = self.jt.split_at_mut(jcol);
+            for (a, b) in left[jcol - 1][..n].iter_mut().zip(&mut right[0][..n]) {
+                let (t1, t2) = (*a, *b);
+                *a = t1 * cc + t2 * ss;
+                *b = xny * (t1 + *a) - t2;
             }
         }
         let q1 = q + 1;
@@ -648,11 +655,11 @@ impl<const N: usize, const M: usize, T: Real> QpWorkspaceOf<N, M, T> {
                 self.r[jj][k] = t1 * cc + t2 * ss;
                 self.r[jj + 1][k] = xny * (t1 + self.r[jj][k]) - t2;
             }
-            for k in 0..n {
-                let t1 = self.j[k][jj];
-                let t2 = self.j[k][jj + 1];
-                self.j[k][jj] = t1 * cc + t2 * ss;
-                self.j[k][jj + 1] = xny * (self.j[k][jj] + t1) - t2;
+            let (left, right) = self.jt.split_at_mut(jj + 1);
+            for (a, b) in left[jj][..n].iter_mut().zip(&mut right[0][..n]) {
+                let (t1, t2) = (*a, *b);
+                *a = t1 * cc + t2 * ss;
+                *b = xny * (*a + t1) - t2;
             }
         }
     }
