@@ -153,11 +153,6 @@ impl<const N: usize, const M: usize, T: Real> QpWorkspaceOf<N, M, T> {
         }
     }
 
-    /// Entry `k` of the normal `cᵢ` (panics where `i ≥ M` or `k ≥ N`).
-    pub fn normal(&self, i: usize, k: usize) -> T {
-        self.normals[k][i]
-    }
-
     /// Changes the problem size (keeps the arrays; clears the warm start if the size changes).
     pub fn resize(&mut self, n: usize, m: usize) -> Result<(), crate::Error> {
         if n > N {
