@@ -409,8 +409,8 @@ impl<const N: usize, const M: usize, T: Real> QpWorkspaceOf<N, M, T> {
                     }
                     let s = self.cx[i] - self.b[i];
                     if s >= T::ZERO {
-                        // Satisfied: its scaled slack is ≥ 0 and cannot be the worst (< 0);
-                        // skipping the division saves most of a scan.
+                        // Satisfied: its scaled slack is ≥ 0 and cannot be the worst (< 0),
+                        // so no division for it.
                         continue;
                     }
                     // Scale-aware violation test.
