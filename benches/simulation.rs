@@ -2,14 +2,16 @@
 //! object wrench, force distribution, computed torque for every arm) and
 //! `sim/model_plant/<scenario>` (one 1 ms step: tick + closed-chain RK4 step; its real-time
 //! factor is 1 ms divided by the time per iteration), `sim/model_step/<scenario>` (the model
-//! plant's step alone, torques held, restarted every 200 steps); `sim/rapier_plant/<scenario>` (one 1 ms
+//! plant's step alone, torques held, restarted every 200 steps; `model_step_semi_implicit` and
+//! `model_plant_semi_implicit` the same with `integrator = "semi_implicit_euler"`, one
+//! closed-chain evaluation a step instead of four); `sim/rapier_plant/<scenario>` (one 1 ms
 //! step on the Rapier plant: tick + Rapier step + state read-back) and
 //! `sim/rapier_step/<scenario>` (the Rapier step alone, torques held).
 //! Every plant is driven through the `Plant` trait, as the run loop drives it.
 use coopgrasp::sim::build::describe;
 use coopgrasp::sim::controller::Controller;
 use coopgrasp::sim::plant::{Actuation, ModelPlant, Plant, RapierPlant, Scene};
-use coopgrasp::sim::scenario::Scenario;
+use coopgrasp::sim::scenario::{Integrator, Scenario};
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
 
@@ -62,6 +64,39 @@ fn bench(c: &mut Criterion) {
                     model.reset(&state).unwrap();
                 }
                 model.state().t
+            })
+        });
+        let mut euler = ModelPlant::new(
+            &description,
+            stabilisation,
+            ideal(),
+            &state,
+            Scene::WithObject,
+        )
+        .unwrap()
+        .with_integrator(Integrator::SemiImplicitEuler);
+        let mut k = 0;
+        c.bench_function(&format!("sim/model_step_semi_implicit/{name}"), |b| {
+            b.iter(|| {
+                euler.step(&held, dt).unwrap();
+                k += 1;
+                if k % 200 == 0 {
+                    euler.reset(&state).unwrap();
+                }
+                euler.state().t
+            })
+        });
+        euler.reset(&state).unwrap();
+        let mut s = state.clone();
+        c.bench_function(&format!("sim/model_plant_semi_implicit/{name}"), |b| {
+            b.iter(|| {
+                let torques = &controller.tick(&s).torques;
+                euler.step(torques, dt).unwrap();
+                if euler.state().t > 5.0 {
+                    euler.reset(&state).unwrap();
+                }
+                s.copy_from(euler.state());
+                s.t
             })
         });
         // A fresh Rapier scene at the initial state (the benchmarks restart it now and then).

@@ -320,6 +320,32 @@ pub struct Simulation {
     /// Baumgarte stabilisation natural frequency of the grasp constraint (rad/s).
     #[serde(default = "default_stabilisation")]
     pub constraint_stabilisation: Positive,
+    /// The model plant's integrator: "rk4" (four closed-chain evaluations a step) or
+    /// "semi_implicit_euler" (one; first order). The Rapier plant has its own.
+    #[serde(default)]
+    pub integrator: Integrator,
+}
+
+/// The model plant's time integration (`[simulation] integrator`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Integrator {
+    /// Classical Runge–Kutta, fourth order: four closed-chain evaluations a step.
+    #[default]
+    Rk4,
+    /// Semi-implicit (symplectic) Euler: one closed-chain evaluation a step, the velocities
+    /// first and the positions from the new velocities; first order.
+    SemiImplicitEuler,
+}
+
+impl Integrator {
+    /// The scenario file's spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            Integrator::Rk4 => "rk4",
+            Integrator::SemiImplicitEuler => "semi_implicit_euler",
+        }
+    }
 }
 
 /// Which plant.

@@ -10,6 +10,7 @@ use std::sync::atomic::Ordering;
 #[test]
 fn controller_tick_and_model_plant_step_do_not_allocate() {
     use coopgrasp_sim::plant::{Actuation, ModelPlant, Plant, Scene};
+    use coopgrasp_sim::scenario::Integrator;
     for name in [
         "paper_three_supports.toml",
         "paper_two_robots.toml",
@@ -19,20 +20,25 @@ fn controller_tick_and_model_plant_step_do_not_allocate() {
         let scenario = common::scenario(name);
         let (description, mut controller, mut state) = common::set_up(&scenario);
         let dt = scenario.simulation.dt.0;
-        let mut plant = ModelPlant::new(
-            &description,
-            scenario.simulation.constraint_stabilisation.0,
-            Actuation::ideal(
-                &description
-                    .arms
-                    .iter()
-                    .map(|a| a.model.nq())
-                    .collect::<Vec<_>>(),
-            ),
-            &state,
-            Scene::WithObject,
-        )
-        .unwrap();
+        let new_plant = |integrator, state: &_| {
+            ModelPlant::new(
+                &description,
+                scenario.simulation.constraint_stabilisation.0,
+                Actuation::ideal(
+                    &description
+                        .arms
+                        .iter()
+                        .map(|a| a.model.nq())
+                        .collect::<Vec<_>>(),
+                ),
+                state,
+                Scene::WithObject,
+            )
+            .unwrap()
+            .with_integrator(integrator)
+        };
+        let mut plant = new_plant(Integrator::Rk4, &state);
+        let mut euler = new_plant(Integrator::SemiImplicitEuler, &state);
         controller.tick(&state); // the first tick sizes the mid-step buffer
         let (mut ticks, mut steps) = (0, 0);
         for _ in 0..20 {
@@ -40,6 +46,7 @@ fn controller_tick_and_model_plant_step_do_not_allocate() {
             controller.tick(&state);
             let between = ALLOCATIONS.load(Ordering::SeqCst);
             plant.step(&controller.command().torques, dt).unwrap();
+            euler.step(&controller.command().torques, dt).unwrap();
             state.copy_from(plant.state());
             ticks += between - before;
             steps += ALLOCATIONS.load(Ordering::SeqCst) - between;
@@ -48,7 +55,7 @@ fn controller_tick_and_model_plant_step_do_not_allocate() {
         assert_eq!(ticks, 0, "{name}: {ticks} allocations in 20 ticks");
         assert_eq!(
             steps, 0,
-            "{name}: {steps} allocations in 20 model-plant steps"
+            "{name}: {steps} allocations in 20 model-plant steps of each integrator"
         );
         assert!(
             cmd.distribution.status.is_optimal(),

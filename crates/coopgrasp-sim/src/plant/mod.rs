@@ -199,13 +199,16 @@ pub fn build(
         scenario.sensing.seed ^ PLANT_NOISE_STREAM,
     );
     Ok(match kind {
-        PlantKind::Model => Box::new(ModelPlant::new(
-            description,
-            scenario.simulation.constraint_stabilisation.0,
-            actuation,
-            initial,
-            scene,
-        )?),
+        PlantKind::Model => Box::new(
+            ModelPlant::new(
+                description,
+                scenario.simulation.constraint_stabilisation.0,
+                actuation,
+                initial,
+                scene,
+            )?
+            .with_integrator(scenario.simulation.integrator),
+        ),
         PlantKind::Rapier => Box::new(RapierPlant::new(
             description,
             &scenario.rapier,

@@ -6,6 +6,10 @@
 //! leave its friction cone (or, for a soft finger, its torsional limit γ·f_n) is reported
 //! through its utilisation.
 //!
+//! Time integration is RK4 (four closed-chain evaluations a step, the default) or
+//! semi-implicit Euler (one; first order), `[simulation] integrator`; `docs/benchmarks.md`
+//! measures both against RK4 at a tenth of the step.
+//!
 //! The state is the object *frame*'s pose and twist (what a controller measures); the object's
 //! true centre of mass may sit off that frame's origin (`[plant] object_com_offset`), so the
 //! dynamics run at the centre of mass and convert. Applied torques go through the plant's
@@ -20,7 +24,7 @@ use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3, Vector6};
 use super::actuation::Actuation;
 use super::{ContactMeasurement, Plant, PlantError, PlantStep, Scene, PULLING};
 use crate::build::SystemDescription;
-use crate::scenario::PlantKind;
+use crate::scenario::{Integrator, PlantKind};
 use crate::state::State;
 
 struct PlantArm {
@@ -44,6 +48,7 @@ pub struct ModelPlant {
     com: Vector3<f64>,
     gravity: Vector3<f64>,
     stabilisation: f64,
+    integrator: Integrator,
     actuation: Actuation,
     /// Without the object, the arms move freely (no grasp constraints) and the object stays put.
     with_object: bool,
@@ -277,6 +282,7 @@ impl ModelPlant {
             com: description.object_com,
             gravity: description.gravity,
             stabilisation,
+            integrator: Integrator::Rk4,
             actuation,
             with_object,
             last: PlantStep {
@@ -289,6 +295,12 @@ impl ModelPlant {
         plant.scratch = Some(Box::new(StepScratch::new(&plant.arms, initial)));
         plant.reset(initial)?;
         Ok(plant)
+    }
+
+    /// The plant with time integration `integrator` (RK4 unless set).
+    pub fn with_integrator(mut self, integrator: Integrator) -> Self {
+        self.integrator = integrator;
+        self
     }
 
     /// Accelerations and actual contact forces of the closed chain for the torques `torques`
@@ -544,6 +556,57 @@ impl ModelPlant {
         for (out, applied) in sc.torques.iter_mut().zip(self.actuation.apply(torques)) {
             out.copy_from_slice(applied);
         }
+        match self.integrator {
+            Integrator::Rk4 => self.rk4(sc, dt)?,
+            Integrator::SemiImplicitEuler => self.semi_implicit_euler(sc, dt)?,
+        }
+        let next = &mut sc.stage;
+        // Re-orthonormalise the rotation: one Newton step of the polar decomposition,
+        // R ← R(3I − RᵀR)/2, which squares the small orthogonality error a step leaves (≈ 1e-16;
+        // Müller's iteration to convergence was a twentieth of a run).
+        let r = next.rotation;
+        next.rotation = r * (Matrix3::identity() * 3.0 - r.transpose() * r) * 0.5;
+        next.t = sc.start.t + dt;
+        // The forces are measured in the contact frames at the step start, as the controller
+        // and the recorder see them.
+        self.measure(&sc.start, &sc.mid_forces);
+        self.last.saturated = self.actuation.saturated();
+        if !next.is_finite() {
+            return Err(PlantError::Diverged {
+                t: sc.start.t,
+                what: "non-finite state (object pose or joint coordinates)".into(),
+            });
+        }
+        self.last.state.copy_from(next);
+        Ok(())
+    }
+
+    /// One semi-implicit Euler step from `sc.start` into `sc.stage`: one closed-chain
+    /// evaluation at the step start; the velocities advance by its accelerations, then the
+    /// positions by the new velocities (the orientation by exp(dt·ω₊)·R). The forces reported
+    /// are that evaluation's.
+    fn semi_implicit_euler(&mut self, sc: &mut StepScratch, dt: f64) -> Result<(), PlantError> {
+        self.closed_chain(&sc.start, &sc.torques, &mut sc.chain)?;
+        let c = &sc.chain;
+        sc.mid_forces.copy_from_slice(&c.forces);
+        let (start, next) = (&sc.start, &mut sc.stage);
+        for j in 0..start.q.len() {
+            for i in 0..start.q[j].len() {
+                let v = start.v[j][i] + dt * c.qdd[j][i];
+                next.v[j][i] = v;
+                next.q[j][i] = start.q[j][i] + dt * v;
+            }
+        }
+        next.velocity = start.velocity + c.object_acc * dt;
+        next.omega = start.omega + c.object_omega_dot * dt;
+        next.position = start.position + next.velocity * dt;
+        next.rotation = Rotation3::from_scaled_axis(next.omega * dt).matrix() * start.rotation;
+        Ok(())
+    }
+
+    /// One RK4 step from `sc.start` into `sc.stage`; the forces reported are those of the
+    /// second stage, the middle of the step, where the controller aimed them.
+    fn rk4(&mut self, sc: &mut StepScratch, dt: f64) -> Result<(), PlantError> {
         // The orientation is integrated in the chart R = exp(φ)·R₀ of the step start, where
         // φ̇ = dexp⁻¹_φ(ω) = ω − ½ φ×ω + 1/12 φ×(φ×ω) + O(|φ|³) (world-frame ω, left chart).
         // Stage i evaluates at `sc.stage` (the start advanced along k[i − 1]) into k[i].
@@ -595,25 +658,7 @@ impl ModelPlant {
             (k1.acceleration + k2.acceleration * 2.0 + k3.acceleration * 2.0 + k4.acceleration)
                 / 6.0;
         k.omega_dot = (k1.omega_dot + k2.omega_dot * 2.0 + k3.omega_dot * 2.0 + k4.omega_dot) / 6.0;
-        let next = &mut sc.stage;
-        stage_state(next, &sc.start, k, dt);
-        // Re-orthonormalise the rotation: one Newton step of the polar decomposition,
-        // R ← R(3I − RᵀR)/2, which squares the small orthogonality error a step leaves (≈ 1e-16;
-        // Müller's iteration to convergence was a twentieth of a run).
-        let r = next.rotation;
-        next.rotation = r * (Matrix3::identity() * 3.0 - r.transpose() * r) * 0.5;
-        next.t = sc.start.t + dt;
-        // The forces are measured in the contact frames at the step start, as the controller
-        // and the recorder see them.
-        self.measure(&sc.start, &sc.mid_forces);
-        self.last.saturated = self.actuation.saturated();
-        if !next.is_finite() {
-            return Err(PlantError::Diverged {
-                t: sc.start.t,
-                what: "non-finite state (object pose or joint coordinates)".into(),
-            });
-        }
-        self.last.state.copy_from(next);
+        stage_state(&mut sc.stage, &sc.start, k, dt);
         Ok(())
     }
 
@@ -668,10 +713,11 @@ impl Plant for ModelPlant {
         Ok(())
     }
 
-    /// Advances by `dt` under constant torques (RK4; orientation on SO(3) through a
-    /// rotation-vector chart at the step start). The contact forces reported are those at the
-    /// middle of the step, where the controller aimed them. Allocates nothing: every buffer
-    /// is the step scratch's, sized at construction.
+    /// Advances by `dt` under constant torques (RK4, orientation on SO(3) through a
+    /// rotation-vector chart at the step start, the contact forces reported those at the
+    /// middle of the step, where the controller aimed them; or semi-implicit Euler, the
+    /// forces those at the step start). Allocates nothing: every buffer is the step
+    /// scratch's, sized at construction.
     fn advance(&mut self, torques: &[Vec<f64>], dt: f64) -> Result<(), PlantError> {
         // Moved out and back (a pointer), so that the chain can borrow the plant mutably.
         let mut scratch = self
