@@ -103,6 +103,62 @@ impl Sample {
         sample
     }
 
+    /// Copies `other` into `self`, field by field, reusing the vectors' allocations (the
+    /// derived `clone_from` would build every vector anew): the output thread's boxes are
+    /// refilled so. Naming every field, it stops compiling when a field is added.
+    pub fn copy_from(&mut self, other: &Sample) {
+        let Sample {
+            t,
+            position_desired,
+            position,
+            rotation,
+            rpy_desired,
+            rpy,
+            position_error,
+            orientation_error,
+            wrench,
+            planned,
+            contacts,
+            q,
+            v,
+            torques,
+            status,
+            iterations,
+            objective,
+            solve_time,
+            unproducible,
+            held,
+            margin_relaxed,
+            ill_conditioned,
+            torque_use,
+            plant_saturated,
+        } = other;
+        self.t = *t;
+        self.position_desired = *position_desired;
+        self.position = *position;
+        self.rotation = *rotation;
+        self.rpy_desired = *rpy_desired;
+        self.rpy = *rpy;
+        self.position_error = *position_error;
+        self.orientation_error = *orientation_error;
+        self.wrench = *wrench;
+        self.planned.clone_from(planned);
+        self.contacts.clone_from(contacts);
+        self.q.clone_from(q);
+        self.v.clone_from(v);
+        self.torques.clone_from(torques);
+        self.status.clone_from(status);
+        self.iterations = *iterations;
+        self.objective = *objective;
+        self.solve_time = *solve_time;
+        self.unproducible = *unproducible;
+        self.held = *held;
+        self.margin_relaxed = *margin_relaxed;
+        self.ill_conditioned = *ill_conditioned;
+        self.torque_use = *torque_use;
+        self.plant_saturated = *plant_saturated;
+    }
+
     /// The sample of the same step as [`Sample::new`], into this one, reusing its allocations (the run loop's recorder
     /// refills one sample per step).
     pub fn fill(

@@ -105,3 +105,43 @@ fn measured_tick_and_sensor_do_not_allocate() {
         "{counted} allocations in 50 measured ticks and plant steps"
     );
 }
+
+/// A recorded sample copied into a box of the same shape (what the output thread's boxes are
+/// refilled with every step) allocates nothing and yields an equal sample; the derived
+/// `clone_from` allocates every vector anew.
+#[test]
+fn a_sample_copied_into_a_used_one_does_not_allocate() {
+    use coopgrasp_sim::plant::{Actuation, ModelPlant, Plant, Scene};
+    use coopgrasp_sim::record::Sample;
+    let scenario = common::scenario("paper_three_supports.toml");
+    let (description, mut controller, state) = common::set_up(&scenario);
+    let joints: Vec<usize> = description.arms.iter().map(|a| a.model.nq()).collect();
+    let mut plant = ModelPlant::new(
+        &description,
+        scenario.simulation.constraint_stabilisation.0,
+        Actuation::ideal(&joints),
+        &state,
+        Scene::WithObject,
+    )
+    .unwrap();
+    let desired = controller.trajectory().at(state.t);
+    let first = Sample::new(&state, &desired, controller.tick(&state), plant.last());
+    plant
+        .step(&controller.command().torques, scenario.simulation.dt.0)
+        .unwrap();
+    let next_state = plant.state().clone();
+    let desired = controller.trajectory().at(next_state.t);
+    let second = Sample::new(
+        &next_state,
+        &desired,
+        controller.tick(&next_state),
+        plant.last(),
+    );
+    assert_ne!(first, second);
+    let mut reused = first.clone();
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    reused.copy_from(&second);
+    let counted = ALLOCATIONS.load(Ordering::SeqCst) - before;
+    assert_eq!(counted, 0, "{counted} allocations copying a sample");
+    assert_eq!(reused, second);
+}

@@ -144,7 +144,7 @@ impl OutputThread {
         }
         let boxed = match self.empty.try_recv() {
             Ok(mut b) => {
-                Sample::clone_from(&mut b, sample);
+                b.copy_from(sample);
                 b
             }
             Err(TryRecvError::Empty | TryRecvError::Disconnected) => Box::new(sample.clone()),
