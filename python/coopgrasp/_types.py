@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Dict, List, NamedTuple, Optional, Tuple, Union
+from typing import Dict, List, Literal, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -192,6 +192,9 @@ class RunSummary:
     the controller's ticks, the plant's steps and handing samples to the output thread (waits
     included); ``writer_busy_share``: that thread's busy time over the wall time (it runs beside
     the loop). All four are 0 in reproducible runs (and in logs written before they existed).
+    ``integrator``: the model plant's time integration, ``"rk4"`` or ``"semi_implicit_euler"``
+    (``[simulation] integrator``; they differ in accuracy, docs/benchmarks.md); None on the
+    Rapier plant and in logs written before it existed.
     """
 
     scenario: str
@@ -232,6 +235,7 @@ class RunSummary:
     plant_share: float = 0.0
     output_share: float = 0.0
     writer_busy_share: float = 0.0
+    integrator: Optional[Literal["rk4", "semi_implicit_euler"]] = None
 
     @classmethod
     def _from_json(cls, d: "dict[str, Union[str, int, float, bool, None, List[float], Dict[str, int]]]") -> "RunSummary":

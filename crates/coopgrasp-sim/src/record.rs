@@ -290,6 +290,9 @@ pub struct Summary {
     /// The output thread's busy time (encoding and writing the MCAP log and the CSV series,
     /// beside the loop) over the run's wall time; 0 without outputs or in reproducible runs.
     pub writer_busy_share: f64,
+    /// The model plant's integrator (`[simulation] integrator`: "rk4" or
+    /// "semi_implicit_euler", which differ in accuracy); `None` on the Rapier plant.
+    pub integrator: Option<String>,
 }
 
 /// Collects a run's figures as it goes, sample by sample, in memory that does not grow with
@@ -438,6 +441,7 @@ impl Recorder {
             plant_share: 0.0,
             output_share: 0.0,
             writer_busy_share: 0.0,
+            integrator: None,
             non_optimal_steps,
             would_slip: forces_slip || motion_slip,
             saturated_torques: self.saturated,
@@ -630,7 +634,7 @@ pub fn summary_table(s: &Summary) -> String {
     let none_or = |x: Option<String>, none: &str| x.unwrap_or_else(|| none.to_string());
     #[rustfmt::skip]
     let rows = [
-        row!("plant", "{}", s.plant),
+        row!("plant", "{}{}", s.plant, s.integrator.as_ref().map(|i| format!(" ({i})")).unwrap_or_default()),
         row!("scenario", "{}", s.scenario),
         row!("steps / simulated time", "{} / {:.3} s", s.steps, s.simulated_time),
         row!("object position error RMS / max (after 1 s)", "{:.3e} / {:.3e} m", s.rms_position_error, s.max_position_error),

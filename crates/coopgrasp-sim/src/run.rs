@@ -13,7 +13,7 @@ use crate::plant::{self, PlantError};
 use crate::progress::Shown;
 pub use crate::progress::{Progress, ProgressCounter};
 use crate::record::{Recorder, Sample, Summary};
-use crate::scenario::Scenario;
+use crate::scenario::{PlantKind, Scenario};
 use crate::sensing::Sensor;
 use crate::state::State;
 
@@ -285,6 +285,8 @@ pub fn run_with(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, 
         summary.estimated_mass = Some(controller.object_mass());
     }
     summary.estimated_com = controller.estimated_com().map(|c| [c.x, c.y, c.z]);
+    summary.integrator = (plant.kind() == PlantKind::Model)
+        .then(|| scenario.simulation.integrator.name().to_string());
     if options.reproducible {
         // The summary is stored in the MCAP file: keep it byte-identical too.
         summary.real_time_factor = 0.0;

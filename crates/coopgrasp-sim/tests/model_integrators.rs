@@ -2,7 +2,8 @@
 //! same closed loop (controller at 1 ms, torques held over the step) on a plant that runs RK4
 //! at a tenth of the step. RK4 and semi-implicit Euler at the full step are measured against
 //! it on the object's pose, the joint angles and the contact forces; the figures are those
-//! `docs/benchmarks.md` publishes ("The model plant's integrators").
+//! `docs/benchmarks.md` publishes ("The model plant: semi-implicit Euler beside RK4").
+//! A last test checks that a run's summary names the integrator.
 mod common;
 use coopgrasp_core::spatial::log_rotation;
 use coopgrasp_sim::plant::{Actuation, ModelPlant, Plant, Scene};
@@ -145,4 +146,27 @@ fn semi_implicit_euler_and_rk4_against_rk4_at_a_tenth_of_the_step() {
             reference.tracking
         );
     }
+}
+
+/// A run's summary says which integrator the model plant used (they differ in accuracy), and
+/// none on the Rapier plant.
+#[test]
+fn the_summary_names_the_model_plants_integrator() {
+    let mut scenario = common::scenario("paper_two_robots.toml");
+    let integrator = |s: &Scenario| {
+        coopgrasp_sim::run::run(s, Some(0.01))
+            .unwrap()
+            .summary
+            .integrator
+    };
+    assert_eq!(integrator(&scenario).as_deref(), Some("rk4"));
+    scenario.simulation.integrator = Integrator::SemiImplicitEuler;
+    assert_eq!(
+        integrator(&scenario).as_deref(),
+        Some("semi_implicit_euler")
+    );
+    assert_eq!(
+        integrator(&common::on_rapier("paper_two_robots.toml")),
+        None
+    );
 }
